@@ -1,0 +1,21 @@
+"""lidar2d: 2D LIDAR localization and multi-object detection for differential-drive robots.
+
+A Python library with a Rust core. Units are SI (m, s, rad); poses are ``(x, y, theta)``;
+point arrays are ``(N, 2)`` float64 with their frame named in each docstring.
+"""
+
+from __future__ import annotations
+
+from ._core import __version__
+from .errors import DegenerateError, InvalidInputError, Lidar2dError
+from .perception.neighbors import knn
+from .scan import Scan
+
+__all__ = [
+    "__version__",
+    "DegenerateError",
+    "InvalidInputError",
+    "Lidar2dError",
+    "Scan",
+    "knn",
+]

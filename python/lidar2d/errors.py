@@ -1,0 +1,23 @@
+"""Exceptions raised by lidar2d.
+
+Every error of the library derives from :class:`Lidar2dError`. Bad input raises
+:class:`InvalidInputError`, which is also a :class:`ValueError`, so ``except ValueError``
+keeps working for callers who do not know this module.
+"""
+
+from __future__ import annotations
+
+
+class Lidar2dError(Exception):
+    """Root of every lidar2d exception."""
+
+
+class InvalidInputError(Lidar2dError, ValueError):
+    """An argument, array, file or configuration value is invalid; the message names it."""
+
+
+class DegenerateError(Lidar2dError, RuntimeError):
+    """A computation has no meaningful result for this input (e.g. degenerate geometry)."""
+
+
+__all__ = ["Lidar2dError", "InvalidInputError", "DegenerateError"]

@@ -1,0 +1,1 @@
+"""Perception: clustering scan points, classifying clusters into shapes, tracking objects."""

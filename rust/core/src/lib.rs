@@ -1,0 +1,10 @@
+//! lidar2d-core: the hot paths of lidar2d, free of Python.
+//!
+//! Modules follow the steps of the pipeline: the world is raycast by the simulated LIDAR,
+//! scans are clustered and matched, and matched scans build the map.
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod knn;
+
+pub use error::{Error, Result};
