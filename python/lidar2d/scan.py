@@ -130,6 +130,30 @@ class Scan:
             raise InvalidInputError("angle_increment must not be 0")
         return cls(r, a0 + da * np.arange(r.shape[0]), time, range_max, range_min, mount=mount)
 
+    @classmethod
+    def _trusted(
+        cls,
+        ranges: FloatArray,
+        angles: FloatArray,
+        time: float,
+        max_range: float,
+        min_range: float,
+        hit_ids: IntArray | None,
+        mount: FloatArray,
+        pose: FloatArray | None,
+    ) -> Scan:
+        """Wrap arrays the simulator already validated, without copying them (read-only)."""
+        scan = cls.__new__(cls)
+        scan.ranges = _readonly(ranges)
+        scan.angles = _readonly(angles)
+        scan.time = float(time)
+        scan.max_range = float(max_range)
+        scan.min_range = float(min_range)
+        scan.hit_ids = None if hit_ids is None else _readonly(hit_ids)
+        scan.mount = _readonly(mount)
+        scan.pose = None if pose is None else _readonly(pose)
+        return scan
+
     def __len__(self) -> int:
         return int(self.ranges.shape[0])
 

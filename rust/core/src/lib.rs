@@ -6,5 +6,6 @@
 
 pub mod error;
 pub mod knn;
+pub mod world;
 
 pub use error::{Error, Result};

@@ -3,6 +3,7 @@
 
 mod convert;
 mod knn;
+mod world;
 
 use pyo3::prelude::*;
 
@@ -12,6 +13,8 @@ mod _core {
 
     #[pymodule_export]
     use super::knn::knn;
+    #[pymodule_export]
+    use super::world::World;
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

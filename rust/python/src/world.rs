@@ -1,0 +1,112 @@
+//! Bindings of `lidar2d_core::world`.
+
+use crate::convert::{array2, points, to_pyerr, IntoPyResult};
+use lidar2d_core::world::{Circle, ShapeSpec, World as CoreWorld};
+use lidar2d_core::Error;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+fn invalid(py: Python<'_>, msg: String) -> PyErr {
+    to_pyerr(py, Error::InvalidInput(msg))
+}
+
+/// Copies `(ids (D,), circles (..., D, 3))` rows `[x, y, radius]` into owned circles.
+fn circles(py: Python<'_>, ids: &[i64], rows: &[f64]) -> PyResult<Vec<Circle>> {
+    if ids.is_empty() {
+        return Ok(Vec::new());
+    }
+    if rows.len() % (3 * ids.len()) != 0 {
+        return Err(invalid(py, format!("dynamic circles must have {} rows per frame", ids.len())));
+    }
+    Ok(rows
+        .chunks_exact(3)
+        .enumerate()
+        .map(|(k, r)| Circle { id: ids[k % ids.len()], center: [r[0], r[1]], radius: r[2] })
+        .collect())
+}
+
+/// Static world of segments, boxes and circles, ray cast in Rust.
+#[pyclass(frozen, module = "lidar2d._core", name = "World")]
+pub struct World {
+    inner: CoreWorld,
+}
+
+#[pymethods]
+impl World {
+    /// `kinds`: 0 segment `[x0, y0, x1, y1, _]`, 1 box `[cx, cy, w, h, angle]`, 2 circle
+    /// `[cx, cy, r, _, _]`, one row of `params (N, 5)` each.
+    #[new]
+    fn new(
+        py: Python<'_>,
+        ids: PyReadonlyArray1<'_, i64>,
+        kinds: PyReadonlyArray1<'_, i64>,
+        params: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Self> {
+        let (ids, kinds) = (ids.as_slice()?.to_vec(), kinds.as_slice()?.to_vec());
+        if params.shape()[1] != 5 || ids.len() != kinds.len() || ids.len() != params.shape()[0] {
+            return Err(invalid(py, "ids, kinds and params (N, 5) must agree in length".into()));
+        }
+        let rows = params.as_array();
+        let mut specs = Vec::with_capacity(ids.len());
+        for (i, r) in rows.outer_iter().enumerate() {
+            let spec = match kinds[i] {
+                0 => ShapeSpec::Segment { a: [r[0], r[1]], b: [r[2], r[3]] },
+                1 => ShapeSpec::Box { center: [r[0], r[1]], size: [r[2], r[3]], angle: r[4] },
+                2 => ShapeSpec::Circle { center: [r[0], r[1]], radius: r[2] },
+                k => return Err(invalid(py, format!("kinds[{i}] = {k} is not 0, 1 or 2"))),
+            };
+            specs.push((ids[i], spec));
+        }
+        let inner = py.detach(|| CoreWorld::new(&specs)).py(py)?;
+        Ok(World { inner })
+    }
+
+    /// Number of static shapes.
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// One ray per origin: `(ranges (N,), ids (N,))`, `+inf` / `-1` for no hit.
+    fn raycast<'py>(
+        &self,
+        py: Python<'py>,
+        origins: PyReadonlyArray2<'py, f64>,
+        angles: PyReadonlyArray1<'py, f64>,
+        max_range: f64,
+        dyn_ids: PyReadonlyArray1<'py, i64>,
+        dyn_circles: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>)> {
+        let o = points(py, "origins", &origins)?;
+        let a = angles.as_slice()?.to_vec();
+        let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?)?;
+        let (r, i) = py.detach(|| self.inner.raycast(&o, &a, max_range, &c)).py(py)?;
+        Ok((PyArray1::from_vec(py, r), PyArray1::from_vec(py, i)))
+    }
+
+    /// Scans from `poses (F, 3)` (sensor poses, world frame) with beam `angles (B,)` (sensor
+    /// frame); `dyn_circles (F, D, 3)` move per frame. Returns `(ranges (F, B), ids (F, B))`.
+    fn scan_batch<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArray2<'py, f64>,
+        angles: PyReadonlyArray1<'py, f64>,
+        max_range: f64,
+        dyn_ids: PyReadonlyArray1<'py, i64>,
+        dyn_circles: PyReadonlyArray3<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)> {
+        if poses.shape()[1] != 3 {
+            return Err(invalid(py, format!("poses must have shape (F, 3), got {:?}", poses.shape())));
+        }
+        let f = poses.shape()[0];
+        let ds = dyn_circles.shape();
+        if ds[0] != f || ds[2] != 3 || ds[1] != dyn_ids.len() {
+            return Err(invalid(py, format!("dynamic circles must have shape ({f}, D, 3), got {ds:?}")));
+        }
+        let p: Vec<[f64; 3]> = poses.as_array().outer_iter().map(|r| [r[0], r[1], r[2]]).collect();
+        let a = angles.as_slice()?.to_vec();
+        let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?)?;
+        let (r, i) = py.detach(|| self.inner.scan_batch(&p, &a, max_range, &c)).py(py)?;
+        let b = a.len();
+        Ok((array2(py, r, f, b)?, array2(py, i, f, b)?))
+    }
+}
