@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
-from .._validate import FloatArray, as_float_array, as_points, finite
+from .._validate import FloatArray, as_float_array, as_points
 from ..errors import InvalidInputError
 
 IntArray = NDArray[np.int64]
@@ -188,6 +188,22 @@ class World:
             )
         mr = _max_range(max_range)
         return self._inner.raycast(o, a, mr, self._dyn_ids, self._dyn)
+
+    def surface_distances(self, points: Any, circles: Any = None) -> tuple[FloatArray, FloatArray]:
+        """Signed distances from points to every static shape, then to extra circles.
+
+        Args:
+            points: ``(P, 2)`` query points (m, world frame).
+            circles: optional ``(D, 3)`` extra discs ``[x, y, radius]`` (m).
+
+        Returns:
+            ``(distances (P, K + D), normals (P, K + D, 2))``: distance to each surface (m,
+            negative inside boxes and discs) and the unit normal pointing from the surface
+            towards the point (world frame). Columns follow :attr:`ids`, then ``circles``.
+        """
+        p = as_points(points, "points")
+        c = np.zeros((0, 3)) if circles is None else _rows(circles, "circles", 3)
+        return self._inner.surface_distances(p, c)
 
     def scan_batch(
         self, poses: FloatArray, angles: FloatArray, max_range: float, dyn_ids: IntArray, dyn: FloatArray

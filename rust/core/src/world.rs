@@ -171,6 +171,46 @@ impl Shape {
         }
     }
 
+    /// Signed distance from `p` to the surface (negative inside a box or disc) and the unit
+    /// normal pointing from the surface towards `p` (zero when undefined).
+    fn surface_distance(&self, p: [f64; 2]) -> (f64, [f64; 2]) {
+        let unit = |dx: f64, dy: f64| {
+            let n = dx.hypot(dy);
+            if n > 0.0 {
+                (n, [dx / n, dy / n])
+            } else {
+                (0.0, [0.0, 0.0])
+            }
+        };
+        match &self.geom {
+            Geom::Segment(s) => {
+                let (ax, ay, bx, by) = (s.a.x, s.a.y, s.b.x, s.b.y);
+                let (ux, uy) = (bx - ax, by - ay);
+                let t = (((p[0] - ax) * ux + (p[1] - ay) * uy) / (ux * ux + uy * uy)).clamp(0.0, 1.0);
+                unit(p[0] - ax - t * ux, p[1] - ay - t * uy)
+            }
+            Geom::Cuboid(c, iso) => {
+                let l = iso.inverse_transform_point(&Point2::new(p[0], p[1]));
+                let h = c.half_extents;
+                let (qx, qy) = (l.x.abs() - h.x, l.y.abs() - h.y);
+                let (d, n_local) = if qx > 0.0 || qy > 0.0 {
+                    let (ox, oy) = (qx.max(0.0) * l.x.signum(), qy.max(0.0) * l.y.signum());
+                    unit(ox, oy)
+                } else if qx > qy {
+                    (qx, [l.x.signum(), 0.0])
+                } else {
+                    (qy, [0.0, l.y.signum()])
+                };
+                let n = iso.rotation * Vector2::new(n_local[0], n_local[1]);
+                (d, [n.x, n.y])
+            }
+            Geom::Ball(b, center) => {
+                let (r, n) = unit(p[0] - center.x, p[1] - center.y);
+                (r - b.radius, n)
+            }
+        }
+    }
+
     /// Lower bound of the distance from `o` to the shape (distance to its AABB).
     fn min_distance(&self, o: [f64; 2]) -> f64 {
         let dx = (self.aabb[0] - o[0]).max(o[0] - self.aabb[2]).max(0.0);
@@ -448,6 +488,31 @@ impl World {
         }
     }
 
+    /// Signed surface distances from every point to every static shape, then every dynamic
+    /// circle: row-major `(P, K + D)` distances (m, negative inside) and unit normals pointing
+    /// away from each surface (world frame). Used by the pedestrians to avoid obstacles.
+    pub fn surface_distances(
+        &self,
+        points: &[[f64; 2]],
+        dynamic: &[Circle],
+    ) -> Result<(Vec<f64>, Vec<[f64; 2]>)> {
+        check_circles(dynamic)?;
+        if let Some(i) = points.iter().position(|&p| !finite2(p)) {
+            return Err(invalid!("points[{i}] is not finite"));
+        }
+        let dynamic: Vec<Shape> = dynamic.iter().map(Shape::dynamic).collect();
+        let k = self.shapes.len() + dynamic.len();
+        let (mut dist, mut normal) = (Vec::with_capacity(points.len() * k), Vec::with_capacity(points.len() * k));
+        for &p in points {
+            for s in self.shapes.iter().chain(&dynamic) {
+                let (d, n) = s.surface_distance(p);
+                dist.push(d);
+                normal.push(n);
+            }
+        }
+        Ok((dist, normal))
+    }
+
     /// One ray per `(origin, angle)` (world frame): `(ranges, hit ids)`, `+inf` and `-1` where
     /// nothing is hit within `max_range`.
     pub fn raycast(
@@ -721,6 +786,27 @@ mod tests {
             .unwrap();
         assert!((r[0] - 0.75).abs() < 1e-12 && (r[1] - 1.75).abs() < 1e-12);
         assert_eq!(ids, vec![7, 7]);
+    }
+
+    #[test]
+    fn surface_distances_are_signed_with_outward_normals() {
+        let w = World::new(&[
+            (0, ShapeSpec::Segment { a: [0.0, 0.0], b: [2.0, 0.0] }),
+            (1, ShapeSpec::Box { center: [5.0, 0.0], size: [2.0, 1.0], angle: PI / 2.0 }),
+        ])
+        .unwrap();
+        let c = [Circle { id: 2, center: [0.0, 5.0], radius: 1.0 }];
+        let (d, n) = w.surface_distances(&[[1.0, 1.0], [3.0, 0.0], [5.0, 0.8], [0.0, 5.5]], &c).unwrap();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        // Point above the middle of the segment.
+        assert!(close(d[0], 1.0) && close(n[0][1], 1.0));
+        // Beyond the segment's end; left of the (turned) box: its local y faces -x.
+        assert!(close(d[3], 1.0) && close(n[3][0], 1.0));
+        assert!(close(d[4], 1.5) && close(n[4][0], -1.0));
+        // Inside the box, 0.2 from its top face (local x after the turn).
+        assert!(close(d[7], -0.2) && close(n[7][1], 1.0));
+        // Inside the circle.
+        assert!(close(d[11], -0.5) && close(n[11][1], 1.0));
     }
 
     #[test]

@@ -3,7 +3,7 @@
 use crate::convert::{array2, points, to_pyerr, IntoPyResult};
 use lidar2d_core::world::{Circle, ShapeSpec, World as CoreWorld};
 use lidar2d_core::Error;
-use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 fn invalid(py: Python<'_>, msg: String) -> PyErr {
@@ -81,6 +81,25 @@ impl World {
         let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?)?;
         let (r, i) = py.detach(|| self.inner.raycast(&o, &a, max_range, &c)).py(py)?;
         Ok((PyArray1::from_vec(py, r), PyArray1::from_vec(py, i)))
+    }
+
+    /// Signed distances `(P, K + D)` from `points (P, 2)` to the static shapes then the circles
+    /// `dyn_circles (D, 3)` `[x, y, r]`, and outward unit normals `(P, K + D, 2)`.
+    fn surface_distances<'py>(
+        &self,
+        py: Python<'py>,
+        points_: PyReadonlyArray2<'py, f64>,
+        dyn_circles: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>)> {
+        let p = points(py, "points", &points_)?;
+        let rows = dyn_circles.as_slice()?;
+        let ids = vec![0_i64; rows.len() / 3];
+        let c = circles(py, &ids, rows)?;
+        let (d, n) = py.detach(|| self.inner.surface_distances(&p, &c)).py(py)?;
+        let k = if p.is_empty() { self.inner.len() + c.len() } else { d.len() / p.len() };
+        let flat: Vec<f64> = n.into_iter().flatten().collect();
+        let normals = PyArray1::from_vec(py, flat).reshape([p.len(), k, 2])?;
+        Ok((array2(py, d, p.len(), k)?, normals))
     }
 
     /// Scans from `poses (F, 3)` (sensor poses, world frame) with beam `angles (B,)` (sensor
