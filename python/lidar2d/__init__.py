@@ -10,6 +10,12 @@ from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
 from .perception.neighbors import knn
 from .scan import Scan
+from .sim.lidar import Lidar
+from .sim.pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
+from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
+from .sim.scenario import Scenario
+from .sim.simulation import Frame, ObjectState, Simulation, SimulationLog
+from .sim.world import World
 
 __all__ = [
     "__version__",
@@ -18,4 +24,20 @@ __all__ = [
     "Lidar2dError",
     "Scan",
     "knn",
+    "Behavior",
+    "Crowd",
+    "DiffDriveRobot",
+    "Frame",
+    "Lidar",
+    "ObjectState",
+    "PathFollower",
+    "Pedestrian",
+    "Pursuer",
+    "Scenario",
+    "Simulation",
+    "SimulationLog",
+    "Wander",
+    "Waypoints",
+    "WheelOdometry",
+    "World",
 ]
