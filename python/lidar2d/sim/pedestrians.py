@@ -74,21 +74,28 @@ class Behavior:
 
 
 class Pursuer(Behavior):
-    """Heads for the robot (the paper's "pedestrian pursuer") at a bounded speed, slowing to
-    a stop at ``standoff`` metres (centre to robot point C) so that it never rams the robot."""
+    """Heads for the robot (the paper's "pedestrian pursuer") at a bounded speed and, near
+    it, circles it at ``standoff`` metres (centre to robot point C) instead of ramming it.
+
+    The heading is the bearing to the robot turned by ``pi/2 - atan(e / softness)``, where
+    ``e`` is the distance minus the standoff: far away it walks straight at the robot, at the
+    standoff it walks tangentially, closer it walks away.
+    """
 
     name = "pursuer"
 
-    def __init__(self, standoff: float = 1.2, slowdown: float = 0.8, **kw: Any) -> None:
+    def __init__(self, standoff: float = 1.2, softness: float = 0.5, clockwise: bool = False, **kw: Any) -> None:
         super().__init__(**kw)
         self.standoff = finite(standoff, "standoff", positive=True)
-        self.slowdown = finite(slowdown, "slowdown", positive=True)
+        self.softness = finite(softness, "softness", positive=True)
+        self.direction = -1.0 if clockwise else 1.0
 
     def desired(self, ped: Pedestrian, robot_pose: FloatArray, dt: float) -> tuple[float, float]:
         dx, dy = robot_pose[0] - ped.x, robot_pose[1] - ped.y
-        d = math.hypot(dx, dy)
-        heading, speed = self._vary(math.atan2(dy, dx), ped.speed, dt)
-        return heading, speed * min(1.0, max(0.0, (d - self.standoff) / self.slowdown))
+        e = math.hypot(dx, dy) - self.standoff
+        bearing = math.atan2(dy, dx)
+        turn = math.pi / 2 - math.atan2(e, self.softness)
+        return self._vary(bearing - self.direction * turn, ped.speed, dt)
 
 
 class Waypoints(Behavior):
