@@ -1,0 +1,51 @@
+"""``lidar2d simulate``: run a scenario and write its log and a picture."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+from ..errors import InvalidInputError
+from .scenario import Scenario
+from .simulation import Simulation
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``simulate`` subcommand."""
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate a scenario, write log.npz and simulation.png",
+        description="Simulate a scenario (the built-in 'paper' or a TOML file) and write "
+        "DIR/log.npz (the SimulationLog) and DIR/simulation.png.",
+    )
+    p.add_argument("--scenario", default="paper", help="'paper' or a scenario TOML file (default: paper)")
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--frames", type=int, default=None, help="number of frames (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
+    p.add_argument("--force", action="store_true", help="write into a non-empty DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``lidar2d simulate``; returns the exit code."""
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError(f"--out {out} exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()) and not args.force:
+        raise InvalidInputError(f"--out {out} is not empty; pass --force to overwrite")
+    if args.frames is not None and args.frames < 1:
+        raise InvalidInputError(f"--frames must be >= 1, got {args.frames}")
+    scenario = Scenario.load(args.scenario)
+    t0 = time.perf_counter()
+    log = Simulation(scenario, seed=args.seed).run(frames=args.frames, progress=not args.quiet)
+    elapsed = time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    log.save(out / "log.npz")
+    from .plotting import plot_log
+
+    plot_log(log, out / "simulation.png")
+    print(f"simulated {len(log)} frames of '{scenario.name}' in {elapsed:.3f} s -> {out / 'log.npz'}, {out / 'simulation.png'}")
+    return 0
