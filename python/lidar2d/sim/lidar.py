@@ -116,7 +116,8 @@ class Lidar:
     def _corrupt(self, ranges: FloatArray, hit: IntArray) -> None:
         """Add range noise and dropout in place; returns pushed past ``max_range`` are lost."""
         if self.range_noise > 0:
-            ranges += self._rng.normal(0.0, self.range_noise, ranges.shape)
+            # float32 draws are twice as fast and ample for centimetre noise.
+            ranges += self.range_noise * self._rng.standard_normal(ranges.shape, dtype=np.float32)
             np.maximum(ranges, 0.0, out=ranges)
         lost = ranges > self.max_range
         if self.dropout > 0:

@@ -237,66 +237,81 @@ class Crowd:
         """``(P, 2)`` current positions (m, world frame)."""
         return np.array([[p.x, p.y] for p in self.pedestrians]).reshape(-1, 2)
 
-    def _repulsion(self, pos: FloatArray, robot_pose: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Surface distances (P, K + 1 + P) and normals to statics, the robot and each other."""
-        others = np.empty((len(pos) + 1, 3))
-        others[0, :2], others[0, 2] = robot_pose[:2], max(self.robot_radius, 1e-9)
-        others[1:, :2], others[1:, 2] = pos, self.radii
-        dist, normal = self.world._inner.surface_distances(pos, others)
-        # A pedestrian does not avoid itself.
-        k = len(self.world)
-        idx = np.arange(len(pos))
-        dist[idx, k + 1 + idx] = np.inf
-        return dist, normal
+    def _distances(self, pos: list[tuple[float, float]], robot_pose: Any) -> tuple[list[list[float]], list[list[list[float]]]]:
+        """Surface distances and outward normals from each pedestrian to the static shapes,
+        the robot and every pedestrian (itself at +inf), as nested lists."""
+        others = [[float(robot_pose[0]), float(robot_pose[1]), max(self.robot_radius, 1e-9)]]
+        others += [[x, y, p.radius] for (x, y), p in zip(pos, self.pedestrians)]
+        dist, normal = self.world._inner.surface_distances(np.array(pos, dtype=np.float64), np.array(others))
+        d, n = dist.tolist(), normal.tolist()
+        k = len(self.world) + 1
+        for i in range(len(pos)):
+            d[i][k + i] = math.inf
+        return d, n
 
     def step(self, dt: float, robot_pose: Any) -> None:
-        """Advance every pedestrian by ``dt`` (s); the robot is at ``robot_pose`` (world frame)."""
+        """Advance every pedestrian by ``dt`` (s); the robot is at ``robot_pose`` (world frame).
+
+        Plain float arithmetic: with a handful of pedestrians it is several times faster than
+        numpy on tiny arrays. The distances come from one Rust call.
+        """
         peds = self.pedestrians
         if not peds:
             return
         rp = np.asarray(robot_pose, dtype=np.float64)
-        pos = self.positions()
-        want = np.array([p.behavior.desired(p, rp, dt) for p in peds])
-        heading, speed = want[:, 0], want[:, 1]
-        dist, normal = self._repulsion(pos, rp)
-        gap = dist - self.radii[:, None]
-        # Repulsion grows as the gap closes: weight (1/gap - 1/influence), zero beyond reach.
-        g = np.maximum(gap, 1e-3)
-        w = np.where(gap < self.influence, 1.0 / g - 1.0 / self.influence, 0.0)
-        steer = np.column_stack([np.cos(heading), np.sin(heading)]) + 0.15 * (w[..., None] * normal).sum(1)
-        target = np.arctan2(steer[:, 1], steer[:, 0])
-        # Slow down when something is close ahead.
-        psi = np.array([p.psi for p in peds])
-        v = np.array([p.v for p in peds])
-        ahead = np.cos(psi)[:, None] * -normal[..., 0] + np.sin(psi)[:, None] * -normal[..., 1]
-        close = np.where(ahead > 0.5, gap, np.inf).min(1)
-        speed = speed * np.clip(close / self.influence, 0.0, 1.0)
-        max_w = np.array([p.max_turn_rate for p in peds])
-        max_a = np.array([p.max_accel for p in peds])
-        err = (target - psi + np.pi) % (2 * np.pi) - np.pi
-        omega = np.clip(3.0 * err, -max_w, max_w)
-        acc = np.clip(2.0 * (speed - v), -max_a, max_a)
-        # Unicycle (eq. 10), midpoint rule for the heading; v' = a.
-        v_new = np.maximum(v + acc * dt, 0.0)
-        v_mid = 0.5 * (v + v_new)
-        psi_mid = psi + 0.5 * omega * dt
-        pos = pos + dt * v_mid[:, None] * np.column_stack([np.cos(psi_mid), np.sin(psi_mid)])
-        psi_new = (psi + omega * dt + np.pi) % (2 * np.pi) - np.pi
-        pos = self._project(pos, rp)
+        infl = self.influence
+        dist, normal = self._distances([(p.x, p.y) for p in peds], rp)
+        new_pos = []
+        updates = []
         for i, p in enumerate(peds):
-            p.x, p.y, p.psi = float(pos[i, 0]), float(pos[i, 1]), float(psi_new[i])
-            p.a = float((v_new[i] - p.v) / dt)
-            p.v, p.omega = float(v_new[i]), float(omega[i])
+            heading, speed = p.behavior.desired(p, rp, dt)
+            sx, sy = math.cos(heading), math.sin(heading)
+            cp, sp = math.cos(p.psi), math.sin(p.psi)
+            close = math.inf
+            for d, (nx, ny) in zip(dist[i], normal[i]):
+                gap = d - p.radius
+                if gap < infl:
+                    # Repulsion grows as the gap closes: weight 1/gap - 1/influence.
+                    w = 0.15 * (1.0 / max(gap, 1e-3) - 1.0 / infl)
+                    sx += w * nx
+                    sy += w * ny
+                    # Slow down for what is close ahead.
+                    if -(cp * nx + sp * ny) > 0.5 and gap < close:
+                        close = gap
+            target = math.atan2(sy, sx)
+            speed *= min(max(close / infl, 0.0), 1.0)
+            err = (target - p.psi + math.pi) % (2 * math.pi) - math.pi
+            omega = min(max(3.0 * err, -p.max_turn_rate), p.max_turn_rate)
+            acc = min(max(2.0 * (speed - p.v), -p.max_accel), p.max_accel)
+            # Unicycle (eq. 10): midpoint rule for the heading, v' = a.
+            v_new = max(p.v + acc * dt, 0.0)
+            v_mid = 0.5 * (p.v + v_new)
+            psi_mid = p.psi + 0.5 * omega * dt
+            new_pos.append((p.x + dt * v_mid * math.cos(psi_mid), p.y + dt * v_mid * math.sin(psi_mid)))
+            updates.append(((p.psi + omega * dt + math.pi) % (2 * math.pi) - math.pi, v_new, omega))
+        new_pos = self._project(new_pos, rp)
+        for p, (x, y), (psi, v_new, omega) in zip(peds, new_pos, updates):
+            p.x, p.y, p.psi = x, y, psi
+            p.a = (v_new - p.v) / dt
+            p.v, p.omega = v_new, omega
 
-    def _project(self, pos: FloatArray, robot_pose: FloatArray) -> FloatArray:
-        """Push bodies out of anything they overlap (a few Gauss-Seidel sweeps)."""
+    def _project(self, pos: list[tuple[float, float]], robot_pose: FloatArray) -> list[tuple[float, float]]:
+        """Push bodies out of anything they overlap (up to three sweeps)."""
         for _ in range(3):
-            dist, normal = self._repulsion(pos, robot_pose)
-            pen = self.radii[:, None] + self.clearance - dist
-            pen = np.where(np.isfinite(pen) & (pen > 0), pen, 0.0)
-            if not pen.any():
+            dist, normal = self._distances(pos, robot_pose)
+            moved = False
+            out = []
+            for i, (x, y) in enumerate(pos):
+                r = self.pedestrians[i].radius + self.clearance
+                for d, (nx, ny) in zip(dist[i], normal[i]):
+                    if d < r:
+                        x += (r - d) * nx
+                        y += (r - d) * ny
+                        moved = True
+                out.append((x, y))
+            pos = out
+            if not moved:
                 break
-            pos = pos + (pen[..., None] * normal).sum(1)
         return pos
 
 

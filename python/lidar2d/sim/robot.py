@@ -19,6 +19,7 @@ constraint ``A(q) q' = 0`` (no lateral velocity at the axle). Reduced with ``q' 
 
 from __future__ import annotations
 
+import bisect
 import math
 from typing import Any, Literal
 
@@ -264,29 +265,30 @@ class PathFollower:
         self._lengths = np.hypot(seg[:, 0], seg[:, 1])
         self._cum = np.concatenate([[0.0], np.cumsum(self._lengths)])
         self.length = float(self._cum[-1])
+        self._pts = [(float(x), float(y)) for x, y in pts]
+        self._cum_list = [float(c) for c in self._cum]
         self._seg = 0
         self.progress = 0.0  # arc length (m) of C's projection on the path
 
     def _point_at(self, s: float) -> tuple[float, float]:
         s = min(max(s, 0.0), self.length)
-        i = int(np.searchsorted(self._cum, s, side="right")) - 1
-        i = min(i, len(self._lengths) - 1)
-        t = (s - self._cum[i]) / self._lengths[i] if self._lengths[i] > 0 else 0.0
-        p, q = self.waypoints[i], self.waypoints[i + 1]
-        return float(p[0] + t * (q[0] - p[0])), float(p[1] + t * (q[1] - p[1]))
+        i = min(bisect.bisect_right(self._cum_list, s) - 1, len(self._pts) - 2)
+        L = self._cum_list[i + 1] - self._cum_list[i]
+        t = (s - self._cum_list[i]) / L if L > 0 else 0.0
+        (px, py), (qx, qy) = self._pts[i], self._pts[i + 1]
+        return px + t * (qx - px), py + t * (qy - py)
 
     def _project(self, x: float, y: float) -> None:
         """Advance the progress along the current and next segments (never backwards)."""
-        n = len(self._lengths)
         best = (math.inf, self._seg, self.progress)
-        for i in range(self._seg, min(self._seg + 2, n)):
-            p, q = self.waypoints[i], self.waypoints[i + 1]
-            d = q - p
-            L2 = float(d @ d)
-            t = 0.0 if L2 == 0 else min(max(((x - p[0]) * d[0] + (y - p[1]) * d[1]) / L2, 0.0), 1.0)
-            dist = math.hypot(p[0] + t * d[0] - x, p[1] + t * d[1] - y)
+        for i in range(self._seg, min(self._seg + 2, len(self._pts) - 1)):
+            (px, py), (qx, qy) = self._pts[i], self._pts[i + 1]
+            dx, dy = qx - px, qy - py
+            L2 = dx * dx + dy * dy
+            t = 0.0 if L2 == 0 else min(max(((x - px) * dx + (y - py) * dy) / L2, 0.0), 1.0)
+            dist = math.hypot(px + t * dx - x, py + t * dy - y)
             if dist < best[0] - 1e-12:
-                best = (dist, i, float(self._cum[i] + t * self._lengths[i]))
+                best = (dist, i, self._cum_list[i] + t * math.sqrt(L2))
         self._seg, self.progress = best[1], max(self.progress, best[2])
 
     @property

@@ -461,10 +461,12 @@ impl World {
         };
         if !self.nodes.is_empty() {
             let inv = [1.0 / d[0], 1.0 / d[1]];
-            let mut stack = Vec::with_capacity(32);
-            stack.push(0_usize);
-            while let Some(n) = stack.pop() {
-                let node = &self.nodes[n];
+            // Median splits keep the depth at log2(N / LEAF_SIZE) + 1, far below 64.
+            let mut stack = [0_usize; 64];
+            let mut top = 1;
+            while top > 0 {
+                top -= 1;
+                let node = &self.nodes[stack[top]];
                 if !ray_aabb(&node.aabb, o, inv, best.0) {
                     continue;
                 }
@@ -473,8 +475,9 @@ impl World {
                         try_shape(&self.shapes[i], &mut best);
                     }
                 } else {
-                    stack.push(node.right);
-                    stack.push(node.left);
+                    stack[top] = node.right;
+                    stack[top + 1] = node.left;
+                    top += 2;
                 }
             }
         }
