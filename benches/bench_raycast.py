@@ -24,12 +24,18 @@ from lidar2d import Scenario, Simulation
 from lidar2d.sim.lidar import Lidar
 
 
+_BEST: dict[int, float] = {}
+
+
 def _median_time(fn: Callable[[], object], repeats: int) -> float:
+    """Median wall time (s); the best time is kept in ``_BEST`` (a loaded machine inflates
+    medians, the minimum is the least disturbed run)."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
+    _BEST[id(fn)] = min(times)
     return statistics.median(times)
 
 
@@ -70,7 +76,9 @@ def main() -> None:
     f, b = poses.shape[0], lidar.angles.shape[0]
     rays = f * b
 
-    t_scan = _median_time(lambda: world.scan_batch(poses, lidar.angles, 18.0, dyn_ids, dyn), 7)
+    scan_fn = lambda: world.scan_batch(poses, lidar.angles, 18.0, dyn_ids, dyn)  # noqa: E731
+    t_scan = _median_time(scan_fn, 9)
+    best_scan = _BEST[id(scan_fn)]
     origins = np.repeat(poses[:, :2], b, axis=0)
     angles = (poses[:, 2:3] + lidar.angles[None, :]).reshape(-1)
     world.set_dynamic(dyn_ids, dyn[0, :, :2], dyn[0, :, 2])
@@ -89,17 +97,21 @@ def main() -> None:
     r_ours, _ = world.scan_batch(poses[k : k + 1], lidar.angles, 18.0, dyn_ids, dyn[k : k + 1])
     agree = np.nanmax(np.abs(np.where(np.isfinite(r_ref), r_ref - r_ours[0], 0.0)))
 
-    t_sim = _median_time(lambda: Simulation(sc, seed=0).run(progress=False), 5)
+    sim_fn = lambda: Simulation(sc, seed=0).run(progress=False)  # noqa: E731
+    t_sim = _median_time(sim_fn, 7)
+    best_sim = _BEST[id(sim_fn)]
 
     scan_rate, ray_rate, shp_rate = rays / t_scan, rays / t_ray, shp_rays / t_shp
     print(f"paper scene: {len(world)} static shapes + {len(ped)} pedestrians, {f} frames x {b} beams")
-    print(f"lidar2d scan_batch   {t_scan * 1e3:8.2f} ms  {scan_rate / 1e6:7.2f} M rays/s  {1e9 / scan_rate:7.1f} ns/ray")
+    print(f"lidar2d scan_batch   {t_scan * 1e3:8.2f} ms  {scan_rate / 1e6:7.2f} M rays/s  {1e9 / scan_rate:7.1f} ns/ray"
+          f"  (best {rays / best_scan / 1e6:.2f} M rays/s)")
     print(f"lidar2d raycast      {t_ray * 1e3:8.2f} ms  {ray_rate / 1e6:7.2f} M rays/s  {1e9 / ray_rate:7.1f} ns/ray")
     print(f"shapely (IR-SIM way) {t_shp * 1e3:8.2f} ms  {shp_rate / 1e6:7.3f} M rays/s  {1e9 / shp_rate:7.0f} ns/ray"
           f"  ({len(shp_frames)} frames)")
     print(f"ratio scan_batch / shapely: {scan_rate / shp_rate:8.0f}x   raycast / shapely: {ray_rate / shp_rate:6.0f}x")
     print(f"max |range difference| vs shapely on one frame: {agree * 1e3:.3f} mm")
-    print(f"Simulation(paper).run(): {t_sim * 1e3:.1f} ms for {f} frames ({t_sim / f * 1e6:.1f} us/frame)")
+    print(f"Simulation(paper).run(): {t_sim * 1e3:.1f} ms for {f} frames ({t_sim / f * 1e6:.1f} us/frame),"
+          f" best {best_sim * 1e3:.1f} ms")
 
 
 if __name__ == "__main__":

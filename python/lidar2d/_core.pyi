@@ -5,6 +5,8 @@ float64 C-contiguous; points are ``(N, 2)`` in meters. Use the public wrappers i
 ``lidar2d``: they validate inputs and document frames and units.
 """
 
+from typing import final
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -14,3 +16,36 @@ def knn(
     points_: NDArray[np.float64], queries: NDArray[np.float64], k: int
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Exact k nearest neighbours of each query: ``(distances (Q, k), indices (Q, k))``."""
+
+@final
+class World:
+    """Static shapes ray cast with parry2d. ``kinds``: 0 segment ``[x0, y0, x1, y1, _]``,
+    1 box ``[cx, cy, w, h, angle]``, 2 circle ``[cx, cy, r, _, _]`` (rows of ``params``)."""
+
+    def __new__(
+        cls, ids: NDArray[np.int64], kinds: NDArray[np.int64], params: NDArray[np.float64]
+    ) -> World: ...
+    def __len__(self) -> int: ...
+    def raycast(
+        self,
+        origins: NDArray[np.float64],
+        angles: NDArray[np.float64],
+        max_range: float,
+        dyn_ids: NDArray[np.int64],
+        dyn_circles: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """One ray per origin (world frame): ``(ranges (N,), ids (N,))``, ``+inf`` / -1 on a miss."""
+    def surface_distances(
+        self, points_: NDArray[np.float64], dyn_circles: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Signed distances ``(P, K + D)`` to every shape then circle, outward normals ``(P, K + D, 2)``."""
+    def scan_batch(
+        self,
+        poses: NDArray[np.float64],
+        angles: NDArray[np.float64],
+        max_range: float,
+        dyn_ids: NDArray[np.int64],
+        dyn_circles: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Scans from sensor poses ``(F, 3)`` with beam angles ``(B,)`` and circles ``(F, D, 3)``:
+        ``(ranges (F, B), ids (F, B))``."""

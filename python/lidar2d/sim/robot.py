@@ -159,7 +159,7 @@ class DiffDriveRobot:
         """``q''`` (3,) of the constrained model eq. 2, with ``lambda`` from :meth:`constraint_force`."""
         lam = self.constraint_force(q, qdot, tau)
         rhs = self.B(q) @ np.asarray(tau, dtype=np.float64) - self.V(q, qdot) - self.A(q) * lam
-        return np.linalg.solve(self.M(q), rhs)
+        return np.asarray(np.linalg.solve(self.M(q), rhs), dtype=np.float64)
 
     # -- control and integration -----------------------------------------------------------
     def torques(self, command: Any, velocity: Any | None = None) -> FloatArray:

@@ -51,10 +51,15 @@ def _vec(value: Any, key: str, n: int) -> tuple[float, ...]:
     return tuple(_num(v, f"{key}[{i}]") for i, v in enumerate(value))
 
 
+def _pt(value: Any, key: str) -> Point:
+    x, y = _vec(value, key, 2)
+    return (x, y)
+
+
 def _points(value: Any, key: str, minimum: int) -> tuple[Point, ...]:
     if not isinstance(value, (list, tuple)) or len(value) < minimum:
         raise InvalidInputError(f"{key} must be a list of at least {minimum} [x, y] points")
-    return tuple(_vec(p, f"{key}[{i}]", 2) for i, p in enumerate(value))  # type: ignore[misc]
+    return tuple(_pt(p, f"{key}[{i}]") for i, p in enumerate(value))
 
 
 def _str(value: Any, key: str, choices: tuple[str, ...] | None = None) -> str:
@@ -185,41 +190,41 @@ def _world(d: Any) -> WorldSpec:
         k = f"world.walls[{i}]"
         if not isinstance(w, (list, tuple)) or len(w) != 2:
             raise InvalidInputError(f"{k} must be [[x0, y0], [x1, y1]]")
-        a, b = _vec(w[0], f"{k}[0]", 2), _vec(w[1], f"{k}[1]", 2)
-        if a == b:
+        p0, p1 = _pt(w[0], f"{k}[0]"), _pt(w[1], f"{k}[1]")
+        if p0 == p1:
             raise InvalidInputError(f"world.walls[{i}] has zero length")
-        segs.append((a, b))
+        segs.append((p0, p1))
     polys = d.get("polylines", [])
     if not isinstance(polys, list):
         raise InvalidInputError("world.polylines must be a list of point lists")
     polylines = tuple(_points(p, f"world.polylines[{i}]", 2) for i, p in enumerate(polys))
     boxes = []
-    for i, b in enumerate(_list(d.get("boxes", []), "world.boxes")):
+    for i, raw in enumerate(_list(d.get("boxes", []), "world.boxes")):
         k = f"world.boxes[{i}]"
-        b = _table(b, k, _BOX)
+        b = _table(raw, k, _BOX)
         size = b.get("size")
         if isinstance(size, (int, float)) and not isinstance(size, bool):
             size = [size, size]
         if size is None:
             raise InvalidInputError(f"{k}.size is required")
-        sz = _vec(size, f"{k}.size", 2)
+        sz = _pt(size, f"{k}.size")
         if min(sz) <= 0:
             raise InvalidInputError(f"{k}.size must be > 0, got {list(sz)}")
         boxes.append(
             BoxSpec(
-                _vec(_req(b, "center", k), f"{k}.center", 2),  # type: ignore[arg-type]
-                sz,  # type: ignore[arg-type]
+                _pt(_req(b, "center", k), f"{k}.center"),
+                sz,
                 _num(b.get("angle", 0.0), f"{k}.angle"),
                 _str(b.get("role", "obstacle"), f"{k}.role"),
             )
         )
     circles = []
-    for i, c in enumerate(_list(d.get("circles", []), "world.circles")):
+    for i, raw in enumerate(_list(d.get("circles", []), "world.circles")):
         k = f"world.circles[{i}]"
-        c = _table(c, k, _CIRCLE)
+        c = _table(raw, k, _CIRCLE)
         circles.append(
             CircleSpec(
-                _vec(_req(c, "center", k), f"{k}.center", 2),  # type: ignore[arg-type]
+                _pt(_req(c, "center", k), f"{k}.center"),
                 _num(_req(c, "radius", k), f"{k}.radius", positive=True),
                 _str(c.get("role", "obstacle"), f"{k}.role"),
             )

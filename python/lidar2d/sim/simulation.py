@@ -303,7 +303,15 @@ class Simulation:
         seeds = np.random.SeedSequence(self.seed).generate_state(3 + len(sc.pedestrians))
         rs = sc.robot
         robot = DiffDriveRobot(
-            rs.pose, rs.model, rs.mass, rs.offset, rs.inertia, rs.wheel_radius, rs.half_width, rs.gain, rs.disturbance
+            rs.pose,
+            rs.model,  # type: ignore[arg-type]  # validated by Scenario
+            rs.mass,
+            rs.offset,
+            rs.inertia,
+            rs.wheel_radius,
+            rs.half_width,
+            rs.gain,
+            rs.disturbance,
         )
         follower = PathFollower(rs.waypoints if len(rs.waypoints) > 1 else [rs.pose[:2], *rs.waypoints],
                                 rs.speed, rs.offset, rs.lookahead)
@@ -347,7 +355,7 @@ class Simulation:
         return SimulationLog(
             name=sc.name,
             dt=dt,
-            times=dt * np.arange(n),
+            times=dt * np.arange(n, dtype=np.float64),
             true_poses=poses,
             odometry_poses=odometry.integrate(poses),
             robot_velocities=vels,

@@ -13,15 +13,42 @@ fn paper_world(extra_boxes: usize) -> World {
         (1, seg([5.0, -4.0], [5.0, 4.0])),
         (2, seg([5.0, 4.0], [-5.0, 4.0])),
         (3, seg([-5.0, 4.0], [-5.0, -4.0])),
-        (4, ShapeSpec::Box { center: [3.7, -2.5], size: [1.1, 1.1], angle: 0.0 }),
-        (5, ShapeSpec::Box { center: [-3.6, 2.0], size: [0.8, 0.8], angle: 0.35 }),
-        (6, ShapeSpec::Circle { center: [0.0, 2.6], radius: 0.25 }),
+        (
+            4,
+            ShapeSpec::Box {
+                center: [3.7, -2.5],
+                size: [1.1, 1.1],
+                angle: 0.0,
+            },
+        ),
+        (
+            5,
+            ShapeSpec::Box {
+                center: [-3.6, 2.0],
+                size: [0.8, 0.8],
+                angle: 0.35,
+            },
+        ),
+        (
+            6,
+            ShapeSpec::Circle {
+                center: [0.0, 2.6],
+                radius: 0.25,
+            },
+        ),
     ];
     // Clutter: small boxes on a grid in the upper half of the room.
     for k in 0..extra_boxes {
         let (i, j) = ((k % 40) as f64, (k / 40) as f64);
         let center = [-4.5 + 0.23 * i, 0.5 + 0.2 * (j % 16.0)];
-        shapes.push((7 + k as i64, ShapeSpec::Box { center, size: [0.05, 0.05], angle: 0.1 * i }));
+        shapes.push((
+            7 + k as i64,
+            ShapeSpec::Box {
+                center,
+                size: [0.05, 0.05],
+                angle: 0.1 * i,
+            },
+        ));
     }
     World::new(&shapes).expect("valid scene")
 }
@@ -37,8 +64,16 @@ fn frames(n: usize) -> (Vec<[f64; 3]>, Vec<Circle>) {
         .flat_map(|k| {
             let t = k as f64 / n as f64;
             [
-                Circle { id: 7, center: [-1.0 + t, 0.5], radius: 0.16 },
-                Circle { id: 8, center: [2.0, 2.0 - t], radius: 0.2 },
+                Circle {
+                    id: 7,
+                    center: [-1.0 + t, 0.5],
+                    radius: 0.16,
+                },
+                Circle {
+                    id: 8,
+                    center: [2.0, 2.0 - t],
+                    radius: 0.2,
+                },
             ]
         })
         .collect();
@@ -60,9 +95,17 @@ fn bench(c: &mut Criterion) {
             .iter()
             .flat_map(|p| std::iter::repeat_n([p[0], p[1]], beams.len()))
             .collect();
-        let angles: Vec<f64> = poses.iter().flat_map(|p| beams.iter().map(move |a| a + p[2])).collect();
+        let angles: Vec<f64> = poses
+            .iter()
+            .flat_map(|p| beams.iter().map(move |a| a + p[2]))
+            .collect();
         g.bench_with_input(BenchmarkId::new("per_ray", 7 + extra), &w, |b, w| {
-            b.iter(|| black_box(w.raycast(&origins, &angles, 18.0, &dynamic[..2]).expect("ok")))
+            b.iter(|| {
+                black_box(
+                    w.raycast(&origins, &angles, 18.0, &dynamic[..2])
+                        .expect("ok"),
+                )
+            })
         });
     }
     g.finish();

@@ -108,7 +108,12 @@ impl Shape {
                 if a == b {
                     return Err(invalid!("{what}: segment has zero length"));
                 }
-                let aabb = [a[0].min(b[0]), a[1].min(b[1]), a[0].max(b[0]), a[1].max(b[1])];
+                let aabb = [
+                    a[0].min(b[0]),
+                    a[1].min(b[1]),
+                    a[0].max(b[0]),
+                    a[1].max(b[1]),
+                ];
                 let seg = Segment::new(Point2::new(a[0], a[1]), Point2::new(b[0], b[1]));
                 (Geom::Segment(seg), aabb)
             }
@@ -121,13 +126,20 @@ impl Shape {
                     return Err(invalid!("{what}: box center and angle must be finite"));
                 }
                 if !(size[0] > 0.0 && size[1] > 0.0 && finite2(size)) {
-                    return Err(invalid!("{what}: box size must be finite and > 0, got {size:?}"));
+                    return Err(invalid!(
+                        "{what}: box size must be finite and > 0, got {size:?}"
+                    ));
                 }
                 let (hx, hy) = (size[0] / 2.0, size[1] / 2.0);
                 let (c, s) = (angle.cos(), angle.sin());
                 let ex = (c * hx).abs() + (s * hy).abs();
                 let ey = (s * hx).abs() + (c * hy).abs();
-                let aabb = [center[0] - ex, center[1] - ey, center[0] + ex, center[1] + ey];
+                let aabb = [
+                    center[0] - ex,
+                    center[1] - ey,
+                    center[0] + ex,
+                    center[1] + ey,
+                ];
                 let iso = Isometry2::new(Vector2::new(center[0], center[1]), angle);
                 (Geom::Cuboid(Cuboid::new(Vector2::new(hx, hy)), iso), aabb)
             }
@@ -136,7 +148,9 @@ impl Shape {
                     return Err(invalid!("{what}: circle center must be finite"));
                 }
                 if !(radius > 0.0 && radius.is_finite()) {
-                    return Err(invalid!("{what}: circle radius must be finite and > 0, got {radius}"));
+                    return Err(invalid!(
+                        "{what}: circle radius must be finite and > 0, got {radius}"
+                    ));
                 }
                 let aabb = [
                     center[0] - radius,
@@ -144,7 +158,10 @@ impl Shape {
                     center[0] + radius,
                     center[1] + radius,
                 ];
-                (Geom::Ball(Ball::new(radius), Point2::new(center[0], center[1])), aabb)
+                (
+                    Geom::Ball(Ball::new(radius), Point2::new(center[0], center[1])),
+                    aabb,
+                )
             }
         };
         Ok(Shape { id, geom, aabb })
@@ -155,7 +172,12 @@ impl Shape {
         Shape {
             id: c.id,
             geom: Geom::Ball(Ball::new(r), Point2::new(c.center[0], c.center[1])),
-            aabb: [c.center[0] - r, c.center[1] - r, c.center[0] + r, c.center[1] + r],
+            aabb: [
+                c.center[0] - r,
+                c.center[1] - r,
+                c.center[0] + r,
+                c.center[1] + r,
+            ],
         }
     }
 
@@ -186,7 +208,8 @@ impl Shape {
             Geom::Segment(s) => {
                 let (ax, ay, bx, by) = (s.a.x, s.a.y, s.b.x, s.b.y);
                 let (ux, uy) = (bx - ax, by - ay);
-                let t = (((p[0] - ax) * ux + (p[1] - ay) * uy) / (ux * ux + uy * uy)).clamp(0.0, 1.0);
+                let t =
+                    (((p[0] - ax) * ux + (p[1] - ay) * uy) / (ux * ux + uy * uy)).clamp(0.0, 1.0);
                 unit(p[0] - ax - t * ux, p[1] - ay - t * uy)
             }
             Geom::Cuboid(c, iso) => {
@@ -256,8 +279,8 @@ impl Shape {
                 if local.x.abs() <= h.x * (1.0 + 1e-12) && local.y.abs() <= h.y * (1.0 + 1e-12) {
                     return Span::Full;
                 }
-                let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-                    .map(|(sx, sy)| {
+                let corners =
+                    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(sx, sy)| {
                         let p = iso.transform_point(&Point2::new(sx * h.x, sy * h.y));
                         [p.x, p.y]
                     });
@@ -291,7 +314,12 @@ struct BvhNode {
 }
 
 fn union(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
-    [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
+    [
+        a[0].min(b[0]),
+        a[1].min(b[1]),
+        a[2].max(b[2]),
+        a[3].max(b[3]),
+    ]
 }
 
 /// Whether the ray `o + t d` (`inv` = 1 / d) meets `aabb` for some `t` in `[0, tmax]`.
@@ -346,7 +374,10 @@ impl Beams {
                 let lo = self.rel.partition_point(|&r| r < s);
                 let hi = self.rel.partition_point(|&r| r <= s + width);
                 let wrap = if s + width >= TAU {
-                    (0, self.rel.partition_point(|&r| r <= s + width - TAU).min(lo))
+                    (
+                        0,
+                        self.rel.partition_point(|&r| r <= s + width - TAU).min(lo),
+                    )
                 } else {
                     (0, 0)
                 };
@@ -380,7 +411,9 @@ fn check_circles(circles: &[Circle]) -> Result<()> {
             return Err(invalid!("dynamic circle {i}: center must be finite"));
         }
         if !(c.radius > 0.0 && c.radius.is_finite()) {
-            return Err(invalid!("dynamic circle {i}: radius must be finite and > 0"));
+            return Err(invalid!(
+                "dynamic circle {i}: radius must be finite and > 0"
+            ));
         }
     }
     Ok(())
@@ -505,7 +538,10 @@ impl World {
         }
         let dynamic: Vec<Shape> = dynamic.iter().map(Shape::dynamic).collect();
         let k = self.shapes.len() + dynamic.len();
-        let (mut dist, mut normal) = (Vec::with_capacity(points.len() * k), Vec::with_capacity(points.len() * k));
+        let (mut dist, mut normal) = (
+            Vec::with_capacity(points.len() * k),
+            Vec::with_capacity(points.len() * k),
+        );
         for &p in points {
             for s in self.shapes.iter().chain(&dynamic) {
                 let (d, n) = s.surface_distance(p);
@@ -541,7 +577,10 @@ impl World {
             return Err(invalid!("angles[{i}] is not finite"));
         }
         let dynamic: Vec<Shape> = dynamic.iter().map(Shape::dynamic).collect();
-        let (mut ranges, mut ids) = (Vec::with_capacity(angles.len()), Vec::with_capacity(angles.len()));
+        let (mut ranges, mut ids) = (
+            Vec::with_capacity(angles.len()),
+            Vec::with_capacity(angles.len()),
+        );
         for (&o, &a) in origins.iter().zip(angles) {
             let (t, id) = self.cast_one(o, [a.cos(), a.sin()], max_range, &dynamic);
             ranges.push(t);
@@ -588,22 +627,34 @@ impl World {
         if let Some(i) = angles.iter().position(|a| !a.is_finite()) {
             return Err(invalid!("angles[{i}] is not finite"));
         }
-        let d = if f > 0 { dynamic.len() / f } else { 0 };
+        let d = dynamic.len().checked_div(f).unwrap_or(0);
         let b = angles.len();
         let mut ranges = vec![f64::INFINITY; f * b];
         let mut ids = vec![-1_i64; f * b];
         let beams = Beams::new(angles);
         let mut scratch = Vec::new();
         for (k, pose) in poses.iter().enumerate() {
-            let dyn_k: Vec<Shape> = dynamic[k * d..(k + 1) * d].iter().map(Shape::dynamic).collect();
-            let (r, i) = (&mut ranges[k * b..(k + 1) * b], &mut ids[k * b..(k + 1) * b]);
+            let dyn_k: Vec<Shape> = dynamic[k * d..(k + 1) * d]
+                .iter()
+                .map(Shape::dynamic)
+                .collect();
+            let (r, i) = (
+                &mut ranges[k * b..(k + 1) * b],
+                &mut ids[k * b..(k + 1) * b],
+            );
             match &beams {
-                Some(beams) => self.scan_sorted(*pose, beams, max_range, &dyn_k, r, i, &mut scratch),
+                Some(beams) => {
+                    self.scan_sorted(*pose, beams, max_range, &dyn_k, r, i, &mut scratch)
+                }
                 None => {
                     for (j, a) in angles.iter().enumerate() {
                         let th = pose[2] + a;
-                        (r[j], i[j]) =
-                            self.cast_one([pose[0], pose[1]], [th.cos(), th.sin()], max_range, &dyn_k);
+                        (r[j], i[j]) = self.cast_one(
+                            [pose[0], pose[1]],
+                            [th.cos(), th.sin()],
+                            max_range,
+                            &dyn_k,
+                        );
                     }
                 }
             }
@@ -679,9 +730,29 @@ mod tests {
             (1, seg([5.0, -4.0], [5.0, 4.0])),
             (2, seg([5.0, 4.0], [-5.0, 4.0])),
             (3, seg([-5.0, 4.0], [-5.0, -4.0])),
-            (4, ShapeSpec::Box { center: [2.0, 1.0], size: [0.8, 0.8], angle: 0.3 }),
-            (5, ShapeSpec::Box { center: [-2.0, -1.5], size: [1.1, 1.1], angle: 0.0 }),
-            (6, ShapeSpec::Circle { center: [0.0, 2.5], radius: 0.2 }),
+            (
+                4,
+                ShapeSpec::Box {
+                    center: [2.0, 1.0],
+                    size: [0.8, 0.8],
+                    angle: 0.3,
+                },
+            ),
+            (
+                5,
+                ShapeSpec::Box {
+                    center: [-2.0, -1.5],
+                    size: [1.1, 1.1],
+                    angle: 0.0,
+                },
+            ),
+            (
+                6,
+                ShapeSpec::Circle {
+                    center: [0.0, 2.5],
+                    radius: 0.2,
+                },
+            ),
         ])
         .unwrap()
     }
@@ -689,7 +760,9 @@ mod tests {
     fn lcg(seed: u64) -> impl FnMut() -> f64 {
         let mut s = seed;
         move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         }
     }
@@ -698,7 +771,11 @@ mod tests {
     fn brute(w: &World, o: [f64; 2], a: f64, max: f64, dynamic: &[Circle]) -> (f64, i64) {
         let mut best = (f64::INFINITY, -1);
         let d = Vector2::new(a.cos(), a.sin());
-        let all = w.shapes.iter().cloned().chain(dynamic.iter().map(Shape::dynamic));
+        let all = w
+            .shapes
+            .iter()
+            .cloned()
+            .chain(dynamic.iter().map(Shape::dynamic));
         for s in all {
             if let Some(t) = s.cast(Point2::new(o[0], o[1]), d, max) {
                 if t < best.0 {
@@ -739,8 +816,16 @@ mod tests {
         for _ in 0..30 {
             let pose = [rnd() * 8.0 - 4.0, rnd() * 6.0 - 3.0, rnd() * TAU - PI];
             let dynamic = [
-                Circle { id: 10, center: [rnd() * 8.0 - 4.0, rnd() * 6.0 - 3.0], radius: 0.18 },
-                Circle { id: 11, center: [rnd() * 8.0 - 4.0, rnd() * 6.0 - 3.0], radius: 0.2 },
+                Circle {
+                    id: 10,
+                    center: [rnd() * 8.0 - 4.0, rnd() * 6.0 - 3.0],
+                    radius: 0.18,
+                },
+                Circle {
+                    id: 11,
+                    center: [rnd() * 8.0 - 4.0, rnd() * 6.0 - 3.0],
+                    radius: 0.2,
+                },
             ];
             let (r, ids) = w.scan(pose, &angles, 18.0, &dynamic).unwrap();
             let origins = vec![[pose[0], pose[1]]; angles.len()];
@@ -771,7 +856,11 @@ mod tests {
     #[test]
     fn sensor_inside_a_circle_sees_its_boundary() {
         let w = room();
-        let c = [Circle { id: 9, center: [0.0, 0.0], radius: 0.5 }];
+        let c = [Circle {
+            id: 9,
+            center: [0.0, 0.0],
+            radius: 0.5,
+        }];
         let (r, ids) = w.scan([0.1, 0.0, 0.0], &[0.0, PI / 2.0], 18.0, &c).unwrap();
         assert!((r[0] - 0.4).abs() < 1e-12 && ids[0] == 9);
         assert!((r[1] - (0.25_f64 - 0.01).sqrt()).abs() < 1e-12 && ids[1] == 9);
@@ -781,8 +870,16 @@ mod tests {
     fn batch_moves_the_dynamic_circles_per_frame() {
         let w = room();
         let dynamic = [
-            Circle { id: 7, center: [1.0, 0.0], radius: 0.25 },
-            Circle { id: 7, center: [2.0, 0.0], radius: 0.25 },
+            Circle {
+                id: 7,
+                center: [1.0, 0.0],
+                radius: 0.25,
+            },
+            Circle {
+                id: 7,
+                center: [2.0, 0.0],
+                radius: 0.25,
+            },
         ];
         let (r, ids) = w
             .scan_batch(&[[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], &[0.0], 18.0, &dynamic)
@@ -794,12 +891,31 @@ mod tests {
     #[test]
     fn surface_distances_are_signed_with_outward_normals() {
         let w = World::new(&[
-            (0, ShapeSpec::Segment { a: [0.0, 0.0], b: [2.0, 0.0] }),
-            (1, ShapeSpec::Box { center: [5.0, 0.0], size: [2.0, 1.0], angle: PI / 2.0 }),
+            (
+                0,
+                ShapeSpec::Segment {
+                    a: [0.0, 0.0],
+                    b: [2.0, 0.0],
+                },
+            ),
+            (
+                1,
+                ShapeSpec::Box {
+                    center: [5.0, 0.0],
+                    size: [2.0, 1.0],
+                    angle: PI / 2.0,
+                },
+            ),
         ])
         .unwrap();
-        let c = [Circle { id: 2, center: [0.0, 5.0], radius: 1.0 }];
-        let (d, n) = w.surface_distances(&[[1.0, 1.0], [3.0, 0.0], [5.0, 0.8], [0.0, 5.5]], &c).unwrap();
+        let c = [Circle {
+            id: 2,
+            center: [0.0, 5.0],
+            radius: 1.0,
+        }];
+        let (d, n) = w
+            .surface_distances(&[[1.0, 1.0], [3.0, 0.0], [5.0, 0.8], [0.0, 5.5]], &c)
+            .unwrap();
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
         // Point above the middle of the segment.
         assert!(close(d[0], 1.0) && close(n[0][1], 1.0));
@@ -814,18 +930,32 @@ mod tests {
 
     #[test]
     fn rejects_bad_input() {
-        let seg = ShapeSpec::Segment { a: [0.0, 0.0], b: [0.0, 0.0] };
+        let seg = ShapeSpec::Segment {
+            a: [0.0, 0.0],
+            b: [0.0, 0.0],
+        };
         assert!(World::new(&[(0, seg)]).is_err());
-        let bad_box = ShapeSpec::Box { center: [0.0, 0.0], size: [-1.0, 1.0], angle: 0.0 };
+        let bad_box = ShapeSpec::Box {
+            center: [0.0, 0.0],
+            size: [-1.0, 1.0],
+            angle: 0.0,
+        };
         assert!(World::new(&[(0, bad_box)]).is_err());
-        let nan_circle = ShapeSpec::Circle { center: [f64::NAN, 0.0], radius: 1.0 };
+        let nan_circle = ShapeSpec::Circle {
+            center: [f64::NAN, 0.0],
+            radius: 1.0,
+        };
         assert!(World::new(&[(0, nan_circle)]).is_err());
         let w = room();
         assert!(w.raycast(&[[0.0, 0.0]], &[0.0, 1.0], 1.0, &[]).is_err());
         assert!(w.raycast(&[[0.0, 0.0]], &[0.0], 0.0, &[]).is_err());
         assert!(w.raycast(&[[0.0, 0.0]], &[f64::NAN], 1.0, &[]).is_err());
         assert!(w.scan([0.0, f64::INFINITY, 0.0], &[0.0], 1.0, &[]).is_err());
-        let c = [Circle { id: 1, center: [0.0, 0.0], radius: 0.0 }];
+        let c = [Circle {
+            id: 1,
+            center: [0.0, 0.0],
+            radius: 0.0,
+        }];
         assert!(w.scan([0.0, 0.0, 0.0], &[0.0], 1.0, &c).is_err());
     }
 }

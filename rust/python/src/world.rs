@@ -3,8 +3,14 @@
 use crate::convert::{array2, points, to_pyerr, IntoPyResult};
 use lidar2d_core::world::{Circle, ShapeSpec, World as CoreWorld};
 use lidar2d_core::Error;
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArray3, PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
+
+/// Two fresh numpy arrays.
+type Pair<'py, A, B> = PyResult<(Bound<'py, A>, Bound<'py, B>)>;
 
 fn invalid(py: Python<'_>, msg: String) -> PyErr {
     to_pyerr(py, Error::InvalidInput(msg))
@@ -16,12 +22,19 @@ fn circles(py: Python<'_>, ids: &[i64], rows: &[f64]) -> PyResult<Vec<Circle>> {
         return Ok(Vec::new());
     }
     if rows.len() % (3 * ids.len()) != 0 {
-        return Err(invalid(py, format!("dynamic circles must have {} rows per frame", ids.len())));
+        return Err(invalid(
+            py,
+            format!("dynamic circles must have {} rows per frame", ids.len()),
+        ));
     }
     Ok(rows
         .chunks_exact(3)
         .enumerate()
-        .map(|(k, r)| Circle { id: ids[k % ids.len()], center: [r[0], r[1]], radius: r[2] })
+        .map(|(k, r)| Circle {
+            id: ids[k % ids.len()],
+            center: [r[0], r[1]],
+            radius: r[2],
+        })
         .collect())
 }
 
@@ -44,15 +57,28 @@ impl World {
     ) -> PyResult<Self> {
         let (ids, kinds) = (ids.as_slice()?.to_vec(), kinds.as_slice()?.to_vec());
         if params.shape()[1] != 5 || ids.len() != kinds.len() || ids.len() != params.shape()[0] {
-            return Err(invalid(py, "ids, kinds and params (N, 5) must agree in length".into()));
+            return Err(invalid(
+                py,
+                "ids, kinds and params (N, 5) must agree in length".into(),
+            ));
         }
         let rows = params.as_array();
         let mut specs = Vec::with_capacity(ids.len());
         for (i, r) in rows.outer_iter().enumerate() {
             let spec = match kinds[i] {
-                0 => ShapeSpec::Segment { a: [r[0], r[1]], b: [r[2], r[3]] },
-                1 => ShapeSpec::Box { center: [r[0], r[1]], size: [r[2], r[3]], angle: r[4] },
-                2 => ShapeSpec::Circle { center: [r[0], r[1]], radius: r[2] },
+                0 => ShapeSpec::Segment {
+                    a: [r[0], r[1]],
+                    b: [r[2], r[3]],
+                },
+                1 => ShapeSpec::Box {
+                    center: [r[0], r[1]],
+                    size: [r[2], r[3]],
+                    angle: r[4],
+                },
+                2 => ShapeSpec::Circle {
+                    center: [r[0], r[1]],
+                    radius: r[2],
+                },
                 k => return Err(invalid(py, format!("kinds[{i}] = {k} is not 0, 1 or 2"))),
             };
             specs.push((ids[i], spec));
@@ -75,11 +101,13 @@ impl World {
         max_range: f64,
         dyn_ids: PyReadonlyArray1<'py, i64>,
         dyn_circles: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>)> {
+    ) -> Pair<'py, PyArray1<f64>, PyArray1<i64>> {
         let o = points(py, "origins", &origins)?;
         let a = angles.as_slice()?.to_vec();
         let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?)?;
-        let (r, i) = py.detach(|| self.inner.raycast(&o, &a, max_range, &c)).py(py)?;
+        let (r, i) = py
+            .detach(|| self.inner.raycast(&o, &a, max_range, &c))
+            .py(py)?;
         Ok((PyArray1::from_vec(py, r), PyArray1::from_vec(py, i)))
     }
 
@@ -90,13 +118,17 @@ impl World {
         py: Python<'py>,
         points_: PyReadonlyArray2<'py, f64>,
         dyn_circles: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray3<f64>>)> {
+    ) -> Pair<'py, PyArray2<f64>, PyArray3<f64>> {
         let p = points(py, "points", &points_)?;
         let rows = dyn_circles.as_slice()?;
         let ids = vec![0_i64; rows.len() / 3];
         let c = circles(py, &ids, rows)?;
         let (d, n) = py.detach(|| self.inner.surface_distances(&p, &c)).py(py)?;
-        let k = if p.is_empty() { self.inner.len() + c.len() } else { d.len() / p.len() };
+        let k = if p.is_empty() {
+            self.inner.len() + c.len()
+        } else {
+            d.len() / p.len()
+        };
         let flat: Vec<f64> = n.into_iter().flatten().collect();
         let normals = PyArray1::from_vec(py, flat).reshape([p.len(), k, 2])?;
         Ok((array2(py, d, p.len(), k)?, normals))
@@ -112,19 +144,31 @@ impl World {
         max_range: f64,
         dyn_ids: PyReadonlyArray1<'py, i64>,
         dyn_circles: PyReadonlyArray3<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<i64>>)> {
+    ) -> Pair<'py, PyArray2<f64>, PyArray2<i64>> {
         if poses.shape()[1] != 3 {
-            return Err(invalid(py, format!("poses must have shape (F, 3), got {:?}", poses.shape())));
+            return Err(invalid(
+                py,
+                format!("poses must have shape (F, 3), got {:?}", poses.shape()),
+            ));
         }
         let f = poses.shape()[0];
         let ds = dyn_circles.shape();
         if ds[0] != f || ds[2] != 3 || ds[1] != dyn_ids.len() {
-            return Err(invalid(py, format!("dynamic circles must have shape ({f}, D, 3), got {ds:?}")));
+            return Err(invalid(
+                py,
+                format!("dynamic circles must have shape ({f}, D, 3), got {ds:?}"),
+            ));
         }
-        let p: Vec<[f64; 3]> = poses.as_array().outer_iter().map(|r| [r[0], r[1], r[2]]).collect();
+        let p: Vec<[f64; 3]> = poses
+            .as_array()
+            .outer_iter()
+            .map(|r| [r[0], r[1], r[2]])
+            .collect();
         let a = angles.as_slice()?.to_vec();
         let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?)?;
-        let (r, i) = py.detach(|| self.inner.scan_batch(&p, &a, max_range, &c)).py(py)?;
+        let (r, i) = py
+            .detach(|| self.inner.scan_batch(&p, &a, max_range, &c))
+            .py(py)?;
         let b = a.len();
         Ok((array2(py, r, f, b)?, array2(py, i, f, b)?))
     }
