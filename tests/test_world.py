@@ -159,3 +159,9 @@ def test_bad_dynamic_circles() -> None:
         w.set_dynamic([1, 2], [[0.0, 0.0]], [0.1])
     with pytest.raises(lidar2d.InvalidInputError, match="radii must be > 0"):
         w.set_dynamic([1], [[0.0, 0.0]], [-0.1])
+    with pytest.raises(lidar2d.InvalidInputError, match="ids must be integers"):
+        w.set_dynamic([1.5], [[0.0, 0.0]], [0.1])
+    with pytest.raises(lidar2d.InvalidInputError, match="ids must be a 1-d integer array"):
+        w.set_dynamic(["a"], [[0.0, 0.0]], [0.1])
+    with pytest.raises(lidar2d.InvalidInputError, match="dynamic circles must be"):
+        w._inner.raycast(np.zeros((1, 2)), np.zeros(1), 1.0, np.array([1, 2]), np.zeros((1, 3)))

@@ -14,7 +14,7 @@ import numpy as np
 from .._validate import FloatArray, as_float_array, as_pose, finite, integer
 from ..errors import InvalidInputError
 from ..scan import IntArray, Scan, compose
-from .world import World
+from .world import World, _ids
 
 
 class Lidar:
@@ -103,7 +103,7 @@ class Lidar:
             ids = np.zeros(0, dtype=np.int64)
             dyn = np.zeros((p.shape[0], 0, 3))
         else:
-            ids = np.asarray(dynamic_ids, dtype=np.int64).reshape(-1)
+            ids = _ids(dynamic_ids, "dynamic_ids")
             dyn = as_float_array(dynamic_circles, "dynamic_circles", 3)
             if dyn.shape != (p.shape[0], ids.shape[0], 3):
                 raise InvalidInputError(

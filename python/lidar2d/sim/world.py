@@ -156,7 +156,7 @@ class World:
             centers: ``(D, 2)`` centres (m, world frame).
             radii: ``(D,)`` radii (m), > 0.
         """
-        i = np.array(ids, dtype=np.int64, copy=True).reshape(-1)
+        i = _ids(ids)
         c = as_points(centers, "centers")
         r = as_float_array(radii, "radii", 1)
         if not (len(i) == len(c) == len(r)):
@@ -221,6 +221,18 @@ class World:
             np.ascontiguousarray(dyn_ids, dtype=np.int64),
             np.ascontiguousarray(dyn, dtype=np.float64),
         )
+
+
+def _ids(value: Any, name: str = "ids") -> IntArray:
+    """A fresh ``(D,)`` int64 array; floats are accepted only when integral."""
+    arr = np.asarray(value)
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if arr.ndim != 1 or arr.dtype.kind not in "iuf":
+        raise InvalidInputError(f"{name} must be a 1-d integer array, got {arr.dtype} of shape {arr.shape}")
+    if arr.dtype.kind == "f" and not (np.isfinite(arr).all() and (arr == np.round(arr)).all()):
+        raise InvalidInputError(f"{name} must be integers, got {arr.tolist()}")
+    return arr.astype(np.int64)
 
 
 def _max_range(max_range: Any) -> float:

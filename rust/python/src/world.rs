@@ -16,16 +16,21 @@ fn invalid(py: Python<'_>, msg: String) -> PyErr {
     to_pyerr(py, Error::InvalidInput(msg))
 }
 
-/// Copies `(ids (D,), circles (..., D, 3))` rows `[x, y, radius]` into owned circles.
-fn circles(py: Python<'_>, ids: &[i64], rows: &[f64]) -> PyResult<Vec<Circle>> {
-    if ids.is_empty() {
-        return Ok(Vec::new());
-    }
-    if rows.len() % (3 * ids.len()) != 0 {
+/// Copies `frames` frames of circles `[x, y, radius]` (`frames * D` rows, frame after frame)
+/// with the ids `ids (D,)` into owned circles.
+fn circles(py: Python<'_>, ids: &[i64], rows: &[f64], frames: usize) -> PyResult<Vec<Circle>> {
+    if rows.len() != 3 * ids.len() * frames {
         return Err(invalid(
             py,
-            format!("dynamic circles must have {} rows per frame", ids.len()),
+            format!(
+                "dynamic circles must be {frames} frame(s) of {} [x, y, radius] rows, got {} values",
+                ids.len(),
+                rows.len()
+            ),
         ));
+    }
+    if ids.is_empty() {
+        return Ok(Vec::new());
     }
     Ok(rows
         .chunks_exact(3)
@@ -104,7 +109,7 @@ impl World {
     ) -> Pair<'py, PyArray1<f64>, PyArray1<i64>> {
         let o = points(py, "origins", &origins)?;
         let a = angles.as_slice()?.to_vec();
-        let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?)?;
+        let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?, 1)?;
         let (r, i) = py
             .detach(|| self.inner.raycast(&o, &a, max_range, &c))
             .py(py)?;
@@ -122,7 +127,7 @@ impl World {
         let p = points(py, "points", &points_)?;
         let rows = dyn_circles.as_slice()?;
         let ids = vec![0_i64; rows.len() / 3];
-        let c = circles(py, &ids, rows)?;
+        let c = circles(py, &ids, rows, 1)?;
         let (d, n) = py.detach(|| self.inner.surface_distances(&p, &c)).py(py)?;
         let k = if p.is_empty() {
             self.inner.len() + c.len()
@@ -165,7 +170,7 @@ impl World {
             .map(|r| [r[0], r[1], r[2]])
             .collect();
         let a = angles.as_slice()?.to_vec();
-        let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?)?;
+        let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?, f)?;
         let (r, i) = py
             .detach(|| self.inner.scan_batch(&p, &a, max_range, &c))
             .py(py)?;
