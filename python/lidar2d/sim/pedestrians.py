@@ -24,6 +24,12 @@ from ..errors import InvalidInputError
 from .world import World
 
 
+HEADING_GAIN = 3.0
+"""Heading loop of every pedestrian: ``omega = HEADING_GAIN * (desired - psi)`` (1/s), bounded."""
+SPEED_GAIN = 2.0
+"""Speed loop: ``a = SPEED_GAIN * (desired - v)`` (1/s), bounded."""
+
+
 class _Noise:
     """An Ornstein-Uhlenbeck process with unit stationary std and correlation time ``tau`` (s)."""
 
@@ -138,15 +144,14 @@ class Wander(Behavior):
         kw.setdefault("heading_variation", 0.0)
         super().__init__(**kw)
         self.turn_rate = finite(turn_rate, "turn_rate", nonnegative=True)
-        self._turn_noise = _Noise(np.random.default_rng(None if self.seed is None else self.seed + 1), self.correlation_time)
-        self._heading: float | None = None
+        turn_seed = None if self.seed is None else self.seed + 1
+        self._turn_noise = _Noise(np.random.default_rng(turn_seed), self.correlation_time)
 
     def desired(self, ped: Pedestrian, robot_pose: FloatArray, dt: float) -> tuple[float, float]:
-        if self._heading is None:
-            self._heading = ped.psi
-        # Follow the actual heading so that avoidance turns are kept, then add the turn.
-        self._heading = ped.psi + self.turn_rate * self._turn_noise.step(dt) * dt * 5
-        return self._vary(self._heading, ped.speed, dt)
+        # Aim off the current heading (so that avoidance turns are kept) by the amount that
+        # makes the heading loop turn at the sampled rate.
+        turn = self.turn_rate * self._turn_noise.step(dt)
+        return self._vary(ped.psi + turn / HEADING_GAIN, ped.speed, dt)
 
 
 class Pedestrian:
@@ -281,8 +286,8 @@ class Crowd:
             target = math.atan2(sy, sx)
             speed *= min(max(close / infl, 0.0), 1.0)
             err = (target - p.psi + math.pi) % (2 * math.pi) - math.pi
-            omega = min(max(3.0 * err, -p.max_turn_rate), p.max_turn_rate)
-            acc = min(max(2.0 * (speed - p.v), -p.max_accel), p.max_accel)
+            omega = min(max(HEADING_GAIN * err, -p.max_turn_rate), p.max_turn_rate)
+            acc = min(max(SPEED_GAIN * (speed - p.v), -p.max_accel), p.max_accel)
             # Unicycle (eq. 10): midpoint rule for the heading, v' = a.
             v_new = max(p.v + acc * dt, 0.0)
             v_mid = 0.5 * (p.v + v_new)

@@ -22,9 +22,13 @@ IntArray = NDArray[np.int64]
 _KIND_CODES = {"wall": 0, "box": 1, "circle": 2}
 
 
+def _is_empty(value: Any) -> bool:
+    return isinstance(value, (list, tuple, np.ndarray)) and len(value) == 0
+
+
 def _rows(value: Any, name: str, width: int) -> FloatArray:
-    arr = np.asarray(value) if not isinstance(value, np.ndarray) else value
-    if arr.size == 0:
+    """``value`` as a fresh ``(N, width)`` float64 array; an empty sequence gives ``(0, width)``."""
+    if _is_empty(value):
         return np.zeros((0, width))
     arr = as_float_array(value, name, 2)
     if arr.shape[1] != width:
@@ -66,8 +70,7 @@ class World:
         box_roles: Sequence[str] | None = None,
         circle_roles: Sequence[str] | None = None,
     ) -> None:
-        w = np.asarray(walls, dtype=object) if not isinstance(walls, np.ndarray) else walls
-        if w.size == 0:
+        if _is_empty(walls):
             segs = np.zeros((0, 4))
         else:
             segs = as_float_array(walls, "walls", 3)
