@@ -262,11 +262,10 @@ class PathFollower:
         self.offset = finite(offset, "offset", positive=True)
         self.lookahead = finite(lookahead, "lookahead", positive=True)
         seg = np.diff(pts, axis=0)
-        self._lengths = np.hypot(seg[:, 0], seg[:, 1])
-        self._cum = np.concatenate([[0.0], np.cumsum(self._lengths)])
-        self.length = float(self._cum[-1])
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+        self.length = float(cum[-1])
         self._pts = [(float(x), float(y)) for x, y in pts]
-        self._cum_list = [float(c) for c in self._cum]
+        self._cum_list = [float(c) for c in cum]
         self._seg = 0
         self.progress = 0.0  # arc length (m) of C's projection on the path
 
@@ -377,8 +376,6 @@ class WheelOdometry:
         x = p[0, 0] + np.concatenate([[0.0], np.cumsum(cth * dx - sth * dy)])
         y = p[0, 1] + np.concatenate([[0.0], np.cumsum(sth * dx + cth * dy)])
         return np.column_stack([x, y, wrap_angle(th)])
-
-
 
 
 __all__ = ["DiffDriveRobot", "PathFollower", "WheelOdometry"]
