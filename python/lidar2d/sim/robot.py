@@ -11,6 +11,12 @@ Frames and symbols (paper's names):
   (rad/s). Eq. 7: ``q' = S(q) v + (dx, dy, 0)``.
 * ``tau = (tau_R, tau_L)``: wheel torques (N m).
 
+The paper prints ``M[2, 2] = I_c + 2 m a^2``; with the mass centre on the axle, Lagrange's
+equations give ``I + m a^2`` (``I`` about the mass centre), which we use: it makes the
+reduced inertia ``S^T M S = diag(m, I)`` physical (a robot spinning in place about its axle
+has inertia ``I``). The paper's ``lambda`` (``-m (x_c' cos + y_c' sin) theta'``, i.e.
+``-m v omega``) is what :meth:`DiffDriveRobot.constraint_force` returns for this model.
+
 Dynamics (eq. 2): ``M(q) q'' + V(q, q') = B(q) tau - A(q)^T lambda`` with the non-holonomic
 constraint ``A(q) q' = 0`` (no lateral velocity at the axle). Reduced with ``q' = S v``
 (eq. 3-5): ``M' v' + V' v = B' tau`` where ``M' = S^T M S``, ``V' = S^T (M S' + V_m S)``,
