@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.affinity import rotate
@@ -165,3 +167,20 @@ def test_bad_dynamic_circles() -> None:
         w.set_dynamic(["a"], [[0.0, 0.0]], [0.1])
     with pytest.raises(lidar2d.InvalidInputError, match="dynamic circles must be"):
         w._inner.raycast(np.zeros((1, 2)), np.zeros(1), 1.0, np.array([1, 2]), np.zeros((1, 3)))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(-4, 4), st.floats(-3, 3), st.floats(0.1, 1.0), st.floats(0.1, 1.0), st.floats(-3, 3)),
+             min_size=1, max_size=6),
+    st.floats(-np.pi, np.pi),
+)
+def test_scan_path_matches_per_ray_path_for_random_boxes(boxes: list, heading: float) -> None:
+    walls = [[[-5, -4], [5, -4]], [[5, -4], [5, 4]], [[5, 4], [-5, 4]], [[-5, 4], [-5, -4]]]
+    w = World(walls=walls, boxes=boxes)
+    lidar_angles = -np.pi + np.arange(360) * 2 * np.pi / 360
+    pose = np.array([[0.0, 0.0, heading]])
+    ranges, ids = w.scan_batch(pose, lidar_angles, 18.0, np.zeros(0, dtype=np.int64), np.zeros((1, 0, 3)))
+    r2, i2 = w.raycast(np.zeros((360, 2)), heading + lidar_angles, 18.0)
+    np.testing.assert_allclose(ranges[0], r2, atol=1e-9)
+    np.testing.assert_array_equal(ids[0], i2)
