@@ -108,6 +108,9 @@ def test_load_rejects_other_files(tmp_path: Path) -> None:
     np.savez(p, a=np.zeros(3))
     with pytest.raises(lidar2d.InvalidInputError, match="format version"):
         SimulationLog.load(p)
+    np.savez(p, format_version=np.array(1), times=np.zeros(3))
+    with pytest.raises(lidar2d.InvalidInputError, match="missing arrays angles, dt"):
+        SimulationLog.load(p)
 
 
 def test_progress_bar_and_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:

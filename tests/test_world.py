@@ -183,4 +183,10 @@ def test_scan_path_matches_per_ray_path_for_random_boxes(boxes: list, heading: f
     ranges, ids = w.scan_batch(pose, lidar_angles, 18.0, np.zeros(0, dtype=np.int64), np.zeros((1, 0, 3)))
     r2, i2 = w.raycast(np.zeros((360, 2)), heading + lidar_angles, 18.0)
     np.testing.assert_allclose(ranges[0], r2, atol=1e-9)
-    np.testing.assert_array_equal(ids[0], i2)
+    # Ids agree, except where two boxes are hit at the same distance (coincident faces), where
+    # rounding in the beam direction may pick either; then both ids must be hit at that range.
+    for j in np.flatnonzero(ids[0] != i2):
+        for shape_id in (ids[0][j], i2[j]):
+            alone = World(walls=[walls[shape_id]]) if shape_id < 4 else World(boxes=[boxes[shape_id - 4]])
+            r_alone, _ = alone.raycast([[0.0, 0.0]], [heading + lidar_angles[j]], 18.0)
+            assert r_alone[0] == pytest.approx(r2[j], abs=1e-9)

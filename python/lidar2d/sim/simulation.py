@@ -24,6 +24,12 @@ from .scenario import PedestrianSpec, Scenario
 from .world import World
 
 _FORMAT_VERSION = 1
+_KEYS = {
+    "name", "dt", "times", "true_poses", "odometry_poses", "robot_velocities", "ranges", "hit_ids",
+    "angles", "max_range", "min_range", "mount", "object_ids", "object_kinds", "object_roles",
+    "object_sizes", "object_poses", "object_velocities", "world_walls", "world_boxes",
+    "world_circles", "world_roles",
+}
 
 
 @dataclass(frozen=True)
@@ -222,6 +228,9 @@ class SimulationLog:
             raise InvalidInputError(f"{path}: not a simulation log: {exc}") from None
         if int(d.get("format_version", -1)) != _FORMAT_VERSION:
             raise InvalidInputError(f"{path}: unsupported log format version")
+        missing = sorted(_KEYS - d.keys())
+        if missing:
+            raise InvalidInputError(f"{path}: missing arrays {', '.join(missing)}")
         nb, nc = len(d["world_boxes"]), len(d["world_circles"])
         roles = [str(r) for r in d["world_roles"]]
         nw = len(d["world_walls"])

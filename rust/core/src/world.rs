@@ -13,7 +13,8 @@
 //!   already hit something closer than the shape's nearest point.
 //!
 //! Frames: everything is in the world frame, m and rad. A ray that hits nothing within
-//! `max_range` gets range `+inf` and id `-1`.
+//! `max_range` gets range `+inf` and id `-1`; two shapes hit at exactly the same distance
+//! report the smaller id.
 
 use crate::{invalid, Result};
 use nalgebra::{Isometry2, Point2, Vector2};
@@ -486,7 +487,7 @@ impl World {
         let mut hit = false;
         let mut try_shape = |s: &Shape, best: &mut (f64, i64)| {
             if let Some(t) = s.cast(po, vd, best.0) {
-                if !hit || t < best.0 {
+                if !hit || t < best.0 || (t == best.0 && s.id < best.1) {
                     *best = (t, s.id);
                     hit = true;
                 }
@@ -708,7 +709,7 @@ impl World {
                         sh * beams.cos[j] + ch * beams.sin[j],
                     );
                     if let Some(t) = s.cast(po, dir, best.min(max_range)) {
-                        if t < best {
+                        if t < best || (t == best && s.id < ids[j]) {
                             ranges[j] = t;
                             ids[j] = s.id;
                         }
