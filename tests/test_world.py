@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 import shapely
 from shapely.geometry import LineString, Point, Polygon
@@ -169,6 +169,16 @@ def test_bad_dynamic_circles() -> None:
         w._inner.raycast(np.zeros((1, 2)), np.zeros(1), 1.0, np.array([1, 2]), np.zeros((1, 3)))
 
 
+def _outline_distance(box: tuple, x: float, y: float) -> float:
+    """Distance from (x, y) to the outline of a box (cx, cy, w, h, angle)."""
+    cx, cy, bw, bh, a = box
+    c, s = np.cos(a), np.sin(a)
+    u, v = c * (x - cx) + s * (y - cy), -s * (x - cx) + c * (y - cy)
+    du, dv = abs(u) - bw / 2, abs(v) - bh / 2
+    outside = np.hypot(max(du, 0.0), max(dv, 0.0))
+    return float(outside if outside > 0 else -max(du, dv))
+
+
 @settings(max_examples=40, deadline=None)
 @given(
     st.lists(st.tuples(st.floats(-4, 4), st.floats(-3, 3), st.floats(0.1, 1.0), st.floats(0.1, 1.0), st.floats(-3, 3)),
@@ -177,6 +187,9 @@ def test_bad_dynamic_circles() -> None:
 )
 def test_scan_path_matches_per_ray_path_for_random_boxes(boxes: list, heading: float) -> None:
     walls = [[[-5, -4], [5, -4]], [[5, -4], [5, 4]], [[5, 4], [-5, 4]], [[-5, 4], [-5, -4]]]
+    # A sensor lying on a box's outline sees grazing beams along that face, whose hit is
+    # ambiguous (0 or the far side) in any ray caster: keep the sensor off every outline.
+    assume(all(_outline_distance(b, 0.0, 0.0) > 1e-6 for b in boxes))
     w = World(walls=walls, boxes=boxes)
     lidar_angles = -np.pi + np.arange(360) * 2 * np.pi / 360
     pose = np.array([[0.0, 0.0, heading]])
