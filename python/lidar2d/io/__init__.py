@@ -1,0 +1,19 @@
+"""Readers and writers of real laser logs and trajectories; every reader returns a LaserLog."""
+
+from __future__ import annotations
+
+from .breezyslam import read_breezyslam
+from .carmen import carmen_flaser_angles, read_carmen
+from .dpslam import read_dpslam
+from .laserlog import LaserLog
+from .tum import read_tum, write_tum
+
+__all__ = [
+    "LaserLog",
+    "carmen_flaser_angles",
+    "read_breezyslam",
+    "read_carmen",
+    "read_dpslam",
+    "read_tum",
+    "write_tum",
+]
