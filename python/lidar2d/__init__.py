@@ -10,6 +10,7 @@ from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
 from .perception.neighbors import knn
 from .scan import Scan
+from . import eval, io  # noqa: E402  (subpackages: lidar2d.io.read_carmen, lidar2d.eval...)
 
 __all__ = [
     "__version__",

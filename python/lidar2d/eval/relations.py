@@ -1,0 +1,153 @@
+"""The relations metric of Kümmerle et al. 2009 ("On measuring the accuracy of SLAM algorithms").
+
+A relations file lists ground-truth relative poses ``t1 t2 x y z roll pitch yaw`` (s, m, rad),
+each the pose of the robot at ``t2`` in the frame of the robot at ``t1``. For each relation the
+estimated trajectory gives ``T(t1)^-1 T(t2)`` from the poses nearest in time; the error is the
+component-wise difference ``delta = (dx, dy, dyaw)`` of that estimate and the relation (the
+angle wrapped to [-pi, pi)), as in the benchmark's evaluator. The translational error is
+``hypot(dx, dy)`` (m), the rotational error ``|dyaw|`` (deg).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validate import FloatArray, as_float_array, wrap_angle
+from ..errors import InvalidInputError
+from ..io._text import line_error, numbered_lines
+
+
+@dataclass(frozen=True)
+class ErrorStats:
+    """Summary of one error sequence: mean, sample standard deviation (ddof=1), min, max."""
+
+    mean: float
+    std: float
+    min: float
+    max: float
+
+    @classmethod
+    def of(cls, values: np.ndarray) -> ErrorStats:
+        """Summarize ``values`` (std is NaN for fewer than two values)."""
+        std = float(np.std(values, ddof=1)) if values.size > 1 else float("nan")
+        return cls(float(values.mean()), std, float(values.min()), float(values.max()))
+
+
+@dataclass(frozen=True)
+class RelationsError:
+    """The relations metric of a trajectory.
+
+    Attributes:
+        n: number of relations scored.
+        translation: translational error (m).
+        rotation: rotational error (deg).
+        translation_sq: squared translational error (m²).
+        rotation_sq: squared rotational error (deg²).
+        translational_errors, rotational_errors: ``(n,)`` per-relation errors (m, deg),
+            in the order of the relations file.
+        max_time_offset: the largest gap (s) between a relation stamp and the trajectory
+            time used for it.
+    """
+
+    n: int
+    translation: ErrorStats
+    rotation: ErrorStats
+    translation_sq: ErrorStats
+    rotation_sq: ErrorStats
+    translational_errors: FloatArray
+    rotational_errors: FloatArray
+    max_time_offset: float
+
+    def summary(self) -> str:
+        """One line per error: ``mean +- std [min, max]`` with units."""
+        rows = [
+            ("translational (m)", self.translation),
+            ("rotational (deg)", self.rotation),
+            ("translational^2 (m^2)", self.translation_sq),
+            ("rotational^2 (deg^2)", self.rotation_sq),
+        ]
+        lines = [f"relations: {self.n}, max time offset {self.max_time_offset:.6f} s"]
+        for name, s in rows:
+            lines.append(f"{name:<22} {s.mean:.6f} +- {s.std:.6f}  [min {s.min:.6f}, max {s.max:.6f}]")
+        return "\n".join(lines)
+
+
+def read_relations(path: str | os.PathLike[str]) -> FloatArray:
+    """Read a relations file: ``(M, 5)`` rows ``t1 t2 x y yaw`` (s, s, m, m, rad).
+
+    Lines starting with ``#`` are skipped; a line without 8 numeric fields raises naming it.
+    """
+    rows = []
+    for lineno, tok in numbered_lines(path):
+        try:
+            if len(tok) != 8:
+                raise ValueError(f"needs 8 fields (t1 t2 x y z roll pitch yaw), got {len(tok)}")
+            v = np.array(tok, dtype=np.float64)
+        except ValueError as exc:
+            raise line_error(path, lineno, str(exc)) from None
+        rows.append(v[[0, 1, 2, 3, 7]])
+    if not rows:
+        raise InvalidInputError(f"{Path(path).name}: no relations")
+    return np.stack(rows)
+
+
+def relative_poses(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """``(N, 3)`` relative poses ``first^-1 · second`` of ``(N, 3)`` poses (in the first's frame)."""
+    c, s = np.cos(first[:, 2]), np.sin(first[:, 2])
+    dx, dy = second[:, 0] - first[:, 0], second[:, 1] - first[:, 1]
+    return np.column_stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(second[:, 2] - first[:, 2])])
+
+
+def _nearest(times: np.ndarray, stamps: np.ndarray) -> np.ndarray:
+    k = np.searchsorted(times, stamps).clip(1, len(times) - 1)
+    left_closer = np.abs(stamps - times[k - 1]) <= np.abs(times[k] - stamps)
+    return np.where(left_closer, k - 1, k)
+
+
+def relations_error(times: Any, poses: Any, relations: Any) -> RelationsError:
+    """Score a trajectory with the Kümmerle et al. 2009 relations metric.
+
+    Args:
+        times: ``(N,)`` s, increasing: the time of each pose, on the clock of the relations
+            (for CARMEN logs the ``ipc_timestamp``, i.e. :attr:`LaserLog.times`).
+        poses: ``(N, 3)`` estimated robot poses ``(x, y, theta)`` (any fixed world frame).
+        relations: a relations file path, or an ``(M, 5)`` array ``t1 t2 x y yaw``.
+
+    Each relation stamp takes the pose nearest in time. Returns a :class:`RelationsError`
+    with mean and sample std of translational (m) and rotational (deg) errors and of their
+    squares, plus N, min and max.
+    """
+    t = as_float_array(times, "times", 1)
+    p = as_float_array(poses, "poses", 2)
+    if p.shape != (t.shape[0], 3):
+        raise InvalidInputError(f"poses must have shape ({t.shape[0]}, 3), got {p.shape}")
+    if t.shape[0] < 2:
+        raise InvalidInputError("times needs at least two poses")
+    if np.any(np.diff(t) < 0):
+        raise InvalidInputError("times must be non-decreasing")
+    if isinstance(relations, (str, os.PathLike)):
+        rel = read_relations(relations)
+    else:
+        rel = as_float_array(relations, "relations", 2)
+        if rel.shape[1] != 5 or rel.shape[0] == 0:
+            raise InvalidInputError(f"relations must have shape (M, 5), got {rel.shape}")
+    i1, i2 = _nearest(t, rel[:, 0]), _nearest(t, rel[:, 1])
+    offset = max(np.abs(t[i1] - rel[:, 0]).max(), np.abs(t[i2] - rel[:, 1]).max())
+    delta = relative_poses(p[i1], p[i2]) - rel[:, 2:5]
+    trans = np.hypot(delta[:, 0], delta[:, 1])
+    rot = np.rad2deg(np.abs(wrap_angle(delta[:, 2])))
+    return RelationsError(
+        n=int(rel.shape[0]),
+        translation=ErrorStats.of(trans),
+        rotation=ErrorStats.of(rot),
+        translation_sq=ErrorStats.of(trans**2),
+        rotation_sq=ErrorStats.of(rot**2),
+        translational_errors=trans,
+        rotational_errors=rot,
+        max_time_offset=float(offset),
+    )
