@@ -1,0 +1,843 @@
+//! SE(2) pose graph: nodes are robot poses `(x, y, theta)` in the world frame, edges are
+//! measured relative poses `z_ij ≈ X_i^-1 X_j` with a 3x3 information matrix.
+//!
+//! Optimisation is Levenberg-Marquardt on the sum of (robustified) squared Mahalanobis
+//! errors. The edge error is the g2o one, `e = (R_z^T (R_i^T (t_j - t_i) - t_z),
+//! wrap(theta_j - theta_i - theta_z))`, with analytic Jacobians. The normal equations are
+//! solved by a sparse LDL^T factorisation (the up-looking algorithm of Davis' LDL) after a
+//! minimum-degree ordering of the node graph; ordering and symbolic factorisation are cached
+//! until the graph's structure changes. Robust kernels are applied by iteratively reweighted
+//! least squares: each linearisation weighs an edge by `rho'(chi2)`.
+
+use crate::{invalid, Result};
+use nalgebra::{Matrix3, Vector3};
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::f64::consts::PI;
+
+const NONE: usize = usize::MAX;
+
+/// What an edge stands for; the optimiser treats both alike, callers use it to manage closures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EdgeKind {
+    /// Consecutive poses linked by odometry or scan matching.
+    Odometry,
+    /// A loop closure between poses far apart in time.
+    Loop,
+}
+
+/// Robust kernel `rho(s)` of the squared Mahalanobis error `s = e^T Omega e`; the width
+/// `delta` is in units of the Mahalanobis distance `sqrt(s)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RobustKernel {
+    /// `rho(s) = s`.
+    None,
+    /// `rho(s) = s` for `s <= delta^2`, else `2 delta sqrt(s) - delta^2`.
+    Huber(f64),
+    /// `rho(s) = delta^2 ln(1 + s / delta^2)`.
+    Cauchy(f64),
+}
+
+impl RobustKernel {
+    /// `(rho(s), rho'(s))`.
+    fn eval(self, s: f64) -> (f64, f64) {
+        match self {
+            RobustKernel::None => (s, 1.0),
+            RobustKernel::Huber(d) => {
+                if s <= d * d {
+                    (s, 1.0)
+                } else {
+                    let r = s.sqrt();
+                    (2.0 * d * r - d * d, d / r)
+                }
+            }
+            RobustKernel::Cauchy(d) => {
+                let d2 = d * d;
+                (d2 * (s / d2).ln_1p(), 1.0 / (1.0 + s / d2))
+            }
+        }
+    }
+}
+
+/// A relative-pose constraint between two nodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Edge {
+    /// First node id.
+    pub from: usize,
+    /// Second node id.
+    pub to: usize,
+    /// Measured `X_from^-1 X_to` as `(dx, dy, dtheta)` (m, m, rad), in the frame of `from`.
+    pub measurement: [f64; 3],
+    /// Symmetric positive-definite information matrix (inverse covariance), row-major.
+    pub information: [[f64; 3]; 3],
+    /// Odometry or loop closure.
+    pub kind: EdgeKind,
+}
+
+/// Settings of [`PoseGraph::optimize`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OptimizeOptions {
+    /// Upper bound on linearisations.
+    pub max_iterations: usize,
+    /// Robust kernel applied to every edge.
+    pub kernel: RobustKernel,
+    /// Stop when an accepted step lowers the cost by less than this fraction of it.
+    pub relative_tolerance: f64,
+}
+
+impl Default for OptimizeOptions {
+    fn default() -> Self {
+        Self { max_iterations: 100, kernel: RobustKernel::None, relative_tolerance: 1e-9 }
+    }
+}
+
+/// What [`PoseGraph::optimize`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OptimizeReport {
+    /// Sum over edges of `e^T Omega e` before optimising (no kernel).
+    pub initial_error: f64,
+    /// The same sum after optimising.
+    pub final_error: f64,
+    /// The robustified cost `sum rho(e^T Omega e)` before.
+    pub initial_cost: f64,
+    /// The robustified cost after.
+    pub final_cost: f64,
+    /// Linearisations performed.
+    pub iterations: usize,
+    /// Whether a stopping criterion (small relative decrease or no further decrease) was met
+    /// before `max_iterations`.
+    pub converged: bool,
+}
+
+/// Ordering, sparsity pattern and symbolic factorisation for one graph structure.
+#[derive(Debug, Clone)]
+struct Structure {
+    /// Node id -> position in the elimination order (`NONE` for fixed nodes).
+    var: Vec<usize>,
+    /// Scalar dimension `3 * variables`.
+    n: usize,
+    /// Upper triangle of the permuted normal matrix, compressed by column.
+    col_ptr: Vec<usize>,
+    row_idx: Vec<usize>,
+    /// Active edge ids and, per edge, the value slots of its blocks `ii`, `ij`, `jj`.
+    edge_ids: Vec<usize>,
+    edge_slots: Vec<[usize; 27]>,
+    /// Value slot of each diagonal entry.
+    diag_slot: Vec<usize>,
+    /// Elimination tree and column pointers of L.
+    parent: Vec<usize>,
+    l_ptr: Vec<usize>,
+}
+
+/// An SE(2) pose graph.
+#[derive(Debug, Clone, Default)]
+pub struct PoseGraph {
+    poses: Vec<[f64; 3]>,
+    fixed: Vec<bool>,
+    edges: Vec<Option<Edge>>,
+    structure: Option<Structure>,
+}
+
+fn wrap(a: f64) -> f64 {
+    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
+    if w >= PI {
+        -PI
+    } else {
+        w
+    }
+}
+
+fn finite3(v: &[f64; 3], name: &str) -> Result<()> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(invalid!("{name} must be finite, got {v:?}"))
+    }
+}
+
+/// The edge error `e` and its Jacobians with respect to the poses of `from` and `to`.
+fn linearize(xi: &[f64; 3], xj: &[f64; 3], z: &[f64; 3]) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
+    let (si, ci) = xi[2].sin_cos();
+    let (sz, cz) = z[2].sin_cos();
+    let (dx, dy) = (xj[0] - xi[0], xj[1] - xi[1]);
+    let d0 = ci * dx + si * dy;
+    let d1 = -si * dx + ci * dy;
+    let (u0, u1) = (d0 - z[0], d1 - z[1]);
+    let e = Vector3::new(cz * u0 + sz * u1, -sz * u0 + cz * u1, wrap(xj[2] - xi[2] - z[2]));
+    // R_z^T R_i^T = R(theta_i + theta_z)^T.
+    let (s, c) = (xi[2] + z[2]).sin_cos();
+    let rt = nalgebra::Matrix2::new(c, s, -s, c);
+    // d(e_t)/d(theta_i) = R_z^T (d1, -d0).
+    let g0 = cz * d1 - sz * d0;
+    let g1 = -sz * d1 - cz * d0;
+    let a = Matrix3::new(-rt[(0, 0)], -rt[(0, 1)], g0, -rt[(1, 0)], -rt[(1, 1)], g1, 0.0, 0.0, -1.0);
+    let b = Matrix3::new(rt[(0, 0)], rt[(0, 1)], 0.0, rt[(1, 0)], rt[(1, 1)], 0.0, 0.0, 0.0, 1.0);
+    (e, a, b)
+}
+
+fn chi2(e: &Vector3<f64>, info: &Matrix3<f64>) -> f64 {
+    (e.transpose() * info * e)[(0, 0)]
+}
+
+fn info_matrix(m: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::from_fn(|r, c| m[r][c])
+}
+
+/// Minimum-degree elimination order of an undirected graph given by sorted adjacency lists.
+fn minimum_degree(mut adj: Vec<Vec<usize>>) -> Vec<usize> {
+    let n = adj.len();
+    let mut done = vec![false; n];
+    let mut heap: BinaryHeap<Reverse<(usize, usize)>> =
+        (0..n).map(|v| Reverse((adj[v].len(), v))).collect();
+    let mut order = Vec::with_capacity(n);
+    let mut merged = Vec::new();
+    while let Some(Reverse((deg, v))) = heap.pop() {
+        if done[v] || deg != adj[v].len() {
+            continue;
+        }
+        done[v] = true;
+        order.push(v);
+        let nbrs = std::mem::take(&mut adj[v]);
+        for &u in &nbrs {
+            // adj[u] <- (adj[u] ∪ nbrs) \ {u, v}: eliminating v makes its neighbours a clique.
+            let old = &adj[u];
+            merged.clear();
+            let (mut p, mut q) = (0, 0);
+            while p < old.len() || q < nbrs.len() {
+                let next = match (old.get(p), nbrs.get(q)) {
+                    (Some(&a), Some(&b)) if a == b => {
+                        p += 1;
+                        q += 1;
+                        a
+                    }
+                    (Some(&a), Some(&b)) if a < b => {
+                        p += 1;
+                        a
+                    }
+                    (Some(&a), None) => {
+                        p += 1;
+                        a
+                    }
+                    (_, Some(&b)) => {
+                        q += 1;
+                        b
+                    }
+                    (None, None) => unreachable!(),
+                };
+                if next != u && next != v {
+                    merged.push(next);
+                }
+            }
+            std::mem::swap(&mut adj[u], &mut merged);
+            heap.push(Reverse((adj[u].len(), u)));
+        }
+    }
+    order
+}
+
+impl Structure {
+    fn build(g: &PoseGraph) -> Structure {
+        let nodes = g.poses.len();
+        let mut local = vec![NONE; nodes];
+        let mut nv = 0;
+        for (i, f) in g.fixed.iter().enumerate() {
+            if !f {
+                local[i] = nv;
+                nv += 1;
+            }
+        }
+        let edge_ids: Vec<usize> =
+            g.edges.iter().enumerate().filter(|(_, e)| e.is_some()).map(|(k, _)| k).collect();
+        let mut adj = vec![Vec::new(); nv];
+        for &k in &edge_ids {
+            let e = g.edges[k].as_ref().expect("active edge");
+            let (a, b) = (local[e.from], local[e.to]);
+            if a != NONE && b != NONE && a != b {
+                adj[a].push(b);
+                adj[b].push(a);
+            }
+        }
+        for l in adj.iter_mut() {
+            l.sort_unstable();
+            l.dedup();
+        }
+        let order = minimum_degree(adj);
+        let mut pos = vec![NONE; nv];
+        for (p, &v) in order.iter().enumerate() {
+            pos[v] = p;
+        }
+        let var: Vec<usize> = local.iter().map(|&l| if l == NONE { NONE } else { pos[l] }).collect();
+        let n = 3 * nv;
+
+        // Pattern of the upper triangle: (col, row) pairs, then compressed by column.
+        let mut entries: Vec<(usize, usize)> = Vec::new();
+        for a in 0..nv {
+            for q in 0..3 {
+                for p in 0..=q {
+                    entries.push((3 * a + q, 3 * a + p));
+                }
+            }
+        }
+        for &k in &edge_ids {
+            let e = g.edges[k].as_ref().expect("active edge");
+            let (a, b) = (var[e.from], var[e.to]);
+            if a != NONE && b != NONE && a != b {
+                let (lo, hi) = (a.min(b), a.max(b));
+                for q in 0..3 {
+                    for p in 0..3 {
+                        entries.push((3 * hi + q, 3 * lo + p));
+                    }
+                }
+            }
+        }
+        entries.sort_unstable();
+        entries.dedup();
+        let mut col_ptr = vec![0usize; n + 1];
+        for &(c, _) in &entries {
+            col_ptr[c + 1] += 1;
+        }
+        for c in 0..n {
+            col_ptr[c + 1] += col_ptr[c];
+        }
+        let row_idx: Vec<usize> = entries.iter().map(|&(_, r)| r).collect();
+        let slot = |r: usize, c: usize| -> usize {
+            let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
+            col_ptr[c] + rows.binary_search(&r).expect("entry in pattern")
+        };
+        let diag_slot: Vec<usize> = (0..n).map(|c| slot(c, c)).collect();
+        let mut edge_slots = Vec::with_capacity(edge_ids.len());
+        for &k in &edge_ids {
+            let e = g.edges[k].as_ref().expect("active edge");
+            let (a, b) = (var[e.from], var[e.to]);
+            let mut s = [NONE; 27];
+            for p in 0..3 {
+                for q in 0..3 {
+                    if a != NONE && p <= q {
+                        s[3 * p + q] = slot(3 * a + p, 3 * a + q);
+                    }
+                    if b != NONE && p <= q {
+                        s[18 + 3 * p + q] = slot(3 * b + p, 3 * b + q);
+                    }
+                    if a != NONE && b != NONE && a != b {
+                        let (r, c) = (3 * a + p, 3 * b + q);
+                        s[9 + 3 * p + q] = slot(r.min(c), r.max(c));
+                    }
+                }
+            }
+            edge_slots.push(s);
+        }
+
+        // Symbolic LDL^T: elimination tree and column counts of L.
+        let mut parent = vec![NONE; n];
+        let mut flag = vec![NONE; n];
+        let mut lnz = vec![0usize; n];
+        for k in 0..n {
+            flag[k] = k;
+            for &row in &row_idx[col_ptr[k]..col_ptr[k + 1]] {
+                let mut i = row;
+                while i < k && flag[i] != k {
+                    if parent[i] == NONE {
+                        parent[i] = k;
+                    }
+                    lnz[i] += 1;
+                    flag[i] = k;
+                    i = parent[i];
+                }
+            }
+        }
+        let mut l_ptr = vec![0usize; n + 1];
+        for k in 0..n {
+            l_ptr[k + 1] = l_ptr[k] + lnz[k];
+        }
+        Structure { var, n, col_ptr, row_idx, edge_ids, edge_slots, diag_slot, parent, l_ptr }
+    }
+}
+
+/// Numeric LDL^T of the upper-triangular CSC matrix `ax` with the symbolic data of `s`;
+/// returns `false` if a pivot is not positive (the matrix is not positive definite).
+struct Factor {
+    li: Vec<usize>,
+    lx: Vec<f64>,
+    d: Vec<f64>,
+    y: Vec<f64>,
+    pattern: Vec<usize>,
+    flag: Vec<usize>,
+    lnz: Vec<usize>,
+}
+
+impl Factor {
+    fn new(s: &Structure) -> Factor {
+        let nnz = s.l_ptr[s.n];
+        Factor {
+            li: vec![0; nnz],
+            lx: vec![0.0; nnz],
+            d: vec![0.0; s.n],
+            y: vec![0.0; s.n],
+            pattern: vec![0; s.n],
+            flag: vec![NONE; s.n],
+            lnz: vec![0; s.n],
+        }
+    }
+
+    fn factor(&mut self, s: &Structure, ax: &[f64]) -> bool {
+        let n = s.n;
+        for k in 0..n {
+            self.y[k] = 0.0;
+            let mut top = n;
+            self.flag[k] = k;
+            self.lnz[k] = 0;
+            for p in s.col_ptr[k]..s.col_ptr[k + 1] {
+                let mut i = s.row_idx[p];
+                self.y[i] += ax[p];
+                let mut len = 0;
+                while self.flag[i] != k {
+                    self.pattern[len] = i;
+                    len += 1;
+                    self.flag[i] = k;
+                    i = s.parent[i];
+                }
+                while len > 0 {
+                    top -= 1;
+                    len -= 1;
+                    self.pattern[top] = self.pattern[len];
+                }
+            }
+            self.d[k] = self.y[k];
+            self.y[k] = 0.0;
+            while top < n {
+                let i = self.pattern[top];
+                let yi = self.y[i];
+                self.y[i] = 0.0;
+                let end = s.l_ptr[i] + self.lnz[i];
+                for p in s.l_ptr[i]..end {
+                    self.y[self.li[p]] -= self.lx[p] * yi;
+                }
+                let l_ki = yi / self.d[i];
+                self.d[k] -= l_ki * yi;
+                self.li[end] = k;
+                self.lx[end] = l_ki;
+                self.lnz[i] += 1;
+                top += 1;
+            }
+            if !(self.d[k] > 0.0) || !self.d[k].is_finite() {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Solves `L D L^T x = rhs` in place.
+    fn solve(&self, s: &Structure, x: &mut [f64]) {
+        for j in 0..s.n {
+            let xj = x[j];
+            for p in s.l_ptr[j]..s.l_ptr[j + 1] {
+                x[self.li[p]] -= self.lx[p] * xj;
+            }
+        }
+        for j in 0..s.n {
+            x[j] /= self.d[j];
+        }
+        for j in (0..s.n).rev() {
+            let mut xj = x[j];
+            for p in s.l_ptr[j]..s.l_ptr[j + 1] {
+                xj -= self.lx[p] * x[self.li[p]];
+            }
+            x[j] = xj;
+        }
+    }
+}
+
+impl PoseGraph {
+    /// An empty graph.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.poses.len()
+    }
+
+    /// Whether the graph has no nodes.
+    pub fn is_empty(&self) -> bool {
+        self.poses.is_empty()
+    }
+
+    /// Number of edges not removed.
+    pub fn num_edges(&self) -> usize {
+        self.edges.iter().filter(|e| e.is_some()).count()
+    }
+
+    /// Adds a node at `pose` (world frame) and returns its id. Node 0 is fixed (the gauge).
+    pub fn add_node(&mut self, pose: [f64; 3]) -> Result<usize> {
+        finite3(&pose, "pose")?;
+        self.poses.push([pose[0], pose[1], wrap(pose[2])]);
+        self.fixed.push(self.poses.len() == 1);
+        self.structure = None;
+        Ok(self.poses.len() - 1)
+    }
+
+    /// Moves node `i` to `pose` (world frame).
+    pub fn set_pose(&mut self, i: usize, pose: [f64; 3]) -> Result<()> {
+        self.check_node(i, "i")?;
+        finite3(&pose, "pose")?;
+        self.poses[i] = [pose[0], pose[1], wrap(pose[2])];
+        Ok(())
+    }
+
+    /// Holds node `i` fixed during optimisation.
+    pub fn fix(&mut self, i: usize) -> Result<()> {
+        self.check_node(i, "i")?;
+        if !self.fixed[i] {
+            self.fixed[i] = true;
+            self.structure = None;
+        }
+        Ok(())
+    }
+
+    /// Whether node `i` is fixed.
+    pub fn is_fixed(&self, i: usize) -> bool {
+        self.fixed.get(i).copied().unwrap_or(false)
+    }
+
+    /// All node poses.
+    pub fn poses(&self) -> &[[f64; 3]] {
+        &self.poses
+    }
+
+    /// Edges by id; `None` for removed ones.
+    pub fn edges(&self) -> &[Option<Edge>] {
+        &self.edges
+    }
+
+    fn check_node(&self, i: usize, name: &str) -> Result<()> {
+        if i < self.poses.len() {
+            Ok(())
+        } else {
+            Err(invalid!("{name} = {i} is not a node id (the graph has {} nodes)", self.poses.len()))
+        }
+    }
+
+    /// Adds the constraint `X_from^-1 X_to ≈ measurement` with an SPD `information` matrix
+    /// and returns its edge id (ids are never reused).
+    pub fn add_edge(
+        &mut self,
+        from: usize,
+        to: usize,
+        measurement: [f64; 3],
+        information: [[f64; 3]; 3],
+        kind: EdgeKind,
+    ) -> Result<usize> {
+        self.check_node(from, "i")?;
+        self.check_node(to, "j")?;
+        if from == to {
+            return Err(invalid!("an edge needs two different nodes, got i = j = {from}"));
+        }
+        finite3(&measurement, "measurement")?;
+        let m = info_matrix(&information);
+        if !m.iter().all(|v| v.is_finite()) {
+            return Err(invalid!("information must be finite"));
+        }
+        let scale = m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        if (m - m.transpose()).iter().any(|v| v.abs() > 1e-9 * scale) {
+            return Err(invalid!("information must be symmetric"));
+        }
+        if m.cholesky().is_none() {
+            return Err(invalid!("information must be positive definite"));
+        }
+        self.edges.push(Some(Edge { from, to, measurement, information, kind }));
+        self.structure = None;
+        Ok(self.edges.len() - 1)
+    }
+
+    /// Removes edge `e`; its id stays unused.
+    pub fn remove_edge(&mut self, e: usize) -> Result<()> {
+        match self.edges.get_mut(e) {
+            Some(slot @ Some(_)) => {
+                *slot = None;
+                self.structure = None;
+                Ok(())
+            }
+            _ => Err(invalid!("edge {e} does not exist or was removed")),
+        }
+    }
+
+    /// `e^T Omega e` of every edge by id at the current poses (NaN for removed edges).
+    pub fn edge_errors(&self) -> Vec<f64> {
+        self.edges
+            .iter()
+            .map(|e| match e {
+                Some(e) => {
+                    let (r, _, _) = linearize(&self.poses[e.from], &self.poses[e.to], &e.measurement);
+                    chi2(&r, &info_matrix(&e.information))
+                }
+                None => f64::NAN,
+            })
+            .collect()
+    }
+
+    fn costs(&self, poses: &[[f64; 3]], kernel: RobustKernel) -> (f64, f64) {
+        let (mut plain, mut robust) = (0.0, 0.0);
+        for e in self.edges.iter().flatten() {
+            let (r, _, _) = linearize(&poses[e.from], &poses[e.to], &e.measurement);
+            let s = chi2(&r, &info_matrix(&e.information));
+            plain += s;
+            robust += kernel.eval(s).0;
+        }
+        (plain, robust)
+    }
+
+    /// Levenberg-Marquardt on the robustified cost; moves the non-fixed poses in place.
+    pub fn optimize(&mut self, opts: &OptimizeOptions) -> Result<OptimizeReport> {
+        match opts.kernel {
+            RobustKernel::Huber(d) | RobustKernel::Cauchy(d) if !(d > 0.0 && d.is_finite()) => {
+                return Err(invalid!("kernel_width must be > 0, got {d}"))
+            }
+            _ => {}
+        }
+        if !(opts.relative_tolerance >= 0.0) {
+            return Err(invalid!("relative_tolerance must be >= 0"));
+        }
+        let (initial_error, initial_cost) = self.costs(&self.poses, opts.kernel);
+        let mut report = OptimizeReport {
+            initial_error,
+            final_error: initial_error,
+            initial_cost,
+            final_cost: initial_cost,
+            iterations: 0,
+            converged: false,
+        };
+        if self.structure.is_none() {
+            self.structure = Some(Structure::build(self));
+        }
+        let s = self.structure.take().expect("structure built");
+        let result = self.levenberg_marquardt(&s, opts, &mut report);
+        self.structure = Some(s);
+        result.map(|_| report)
+    }
+
+    fn levenberg_marquardt(&mut self, s: &Structure, opts: &OptimizeOptions, rep: &mut OptimizeReport) -> Result<()> {
+        let n = s.n;
+        if n == 0 || s.edge_ids.is_empty() {
+            rep.converged = true;
+            return Ok(());
+        }
+        let nnz = s.col_ptr[n];
+        let mut h = vec![0.0; nnz];
+        let mut damped = vec![0.0; nnz];
+        let mut g = vec![0.0; n];
+        let mut dx = vec![0.0; n];
+        let mut factor = Factor::new(s);
+        let mut trial = self.poses.clone();
+        let mut cost = rep.initial_cost;
+        let mut lambda = -1.0;
+        let mut nu = 2.0;
+        while rep.iterations < opts.max_iterations {
+            rep.iterations += 1;
+            self.assemble(s, opts.kernel, &mut h, &mut g);
+            if lambda < 0.0 {
+                let max_diag = s.diag_slot.iter().fold(0.0f64, |a, &k| a.max(h[k]));
+                lambda = 1e-5 * max_diag.max(1e-12);
+            }
+            let mut accepted = false;
+            for _ in 0..12 {
+                damped.copy_from_slice(&h);
+                for &k in &s.diag_slot {
+                    damped[k] += lambda;
+                }
+                if !factor.factor(s, &damped) {
+                    lambda *= nu;
+                    nu *= 2.0;
+                    continue;
+                }
+                for (d, gi) in dx.iter_mut().zip(&g) {
+                    *d = -gi;
+                }
+                factor.solve(s, &mut dx);
+                for (node, p) in self.poses.iter().enumerate() {
+                    let v = s.var[node];
+                    trial[node] = if v == NONE {
+                        *p
+                    } else {
+                        [p[0] + dx[3 * v], p[1] + dx[3 * v + 1], wrap(p[2] + dx[3 * v + 2])]
+                    };
+                }
+                let (_, new_cost) = self.costs(&trial, opts.kernel);
+                let predicted: f64 = dx.iter().zip(&g).map(|(d, gi)| d * (lambda * d - gi)).sum();
+                let rho = (cost - new_cost) / predicted;
+                if new_cost.is_finite() && predicted > 0.0 && rho > 0.0 {
+                    let decrease = cost - new_cost;
+                    std::mem::swap(&mut self.poses, &mut trial);
+                    cost = new_cost;
+                    lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                    nu = 2.0;
+                    accepted = true;
+                    if decrease <= opts.relative_tolerance * cost {
+                        rep.converged = true;
+                    }
+                    break;
+                }
+                if !(predicted > 0.0) || predicted <= 1e-15 * cost.max(1e-300) {
+                    // The model predicts no decrease: the current poses are a minimum.
+                    break;
+                }
+                lambda *= nu;
+                nu *= 2.0;
+            }
+            if !accepted || rep.converged {
+                rep.converged = true;
+                break;
+            }
+        }
+        let (plain, robust) = self.costs(&self.poses, opts.kernel);
+        rep.final_error = plain;
+        rep.final_cost = robust;
+        Ok(())
+    }
+
+    /// Gauss-Newton normal equations `H` (upper triangle, values in pattern order) and
+    /// gradient `g = J^T W Omega e`, with IRLS weights `rho'(chi2)` at the current poses.
+    fn assemble(&self, s: &Structure, kernel: RobustKernel, h: &mut [f64], g: &mut [f64]) {
+        h.iter_mut().for_each(|v| *v = 0.0);
+        g.iter_mut().for_each(|v| *v = 0.0);
+        for (slots, &k) in s.edge_slots.iter().zip(&s.edge_ids) {
+            let e = self.edges[k].as_ref().expect("active edge");
+            let (r, a, b) = linearize(&self.poses[e.from], &self.poses[e.to], &e.measurement);
+            let info = info_matrix(&e.information);
+            let w = kernel.eval(chi2(&r, &info)).1;
+            let wi = info * w;
+            let at = a.transpose() * wi;
+            let bt = b.transpose() * wi;
+            let (hii, hij, hjj) = (at * a, at * b, bt * b);
+            let (gi, gj) = (at * r, bt * r);
+            for p in 0..3 {
+                for q in 0..3 {
+                    let k0 = slots[3 * p + q];
+                    if k0 != NONE {
+                        h[k0] += hii[(p, q)];
+                    }
+                    let k1 = slots[9 + 3 * p + q];
+                    if k1 != NONE {
+                        h[k1] += hij[(p, q)];
+                    }
+                    let k2 = slots[18 + 3 * p + q];
+                    if k2 != NONE {
+                        h[k2] += hjj[(p, q)];
+                    }
+                }
+            }
+            let (va, vb) = (s.var[e.from], s.var[e.to]);
+            if va != NONE {
+                for p in 0..3 {
+                    g[3 * va + p] += gi[p];
+                }
+            }
+            if vb != NONE {
+                for p in 0..3 {
+                    g[3 * vb + p] += gj[p];
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const EYE: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+    fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        let (s, c) = a[2].sin_cos();
+        [a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap(a[2] + b[2])]
+    }
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let xi = [0.3, -1.2, 0.8];
+        let xj = [2.0, 0.5, -2.9];
+        let z = [1.1, 0.4, 2.5];
+        let (e0, a, b) = linearize(&xi, &xj, &z);
+        let h = 1e-6;
+        for k in 0..3 {
+            let mut p = xi;
+            p[k] += h;
+            let (e1, _, _) = linearize(&p, &xj, &z);
+            let mut q = xj;
+            q[k] += h;
+            let (e2, _, _) = linearize(&xi, &q, &z);
+            for r in 0..3 {
+                assert!(((e1[r] - e0[r]) / h - a[(r, k)]).abs() < 1e-5, "A[{r},{k}]");
+                assert!(((e2[r] - e0[r]) / h - b[(r, k)]).abs() < 1e-5, "B[{r},{k}]");
+            }
+        }
+    }
+
+    #[test]
+    fn chain_reaches_the_measurements() {
+        let mut g = PoseGraph::new();
+        let z = [1.0, 0.2, 0.3];
+        let mut truth = [0.0; 3];
+        g.add_node(truth).unwrap();
+        for i in 1..6 {
+            truth = compose(truth, z);
+            g.add_node([i as f64, 0.0, 0.0]).unwrap();
+            g.add_edge(i - 1, i, z, EYE, EdgeKind::Odometry).unwrap();
+        }
+        let rep = g.optimize(&OptimizeOptions::default()).unwrap();
+        assert!(rep.converged && rep.final_error < 1e-18, "{rep:?}");
+        let last = g.poses()[5];
+        for k in 0..3 {
+            assert!((last[k] - truth[k]).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn two_measurements_average_by_information() {
+        // One free node seen from the fixed origin twice: the optimum is the
+        // information-weighted mean of the two measurements.
+        let mut g = PoseGraph::new();
+        g.add_node([0.0; 3]).unwrap();
+        g.add_node([5.0, 5.0, 1.0]).unwrap();
+        let w1 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let w2 = [[3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 3.0]];
+        g.add_edge(0, 1, [1.0, 0.0, 0.1], w1, EdgeKind::Odometry).unwrap();
+        g.add_edge(0, 1, [2.0, 1.0, 0.2], w2, EdgeKind::Loop).unwrap();
+        g.optimize(&OptimizeOptions::default()).unwrap();
+        let p = g.poses()[1];
+        assert!((p[2] - 0.175).abs() < 1e-9, "{p:?}");
+        // With node 0 at the origin, chi2_k = w_k (|t - t_k|^2 + (theta - theta_k)^2) since
+        // R_z^T preserves norms: the optimum is the weighted mean of the measured translations.
+        assert!((p[0] - (1.0 + 3.0 * 2.0) / 4.0).abs() < 1e-9, "{p:?}");
+        assert!((p[1] - (0.0 + 3.0 * 1.0) / 4.0).abs() < 1e-9, "{p:?}");
+    }
+
+    #[test]
+    fn minimum_degree_is_a_permutation() {
+        let adj = vec![vec![1, 2, 3], vec![0], vec![0, 3], vec![0, 2]];
+        let mut o = minimum_degree(adj);
+        assert_eq!(o[0], 1);
+        o.sort_unstable();
+        assert_eq!(o, vec![0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn bad_input_is_rejected() {
+        let mut g = PoseGraph::new();
+        assert!(g.add_node([f64::NAN, 0.0, 0.0]).is_err());
+        g.add_node([0.0; 3]).unwrap();
+        g.add_node([1.0, 0.0, 0.0]).unwrap();
+        assert!(g.add_edge(0, 2, [0.0; 3], EYE, EdgeKind::Odometry).is_err());
+        assert!(g.add_edge(1, 1, [0.0; 3], EYE, EdgeKind::Odometry).is_err());
+        let neg = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert!(g.add_edge(0, 1, [0.0; 3], neg, EdgeKind::Odometry).is_err());
+        let asym = [[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert!(g.add_edge(0, 1, [0.0; 3], asym, EdgeKind::Odometry).is_err());
+        let e = g.add_edge(0, 1, [1.0, 0.0, 0.0], EYE, EdgeKind::Odometry).unwrap();
+        g.remove_edge(e).unwrap();
+        assert!(g.remove_edge(e).is_err());
+        assert_eq!(g.num_edges(), 0);
+        let opts = OptimizeOptions { kernel: RobustKernel::Cauchy(0.0), ..Default::default() };
+        assert!(g.optimize(&opts).is_err());
+    }
+}
