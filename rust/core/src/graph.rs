@@ -672,7 +672,10 @@ impl PoseGraph {
                     lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                     nu = 2.0;
                     accepted = true;
-                    if decrease <= opts.relative_tolerance * cost {
+                    // chi2 is dimensionless, so an absolute floor is meaningful; steps below
+                    // 1e-12 (m or rad) change nothing a caller can see.
+                    let step = dx.iter().fold(0.0f64, |a, d| a.max(d.abs()));
+                    if decrease <= opts.relative_tolerance * (cost + decrease) || cost < 1e-20 || step < 1e-12 {
                         rep.converged = true;
                     }
                     break;

@@ -2,6 +2,7 @@
 //! `lidar2d-core`; the public, documented API is the Python package `lidar2d`.
 
 mod convert;
+mod graph;
 mod knn;
 
 use pyo3::prelude::*;
@@ -10,6 +11,8 @@ use pyo3::prelude::*;
 mod _core {
     use pyo3::prelude::*;
 
+    #[pymodule_export]
+    use super::graph::PyPoseGraph;
     #[pymodule_export]
     use super::knn::knn;
 

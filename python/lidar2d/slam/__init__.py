@@ -1,0 +1,1 @@
+"""SLAM: scan matching, loop closure, pose-graph optimization and occupancy grids."""
