@@ -631,6 +631,7 @@ impl PoseGraph {
         let mut trial = self.poses.clone();
         let mut cost = rep.initial_cost;
         let mut lambda = -1.0;
+        let mut lambda_min = 0.0;
         let mut nu = 2.0;
         while rep.iterations < opts.max_iterations {
             rep.iterations += 1;
@@ -638,6 +639,8 @@ impl PoseGraph {
             if lambda < 0.0 {
                 let max_diag = s.diag_slot.iter().fold(0.0f64, |a, &k| a.max(h[k]));
                 lambda = 1e-5 * max_diag.max(1e-12);
+                // Keeps every pivot positive, also for nodes no edge constrains.
+                lambda_min = 1e-14 * max_diag.max(1e-12);
             }
             let mut accepted = false;
             for _ in 0..12 {
@@ -669,7 +672,10 @@ impl PoseGraph {
                     let decrease = cost - new_cost;
                     std::mem::swap(&mut self.poses, &mut trial);
                     cost = new_cost;
-                    lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                    // Nielsen's update with a floor of 1/10 (not 1/3): long chains have soft
+                    // modes (eigenvalues far below max diag(H)) that a slowly shrinking
+                    // lambda keeps damped for many iterations.
+                    lambda = (lambda * 0.1f64.max(1.0 - (2.0 * rho - 1.0).powi(3))).max(lambda_min);
                     nu = 2.0;
                     accepted = true;
                     // chi2 is dimensionless, so an absolute floor is meaningful; steps below
@@ -813,6 +819,50 @@ mod tests {
         // R_z^T preserves norms: the optimum is the weighted mean of the measured translations.
         assert!((p[0] - (1.0 + 3.0 * 2.0) / 4.0).abs() < 1e-9, "{p:?}");
         assert!((p[1] - (0.0 + 3.0 * 1.0) / 4.0).abs() < 1e-9, "{p:?}");
+    }
+
+    #[test]
+    fn sparse_ldl_matches_a_dense_solve() {
+        // A random graph with loops; compare the sparse solve of the normal equations with a
+        // dense one built from the same assembled upper triangle.
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut g = PoseGraph::new();
+        for _ in 0..40 {
+            g.add_node([10.0 * rnd(), 10.0 * rnd(), 6.0 * rnd() - 3.0]).unwrap();
+        }
+        for i in 1..40 {
+            g.add_edge(i - 1, i, [1.0, 0.1, 0.2], EYE, EdgeKind::Odometry).unwrap();
+        }
+        for _ in 0..40 {
+            let (i, j) = ((rnd() * 40.0) as usize, (rnd() * 40.0) as usize);
+            if i != j {
+                let info = [[2.0, 0.3, 0.1], [0.3, 3.0, 0.2], [0.1, 0.2, 4.0]];
+                g.add_edge(i, j, [rnd(), rnd(), rnd()], info, EdgeKind::Loop).unwrap();
+            }
+        }
+        let s = Structure::build(&g);
+        let mut h = vec![0.0; s.col_ptr[s.n]];
+        let mut grad = vec![0.0; s.n];
+        g.assemble(&s, RobustKernel::None, &mut h, &mut grad);
+        let mut dense = nalgebra::DMatrix::<f64>::zeros(s.n, s.n);
+        for c in 0..s.n {
+            for p in s.col_ptr[c]..s.col_ptr[c + 1] {
+                dense[(s.row_idx[p], c)] = h[p];
+                dense[(c, s.row_idx[p])] = h[p];
+            }
+        }
+        let mut f = Factor::new(&s);
+        assert!(f.factor(&s, &h));
+        let mut x = grad.clone();
+        f.solve(&s, &mut x);
+        let expect = dense.lu().solve(&nalgebra::DVector::from_vec(grad)).unwrap();
+        for k in 0..s.n {
+            assert!((x[k] - expect[k]).abs() < 1e-8 * (1.0 + expect[k].abs()), "{k}: {} vs {}", x[k], expect[k]);
+        }
     }
 
     #[test]
