@@ -109,22 +109,27 @@ pub struct OptimizeReport {
     pub converged: bool,
 }
 
-/// Ordering, sparsity pattern and symbolic factorisation for one graph structure.
+/// Ordering, block sparsity pattern and symbolic factorisation for one graph structure.
+///
+/// The normal matrix is stored by 3x3 blocks (one per pair of nodes): the upper block
+/// triangle, compressed by block column, each block dense.
 #[derive(Debug, Clone)]
 struct Structure {
-    /// Node id -> position in the elimination order (`NONE` for fixed nodes).
+    /// Node id -> block position in the elimination order (`NONE` for fixed nodes).
     var: Vec<usize>,
-    /// Scalar dimension `3 * variables`.
-    n: usize,
-    /// Upper triangle of the permuted normal matrix, compressed by column.
+    /// Number of free nodes (block columns).
+    nb: usize,
+    /// Upper block triangle: block rows `row_idx[col_ptr[k]..col_ptr[k + 1]]` (sorted, the
+    /// diagonal last) of block column `k`.
     col_ptr: Vec<usize>,
     row_idx: Vec<usize>,
-    /// Active edge ids and, per edge, the value slots of its blocks `ii`, `ij`, `jj`.
+    /// Active edge ids and, per edge, the block slots of `ii`, `ij` (stored at
+    /// `(min, max)`, transposed when `var[i] > var[j]`) and `jj`.
     edge_ids: Vec<usize>,
-    edge_slots: Vec<[usize; 27]>,
-    /// Value slot of each diagonal entry.
+    edge_slots: Vec<[usize; 3]>,
+    /// Block slot of each diagonal block.
     diag_slot: Vec<usize>,
-    /// Elimination tree and column pointers of L.
+    /// Block elimination tree and block column pointers of L.
     parent: Vec<usize>,
     l_ptr: Vec<usize>,
 }
@@ -248,11 +253,15 @@ impl Structure {
         }
         let edge_ids: Vec<usize> =
             g.edges.iter().enumerate().filter(|(_, e)| e.is_some()).map(|(k, _)| k).collect();
+        let ends = |k: usize| {
+            let e = g.edges[k].as_ref().expect("active edge");
+            (e.from, e.to)
+        };
         let mut adj = vec![Vec::new(); nv];
         for &k in &edge_ids {
-            let e = g.edges[k].as_ref().expect("active edge");
-            let (a, b) = (local[e.from], local[e.to]);
-            if a != NONE && b != NONE && a != b {
+            let (i, j) = ends(k);
+            let (a, b) = (local[i], local[j]);
+            if a != NONE && b != NONE {
                 adj[a].push(b);
                 adj[b].push(a);
             }
@@ -267,71 +276,48 @@ impl Structure {
             pos[v] = p;
         }
         let var: Vec<usize> = local.iter().map(|&l| if l == NONE { NONE } else { pos[l] }).collect();
-        let n = 3 * nv;
 
-        // Pattern of the upper triangle: (col, row) pairs, then compressed by column.
-        let mut entries: Vec<(usize, usize)> = Vec::new();
-        for a in 0..nv {
-            for q in 0..3 {
-                for p in 0..=q {
-                    entries.push((3 * a + q, 3 * a + p));
-                }
-            }
-        }
+        // Block pattern of the upper triangle as (col, row) pairs, compressed by column.
+        let mut entries: Vec<(usize, usize)> = (0..nv).map(|a| (a, a)).collect();
         for &k in &edge_ids {
-            let e = g.edges[k].as_ref().expect("active edge");
-            let (a, b) = (var[e.from], var[e.to]);
-            if a != NONE && b != NONE && a != b {
-                let (lo, hi) = (a.min(b), a.max(b));
-                for q in 0..3 {
-                    for p in 0..3 {
-                        entries.push((3 * hi + q, 3 * lo + p));
-                    }
-                }
+            let (i, j) = ends(k);
+            let (a, b) = (var[i], var[j]);
+            if a != NONE && b != NONE {
+                entries.push((a.max(b), a.min(b)));
             }
         }
         entries.sort_unstable();
         entries.dedup();
-        let mut col_ptr = vec![0usize; n + 1];
+        let mut col_ptr = vec![0usize; nv + 1];
         for &(c, _) in &entries {
             col_ptr[c + 1] += 1;
         }
-        for c in 0..n {
+        for c in 0..nv {
             col_ptr[c + 1] += col_ptr[c];
         }
         let row_idx: Vec<usize> = entries.iter().map(|&(_, r)| r).collect();
         let slot = |r: usize, c: usize| -> usize {
             let rows = &row_idx[col_ptr[c]..col_ptr[c + 1]];
-            col_ptr[c] + rows.binary_search(&r).expect("entry in pattern")
+            col_ptr[c] + rows.binary_search(&r).expect("block in pattern")
         };
-        let diag_slot: Vec<usize> = (0..n).map(|c| slot(c, c)).collect();
-        let mut edge_slots = Vec::with_capacity(edge_ids.len());
-        for &k in &edge_ids {
-            let e = g.edges[k].as_ref().expect("active edge");
-            let (a, b) = (var[e.from], var[e.to]);
-            let mut s = [NONE; 27];
-            for p in 0..3 {
-                for q in 0..3 {
-                    if a != NONE && p <= q {
-                        s[3 * p + q] = slot(3 * a + p, 3 * a + q);
-                    }
-                    if b != NONE && p <= q {
-                        s[18 + 3 * p + q] = slot(3 * b + p, 3 * b + q);
-                    }
-                    if a != NONE && b != NONE && a != b {
-                        let (r, c) = (3 * a + p, 3 * b + q);
-                        s[9 + 3 * p + q] = slot(r.min(c), r.max(c));
-                    }
-                }
-            }
-            edge_slots.push(s);
-        }
+        let diag_slot: Vec<usize> = (0..nv).map(|c| slot(c, c)).collect();
+        let edge_slots = edge_ids
+            .iter()
+            .map(|&k| {
+                let (i, j) = ends(k);
+                let (a, b) = (var[i], var[j]);
+                let ii = if a != NONE { diag_slot[a] } else { NONE };
+                let jj = if b != NONE { diag_slot[b] } else { NONE };
+                let ij = if a != NONE && b != NONE { slot(a.min(b), a.max(b)) } else { NONE };
+                [ii, ij, jj]
+            })
+            .collect();
 
-        // Symbolic LDL^T: elimination tree and column counts of L.
-        let mut parent = vec![NONE; n];
-        let mut flag = vec![NONE; n];
-        let mut lnz = vec![0usize; n];
-        for k in 0..n {
+        // Symbolic LDL^T by blocks: elimination tree and column counts of L.
+        let mut parent = vec![NONE; nv];
+        let mut flag = vec![NONE; nv];
+        let mut lnz = vec![0usize; nv];
+        for k in 0..nv {
             flag[k] = k;
             for &row in &row_idx[col_ptr[k]..col_ptr[k + 1]] {
                 let mut i = row;
@@ -345,21 +331,21 @@ impl Structure {
                 }
             }
         }
-        let mut l_ptr = vec![0usize; n + 1];
-        for k in 0..n {
+        let mut l_ptr = vec![0usize; nv + 1];
+        for k in 0..nv {
             l_ptr[k + 1] = l_ptr[k] + lnz[k];
         }
-        Structure { var, n, col_ptr, row_idx, edge_ids, edge_slots, diag_slot, parent, l_ptr }
+        Structure { var, nb: nv, col_ptr, row_idx, edge_ids, edge_slots, diag_slot, parent, l_ptr }
     }
 }
 
-/// Numeric LDL^T of the upper-triangular CSC matrix `ax` with the symbolic data of `s`;
-/// returns `false` if a pivot is not positive (the matrix is not positive definite).
+/// Block LDL^T factor `A = L D L^T` (L unit lower by 3x3 blocks, D block diagonal) with the
+/// symbolic data of a [`Structure`], and its workspace.
 struct Factor {
     li: Vec<usize>,
-    lx: Vec<f64>,
-    d: Vec<f64>,
-    y: Vec<f64>,
+    lx: Vec<Matrix3<f64>>,
+    d_inv: Vec<Matrix3<f64>>,
+    y: Vec<Matrix3<f64>>,
     pattern: Vec<usize>,
     flag: Vec<usize>,
     lnz: Vec<usize>,
@@ -367,22 +353,25 @@ struct Factor {
 
 impl Factor {
     fn new(s: &Structure) -> Factor {
-        let nnz = s.l_ptr[s.n];
+        let nnz = s.l_ptr[s.nb];
         Factor {
             li: vec![0; nnz],
-            lx: vec![0.0; nnz],
-            d: vec![0.0; s.n],
-            y: vec![0.0; s.n],
-            pattern: vec![0; s.n],
-            flag: vec![NONE; s.n],
-            lnz: vec![0; s.n],
+            lx: vec![Matrix3::zeros(); nnz],
+            d_inv: vec![Matrix3::zeros(); s.nb],
+            y: vec![Matrix3::zeros(); s.nb],
+            pattern: vec![0; s.nb],
+            flag: vec![NONE; s.nb],
+            lnz: vec![0; s.nb],
         }
     }
 
-    fn factor(&mut self, s: &Structure, ax: &[f64]) -> bool {
-        let n = s.n;
+    /// Up-looking factorisation (Davis' LDL by blocks): row k of L from a sparse triangular
+    /// solve along the elimination tree. Returns `false` if a diagonal block is not positive
+    /// definite.
+    fn factor(&mut self, s: &Structure, ax: &[Matrix3<f64>]) -> bool {
+        let n = s.nb;
         for k in 0..n {
-            self.y[k] = 0.0;
+            self.y[k] = Matrix3::zeros();
             let mut top = n;
             self.flag[k] = k;
             self.lnz[k] = 0;
@@ -402,47 +391,54 @@ impl Factor {
                     self.pattern[top] = self.pattern[len];
                 }
             }
-            self.d[k] = self.y[k];
-            self.y[k] = 0.0;
+            let mut dk = self.y[k];
+            self.y[k] = Matrix3::zeros();
             while top < n {
                 let i = self.pattern[top];
                 let yi = self.y[i];
-                self.y[i] = 0.0;
+                self.y[i] = Matrix3::zeros();
                 let end = s.l_ptr[i] + self.lnz[i];
                 for p in s.l_ptr[i]..end {
-                    self.y[self.li[p]] -= self.lx[p] * yi;
+                    let r = self.li[p];
+                    self.y[r] -= self.lx[p] * yi;
                 }
-                let l_ki = yi / self.d[i];
-                self.d[k] -= l_ki * yi;
+                let l_ki = yi.transpose() * self.d_inv[i];
+                dk -= l_ki * yi;
                 self.li[end] = k;
                 self.lx[end] = l_ki;
                 self.lnz[i] += 1;
                 top += 1;
             }
-            if !(self.d[k] > 0.0) || !self.d[k].is_finite() {
-                return false;
+            let dk = (dk + dk.transpose()) * 0.5;
+            match dk.cholesky() {
+                Some(c) if dk.iter().all(|v| v.is_finite()) => self.d_inv[k] = c.inverse(),
+                _ => return false,
             }
         }
         true
     }
 
-    /// Solves `L D L^T x = rhs` in place.
+    /// Solves `L D L^T x = rhs` in place (`x` by blocks of 3).
     fn solve(&self, s: &Structure, x: &mut [f64]) {
-        for j in 0..s.n {
-            let xj = x[j];
+        let mut z: Vec<Vector3<f64>> = x.chunks_exact(3).map(Vector3::from_column_slice).collect();
+        for j in 0..s.nb {
+            let zj = z[j];
             for p in s.l_ptr[j]..s.l_ptr[j + 1] {
-                x[self.li[p]] -= self.lx[p] * xj;
+                z[self.li[p]] -= self.lx[p] * zj;
             }
         }
-        for j in 0..s.n {
-            x[j] /= self.d[j];
+        for j in 0..s.nb {
+            z[j] = self.d_inv[j] * z[j];
         }
-        for j in (0..s.n).rev() {
-            let mut xj = x[j];
+        for j in (0..s.nb).rev() {
+            let mut zj = z[j];
             for p in s.l_ptr[j]..s.l_ptr[j + 1] {
-                xj -= self.lx[p] * x[self.li[p]];
+                zj -= self.lx[p].transpose() * z[self.li[p]];
             }
-            x[j] = xj;
+            z[j] = zj;
+        }
+        for (out, v) in x.chunks_exact_mut(3).zip(&z) {
+            out.copy_from_slice(v.as_slice());
         }
     }
 }
@@ -617,14 +613,14 @@ impl PoseGraph {
     }
 
     fn levenberg_marquardt(&mut self, s: &Structure, opts: &OptimizeOptions, rep: &mut OptimizeReport) -> Result<()> {
-        let n = s.n;
+        let n = 3 * s.nb;
         if n == 0 || s.edge_ids.is_empty() {
             rep.converged = true;
             return Ok(());
         }
-        let nnz = s.col_ptr[n];
-        let mut h = vec![0.0; nnz];
-        let mut damped = vec![0.0; nnz];
+        let nnz = s.col_ptr[s.nb];
+        let mut h = vec![Matrix3::zeros(); nnz];
+        let mut damped = vec![Matrix3::zeros(); nnz];
         let mut g = vec![0.0; n];
         let mut dx = vec![0.0; n];
         let mut factor = Factor::new(s);
@@ -637,7 +633,7 @@ impl PoseGraph {
             rep.iterations += 1;
             self.assemble(s, opts.kernel, &mut h, &mut g);
             if lambda < 0.0 {
-                let max_diag = s.diag_slot.iter().fold(0.0f64, |a, &k| a.max(h[k]));
+                let max_diag = s.diag_slot.iter().fold(0.0f64, |a, &k| a.max(h[k].diagonal().max()));
                 lambda = 1e-5 * max_diag.max(1e-12);
                 // Keeps every pivot positive, also for nodes no edge constrains.
                 lambda_min = 1e-14 * max_diag.max(1e-12);
@@ -646,7 +642,9 @@ impl PoseGraph {
             for _ in 0..12 {
                 damped.copy_from_slice(&h);
                 for &k in &s.diag_slot {
-                    damped[k] += lambda;
+                    for d in 0..3 {
+                        damped[k][(d, d)] += lambda;
+                    }
                 }
                 if !factor.factor(s, &damped) {
                     lambda *= nu;
@@ -706,8 +704,8 @@ impl PoseGraph {
 
     /// Gauss-Newton normal equations `H` (upper triangle, values in pattern order) and
     /// gradient `g = J^T W Omega e`, with IRLS weights `rho'(chi2)` at the current poses.
-    fn assemble(&self, s: &Structure, kernel: RobustKernel, h: &mut [f64], g: &mut [f64]) {
-        h.iter_mut().for_each(|v| *v = 0.0);
+    fn assemble(&self, s: &Structure, kernel: RobustKernel, h: &mut [Matrix3<f64>], g: &mut [f64]) {
+        h.iter_mut().for_each(|v| *v = Matrix3::zeros());
         g.iter_mut().for_each(|v| *v = 0.0);
         for (slots, &k) in s.edge_slots.iter().zip(&s.edge_ids) {
             let e = self.edges[k].as_ref().expect("active edge");
@@ -719,23 +717,17 @@ impl PoseGraph {
             let bt = b.transpose() * wi;
             let (hii, hij, hjj) = (at * a, at * b, bt * b);
             let (gi, gj) = (at * r, bt * r);
-            for p in 0..3 {
-                for q in 0..3 {
-                    let k0 = slots[3 * p + q];
-                    if k0 != NONE {
-                        h[k0] += hii[(p, q)];
-                    }
-                    let k1 = slots[9 + 3 * p + q];
-                    if k1 != NONE {
-                        h[k1] += hij[(p, q)];
-                    }
-                    let k2 = slots[18 + 3 * p + q];
-                    if k2 != NONE {
-                        h[k2] += hjj[(p, q)];
-                    }
-                }
-            }
             let (va, vb) = (s.var[e.from], s.var[e.to]);
+            if slots[0] != NONE {
+                h[slots[0]] += hii;
+            }
+            if slots[1] != NONE {
+                // The block at (min, max): H_ij when i comes first in the order, else H_ji.
+                h[slots[1]] += if va < vb { hij } else { hij.transpose() };
+            }
+            if slots[2] != NONE {
+                h[slots[2]] += hjj;
+            }
             if va != NONE {
                 for p in 0..3 {
                     g[3 * va + p] += gi[p];
@@ -845,14 +837,18 @@ mod tests {
             }
         }
         let s = Structure::build(&g);
-        let mut h = vec![0.0; s.col_ptr[s.n]];
-        let mut grad = vec![0.0; s.n];
+        let n = 3 * s.nb;
+        let mut h = vec![Matrix3::zeros(); s.col_ptr[s.nb]];
+        let mut grad = vec![0.0; n];
         g.assemble(&s, RobustKernel::None, &mut h, &mut grad);
-        let mut dense = nalgebra::DMatrix::<f64>::zeros(s.n, s.n);
-        for c in 0..s.n {
+        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for c in 0..s.nb {
             for p in s.col_ptr[c]..s.col_ptr[c + 1] {
-                dense[(s.row_idx[p], c)] = h[p];
-                dense[(c, s.row_idx[p])] = h[p];
+                let r = s.row_idx[p];
+                for (a, b) in (0..3).flat_map(|a| (0..3).map(move |b| (a, b))) {
+                    dense[(3 * r + a, 3 * c + b)] = h[p][(a, b)];
+                    dense[(3 * c + b, 3 * r + a)] = h[p][(a, b)];
+                }
             }
         }
         let mut f = Factor::new(&s);
@@ -860,7 +856,7 @@ mod tests {
         let mut x = grad.clone();
         f.solve(&s, &mut x);
         let expect = dense.lu().solve(&nalgebra::DVector::from_vec(grad)).unwrap();
-        for k in 0..s.n {
+        for k in 0..n {
             assert!((x[k] - expect[k]).abs() < 1e-8 * (1.0 + expect[k].abs()), "{k}: {} vs {}", x[k], expect[k]);
         }
     }
