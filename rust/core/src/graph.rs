@@ -375,9 +375,10 @@ impl Factor {
             let mut top = n;
             self.flag[k] = k;
             self.lnz[k] = 0;
-            for p in s.col_ptr[k]..s.col_ptr[k + 1] {
-                let mut i = s.row_idx[p];
-                self.y[i] += ax[p];
+            let rows = s.col_ptr[k]..s.col_ptr[k + 1];
+            for (&row, block) in s.row_idx[rows.clone()].iter().zip(&ax[rows]) {
+                let mut i = row;
+                self.y[i] += block;
                 let mut len = 0;
                 while self.flag[i] != k {
                     self.pattern[len] = i;
@@ -427,8 +428,8 @@ impl Factor {
                 z[self.li[p]] -= self.lx[p] * zj;
             }
         }
-        for j in 0..s.nb {
-            z[j] = self.d_inv[j] * z[j];
+        for (zj, d) in z.iter_mut().zip(&self.d_inv) {
+            *zj = d * *zj;
         }
         for j in (0..s.nb).rev() {
             let mut zj = z[j];
@@ -591,7 +592,7 @@ impl PoseGraph {
             }
             _ => {}
         }
-        if !(opts.relative_tolerance >= 0.0) {
+        if opts.relative_tolerance.is_nan() || opts.relative_tolerance < 0.0 {
             return Err(invalid!("relative_tolerance must be >= 0"));
         }
         let (initial_error, initial_cost) = self.costs(&self.poses, opts.kernel);
@@ -684,7 +685,7 @@ impl PoseGraph {
                     }
                     break;
                 }
-                if !(predicted > 0.0) || predicted <= 1e-15 * cost.max(1e-300) {
+                if predicted.is_nan() || predicted <= 1e-15 * cost.max(1e-300) {
                     // The model predicts no decrease: the current poses are a minimum.
                     break;
                 }
@@ -843,11 +844,11 @@ mod tests {
         g.assemble(&s, RobustKernel::None, &mut h, &mut grad);
         let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
         for c in 0..s.nb {
-            for p in s.col_ptr[c]..s.col_ptr[c + 1] {
-                let r = s.row_idx[p];
+            let rows = s.col_ptr[c]..s.col_ptr[c + 1];
+            for (&r, block) in s.row_idx[rows.clone()].iter().zip(&h[rows]) {
                 for (a, b) in (0..3).flat_map(|a| (0..3).map(move |b| (a, b))) {
-                    dense[(3 * r + a, 3 * c + b)] = h[p][(a, b)];
-                    dense[(3 * c + b, 3 * r + a)] = h[p][(a, b)];
+                    dense[(3 * r + a, 3 * c + b)] = block[(a, b)];
+                    dense[(3 * c + b, 3 * r + a)] = block[(a, b)];
                 }
             }
         }
