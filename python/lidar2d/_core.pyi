@@ -5,6 +5,8 @@ float64 C-contiguous; points are ``(N, 2)`` in meters. Use the public wrappers i
 ``lidar2d``: they validate inputs and document frames and units.
 """
 
+from typing import final
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -15,6 +17,7 @@ def knn(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Exact k nearest neighbours of each query: ``(distances (Q, k), indices (Q, k))``."""
 
+@final
 class PoseGraph:
     """SE(2) pose graph; see ``lidar2d.PoseGraph`` for the documented API."""
 

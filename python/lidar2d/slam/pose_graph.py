@@ -182,8 +182,8 @@ class PoseGraph:
             for (i, j), z, u in zip(ends, meas, upper):
                 vals = " ".join(f"{v:.17g}" for v in (*z, *u))
                 fh.write(f"EDGE_SE2 {i} {j} {vals}\n")
-            for k in np.flatnonzero(self.fixed()):
-                fh.write(f"FIX {k}\n")
+            for f in np.flatnonzero(self.fixed()):
+                fh.write(f"FIX {f}\n")
 
     @classmethod
     def read_g2o(cls, path: str | os.PathLike[str]) -> PoseGraph:
