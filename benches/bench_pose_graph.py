@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -63,6 +64,24 @@ def manhattan(nodes: int, seed: int = 0, grid: int = 10, min_gap: int = 20, max_
         if kind == "odometry":
             init.append(compose(init[-1], z))
     return np.array(truth), np.array(init), edges
+
+
+def csail_relations(root: Path):
+    """A real CSAIL-sized graph: the raw CSAIL odometry chain (1988 poses) plus one loop
+    edge per benchmark relation (1172), all with the same information as the synthetic world.
+    Returns ``(None, init, edges)`` (no ground truth poses)."""
+    from lidar2d.io import read_carmen
+
+    log = read_carmen(root / "mit-csail" / "mit-csail.clf")
+    odo = log.odometry
+    edges = [(k, k + 1, relative_poses(odo[k][None], odo[k + 1][None])[0], "odometry") for k in range(len(odo) - 1)]
+    rel = np.loadtxt(root / "mit-csail" / "mit-csail.relations")
+    i1 = np.abs(log.times[None, :] - rel[:, 0:1]).argmin(axis=1)
+    i2 = np.abs(log.times[None, :] - rel[:, 1:2]).argmin(axis=1)
+    for a, b, r in zip(i1, i2, rel):
+        if a != b:
+            edges.append((int(a), int(b), r[[2, 3, 7]], "loop" if b != a + 1 else "odometry"))
+    return None, odo - odo[0], edges
 
 
 def run_lidar2d(init, edges, info):
@@ -130,9 +149,17 @@ def main() -> None:
     ap.add_argument("--nodes", type=int, default=2000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--write-g2o", help="also write the initial graph to this g2o file")
+    ap.add_argument(
+        "--csail",
+        metavar="DATA_ROOT",
+        help="instead: the raw CSAIL odometry plus its relations as loop edges (e.g. ../shared/data)",
+    )
     args = ap.parse_args()
     info = np.diag(1.0 / SIGMA**2)
-    truth, init, edges = manhattan(args.nodes)
+    if args.csail:
+        truth, init, edges = csail_relations(Path(args.csail))
+    else:
+        truth, init, edges = manhattan(args.nodes)
     n_loops = sum(kind == "loop" for *_, kind in edges)
     print(f"graph: {len(init)} nodes, {len(edges)} edges ({n_loops} loop closures)")
     if args.write_g2o:
@@ -152,7 +179,7 @@ def main() -> None:
     print(
         f"lidar2d  optimize median {1e3 * statistics.median(lt):8.2f} ms (build {1e3 * statistics.median(lb):.1f} ms), "
         f"{res.iterations} iterations, converged={res.converged}, chi2 {res.initial_error:.6g} -> {res.final_error:.9g}, "
-        f"ATE {ate(ours, truth).rmse:.4f} m"
+        + (f"ATE {ate(ours, truth).rmse:.4f} m" if truth is not None else "")
     )
     try:
         import gtsam  # noqa: F401
@@ -168,7 +195,8 @@ def main() -> None:
     gtsam_err_theirs = graph.error(gtsam_values(theirs))
     print(
         f"gtsam    optimize median {1e3 * statistics.median(gt):8.2f} ms (build {1e3 * statistics.median(gb):.1f} ms), "
-        f"chi2 of its result {chi2_of(theirs, edges, info):.9g}, ATE {ate(theirs, truth).rmse:.4f} m"
+        f"chi2 of its result {chi2_of(theirs, edges, info):.9g}, "
+        + (f"ATE {ate(theirs, truth).rmse:.4f} m" if truth is not None else "")
     )
     print(
         f"GTSAM error (0.5 sum |Log|^2): lidar2d's result {gtsam_err_ours:.9g}, GTSAM's result {gtsam_err_theirs:.9g}"
