@@ -135,6 +135,31 @@ def run_gtsam(init, edges, info):
     return graph, poses, t1 - t0, t2 - t1
 
 
+def run_incremental(init, edges, info, every):
+    """SLAM-like use: add the nodes one by one with their edges, optimize every ``every``
+    (at most 5 iterations), each new node starting from the current estimate + odometry."""
+    by_last: dict[int, list] = {}
+    for e in edges:
+        by_last.setdefault(max(e[0], e[1]), []).append(e)
+    g = PoseGraph()
+    g.add_node(init[0])
+    calls, spent = 0, 0.0
+    last = np.asarray(init[0], dtype=float)
+    for k in range(1, len(init)):
+        # A new node starts at the latest estimate of its predecessor plus odometry.
+        step = relative_poses(np.asarray(init[k - 1])[None], np.asarray(init[k])[None])[0]
+        g.add_node(compose(last, step))
+        for i, j, z, kind in by_last.get(k, []):
+            g.add_edge(i, j, z, info, kind)
+        if k % every == 0:
+            t0 = time.perf_counter()
+            g.optimize(max_iterations=5)
+            spent += time.perf_counter() - t0
+            calls += 1
+        last = g.poses()[k]
+    return g, calls, spent
+
+
 def chi2_of(poses, edges, info):
     g = PoseGraph()
     for p in poses:
@@ -154,6 +179,7 @@ def main() -> None:
         metavar="DATA_ROOT",
         help="instead: the raw CSAIL odometry plus its relations as loop edges (e.g. ../shared/data)",
     )
+    ap.add_argument("--incremental", type=int, metavar="K", help="instead: grow the graph, optimize every K nodes")
     args = ap.parse_args()
     info = np.diag(1.0 / SIGMA**2)
     if args.csail:
@@ -170,6 +196,14 @@ def main() -> None:
             g0.add_edge(i, j, z, info, kind)
         g0.write_g2o(args.write_g2o)
 
+    if args.incremental:
+        g, calls, spent = run_incremental(init, edges, info, args.incremental)
+        res = g.optimize()
+        print(
+            f"lidar2d incremental: {calls} optimize calls (<= 5 iterations each) took {1e3 * spent:.0f} ms, "
+            f"{1e3 * spent / calls:.2f} ms per call; final chi2 {res.final_error:.9g}"
+        )
+        return
     lt, lb = [], []
     for _ in range(args.repeats):
         g, res, build, opt = run_lidar2d(init, edges, info)

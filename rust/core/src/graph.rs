@@ -141,6 +141,9 @@ pub struct PoseGraph {
     fixed: Vec<bool>,
     edges: Vec<Option<Edge>>,
     structure: Option<Structure>,
+    /// The last elimination order (free node ids) and, for when to redo it, the node count
+    /// when minimum degree last ran.
+    ordering: Option<(Vec<usize>, usize)>,
 }
 
 fn wrap(a: f64) -> f64 {
@@ -241,7 +244,11 @@ fn minimum_degree(mut adj: Vec<Vec<usize>>) -> Vec<usize> {
 }
 
 impl Structure {
-    fn build(g: &PoseGraph) -> Structure {
+    /// Builds the structure. The previous elimination order is reused, with the nodes added
+    /// since appended in id order, while the graph has grown by at most 10 % since it was
+    /// computed: the order only affects fill, not the solution, and appended chain nodes
+    /// eliminated last add little. Returns the order used and the node count it was made for.
+    fn build(g: &PoseGraph, previous: Option<&(Vec<usize>, usize)>) -> (Structure, (Vec<usize>, usize)) {
         let nodes = g.poses.len();
         let mut local = vec![NONE; nodes];
         let mut nv = 0;
@@ -257,25 +264,37 @@ impl Structure {
             let e = g.edges[k].as_ref().expect("active edge");
             (e.from, e.to)
         };
-        let mut adj = vec![Vec::new(); nv];
-        for &k in &edge_ids {
-            let (i, j) = ends(k);
-            let (a, b) = (local[i], local[j]);
-            if a != NONE && b != NONE {
-                adj[a].push(b);
-                adj[b].push(a);
+        let (order_nodes, ordered_at) = match previous {
+            Some((old, count)) if nodes * 10 <= count * 11 => {
+                // Nodes are only ever appended and no ordered node became fixed (fix() drops
+                // the order), so the new nodes are exactly the free ones after the largest.
+                let next = old.iter().max().map_or(0, |m| m + 1);
+                let mut order = old.clone();
+                order.extend((next..nodes).filter(|&i| !g.fixed[i]));
+                (order, *count)
             }
+            _ => {
+                let mut adj = vec![Vec::new(); nv];
+                for &k in &edge_ids {
+                    let (i, j) = ends(k);
+                    let (a, b) = (local[i], local[j]);
+                    if a != NONE && b != NONE {
+                        adj[a].push(b);
+                        adj[b].push(a);
+                    }
+                }
+                for l in adj.iter_mut() {
+                    l.sort_unstable();
+                    l.dedup();
+                }
+                let free: Vec<usize> = (0..nodes).filter(|&i| !g.fixed[i]).collect();
+                (minimum_degree(adj).into_iter().map(|l| free[l]).collect(), nodes)
+            }
+        };
+        let mut var = vec![NONE; nodes];
+        for (p, &node) in order_nodes.iter().enumerate() {
+            var[node] = p;
         }
-        for l in adj.iter_mut() {
-            l.sort_unstable();
-            l.dedup();
-        }
-        let order = minimum_degree(adj);
-        let mut pos = vec![NONE; nv];
-        for (p, &v) in order.iter().enumerate() {
-            pos[v] = p;
-        }
-        let var: Vec<usize> = local.iter().map(|&l| if l == NONE { NONE } else { pos[l] }).collect();
 
         // Block pattern of the upper triangle as (col, row) pairs, compressed by column.
         let mut entries: Vec<(usize, usize)> = (0..nv).map(|a| (a, a)).collect();
@@ -335,7 +354,8 @@ impl Structure {
         for k in 0..nv {
             l_ptr[k + 1] = l_ptr[k] + lnz[k];
         }
-        Structure { var, nb: nv, col_ptr, row_idx, edge_ids, edge_slots, diag_slot, parent, l_ptr }
+        let s = Structure { var, nb: nv, col_ptr, row_idx, edge_ids, edge_slots, diag_slot, parent, l_ptr };
+        (s, (order_nodes, ordered_at))
     }
 }
 
@@ -488,6 +508,7 @@ impl PoseGraph {
         if !self.fixed[i] {
             self.fixed[i] = true;
             self.structure = None;
+            self.ordering = None;
         }
         Ok(())
     }
@@ -605,7 +626,9 @@ impl PoseGraph {
             converged: false,
         };
         if self.structure.is_none() {
-            self.structure = Some(Structure::build(self));
+            let (s, ordering) = Structure::build(self, self.ordering.as_ref());
+            self.structure = Some(s);
+            self.ordering = Some(ordering);
         }
         let s = self.structure.take().expect("structure built");
         let result = self.levenberg_marquardt(&s, opts, &mut report);
@@ -837,7 +860,7 @@ mod tests {
                 g.add_edge(i, j, [rnd(), rnd(), rnd()], info, EdgeKind::Loop).unwrap();
             }
         }
-        let s = Structure::build(&g);
+        let (s, _) = Structure::build(&g, None);
         let n = 3 * s.nb;
         let mut h = vec![Matrix3::zeros(); s.col_ptr[s.nb]];
         let mut grad = vec![0.0; n];
@@ -859,6 +882,43 @@ mod tests {
         let expect = dense.lu().solve(&nalgebra::DVector::from_vec(grad)).unwrap();
         for k in 0..n {
             assert!((x[k] - expect[k]).abs() < 1e-8 * (1.0 + expect[k].abs()), "{k}: {} vs {}", x[k], expect[k]);
+        }
+    }
+
+    #[test]
+    fn reused_order_gives_the_same_optimum() {
+        // Growing a ring node by node with an optimisation after each step reuses stale
+        // orders; the result must equal a fresh optimisation of the final graph.
+        let step = [1.0, 0.0, 2.0 * PI / 60.0];
+        let mut inc = PoseGraph::new();
+        let mut pose = [0.0; 3];
+        inc.add_node(pose).unwrap();
+        for k in 1..60 {
+            pose = compose(pose, [1.05, 0.02, step[2] * 1.01]);
+            inc.add_node(pose).unwrap();
+            inc.add_edge(k - 1, k, step, EYE, EdgeKind::Odometry).unwrap();
+            if k % 7 == 0 && k > 14 {
+                inc.add_edge(k - 14, k, [0.0; 3], EYE, EdgeKind::Loop).ok();
+                inc.remove_edge(inc.edges().len() - 1).unwrap();
+            }
+            inc.optimize(&OptimizeOptions::default()).unwrap();
+        }
+        inc.add_edge(59, 0, step, EYE, EdgeKind::Loop).unwrap();
+        let mut fresh = PoseGraph::new();
+        for p in inc.poses() {
+            fresh.add_node(*p).unwrap();
+        }
+        for e in inc.edges().iter().flatten() {
+            fresh.add_edge(e.from, e.to, e.measurement, e.information, e.kind).unwrap();
+        }
+        let a = inc.optimize(&OptimizeOptions::default()).unwrap();
+        let b = fresh.optimize(&OptimizeOptions::default()).unwrap();
+        assert!((a.final_error - b.final_error).abs() < 1e-9, "{a:?} {b:?}");
+        assert!(a.final_error < 1e-12, "{a:?}");
+        for (p, q) in inc.poses().iter().zip(fresh.poses()) {
+            for k in 0..3 {
+                assert!((p[k] - q[k]).abs() < 1e-7);
+            }
         }
     }
 
