@@ -207,3 +207,15 @@ def test_real_other_logs(data_root):
     assert loop5.ranges.shape == (551, 181)
     intel = read_carmen(data_root / "intel" / "intel-corrected.log.gz")
     assert len(intel) == 910 and intel.extra["odom_poses"].shape == (14541, 3)
+
+
+def test_read_log_dispatches(data_root):
+    from lidar2d.io import read_log
+
+    for rel, beams in [
+        ("mit-csail/mit-csail.clf", 361),
+        ("breezyslam-mines/exp1.dat", 682),
+        ("dpslam-loop5/loop5.log", 181),
+        ("intel/intel-corrected.log.gz", 180),
+    ]:
+        assert read_log(data_root / rel).angles.shape == (beams,)

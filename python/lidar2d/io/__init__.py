@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from .auto import read_log
 from .breezyslam import read_breezyslam
 from .carmen import carmen_flaser_angles, read_carmen
 from .dpslam import read_dpslam
@@ -14,6 +15,7 @@ __all__ = [
     "read_breezyslam",
     "read_carmen",
     "read_dpslam",
+    "read_log",
     "read_tum",
     "write_tum",
 ]
