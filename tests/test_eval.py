@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import lidar2d
@@ -149,3 +151,19 @@ def test_cli_evaluate(rng, tmp_path, capsys):
     assert code == 0
     assert "translational (m)      0.500000" in out
     assert "ATE" in out and "RPE" in out
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    x=st.floats(-50, 50), y=st.floats(-50, 50), th=st.floats(-np.pi, np.pi),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_relations_error_ignores_the_world_frame(x, y, th, seed):
+    rng = np.random.default_rng(seed)
+    t, q = _trajectory(rng, n=40)
+    noisy = q + rng.normal(0, [0.05, 0.05, 0.01], q.shape)
+    rel = _relations(t, q, rng.integers(0, 40, (30, 2)))
+    a = relations_error(t, noisy, rel)
+    b = relations_error(t, compose(np.array([x, y, th]), noisy), rel)
+    np.testing.assert_allclose(b.translational_errors, a.translational_errors, atol=1e-9)
+    np.testing.assert_allclose(b.rotational_errors, a.rotational_errors, atol=1e-7)

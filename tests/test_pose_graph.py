@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import least_squares
 
 import lidar2d
@@ -222,3 +224,36 @@ def test_bad_input(call):
     g.add_node((1, 0, 0))
     with pytest.raises(lidar2d.InvalidInputError):
         call(g)
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 15))
+def test_random_graphs_reach_the_scipy_optimum(seed, n, tmp_path_factory):
+    rng = np.random.default_rng(seed)
+    truth = np.column_stack([rng.normal(0, 3, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    noise = np.array([0.1, 0.1, 0.05])
+
+    def measured(i, j):
+        return relative_poses(truth[i][None], truth[j][None])[0] + rng.normal(0, noise)
+
+    g = PoseGraph()
+    for p in truth:
+        g.add_node(p + rng.normal(0, [0.3, 0.3, 0.2]))
+    g.set_pose(0, truth[0])
+    for k in range(1, n):
+        g.add_edge(k - 1, k, measured(k - 1, k), np.diag(rng.uniform(1, 50, 3)))
+    for _ in range(n // 2):
+        i, j = (int(v) for v in rng.choice(n, 2, replace=False))
+        a = rng.normal(size=(3, 3))
+        g.add_edge(i, j, measured(i, j), a @ a.T + np.eye(3), "loop")
+    path = tmp_path_factory.mktemp("g2o") / "r.g2o"
+    g.write_g2o(path)
+    h = PoseGraph.read_g2o(path)
+    for a, b in zip(g.edges()[:4], h.edges()[:4]):  # the kind is not stored in g2o
+        np.testing.assert_array_equal(a, b)
+    res = g.optimize(max_iterations=200)
+    assert res.final_error <= res.initial_error
+    # Random measurements give several local minima, so scipy starts from our result: it must
+    # find no lower cost there (first-order optimality, checked by an independent solver).
+    _, ref_error = _scipy_optimum(g)
+    assert ref_error >= res.final_error * (1 - 1e-6) - 1e-9
