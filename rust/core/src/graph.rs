@@ -3,11 +3,13 @@
 //!
 //! Optimisation is Levenberg-Marquardt on the sum of (robustified) squared Mahalanobis
 //! errors. The edge error is the g2o one, `e = (R_z^T (R_i^T (t_j - t_i) - t_z),
-//! wrap(theta_j - theta_i - theta_z))`, with analytic Jacobians. The normal equations are
-//! solved by a sparse LDL^T factorisation (the up-looking algorithm of Davis' LDL) after a
-//! minimum-degree ordering of the node graph; ordering and symbolic factorisation are cached
-//! until the graph's structure changes. Robust kernels are applied by iteratively reweighted
-//! least squares: each linearisation weighs an edge by `rho'(chi2)`.
+//! wrap(theta_j - theta_i - theta_z))`, with analytic Jacobians and additive updates. The
+//! normal equations are solved by a sparse LDL^T factorisation by 3x3 blocks (the up-looking
+//! algorithm of Davis' LDL, one block per pair of nodes) after a minimum-degree ordering of
+//! the node graph. The symbolic factorisation is cached until the graph's structure changes;
+//! the ordering is reused while the graph grows by less than 10 %. Robust kernels are applied
+//! by iteratively reweighted least squares: each linearisation weighs an edge by
+//! `rho'(chi2)`.
 
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
