@@ -219,3 +219,20 @@ def test_read_log_dispatches(data_root):
         ("intel/intel-corrected.log.gz", 180),
     ]:
         assert read_log(data_root / rel).angles.shape == (beams,)
+
+
+def test_nan_ranges_are_no_return_nan_poses_are_malformed(tmp_path):
+    good = _flaser([1.0, float("nan"), -1.0] + [2.0] * 178, (0, 0, 0), (0, 0, 0), 5, 5)
+    bad = _flaser([1.0] * 181, (0, 0, 0), (float("nan"), 0, 0), 6, 6)
+    path = tmp_path / "n.clf"
+    path.write_text(good + bad)
+    with pytest.raises(lidar2d.InvalidInputError, match="line 2: non-finite"):
+        read_carmen(path)
+    log = read_carmen(path, on_error="skip")
+    assert log.skipped_lines == [2]
+    np.testing.assert_array_equal(log.ranges[0, :3], [1.0, np.inf, np.inf])
+    (tmp_path / "d.log").write_text("Odometry 0 0 nan\nLaser 2 1 nan\nOdometry 0 0 0\nLaser 2 1 nan\n")
+    with pytest.raises(lidar2d.InvalidInputError, match="line 1"):
+        read_dpslam(tmp_path / "d.log")
+    d = read_dpslam(tmp_path / "d.log", on_error="skip")
+    assert d.skipped_lines == [1, 2] and d.ranges.tolist() == [[1.0, np.inf]]

@@ -47,11 +47,14 @@ def carmen_flaser_angles(n: int, resolution_deg: float | None = None) -> np.ndar
     return np.deg2rad(-90.0 + resolution_deg * np.arange(n))
 
 
-def _floats(tokens: list[str], what: str) -> np.ndarray:
+def _floats(tokens: list[str], what: str, finite: bool = True) -> np.ndarray:
     try:
-        return np.array(tokens, dtype=np.float64)
+        v = np.array(tokens, dtype=np.float64)
     except ValueError:
         raise LineError(f"non-numeric {what}") from None
+    if finite and not np.isfinite(v).all():
+        raise LineError(f"non-finite {what}")
+    return v
 
 
 def _count(token: str, what: str) -> int:
@@ -94,8 +97,9 @@ def read_carmen(
         The log, with ``times`` the ``ipc_timestamp`` of each scan (the clock of the
         benchmark relations files) and ``odometry`` the odom-frame robot pose of each scan:
         FLASER's second pose triple, ROBOTLASER1's robot pose. Range conversions: FLASER
-        values >= 81.9 m (SICK's 81.91 no-return code) and values <= 0 become ``+inf``;
-        ROBOTLASER1 values >= its ``max_range`` and values <= 0 become ``+inf``.
+        values >= 81.9 m (SICK's 81.91 no-return code), values <= 0 and NaN become ``+inf``;
+        ROBOTLASER1 values >= its ``max_range``, values <= 0 and NaN become ``+inf``. A
+        non-finite pose or time makes the line malformed.
         ``log.extra`` holds ``logger_times (N,)`` s, ``poses (N, 3)`` (FLASER's first
         triple / ROBOTLASER1's laser pose, world frame of the logger) and the ODOM messages as
         ``odom_times (M,)`` s (ipc) and ``odom_poses (M, 3)``. ``log.mount`` is the laser pose on
@@ -126,7 +130,7 @@ def read_carmen(
                     raise LineError(f"FLASER with {n} beams needs {n + 11} fields, got {len(tok)}")
                 if geometry.setdefault("FLASER", (n,)) != (n,):
                     raise LineError(f"FLASER has {n} beams, earlier ones {geometry['FLASER'][0]}")
-                r = _floats(tok[2 : 2 + n], "FLASER ranges")
+                r = _floats(tok[2 : 2 + n], "FLASER ranges", finite=False)
                 v = _floats(tok[2 + n : 8 + n] + [tok[8 + n], tok[10 + n]], "FLASER pose/time")
                 scans["FLASER"].append((r, v[3:6], v[6], v[7], v[0:3]))
             elif kind == "ROBOTLASER1":
@@ -145,7 +149,7 @@ def read_carmen(
                 geo = (n, head[0], head[2], head[3])
                 if geometry.setdefault("ROBOTLASER1", geo) != geo:
                     raise LineError("ROBOTLASER1 beam geometry differs from earlier messages")
-                r = _floats(tok[9 : 9 + n], "ROBOTLASER1 ranges")
+                r = _floats(tok[9 : 9 + n], "ROBOTLASER1 ranges", finite=False)
                 k = 10 + n + m
                 v = _floats(tok[k : k + 6] + [tok[k + 11], tok[k + 13]], "ROBOTLASER1 pose/time")
                 laser, robot = v[0:3], v[3:6]
@@ -177,13 +181,13 @@ def read_carmen(
         n = geometry["FLASER"][0]
         angles = carmen_flaser_angles(n, angular_resolution)
         limit = SICK_NO_RETURN if max_range is None else float(max_range)
-        ranges[(ranges >= SICK_NO_RETURN) | (ranges <= 0)] = np.inf
+        ranges[~(ranges < SICK_NO_RETURN) | (ranges <= 0)] = np.inf
         mount = np.array([front_offset, 0.0, 0.0])
     else:
         n, start, res, rmax = geometry["ROBOTLASER1"]
         angles = start + res * np.arange(n)
         limit = rmax if max_range is None else float(max_range)
-        ranges[(ranges >= rmax) | (ranges <= 0)] = np.inf
+        ranges[~(ranges < rmax) | (ranges <= 0)] = np.inf
         mount = rl_mount if rl_mount is not None else np.zeros(3)
     return LaserLog(
         Path(path).name.split(".")[0],

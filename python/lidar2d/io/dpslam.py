@@ -24,9 +24,10 @@ def read_dpslam(path: str | os.PathLike[str], *, on_error: str = "raise") -> Las
 
     Each ``Laser`` line becomes a scan whose odometry is the latest ``Odometry`` line before
     it. ``times`` are the scan indices (the format has no clock: 1 "s" per scan). Ranges at or
-    above 8.1905 m (the 8.191 code) become ``+inf``. Malformed lines (a bad field count, a
-    non-numeric field, a beam count that changes, a ``Laser`` before any ``Odometry``) raise
-    naming the line, or with ``on_error="skip"`` are skipped and listed in ``log.skipped_lines``.
+    above 8.1905 m (the 8.191 code), values <= 0 and NaN become ``+inf``. Malformed lines (a
+    bad field count, a non-numeric field, a non-finite odometry, a beam count that changes, a
+    ``Laser`` before any ``Odometry``) raise naming the line, or with ``on_error="skip"`` are
+    skipped and listed in ``log.skipped_lines``.
     """
     check_on_error(on_error)
     odom: np.ndarray | None = None
@@ -37,7 +38,10 @@ def read_dpslam(path: str | os.PathLike[str], *, on_error: str = "raise") -> Las
             if tok[0] == "Odometry":
                 if len(tok) != 4:
                     raise ValueError(f"Odometry needs 4 fields, got {len(tok)}")
-                odom = np.array(tok[1:4], dtype=np.float64)
+                pose = np.array(tok[1:4], dtype=np.float64)
+                if not np.isfinite(pose).all():
+                    raise ValueError("non-finite Odometry")
+                odom = pose
             elif tok[0] == "Laser":
                 n = int(tok[1]) if len(tok) > 1 else -1
                 if n < 1 or len(tok) != n + 2:
@@ -58,7 +62,7 @@ def read_dpslam(path: str | os.PathLike[str], *, on_error: str = "raise") -> Las
     if not rows or beams is None:
         raise line_error(path, 0, "no Laser lines")
     ranges = np.stack(rows)
-    ranges[(ranges >= NO_RETURN) | (ranges <= 0)] = np.inf
+    ranges[~(ranges < NO_RETURN) | (ranges <= 0)] = np.inf
     return LaserLog(
         Path(path).stem,
         times=np.arange(len(rows), dtype=np.float64),
