@@ -120,7 +120,7 @@ def test_bad_loop_edge_robust_kernel(rng):
     good = ate(odo, truth).rmse
     # A false closure: node 20 (a far corner) claimed to sit 1 m from node 5.
     bad = g.add_edge(5, 20, (1.0, 0.0, 0.0), np.diag([400.0, 400.0, 2500.0]), "loop")
-    g2 = _copy(g)
+    g2 = g.copy()
     g.optimize()
     assert ate(g.poses(), truth).rmse > 2 * good  # the least-squares estimate is dragged away
     res = g2.optimize(robust_kernel="cauchy", kernel_width=1.0)
@@ -132,14 +132,17 @@ def test_bad_loop_edge_robust_kernel(rng):
     assert g2.num_edges == g.num_edges - 1 and np.isnan(g2.edge_errors()[bad])
 
 
-def _copy(g: PoseGraph) -> PoseGraph:
-    h = PoseGraph()
-    for p in g.poses():
-        h.add_node(p)
-    _, ends, meas, info, loop = g.edges()
-    for (i, j), z, w, lp in zip(ends, meas, info, loop):
-        h.add_edge(int(i), int(j), z, w, "loop" if lp else "odometry")
-    return h
+def test_copy_is_independent(rng):
+    import copy
+
+    g, _, _ = _square_ring(rng)
+    h = copy.deepcopy(g)
+    before = g.poses()
+    h.optimize()
+    h.add_edge(0, 5, (1.0, 0.0, 0.0), np.eye(3), "loop")
+    np.testing.assert_array_equal(g.poses(), before)
+    assert h.num_edges == g.num_edges + 1
+    np.testing.assert_array_equal(g.copy().poses(), before)
 
 
 def test_huber_kernel_also_resists(rng):

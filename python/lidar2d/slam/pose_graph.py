@@ -69,6 +69,17 @@ class PoseGraph:
     def __len__(self) -> int:
         return len(self._inner)
 
+    def copy(self) -> PoseGraph:
+        """An independent copy, e.g. to try a loop closure and keep the old graph to go back to."""
+        g = PoseGraph.__new__(PoseGraph)
+        g._inner = self._inner.copy()
+        return g
+
+    __copy__ = copy
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> PoseGraph:
+        return self.copy()
+
     def __repr__(self) -> str:
         return f"PoseGraph(nodes={len(self)}, edges={self.num_edges})"
 

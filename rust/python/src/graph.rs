@@ -28,6 +28,11 @@ impl PyPoseGraph {
         Self::default()
     }
 
+    /// An independent copy (poses, edges, fixed nodes and the cached structure).
+    fn copy(&self) -> Self {
+        Self { inner: self.inner.clone() }
+    }
+
     fn __len__(&self) -> usize {
         self.inner.len()
     }
