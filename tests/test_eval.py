@@ -167,3 +167,22 @@ def test_relations_error_ignores_the_world_frame(x, y, th, seed):
     b = relations_error(t, compose(np.array([x, y, th]), noisy), rel)
     np.testing.assert_allclose(b.translational_errors, a.translational_errors, atol=1e-9)
     np.testing.assert_allclose(b.rotational_errors, a.rotational_errors, atol=1e-7)
+
+
+def test_keyframes_plus_odometry_score_like_the_full_trajectory(rng):
+    t, q = _trajectory(rng)
+    pairs = rng.integers(0, len(t), (200, 2))
+    rel = _relations(t, q, pairs)
+    # Odometry in its own frame, exact increments; the estimate keeps every 5th pose only.
+    odo = compose(np.array([3.0, 1.0, -0.5]), q)
+    full = relations_error(t, q, rel)
+    keys = relations_error(t[::5], q[::5], rel, odometry=(t, odo))
+    assert keys.translation.max < 1e-9 and full.translation.max < 1e-9
+    noisy = q + rng.normal(0, 0.02, q.shape)
+    a = relations_error(t, noisy, rel)
+    b = relations_error(t[::5], noisy[::5], rel, odometry=(t, odo))
+    c = relations_error(t[::5], noisy[::5], rel)
+    assert b.translation.mean < c.translation.mean  # the correction helps
+    assert a.n == b.n == 200
+    with pytest.raises(lidar2d.InvalidInputError, match="odometry"):
+        relations_error(t, q, rel, odometry=(t[:1], odo[:1]))

@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_float_array, wrap_angle
+from .._validate import FloatArray, as_float_array, finite, wrap_angle
 from ..errors import InvalidInputError
 from ..io._text import line_error, numbered_lines
+from ..scan import compose
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class RelationsError:
         translational_errors, rotational_errors: ``(n,)`` per-relation errors (m, deg),
             in the order of the relations file.
         max_time_offset: the largest gap (s) between a relation stamp and the trajectory
-            time used for it.
+            time nearest to it (before any odometry correction).
     """
 
     n: int
@@ -109,7 +110,32 @@ def _nearest(times: np.ndarray, stamps: np.ndarray) -> np.ndarray:
     return np.where(left_closer, k - 1, k)
 
 
-def relations_error(times: Any, poses: Any, relations: Any) -> RelationsError:
+def _shift_by_odometry(
+    t: np.ndarray, p: np.ndarray, idx: np.ndarray, stamps: np.ndarray,
+    odometry: tuple[Any, Any], gap: float,
+) -> np.ndarray:
+    """Poses at ``stamps``: the nearest pose, moved by the odometry increment from its time to
+    the stamp when it is more than ``gap`` s away (step 2 of the Freiburg evaluator)."""
+    ot = as_float_array(odometry[0], "odometry times", 1)
+    op = as_float_array(odometry[1], "odometry poses", 2)
+    if op.shape != (ot.shape[0], 3) or ot.shape[0] < 2 or np.any(np.diff(ot) < 0):
+        raise InvalidInputError("odometry must be (times (M,) non-decreasing, poses (M, 3)), M >= 2")
+    out = p[idx].copy()
+    far = np.abs(t[idx] - stamps) > gap
+    if far.any():
+        a, b = op[_nearest(ot, t[idx][far])], op[_nearest(ot, stamps[far])]
+        out[far] = compose(out[far], relative_poses(a, b))
+    return out
+
+
+def relations_error(
+    times: Any,
+    poses: Any,
+    relations: Any,
+    *,
+    odometry: tuple[Any, Any] | None = None,
+    max_gap: float = 0.1,
+) -> RelationsError:
     """Score a trajectory with the Kümmerle et al. 2009 relations metric.
 
     Args:
@@ -117,6 +143,11 @@ def relations_error(times: Any, poses: Any, relations: Any) -> RelationsError:
             (for CARMEN logs the ``ipc_timestamp``, i.e. :attr:`LaserLog.times`).
         poses: ``(N, 3)`` estimated robot poses ``(x, y, theta)`` (any fixed world frame).
         relations: a relations file path, or an ``(M, 5)`` array ``t1 t2 x y yaw``.
+        odometry: optional ``(times (K,), poses (K, 3))`` odom-frame odometry; a relation stamp
+            more than ``max_gap`` s from the nearest pose then uses that pose moved by the
+            odometry increment between the two times, as the benchmark's evaluator does for
+            trajectories with fewer poses than scans (e.g. keyframes only).
+        max_gap: see ``odometry`` (s).
 
     Each relation stamp takes the pose nearest in time. Returns a :class:`RelationsError`
     with mean and sample std of translational (m) and rotational (deg) errors and of their
@@ -130,6 +161,7 @@ def relations_error(times: Any, poses: Any, relations: Any) -> RelationsError:
         raise InvalidInputError("times needs at least two poses")
     if np.any(np.diff(t) < 0):
         raise InvalidInputError("times must be non-decreasing")
+    gap = finite(max_gap, "max_gap", nonnegative=True)
     if isinstance(relations, (str, os.PathLike)):
         rel = read_relations(relations)
     else:
@@ -138,7 +170,12 @@ def relations_error(times: Any, poses: Any, relations: Any) -> RelationsError:
             raise InvalidInputError(f"relations must have shape (M, 5), got {rel.shape}")
     i1, i2 = _nearest(t, rel[:, 0]), _nearest(t, rel[:, 1])
     offset = max(np.abs(t[i1] - rel[:, 0]).max(), np.abs(t[i2] - rel[:, 1]).max())
-    delta = relative_poses(p[i1], p[i2]) - rel[:, 2:5]
+    if odometry is None:
+        p1, p2 = p[i1], p[i2]
+    else:
+        p1 = _shift_by_odometry(t, p, i1, rel[:, 0], odometry, gap)
+        p2 = _shift_by_odometry(t, p, i2, rel[:, 1], odometry, gap)
+    delta = relative_poses(p1, p2) - rel[:, 2:5]
     trans = np.hypot(delta[:, 0], delta[:, 1])
     rot = np.rad2deg(np.abs(wrap_angle(delta[:, 2])))
     return RelationsError(
