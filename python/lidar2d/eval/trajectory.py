@@ -42,7 +42,7 @@ class TrajectoryError:
 def _pair(estimate: Any, ground_truth: Any) -> tuple[FloatArray, FloatArray]:
     est = as_float_array(estimate, "estimate", 2)
     gt = as_float_array(ground_truth, "ground_truth", 2)
-    if est.ndim != 2 or est.shape[1] != 3 or est.shape != gt.shape or est.shape[0] == 0:
+    if est.shape[1] != 3 or est.shape != gt.shape or est.shape[0] == 0:
         raise InvalidInputError(
             f"estimate and ground_truth must both have shape (N, 3), got {est.shape} and {gt.shape}"
         )

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validate import wrap_angle
 from ..errors import InvalidInputError
 from ._text import LineError, line_error, numbered_lines
 from .laserlog import LaserLog, check_on_error
@@ -65,10 +66,6 @@ def _count(token: str, what: str) -> int:
     if n < 0:
         raise LineError(f"{what} must be >= 0, got {n}")
     return n
-
-
-def _wrap(theta: float) -> float:
-    return (theta + math.pi) % (2 * math.pi) - math.pi
 
 
 def read_carmen(
@@ -128,10 +125,10 @@ def read_carmen(
                 n = _count(tok[1], "FLASER beam count")
                 if len(tok) != n + 11:
                     raise LineError(f"FLASER with {n} beams needs {n + 11} fields, got {len(tok)}")
-                if geometry.setdefault("FLASER", (n,)) != (n,):
-                    raise LineError(f"FLASER has {n} beams, earlier ones {geometry['FLASER'][0]}")
                 r = _floats(tok[2 : 2 + n], "FLASER ranges", finite=False)
                 v = _floats(tok[2 + n : 8 + n] + [tok[8 + n], tok[10 + n]], "FLASER pose/time")
+                if geometry.setdefault("FLASER", (n,)) != (n,):
+                    raise LineError(f"FLASER has {n} beams, earlier ones {geometry['FLASER'][0]}")
                 scans["FLASER"].append((r, v[3:6], v[6], v[7], v[0:3]))
             elif kind == "ROBOTLASER1":
                 if len(tok) < 10:
@@ -146,17 +143,17 @@ def read_carmen(
                         f"ROBOTLASER1 with {n} beams and {m} remissions needs {n + m + 24} "
                         f"fields, got {len(tok)}"
                     )
-                geo = (n, head[0], head[2], head[3])
-                if geometry.setdefault("ROBOTLASER1", geo) != geo:
-                    raise LineError("ROBOTLASER1 beam geometry differs from earlier messages")
                 r = _floats(tok[9 : 9 + n], "ROBOTLASER1 ranges", finite=False)
                 k = 10 + n + m
                 v = _floats(tok[k : k + 6] + [tok[k + 11], tok[k + 13]], "ROBOTLASER1 pose/time")
+                geo = (n, head[0], head[2], head[3])
+                if geometry.setdefault("ROBOTLASER1", geo) != geo:
+                    raise LineError("ROBOTLASER1 beam geometry differs from earlier messages")
                 laser, robot = v[0:3], v[3:6]
                 if rl_mount is None:
                     c, s = math.cos(robot[2]), math.sin(robot[2])
                     dx, dy = laser[0] - robot[0], laser[1] - robot[1]
-                    rl_mount = np.array([c * dx + s * dy, -s * dx + c * dy, _wrap(laser[2] - robot[2])])
+                    rl_mount = np.array([c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(laser[2] - robot[2]))])
                 scans["ROBOTLASER1"].append((r, robot, v[6], v[7], laser))
             elif kind == "ODOM":
                 if len(tok) != 10:
