@@ -204,27 +204,32 @@ def main() -> None:
             f"{1e3 * spent / calls:.2f} ms per call; final chi2 {res.final_error:.9g}"
         )
         return
-    lt, lb = [], []
+    try:
+        import gtsam  # noqa: F401
+
+        have_gtsam = True
+    except ImportError:
+        have_gtsam = False
+    # The two libraries alternate, so that both see the same load on a shared machine.
+    lt, lb, gt, gb, ratios = [], [], [], [], []
     for _ in range(args.repeats):
         g, res, build, opt = run_lidar2d(init, edges, info)
         lb.append(build)
         lt.append(opt)
+        if have_gtsam:
+            graph, theirs, build, opt_g = run_gtsam(init, edges, info)
+            gb.append(build)
+            gt.append(opt_g)
+            ratios.append(opt_g / opt)
     ours = g.poses()
     print(
         f"lidar2d  optimize median {1e3 * statistics.median(lt):8.2f} ms (build {1e3 * statistics.median(lb):.1f} ms), "
         f"{res.iterations} iterations, converged={res.converged}, chi2 {res.initial_error:.6g} -> {res.final_error:.9g}, "
         + (f"ATE {ate(ours, truth).rmse:.4f} m" if truth is not None else "")
     )
-    try:
-        import gtsam  # noqa: F401
-    except ImportError:
+    if not have_gtsam:
         print("gtsam: not installed (pip install gtsam); no comparison")
         return
-    gt, gb = [], []
-    for _ in range(args.repeats):
-        graph, theirs, build, opt = run_gtsam(init, edges, info)
-        gb.append(build)
-        gt.append(opt)
     gtsam_err_ours = graph.error(gtsam_values(ours))
     gtsam_err_theirs = graph.error(gtsam_values(theirs))
     print(
@@ -236,7 +241,10 @@ def main() -> None:
         f"GTSAM error (0.5 sum |Log|^2): lidar2d's result {gtsam_err_ours:.9g}, GTSAM's result {gtsam_err_theirs:.9g}"
     )
     print(f"max pose difference: {np.abs(ours[:, :2] - theirs[:, :2]).max():.2e} m")
-    print(f"speed ratio gtsam/lidar2d (optimize): {statistics.median(gt) / statistics.median(lt):.2f}x")
+    print(
+        f"speed ratio gtsam/lidar2d (optimize): median of medians {statistics.median(gt) / statistics.median(lt):.2f}x, "
+        f"per-pair median {statistics.median(ratios):.2f}x (min {min(ratios):.2f}x, max {max(ratios):.2f}x)"
+    )
 
 
 if __name__ == "__main__":

@@ -193,14 +193,17 @@ fn info_matrix(m: &[[f64; 3]; 3]) -> Matrix3<f64> {
     Matrix3::from_fn(|r, c| m[r][c])
 }
 
-/// Minimum-degree elimination order of an undirected graph given by sorted adjacency lists.
+/// Minimum-degree elimination order of an undirected graph given by adjacency lists (no
+/// self loops, no duplicates). Ties go to the smaller vertex, so the order is deterministic.
 fn minimum_degree(mut adj: Vec<Vec<usize>>) -> Vec<usize> {
     let n = adj.len();
     let mut done = vec![false; n];
     let mut heap: BinaryHeap<Reverse<(usize, usize)>> =
         (0..n).map(|v| Reverse((adj[v].len(), v))).collect();
     let mut order = Vec::with_capacity(n);
-    let mut merged = Vec::new();
+    // mark[x] == stamp: x is already a neighbour of the vertex being updated.
+    let mut mark = vec![usize::MAX; n];
+    let mut stamp = 0usize;
     while let Some(Reverse((deg, v))) = heap.pop() {
         if done[v] || deg != adj[v].len() {
             continue;
@@ -210,36 +213,18 @@ fn minimum_degree(mut adj: Vec<Vec<usize>>) -> Vec<usize> {
         let nbrs = std::mem::take(&mut adj[v]);
         for &u in &nbrs {
             // adj[u] <- (adj[u] ∪ nbrs) \ {u, v}: eliminating v makes its neighbours a clique.
-            let old = &adj[u];
-            merged.clear();
-            let (mut p, mut q) = (0, 0);
-            while p < old.len() || q < nbrs.len() {
-                let next = match (old.get(p), nbrs.get(q)) {
-                    (Some(&a), Some(&b)) if a == b => {
-                        p += 1;
-                        q += 1;
-                        a
-                    }
-                    (Some(&a), Some(&b)) if a < b => {
-                        p += 1;
-                        a
-                    }
-                    (Some(&a), None) => {
-                        p += 1;
-                        a
-                    }
-                    (_, Some(&b)) => {
-                        q += 1;
-                        b
-                    }
-                    (None, None) => unreachable!(),
-                };
-                if next != u && next != v {
-                    merged.push(next);
+            let list = &mut adj[u];
+            list.retain(|&x| x != v);
+            for &x in list.iter() {
+                mark[x] = stamp;
+            }
+            for &x in &nbrs {
+                if x != u && mark[x] != stamp {
+                    list.push(x);
                 }
             }
-            std::mem::swap(&mut adj[u], &mut merged);
-            heap.push(Reverse((adj[u].len(), u)));
+            stamp += 1;
+            heap.push(Reverse((list.len(), u)));
         }
     }
     order
@@ -286,6 +271,7 @@ impl Structure {
                     }
                 }
                 for l in adj.iter_mut() {
+                    // Parallel edges would repeat a neighbour.
                     l.sort_unstable();
                     l.dedup();
                 }
