@@ -3,7 +3,9 @@
 //!
 //! Optimisation is Levenberg-Marquardt on the sum of (robustified) squared Mahalanobis
 //! errors. The edge error is the g2o one, `e = (R_z^T (R_i^T (t_j - t_i) - t_z),
-//! wrap(theta_j - theta_i - theta_z))`, with analytic Jacobians and additive updates. The
+//! wrap(theta_j - theta_i - theta_z))`, with analytic Jacobians; a step moves each pose on
+//! the SE(2) manifold, `X <- X · Exp(delta)` with `delta` in the node's own frame (as GTSAM
+//! does), which needs fewer iterations than adding `delta` to `(x, y, theta)`. The
 //! normal equations are solved by a sparse LDL^T factorisation by 3x3 blocks (the up-looking
 //! algorithm of Davis' LDL, one block per pair of nodes) after a minimum-degree ordering of
 //! the node graph. The symbolic factorisation is cached until the graph's structure changes;
@@ -165,7 +167,8 @@ fn finite3(v: &[f64; 3], name: &str) -> Result<()> {
     }
 }
 
-/// The edge error `e` and its Jacobians with respect to the poses of `from` and `to`.
+/// The edge error `e` and its Jacobians with respect to perturbations `delta` of the poses of
+/// `from` and `to` in their own frames, `X <- X · Exp(delta)`.
 fn linearize(xi: &[f64; 3], xj: &[f64; 3], z: &[f64; 3]) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
     let (si, ci) = xi[2].sin_cos();
     let (sz, cz) = z[2].sin_cos();
@@ -174,15 +177,26 @@ fn linearize(xi: &[f64; 3], xj: &[f64; 3], z: &[f64; 3]) -> (Vector3<f64>, Matri
     let d1 = -si * dx + ci * dy;
     let (u0, u1) = (d0 - z[0], d1 - z[1]);
     let e = Vector3::new(cz * u0 + sz * u1, -sz * u0 + cz * u1, wrap(xj[2] - xi[2] - z[2]));
-    // R_z^T R_i^T = R(theta_i + theta_z)^T.
-    let (s, c) = (xi[2] + z[2]).sin_cos();
-    let rt = nalgebra::Matrix2::new(c, s, -s, c);
-    // d(e_t)/d(theta_i) = R_z^T (d1, -d0).
+    // A node's own-frame translation moves its world position by R_i: for i the translational
+    // block is -R_z^T R_i^T R_i = -R_z^T, for j it is R_z^T R_i^T R_j = R(theta_j - theta_i - theta_z).
+    // d(e_t)/d(theta_i) = R_z^T (d1, -d0); rotations do not move the node's position.
     let g0 = cz * d1 - sz * d0;
     let g1 = -sz * d1 - cz * d0;
-    let a = Matrix3::new(-rt[(0, 0)], -rt[(0, 1)], g0, -rt[(1, 0)], -rt[(1, 1)], g1, 0.0, 0.0, -1.0);
-    let b = Matrix3::new(rt[(0, 0)], rt[(0, 1)], 0.0, rt[(1, 0)], rt[(1, 1)], 0.0, 0.0, 0.0, 1.0);
+    let (sf, cf) = (xj[2] - xi[2] - z[2]).sin_cos();
+    let a = Matrix3::new(-cz, -sz, g0, sz, -cz, g1, 0.0, 0.0, -1.0);
+    let b = Matrix3::new(cf, -sf, 0.0, sf, cf, 0.0, 0.0, 0.0, 1.0);
     (e, a, b)
+}
+
+/// `X · Exp(delta)`: the SE(2) exponential of a twist `delta = (vx, vy, omega)` given in the
+/// frame of `X`, composed onto it.
+fn retract(x: &[f64; 3], delta: &[f64]) -> [f64; 3] {
+    let (vx, vy, w) = (delta[0], delta[1], delta[2]);
+    // V(w) = [[sin w / w, -(1 - cos w) / w], [(1 - cos w) / w, sin w / w]], by series near 0.
+    let (a, b) = if w.abs() < 1e-6 { (1.0 - w * w / 6.0, w / 2.0) } else { (w.sin() / w, (1.0 - w.cos()) / w) };
+    let (tx, ty) = (a * vx - b * vy, b * vx + a * vy);
+    let (s, c) = x[2].sin_cos();
+    [x[0] + c * tx - s * ty, x[1] + s * tx + c * ty, wrap(x[2] + w)]
 }
 
 fn chi2(e: &Vector3<f64>, info: &Matrix3<f64>) -> f64 {
@@ -669,11 +683,7 @@ impl PoseGraph {
                 factor.solve(s, &mut dx);
                 for (node, p) in self.poses.iter().enumerate() {
                     let v = s.var[node];
-                    trial[node] = if v == NONE {
-                        *p
-                    } else {
-                        [p[0] + dx[3 * v], p[1] + dx[3 * v + 1], wrap(p[2] + dx[3 * v + 2])]
-                    };
+                    trial[node] = if v == NONE { *p } else { retract(p, &dx[3 * v..3 * v + 3]) };
                 }
                 let (_, new_cost) = self.costs(&trial, opts.kernel);
                 let predicted: f64 = dx.iter().zip(&g).map(|(d, gi)| d * (lambda * d - gi)).sum();
@@ -766,24 +776,35 @@ mod tests {
     }
 
     #[test]
-    fn jacobians_match_finite_differences() {
+    fn jacobians_match_finite_differences_on_the_manifold() {
         let xi = [0.3, -1.2, 0.8];
         let xj = [2.0, 0.5, -2.9];
         let z = [1.1, 0.4, 2.5];
         let (e0, a, b) = linearize(&xi, &xj, &z);
         let h = 1e-6;
         for k in 0..3 {
-            let mut p = xi;
-            p[k] += h;
-            let (e1, _, _) = linearize(&p, &xj, &z);
-            let mut q = xj;
-            q[k] += h;
-            let (e2, _, _) = linearize(&xi, &q, &z);
+            let mut delta = [0.0; 3];
+            delta[k] = h;
+            let (e1, _, _) = linearize(&retract(&xi, &delta), &xj, &z);
+            let (e2, _, _) = linearize(&xi, &retract(&xj, &delta), &z);
             for r in 0..3 {
                 assert!(((e1[r] - e0[r]) / h - a[(r, k)]).abs() < 1e-5, "A[{r},{k}]");
                 assert!(((e2[r] - e0[r]) / h - b[(r, k)]).abs() < 1e-5, "B[{r},{k}]");
             }
         }
+    }
+
+    #[test]
+    fn retract_is_the_exponential_map() {
+        // A pure rotation turns in place; a twist with both parts follows a circular arc:
+        // Exp(v, 0, w) ends at (v sin w / w, v (1 - cos w) / w, w).
+        let x = [1.0, 2.0, 0.5];
+        let r = retract(&x, &[0.0, 0.0, 0.3]);
+        assert!((r[0] - 1.0).abs() < 1e-15 && (r[1] - 2.0).abs() < 1e-15 && (r[2] - 0.8).abs() < 1e-15);
+        let a = retract(&[0.0; 3], &[2.0, 0.0, 1.0]);
+        assert!((a[0] - 2.0 * 1f64.sin()).abs() < 1e-12 && (a[1] - 2.0 * (1.0 - 1f64.cos())).abs() < 1e-12);
+        let tiny = retract(&[0.0; 3], &[1.0, 0.0, 1e-8]);
+        assert!((tiny[0] - 1.0).abs() < 1e-12 && (tiny[1] - 0.5e-8).abs() < 1e-15);
     }
 
     #[test]
