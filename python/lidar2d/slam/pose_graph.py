@@ -4,9 +4,10 @@ Nodes are robot poses ``(x, y, theta)`` in the world frame (m, m, rad). An edge 
 holds a measured relative pose ``z = T_i^-1 T_j`` ``(dx, dy, dtheta)`` in the frame of node
 ``i`` and a 3x3 symmetric positive-definite information matrix (inverse covariance, in the
 same order). The edge error is g2o's: ``e = (R_z^T (R_i^T (t_j - t_i) - t_z),
-wrap(theta_j - theta_i - theta_z))``, its cost ``chi2 = e^T Omega e``. Files in the g2o text
-format (``VERTEX_SE2``, ``EDGE_SE2`` with the upper triangle of the information, ``FIX``)
-are read and written, so graphs compare with g2o and GTSAM.
+wrap(theta_j - theta_i - theta_z))``, its cost ``chi2 = e^T Omega e``. Optimization steps
+move each pose on SE(2) (``X <- X Exp(delta)``, ``delta`` in the node's frame). Files in the
+g2o text format (``VERTEX_SE2``, ``EDGE_SE2`` with the upper triangle of the information,
+``FIX``) are read and written, so graphs compare with g2o and GTSAM.
 """
 
 from __future__ import annotations
