@@ -16,12 +16,15 @@ from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
 from .sim.scenario import Scenario
 from .sim.simulation import Frame, ObjectState, Simulation, SimulationLog
 from .sim.world import World
+from .slam.pose_graph import PoseGraph
+from . import eval, io  # noqa: E402  (subpackages: lidar2d.io.read_carmen, lidar2d.eval...)
 
 __all__ = [
     "__version__",
     "DegenerateError",
     "InvalidInputError",
     "Lidar2dError",
+    "PoseGraph",
     "Scan",
     "knn",
     "Behavior",

@@ -49,3 +49,40 @@ class World:
     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Scans from sensor poses ``(F, 3)`` with beam angles ``(B,)`` and circles ``(F, D, 3)``:
         ``(ranges (F, B), ids (F, B))``."""
+class PoseGraph:
+    """SE(2) pose graph; see ``lidar2d.PoseGraph`` for the documented API."""
+
+    def __init__(self) -> None: ...
+    def copy(self) -> PoseGraph:
+        """An independent copy (poses, edges, fixed nodes and the cached structure)."""
+    def __len__(self) -> int: ...
+    @property
+    def num_edges(self) -> int: ...
+    def add_node(self, pose: list[float]) -> int: ...
+    def set_pose(self, i: int, pose: list[float]) -> None: ...
+    def fix(self, i: int) -> None: ...
+    def add_edge(
+        self, i: int, j: int, measurement: list[float], information: list[list[float]], kind: str
+    ) -> int: ...
+    def remove_edge(self, e: int) -> None: ...
+    def optimize(
+        self,
+        max_iterations: int,
+        robust_kernel: str | None,
+        kernel_width: float,
+        relative_tolerance: float,
+    ) -> tuple[float, float, float, float, int, bool]:
+        """``(initial_error, final_error, initial_cost, final_cost, iterations, converged)``."""
+    def poses(self) -> NDArray[np.float64]: ...
+    def fixed(self) -> NDArray[np.bool_]: ...
+    def edge_errors(self) -> NDArray[np.float64]: ...
+    def edges(
+        self,
+    ) -> tuple[
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+    ]:
+        """Active edges: ``(ids, ends (M, 2), measurements (M, 3), information (M, 3, 3), loop)``."""
