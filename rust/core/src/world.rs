@@ -182,12 +182,18 @@ impl Shape {
         }
     }
 
-    /// Time of impact of the ray `o + t d` (`d` a unit vector), `t <= max`.
+    /// Time of impact of the ray `o + t d` (`d` a unit vector), `t <= max`: `None` when the
+    /// shape's own first hit (the far side when `o` is inside a box or disc) lies beyond `max`.
     #[inline]
     fn cast(&self, o: Point2<f64>, d: Vector2<f64>, max: f64) -> Option<f64> {
         match &self.geom {
             Geom::Segment(s) => s.cast_local_ray(&Ray::new(o, d), max, false),
-            Geom::Cuboid(c, iso) => c.cast_ray(iso, &Ray::new(o, d), max, false),
+            // From inside, parry's non-solid box cast returns `min(exit, max)`, not `None`,
+            // when the exit lies beyond `max`: a box whose exit is farther than the current
+            // best would tie with it and take the beam. Cast unbounded, then apply `max`.
+            Geom::Cuboid(c, iso) => c
+                .cast_ray(iso, &Ray::new(o, d), f64::MAX, false)
+                .filter(|&t| t <= max),
             Geom::Ball(b, center) => {
                 b.cast_local_ray(&Ray::new(Point2::from(o - center), d), max, false)
             }
@@ -840,6 +846,78 @@ mod tests {
                 assert_eq!(ids2[j], id);
             }
         }
+    }
+
+    /// Sensor inside two overlapping boxes: each beam must report the box it leaves first,
+    /// at that box's own exit distance (closed form: the nearest slab exit).
+    #[test]
+    fn sensor_inside_overlapping_boxes_reports_the_first_exit() {
+        let seg = |a: [f64; 2], b: [f64; 2]| ShapeSpec::Segment { a, b };
+        let boxes = [([0.0, 0.0], 4_i64), ([0.0, -0.25], 5)];
+        let mut specs = vec![
+            (0, seg([-5.0, -4.0], [5.0, -4.0])),
+            (1, seg([5.0, -4.0], [5.0, 4.0])),
+            (2, seg([5.0, 4.0], [-5.0, 4.0])),
+            (3, seg([-5.0, 4.0], [-5.0, -4.0])),
+        ];
+        for &(center, id) in &boxes {
+            let spec = ShapeSpec::Box {
+                center,
+                size: [1.0, 1.0],
+                angle: 0.0,
+            };
+            specs.push((id, spec));
+        }
+        let w = World::new(&specs).unwrap();
+        // Exit distance of the ray from the origin along `a` out of the unit box at `c`.
+        let exit = |c: [f64; 2], a: f64| {
+            let d = [a.cos(), a.sin()];
+            (0..2)
+                .filter(|&k| d[k] != 0.0)
+                .map(|k| (c[k] + 0.5 * d[k].signum()) / d[k])
+                .fold(f64::INFINITY, f64::min)
+        };
+        let angles: Vec<f64> = (0..360).map(|k| -PI + k as f64 * TAU / 360.0).collect();
+        let (r, ids) = w.scan([0.0, 0.0, 0.0], &angles, 18.0, &[]).unwrap();
+        let (r2, ids2) = w
+            .raycast(&vec![[0.0, 0.0]; angles.len()], &angles, 18.0, &[])
+            .unwrap();
+        for (j, &a) in angles.iter().enumerate() {
+            let (t4, t5) = (exit(boxes[0].0, a), exit(boxes[1].0, a));
+            let want = t4.min(t5);
+            for (path, t, id) in [("scan", r[j], ids[j]), ("ray", r2[j], ids2[j])] {
+                assert!((t - want).abs() < 1e-12, "{path} beam {j}: {t} vs {want}");
+                let own = if id == 4 { t4 } else { t5 };
+                assert!(
+                    [4, 5].contains(&id) && (own - t).abs() < 1e-12,
+                    "{path} beam {j}: id {id} exits at {own}, reported {t}"
+                );
+            }
+        }
+    }
+
+    /// Inside a box whose far side is beyond `max_range`, nothing is hit within range.
+    #[test]
+    fn sensor_inside_a_box_larger_than_the_range_sees_nothing() {
+        let w = World::new(&[(
+            0,
+            ShapeSpec::Box {
+                center: [0.0, 0.0],
+                size: [10.0, 10.0],
+                angle: 0.2,
+            },
+        )])
+        .unwrap();
+        let angles = [-2.0, 0.3, 1.5];
+        let (r, ids) = w.scan([0.0, 0.0, 0.0], &angles, 2.0, &[]).unwrap();
+        let (r2, ids2) = w.raycast(&[[0.0, 0.0]; 3], &angles, 2.0, &[]).unwrap();
+        for j in 0..3 {
+            assert_eq!((r[j], ids[j]), (f64::INFINITY, -1));
+            assert_eq!((r2[j], ids2[j]), (f64::INFINITY, -1));
+        }
+        // Within range, the far side is seen (5 m along the box's own x axis).
+        let (r, ids) = w.scan([0.0, 0.0, 0.2], &[0.0], 18.0, &[]).unwrap();
+        assert!((r[0] - 5.0).abs() < 1e-12 && ids[0] == 0);
     }
 
     #[test]
