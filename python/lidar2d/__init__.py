@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
+from .perception.clustering import euclidean_clusters, jump_segments, knn_clusters
 from .perception.neighbors import knn
 from .scan import Scan
 
@@ -17,5 +18,8 @@ __all__ = [
     "InvalidInputError",
     "Lidar2dError",
     "Scan",
+    "euclidean_clusters",
+    "jump_segments",
     "knn",
+    "knn_clusters",
 ]

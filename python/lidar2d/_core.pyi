@@ -14,3 +14,28 @@ def knn(
     points_: NDArray[np.float64], queries: NDArray[np.float64], k: int
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Exact k nearest neighbours of each query: ``(distances (Q, k), indices (Q, k))``."""
+
+def euclidean_clusters(
+    points_: NDArray[np.float64], tolerance: float, min_size: int = 1, max_size: int | None = None
+) -> NDArray[np.int64]:
+    """Grid Euclidean clustering: ``(N,)`` labels, -1 for unclustered points."""
+
+def knn_clusters(
+    points_: NDArray[np.float64],
+    k: int,
+    tolerance: float,
+    min_size: int = 1,
+    max_size: int | None = None,
+) -> NDArray[np.int64]:
+    """The paper's K-NN clustering: ``(N,)`` labels."""
+
+def jump_segments(
+    ranges: NDArray[np.float64],
+    angles: NDArray[np.float64],
+    lambda_: float,
+    sigma: float,
+    wrap: bool,
+    min_size: int = 1,
+    max_size: int | None = None,
+) -> NDArray[np.int64]:
+    """Adaptive-breakpoint segmentation of an ordered scan: ``(N,)`` labels per beam."""

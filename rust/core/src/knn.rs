@@ -4,53 +4,70 @@
 //! memory; `indices` maps back to the caller's order.
 
 use crate::{invalid, Result};
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
-const LEAF_SIZE: usize = 12;
+/// Points per leaf: large enough that a leaf scan (contiguous, branch-light) replaces several
+/// levels of traversal; tuned with `cargo bench --bench knn` at k = 1..200.
+const LEAF_SIZE: usize = 16;
+const NONE: u32 = u32::MAX;
 
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 struct Node {
-    /// Points `start..end` of the reordered arrays belong to this node.
-    start: usize,
-    end: usize,
-    /// Split axis (0 = x, 1 = y) and value; unused for leaves.
-    axis: usize,
+    /// Split value along `axis`; unused for leaves.
     split: f64,
-    /// Children as node indices; `usize::MAX` for a leaf.
-    left: usize,
-    right: usize,
+    /// Points `start..end` of the reordered arrays belong to this node.
+    start: u32,
+    end: u32,
+    /// Children as node indices; [`NONE`] for a leaf.
+    left: u32,
+    right: u32,
+    /// Split axis: 0 = x, 1 = y.
+    axis: u8,
 }
 
 /// A static 2-d tree over a set of points (m, any frame).
 #[derive(Debug, Clone)]
 pub struct KdTree {
     points: Vec<[f64; 2]>,
-    indices: Vec<usize>,
+    indices: Vec<u32>,
     nodes: Vec<Node>,
 }
 
-/// A candidate neighbour ordered by squared distance, then by index so that ties are
-/// resolved deterministically (the smaller original index wins).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Candidate {
-    dist2: f64,
-    index: usize,
+/// The best `k` candidates so far as (squared distance, index), sorted ascending by
+/// distance then index, so that equal distances keep the smaller index first. For the k
+/// used here (<= a few hundred) a sorted insertion buffer beats a binary heap: the worst
+/// candidate is the last element and an insertion is one short `memmove`.
+struct Best<'a> {
+    items: &'a mut Vec<(f64, usize)>,
+    k: usize,
 }
 
-impl Eq for Candidate {}
-
-impl Ord for Candidate {
-    fn cmp(&self, other: &Self) -> Ordering {
-        self.dist2
-            .total_cmp(&other.dist2)
-            .then(self.index.cmp(&other.index))
+impl Best<'_> {
+    /// Squared distance a new candidate must not exceed to enter.
+    #[inline]
+    fn bound(&self) -> f64 {
+        if self.items.len() < self.k {
+            f64::INFINITY
+        } else {
+            self.items[self.k - 1].0
+        }
     }
-}
 
-impl PartialOrd for Candidate {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+    #[inline]
+    fn offer(&mut self, d2: f64, index: usize) {
+        let full = self.items.len() == self.k;
+        if full {
+            let (wd, wi) = self.items[self.k - 1];
+            if d2 > wd || (d2 == wd && index > wi) {
+                return;
+            }
+        }
+        let pos = self
+            .items
+            .partition_point(|&(d, i)| d < d2 || (d == d2 && i < index));
+        if full {
+            self.items.pop();
+        }
+        self.items.insert(pos, (d2, index));
     }
 }
 
@@ -63,15 +80,23 @@ impl KdTree {
         {
             return Err(invalid!("points[{i}] is not finite"));
         }
-        let mut tree = KdTree {
-            points: points.to_vec(),
-            indices: (0..points.len()).collect(),
-            nodes: Vec::with_capacity(2 * points.len() / LEAF_SIZE + 1),
-        };
-        if !points.is_empty() {
-            tree.build(0, points.len());
+        if points.len() >= NONE as usize {
+            return Err(invalid!("at most {} points are supported", NONE - 1));
         }
-        Ok(tree)
+        let mut items: Vec<([f64; 2], u32)> = points
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| (p, i as u32))
+            .collect();
+        let mut nodes = Vec::with_capacity(2 * points.len() / LEAF_SIZE + 1);
+        if !items.is_empty() {
+            build(&mut items, 0, &mut nodes);
+        }
+        Ok(KdTree {
+            points: items.iter().map(|t| t.0).collect(),
+            indices: items.iter().map(|t| t.1).collect(),
+            nodes,
+        })
     }
 
     /// Number of points in the tree.
@@ -84,61 +109,23 @@ impl KdTree {
         self.points.is_empty()
     }
 
-    fn build(&mut self, start: usize, end: usize) -> usize {
-        let id = self.nodes.len();
-        self.nodes.push(Node {
-            start,
-            end,
-            axis: 0,
-            split: 0.0,
-            left: usize::MAX,
-            right: usize::MAX,
-        });
-        if end - start <= LEAF_SIZE {
-            return id;
-        }
-        // Split the axis of widest spread at the median.
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for p in &self.points[start..end] {
-            for a in 0..2 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
-        let axis = usize::from(hi[1] - lo[1] > hi[0] - lo[0]);
-        let mid = start + (end - start) / 2;
-        // Sort points and indices together by a permutation of the slice.
-        let mut order: Vec<usize> = (start..end).collect();
-        order.select_nth_unstable_by(mid - start, |&i, &j| {
-            self.points[i][axis].total_cmp(&self.points[j][axis])
-        });
-        let pts: Vec<[f64; 2]> = order.iter().map(|&i| self.points[i]).collect();
-        let idx: Vec<usize> = order.iter().map(|&i| self.indices[i]).collect();
-        self.points[start..end].copy_from_slice(&pts);
-        self.indices[start..end].copy_from_slice(&idx);
-        let split = self.points[mid][axis];
-        let left = self.build(start, mid);
-        let right = self.build(mid, end);
-        let node = &mut self.nodes[id];
-        node.axis = axis;
-        node.split = split;
-        node.left = left;
-        node.right = right;
-        id
-    }
-
     /// The `k` nearest neighbours of `query`, nearest first, as (squared distance, index into
     /// the points given to [`KdTree::new`]). Returns fewer than `k` when the tree is smaller.
     /// Equal distances are ordered by index.
     pub fn nearest(&self, query: [f64; 2], k: usize) -> Vec<(f64, usize)> {
-        let mut heap = BinaryHeap::with_capacity(k + 1);
-        if k > 0 && !self.is_empty() {
-            self.search(0, query, k, &mut heap);
+        let mut out = Vec::with_capacity(k + 1);
+        self.nearest_into(query, k, &mut out);
+        out
+    }
+
+    /// [`KdTree::nearest`] into a reused buffer (cleared first).
+    pub fn nearest_into(&self, query: [f64; 2], k: usize, out: &mut Vec<(f64, usize)>) {
+        out.clear();
+        if k == 0 || self.is_empty() {
+            return;
         }
-        heap.into_sorted_vec()
-            .into_iter()
-            .map(|c| (c.dist2, c.index))
-            .collect()
+        let mut best = Best { items: out, k };
+        self.search(0, query, [0.0, 0.0], 0.0, &mut best);
     }
 
     /// The nearest neighbour of `query` as (squared distance, index), `None` if empty.
@@ -146,35 +133,35 @@ impl KdTree {
         self.nearest(query, 1).into_iter().next()
     }
 
-    fn search(&self, node: usize, q: [f64; 2], k: usize, heap: &mut BinaryHeap<Candidate>) {
-        let n = &self.nodes[node];
-        if n.left == usize::MAX {
-            for i in n.start..n.end {
-                let p = self.points[i];
+    /// Depth-first search with the incremental lower bound of Arya and Mount: `off[a]` is the
+    /// query's offset from the node's cell along axis `a` and `rd` their squared sum, a lower
+    /// bound of the distance to any point of the node.
+    fn search(&self, node: usize, q: [f64; 2], mut off: [f64; 2], rd: f64, best: &mut Best<'_>) {
+        let n = self.nodes[node];
+        if n.left == NONE {
+            let (s, e) = (n.start as usize, n.end as usize);
+            for (p, &i) in self.points[s..e].iter().zip(&self.indices[s..e]) {
                 let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
-                let c = Candidate {
-                    dist2: dx * dx + dy * dy,
-                    index: self.indices[i],
-                };
-                if heap.len() < k {
-                    heap.push(c);
-                } else if c < *heap.peek().expect("heap holds k > 0 items") {
-                    heap.pop();
-                    heap.push(c);
+                let d2 = dx * dx + dy * dy;
+                if d2 <= best.bound() {
+                    best.offer(d2, i as usize);
                 }
             }
             return;
         }
-        let diff = q[n.axis] - n.split;
+        let a = n.axis as usize;
+        let diff = q[a] - n.split;
         let (near, far) = if diff < 0.0 {
             (n.left, n.right)
         } else {
             (n.right, n.left)
         };
-        self.search(near, q, k, heap);
+        self.search(near as usize, q, off, rd, best);
+        let far_rd = rd - off[a] * off[a] + diff * diff;
         // `<=` keeps candidates on the plane, so ties with equal distance are not lost.
-        if heap.len() < k || diff * diff <= heap.peek().map_or(f64::INFINITY, |c| c.dist2) {
-            self.search(far, q, k, heap);
+        if far_rd <= best.bound() {
+            off[a] = diff;
+            self.search(far as usize, q, off, far_rd, best);
         }
     }
 
@@ -187,25 +174,62 @@ impl KdTree {
     }
 
     fn collect_within(&self, node: usize, q: [f64; 2], r2: f64, out: &mut Vec<usize>) {
-        let n = &self.nodes[node];
-        if n.left == usize::MAX {
-            for i in n.start..n.end {
-                let p = self.points[i];
+        let n = self.nodes[node];
+        if n.left == NONE {
+            let (s, e) = (n.start as usize, n.end as usize);
+            for (p, &i) in self.points[s..e].iter().zip(&self.indices[s..e]) {
                 let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
                 if dx * dx + dy * dy <= r2 {
-                    out.push(self.indices[i]);
+                    out.push(i as usize);
                 }
             }
             return;
         }
-        let diff = q[n.axis] - n.split;
+        let diff = q[n.axis as usize] - n.split;
         if diff < 0.0 || diff * diff <= r2 {
-            self.collect_within(n.left, q, r2, out);
+            self.collect_within(n.left as usize, q, r2, out);
         }
         if diff >= 0.0 || diff * diff <= r2 {
-            self.collect_within(n.right, q, r2, out);
+            self.collect_within(n.right as usize, q, r2, out);
         }
     }
+}
+
+/// Builds the subtree of `items` (which start at `offset` in the final order) and returns
+/// its node index. Splits the axis of widest spread at the median.
+fn build(items: &mut [([f64; 2], u32)], offset: usize, nodes: &mut Vec<Node>) -> u32 {
+    let id = nodes.len() as u32;
+    nodes.push(Node {
+        split: 0.0,
+        start: offset as u32,
+        end: (offset + items.len()) as u32,
+        left: NONE,
+        right: NONE,
+        axis: 0,
+    });
+    if items.len() <= LEAF_SIZE {
+        return id;
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for (p, _) in items.iter() {
+        for a in 0..2 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let axis = usize::from(hi[1] - lo[1] > hi[0] - lo[0]);
+    let mid = items.len() / 2;
+    items.select_nth_unstable_by(mid, |x, y| x.0[axis].total_cmp(&y.0[axis]));
+    let split = items[mid].0[axis];
+    let (l, r) = items.split_at_mut(mid);
+    let left = build(l, offset, nodes);
+    let right = build(r, offset + mid, nodes);
+    let node = &mut nodes[id as usize];
+    node.axis = axis as u8;
+    node.split = split;
+    node.left = left;
+    node.right = right;
+    id
 }
 
 /// Exact k nearest neighbours of every query among `points`.
@@ -231,8 +255,10 @@ pub fn knn(points: &[[f64; 2]], queries: &[[f64; 2]], k: usize) -> Result<(Vec<f
     let tree = KdTree::new(points)?;
     let mut dist = Vec::with_capacity(queries.len() * k);
     let mut idx = Vec::with_capacity(queries.len() * k);
+    let mut buf = Vec::with_capacity(k + 1);
     for &q in queries {
-        for (d2, i) in tree.nearest(q, k) {
+        tree.nearest_into(q, k, &mut buf);
+        for &(d2, i) in &buf {
             dist.push(d2.sqrt());
             idx.push(i);
         }

@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod cluster;
 pub mod knn;
 
 pub use error::{Error, Result};

@@ -1,6 +1,7 @@
 //! The private extension module `lidar2d._core`. Conversion only: every algorithm lives in
 //! `lidar2d-core`; the public, documented API is the Python package `lidar2d`.
 
+mod cluster;
 mod convert;
 mod knn;
 
@@ -10,6 +11,8 @@ use pyo3::prelude::*;
 mod _core {
     use pyo3::prelude::*;
 
+    #[pymodule_export]
+    use super::cluster::{euclidean_clusters, jump_segments, knn_clusters};
     #[pymodule_export]
     use super::knn::knn;
 

@@ -1,0 +1,140 @@
+"""Clustering scan points: grid Euclidean clustering, the paper's K-NN baseline, and
+jump-distance segmentation of ordered scans (all in the Rust core, GIL released).
+
+Every function returns ``(N,)`` int64 labels: clusters are numbered ``0..C-1`` in the order of
+their first point, and ``-1`` marks points in no kept cluster (non-finite points, clusters
+outside ``[min_size, max_size]``). Points within a cluster keep their input (beam) order.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import _core
+from .._validate import as_float_array, as_points, finite, integer
+from ..errors import InvalidInputError
+from ..scan import Scan
+
+IntArray = NDArray[np.int64]
+
+
+def _sizes(min_size: Any, max_size: Any) -> tuple[int, int | None]:
+    lo = integer(min_size, "min_size", minimum=1)
+    if max_size is None:
+        return lo, None
+    hi = integer(max_size, "max_size", minimum=lo)
+    return lo, hi
+
+
+def euclidean_clusters(
+    points: Any, tolerance: float, min_size: int = 1, max_size: int | None = None
+) -> IntArray:
+    """Euclidean clustering (MATLAB ``pcsegdist``, PCL ``EuclideanClusterExtraction``).
+
+    The partition is single linkage at ``tolerance``: two points are in one cluster when a
+    chain of points joins them with every step at most ``tolerance`` long. A step is tested as
+    ``dx*dx + dy*dy <= tolerance*tolerance``, the test of scikit-learn's tree-based
+    ``DBSCAN(eps=tolerance, min_samples=1)``, so pairs at exactly the tolerance are linked.
+    A uniform grid of cells of the tolerance makes it close to O(N).
+
+    Args:
+        points: ``(N, 2)`` float64 points (m), any frame. NaN/inf rows get label -1.
+        tolerance: linking distance (m), > 0.
+        min_size, max_size: kept cluster sizes in points (``max_size=None``: no limit).
+
+    Returns:
+        ``(N,)`` int64 labels, clusters numbered in order of their first point, -1 for none.
+    """
+    pts = as_points(points, "points", allow_nonfinite=True)
+    tol = finite(tolerance, "tolerance", positive=True)
+    lo, hi = _sizes(min_size, max_size)
+    return _core.euclidean_clusters(pts, tol, lo, hi)
+
+
+def knn_clusters(
+    points: Any, k: int, tolerance: float, min_size: int = 1, max_size: int | None = None
+) -> IntArray:
+    """The paper's K-NN clustering baseline (Table 2, K = 100 and 200).
+
+    Definition: each finite point is linked to those of its ``k`` nearest *other* points that
+    lie within ``tolerance`` (same inclusive test as :func:`euclidean_clusters`); clusters are
+    the connected components of these links, taken as undirected. With ``k >= N - 1`` every
+    other point is a candidate and the result equals :func:`euclidean_clusters`; a small ``k``
+    can split a dense cluster (a point whose k nearest neighbours all lie on one side).
+
+    Args:
+        points: ``(N, 2)`` float64 points (m), any frame. NaN/inf rows get label -1.
+        k: neighbours per point, >= 1 (values above ``N - 1`` act as ``N - 1``).
+        tolerance: linking distance (m), > 0.
+        min_size, max_size: kept cluster sizes in points.
+
+    Returns:
+        ``(N,)`` int64 labels as :func:`euclidean_clusters`.
+    """
+    pts = as_points(points, "points", allow_nonfinite=True)
+    kk = integer(k, "k", minimum=1)
+    tol = finite(tolerance, "tolerance", positive=True)
+    lo, hi = _sizes(min_size, max_size)
+    return _core.knn_clusters(pts, kk, tol, lo, hi)
+
+
+def jump_segments(
+    ranges: Any,
+    angles: Any = None,
+    *,
+    lam: float = float(np.deg2rad(10.0)),
+    sigma: float = 0.01,
+    wrap: bool | None = None,
+    min_size: int = 1,
+    max_size: int | None = None,
+) -> IntArray:
+    """Jump-distance segmentation of an ordered scan with the adaptive breakpoint threshold
+    of Borges and Aldon (2004), as in ROS ``laser_line_extraction`` and ``obstacle_detector``.
+
+    Consecutive valid returns ``p[n-1]``, ``p[n]`` stay in one segment when
+    ``|p[n] - p[n-1]| <= r * sin(dphi) / sin(lam - dphi) + 3 * sigma`` where ``dphi`` is their
+    angular gap and ``r`` the smaller of their ranges: a surface seen at an incidence no worse
+    than ``lam`` is continuous, whatever its range. Invalid beams are skipped, so a dropout
+    does not split a surface; an angular gap ``>= lam`` always breaks.
+
+    Args:
+        ranges: a :class:`~lidar2d.Scan` (its invalid beams are skipped), or ``(N,)`` ranges
+            (m) in beam order with ``inf``/``nan``/``<= 0`` for no return.
+        angles: ``(N,)`` beam angles (rad, sensor frame) when ``ranges`` is an array.
+        lam: worst incidence angle (rad) of a continuous surface, in ``(0, pi)``; 10 degrees
+            by default, the value of Borges and Aldon.
+        sigma: range noise standard deviation (m), >= 0.
+        wrap: whether the last and first beams are neighbours; ``None`` decides from the
+            angles (a full turn when the span plus one step reaches 2 pi).
+        min_size, max_size: kept segment sizes in beams.
+
+    Returns:
+        ``(N,)`` int64 labels per beam, segments numbered in beam order, -1 for invalid beams.
+    """
+    if isinstance(ranges, Scan):
+        if angles is not None:
+            raise InvalidInputError("angles must not be given with a Scan")
+        r = np.where(ranges.valid, ranges.ranges, np.inf)
+        a = np.array(ranges.angles, dtype=np.float64)
+    else:
+        if angles is None:
+            raise InvalidInputError("angles are required when ranges is an array")
+        r = as_float_array(ranges, "ranges", 1, allow_nonfinite=True)
+        a = as_float_array(angles, "angles", 1)
+        if r.shape != a.shape:
+            raise InvalidInputError(
+                f"ranges and angles must have the same length, got {r.shape[0]} and {a.shape[0]}"
+            )
+    lam_ = finite(lam, "lam", positive=True)
+    if lam_ >= np.pi:
+        raise InvalidInputError(f"lam must be in (0, pi), got {lam_}")
+    sig = finite(sigma, "sigma", nonnegative=True)
+    lo, hi = _sizes(min_size, max_size)
+    if wrap is None:
+        span = float(a.max() - a.min()) if a.size > 1 else 0.0
+        step = span / (a.size - 1) if a.size > 1 else 0.0
+        wrap = a.size > 2 and span + step >= 2 * np.pi - 1e-9
+    return _core.jump_segments(r, a, lam_, sig, bool(wrap), lo, hi)

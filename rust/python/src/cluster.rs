@@ -1,0 +1,78 @@
+//! Bindings of `lidar2d_core::cluster`.
+
+use crate::convert::{points, IntoPyResult};
+use lidar2d_core::cluster::{self, JumpParams, SizeLimits};
+use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+fn limits(min_size: usize, max_size: Option<usize>) -> SizeLimits {
+    SizeLimits {
+        min_size,
+        max_size: max_size.unwrap_or(usize::MAX),
+    }
+}
+
+/// Grid Euclidean clustering: labels `(N,)` int64, -1 for unclustered points.
+#[pyfunction]
+#[pyo3(signature = (points_, tolerance, min_size=1, max_size=None))]
+pub fn euclidean_clusters<'py>(
+    py: Python<'py>,
+    points_: PyReadonlyArray2<'py, f64>,
+    tolerance: f64,
+    min_size: usize,
+    max_size: Option<usize>,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let pts = points(py, "points", &points_)?;
+    let lim = limits(min_size, max_size);
+    let labels = py
+        .detach(|| cluster::euclidean_clusters(&pts, tolerance, lim))
+        .py(py)?;
+    Ok(PyArray1::from_vec(py, labels))
+}
+
+/// The paper's K-NN clustering: labels `(N,)` int64.
+#[pyfunction]
+#[pyo3(signature = (points_, k, tolerance, min_size=1, max_size=None))]
+pub fn knn_clusters<'py>(
+    py: Python<'py>,
+    points_: PyReadonlyArray2<'py, f64>,
+    k: usize,
+    tolerance: f64,
+    min_size: usize,
+    max_size: Option<usize>,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let pts = points(py, "points", &points_)?;
+    let lim = limits(min_size, max_size);
+    let labels = py
+        .detach(|| cluster::knn_clusters(&pts, k, tolerance, lim))
+        .py(py)?;
+    Ok(PyArray1::from_vec(py, labels))
+}
+
+/// Adaptive-breakpoint segmentation of an ordered scan: labels `(N,)` int64 per beam.
+#[pyfunction]
+#[pyo3(signature = (ranges, angles, lambda_, sigma, wrap, min_size=1, max_size=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn jump_segments<'py>(
+    py: Python<'py>,
+    ranges: PyReadonlyArray1<'py, f64>,
+    angles: PyReadonlyArray1<'py, f64>,
+    lambda_: f64,
+    sigma: f64,
+    wrap: bool,
+    min_size: usize,
+    max_size: Option<usize>,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let r = ranges.as_array().to_vec();
+    let a = angles.as_array().to_vec();
+    let params = JumpParams {
+        lambda: lambda_,
+        sigma,
+        wrap,
+    };
+    let lim = limits(min_size, max_size);
+    let labels = py
+        .detach(|| cluster::jump_segments(&r, &a, params, lim))
+        .py(py)?;
+    Ok(PyArray1::from_vec(py, labels))
+}
