@@ -5,7 +5,9 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod assign;
 pub mod cluster;
 pub mod knn;
+pub mod shapes;
 
 pub use error::{Error, Result};

@@ -1,9 +1,11 @@
 //! The private extension module `lidar2d._core`. Conversion only: every algorithm lives in
 //! `lidar2d-core`; the public, documented API is the Python package `lidar2d`.
 
+mod assign;
 mod cluster;
 mod convert;
 mod knn;
+mod shapes;
 
 use pyo3::prelude::*;
 
@@ -12,9 +14,13 @@ mod _core {
     use pyo3::prelude::*;
 
     #[pymodule_export]
+    use super::assign::linear_assignment;
+    #[pymodule_export]
     use super::cluster::{euclidean_clusters, jump_segments, knn_clusters};
     #[pymodule_export]
     use super::knn::knn;
+    #[pymodule_export]
+    use super::shapes::{fit_shapes, shape_columns};
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

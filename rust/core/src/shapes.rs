@@ -1,0 +1,647 @@
+//! Shape fitting of clusters, all clusters of a frame in one call: total-least-squares lines,
+//! search-based L-shape rectangles (Zhang et al. 2017, closeness criterion, refined by a
+//! joint fit of two orthogonal lines) and circles (Kasa's algebraic fit refined by
+//! Gauss-Newton on the geometric distance, with the centre beyond the visible arc).
+//!
+//! Every fit knows the sensor origin in the points' frame: a LIDAR sees the faces of a box
+//! that face it and at most half of a circle.
+
+use crate::{invalid, Result};
+use nalgebra::{Matrix3, Vector3};
+
+/// Columns of one row of [`fit_shapes`], in order.
+pub const COLUMNS: [&str; 19] = [
+    "n", "mean_x", "mean_y", // cluster
+    "line_x", "line_y", "line_angle", "line_length", "line_rms", // line
+    "rect_x", "rect_y", "rect_width", "rect_height", "rect_angle", "rect_rms", "rect_faces",
+    "circle_x", "circle_y", "circle_radius", "circle_rms",
+];
+
+/// Parameters of [`fit_shapes`].
+#[derive(Debug, Clone, Copy)]
+pub struct ShapeParams {
+    /// Sensor origin (m) in the frame of the points.
+    pub origin: [f64; 2],
+    /// Angular step between beams (rad); 0 disables the end-point correction (see
+    /// [`fit_shapes`]).
+    pub beam_step: f64,
+    /// Largest box side (m); longer clusters are not fitted as rectangles.
+    pub max_box_side: f64,
+    /// Largest circle radius (m); larger clusters are not fitted as circles.
+    pub max_radius: f64,
+}
+
+/// Results of one cluster; fits that were not attempted or failed have `rms = inf`.
+#[derive(Debug, Clone, Copy)]
+pub struct ShapeFit {
+    /// Points in the cluster.
+    pub n: usize,
+    /// Mean of the points.
+    pub mean: [f64; 2],
+    /// Midpoint of the fitted segment.
+    pub line_center: [f64; 2],
+    /// Direction of the segment (rad, in [-pi/2, pi/2)).
+    pub line_angle: f64,
+    /// Extent of the points along the line, end points corrected.
+    pub line_length: f64,
+    /// RMS perpendicular distance of the points to the line.
+    pub line_rms: f64,
+    /// Rectangle centre.
+    pub rect_center: [f64; 2],
+    /// Side along `rect_angle` and the side across it.
+    pub rect_size: [f64; 2],
+    /// Direction of the first side (rad, in [0, pi/2)).
+    pub rect_angle: f64,
+    /// RMS distance of the points to their face.
+    pub rect_rms: f64,
+    /// Faces seen (1 or 2); with one, the box is assumed square.
+    pub rect_faces: usize,
+    /// Circle centre.
+    pub circle_center: [f64; 2],
+    /// Circle radius.
+    pub circle_radius: f64,
+    /// RMS geometric residual of the circle.
+    pub circle_rms: f64,
+}
+
+impl ShapeFit {
+    /// The row of [`COLUMNS`].
+    pub fn row(&self) -> [f64; 19] {
+        [
+            self.n as f64,
+            self.mean[0],
+            self.mean[1],
+            self.line_center[0],
+            self.line_center[1],
+            self.line_angle,
+            self.line_length,
+            self.line_rms,
+            self.rect_center[0],
+            self.rect_center[1],
+            self.rect_size[0],
+            self.rect_size[1],
+            self.rect_angle,
+            self.rect_rms,
+            self.rect_faces as f64,
+            self.circle_center[0],
+            self.circle_center[1],
+            self.circle_radius,
+            self.circle_rms,
+        ]
+    }
+}
+
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+
+fn norm(a: [f64; 2]) -> f64 {
+    a[0].hypot(a[1])
+}
+
+fn mean(pts: &[[f64; 2]]) -> [f64; 2] {
+    let n = pts.len() as f64;
+    let s = pts.iter().fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
+    [s[0] / n, s[1] / n]
+}
+
+/// Scatter matrix `(sxx, sxy, syy)` about `m`.
+fn scatter<'a>(pts: impl Iterator<Item = &'a [f64; 2]>, m: [f64; 2]) -> [f64; 3] {
+    pts.fold([0.0; 3], |s, p| {
+        let d = sub(*p, m);
+        [s[0] + d[0] * d[0], s[1] + d[0] * d[1], s[2] + d[1] * d[1]]
+    })
+}
+
+/// Angle of the eigenvector of the smallest eigenvalue of the symmetric 2x2 `(a, b, c)`:
+/// the normal of the best line through a scatter.
+fn min_eig_angle(s: [f64; 3]) -> f64 {
+    // The major axis has angle 0.5 atan2(2b, a - c); the minor axis is perpendicular to it.
+    0.5 * (2.0 * s[1]).atan2(s[0] - s[2]) + std::f64::consts::FRAC_PI_2
+}
+
+/// How far the true end of a face probably lies beyond its last return `end` in direction
+/// `u` (unit, along the face, outwards): the face is hit up to a beam `step` further, so the
+/// expected end is the face's intersection with the ray half a step beyond `end`.
+fn end_extension(origin: [f64; 2], end: [f64; 2], u: [f64; 2], step: f64) -> f64 {
+    if step <= 0.0 {
+        return 0.0;
+    }
+    let r = sub(end, origin);
+    let range = norm(r);
+    if range == 0.0 {
+        return 0.0;
+    }
+    // Rotate the ray towards `u` by half a step, then intersect with the line end + s u.
+    let sign = if cross(r, u) >= 0.0 { 1.0 } else { -1.0 };
+    let (c, s) = ((0.5 * step).cos(), (0.5 * step * sign).sin());
+    let d = [c * r[0] - s * r[1], s * r[0] + c * r[1]];
+    let den = cross(d, u);
+    if den.abs() < 1e-12 {
+        return 0.0;
+    }
+    // origin + t d = end + s u; crossing with d eliminates t.
+    let ext = cross(sub(origin, end), d) / -den;
+    // A grazing face would extrapolate far: never more than one beam spacing at that range.
+    ext.clamp(0.0, range * step)
+}
+
+fn fit_line(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> ([f64; 2], f64, f64, f64) {
+    let s = scatter(pts.iter(), m);
+    let normal = min_eig_angle(s);
+    let dir_angle = normal + std::f64::consts::FRAC_PI_2;
+    let u = [dir_angle.cos(), dir_angle.sin()];
+    let nv = [normal.cos(), normal.sin()];
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut ilo, mut ihi) = (0, 0);
+    let mut ss = 0.0;
+    for (i, q) in pts.iter().enumerate() {
+        let d = sub(*q, m);
+        let t = dot(d, u);
+        if t < lo {
+            lo = t;
+            ilo = i;
+        }
+        if t > hi {
+            hi = t;
+            ihi = i;
+        }
+        ss += dot(d, nv).powi(2);
+    }
+    let lo = lo - end_extension(p.origin, pts[ilo], [-u[0], -u[1]], p.beam_step);
+    let hi = hi + end_extension(p.origin, pts[ihi], u, p.beam_step);
+    let mid = 0.5 * (lo + hi);
+    let center = [m[0] + mid * u[0], m[1] + mid * u[1]];
+    let mut angle = dir_angle;
+    while angle >= std::f64::consts::FRAC_PI_2 {
+        angle -= std::f64::consts::PI;
+    }
+    while angle < -std::f64::consts::FRAC_PI_2 {
+        angle += std::f64::consts::PI;
+    }
+    (center, angle, hi - lo, (ss / pts.len() as f64).sqrt())
+}
+
+/// Closeness criterion of Zhang et al. (2017) for the rectangle axes at angle `theta`.
+fn closeness(pts: &[[f64; 2]], theta: f64) -> f64 {
+    let (c, s) = (theta.cos(), theta.sin());
+    let (mut lo1, mut hi1, mut lo2, mut hi2) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for q in pts {
+        let a = c * q[0] + s * q[1];
+        let b = -s * q[0] + c * q[1];
+        lo1 = lo1.min(a);
+        hi1 = hi1.max(a);
+        lo2 = lo2.min(b);
+        hi2 = hi2.max(b);
+    }
+    const D0: f64 = 0.01;
+    pts.iter()
+        .map(|q| {
+            let a = c * q[0] + s * q[1];
+            let b = -s * q[0] + c * q[1];
+            let d1 = (hi1 - a).min(a - lo1);
+            let d2 = (hi2 - b).min(b - lo2);
+            1.0 / d1.min(d2).max(D0)
+        })
+        .sum()
+}
+
+struct Rect {
+    center: [f64; 2],
+    size: [f64; 2],
+    angle: f64,
+    rms: f64,
+    faces: usize,
+}
+
+/// The face a point belongs to at axes `theta`, given which boundaries face the sensor:
+/// returns per point `true` for face A (the face across the first axis).
+fn assign_faces(
+    pts: &[[f64; 2]],
+    theta: f64,
+    origin: [f64; 2],
+    out: &mut Vec<bool>,
+) -> Option<([f64; 2], [f64; 2])> {
+    let (e1, e2) = ([theta.cos(), theta.sin()], [-theta.sin(), theta.cos()]);
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for q in pts {
+        let c = [dot(*q, e1), dot(*q, e2)];
+        for a in 0..2 {
+            lo[a] = lo[a].min(c[a]);
+            hi[a] = hi[a].max(c[a]);
+        }
+    }
+    let o = [dot(origin, e1), dot(origin, e2)];
+    // Boundary on the sensor side per axis, NaN when the sensor is within the extent (that
+    // face cannot be seen).
+    let bound = |a: usize| {
+        if o[a] <= lo[a] {
+            lo[a]
+        } else if o[a] >= hi[a] {
+            hi[a]
+        } else {
+            f64::NAN
+        }
+    };
+    let b = [bound(0), bound(1)];
+    if b[0].is_nan() && b[1].is_nan() {
+        return None;
+    }
+    out.clear();
+    for q in pts {
+        let c = [dot(*q, e1), dot(*q, e2)];
+        let da = if b[0].is_nan() { f64::INFINITY } else { (c[0] - b[0]).abs() };
+        let db = if b[1].is_nan() { f64::INFINITY } else { (c[1] - b[1]).abs() };
+        out.push(da < db);
+    }
+    Some((lo, hi))
+}
+
+fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
+    use std::f64::consts::FRAC_PI_2;
+    let local: Vec<[f64; 2]> = pts.iter().map(|q| sub(*q, m)).collect();
+    let origin = sub(p.origin, m);
+    // Coarse search of the closeness criterion over [0, pi/2).
+    const STEPS: usize = 30;
+    let mut theta = (0..STEPS)
+        .map(|i| i as f64 * FRAC_PI_2 / STEPS as f64)
+        .map(|t| (closeness(&local, t), t))
+        .fold((f64::NEG_INFINITY, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        .1;
+    let mut face_a = Vec::with_capacity(pts.len());
+    // Refine: the best pair of orthogonal lines through the current face assignment.
+    for _ in 0..3 {
+        assign_faces(&local, theta, origin, &mut face_a)?;
+        let pa: Vec<[f64; 2]> = (0..local.len()).filter(|&i| face_a[i]).map(|i| local[i]).collect();
+        let pb: Vec<[f64; 2]> = (0..local.len()).filter(|&i| !face_a[i]).map(|i| local[i]).collect();
+        let mut s = [0.0; 3];
+        if pa.len() >= 2 {
+            // Face A has normal e1: its scatter enters as is.
+            let sa = scatter(pa.iter(), mean(&pa));
+            s = [s[0] + sa[0], s[1] + sa[1], s[2] + sa[2]];
+        }
+        if pb.len() >= 2 {
+            // Face B has normal e2 = R e1: rotate its scatter by 90 degrees.
+            let sb = scatter(pb.iter(), mean(&pb));
+            s = [s[0] + sb[2], s[1] - sb[1], s[2] + sb[0]];
+        }
+        if s == [0.0; 3] {
+            break;
+        }
+        // e1, the normal of face A, is the direction of least combined scatter.
+        theta = min_eig_angle(s).rem_euclid(FRAC_PI_2);
+    }
+    let (lo, hi) = assign_faces(&local, theta, origin, &mut face_a)?;
+    let (e1, e2) = ([theta.cos(), theta.sin()], [-theta.sin(), theta.cos()]);
+    let o = [dot(origin, e1), dot(origin, e2)];
+    let c: Vec<[f64; 2]> = local.iter().map(|q| [dot(*q, e1), dot(*q, e2)]).collect();
+    let na = face_a.iter().filter(|&&a| a).count();
+    let nb = c.len() - na;
+    // Face offsets as means (unbiased by the range noise, unlike min/max).
+    let off = |face: bool, axis: usize| {
+        let v: Vec<f64> = (0..c.len()).filter(|&i| face_a[i] == face).map(|i| c[i][axis]).collect();
+        v.iter().sum::<f64>() / v.len().max(1) as f64
+    };
+    let mut ss = 0.0;
+    let (ma, mb) = (off(true, 0), off(false, 1));
+    for (i, q) in c.iter().enumerate() {
+        ss += if face_a[i] { (q[0] - ma).powi(2) } else { (q[1] - mb).powi(2) };
+    }
+    let rms = (ss / c.len() as f64).sqrt();
+    // Interior direction along each axis: away from the sensor.
+    let into = |a: usize| if o[a] <= lo[a] { 1.0 } else if o[a] >= hi[a] { -1.0 } else { 0.0 };
+    let (s1, s2) = (into(0), into(1));
+    // Far ends of each face, measured from the other face, with the end-point correction.
+    let far_end = |face: bool, axis: usize, dir: f64| -> Option<(f64, [f64; 2])> {
+        (0..c.len())
+            .filter(|&i| face_a[i] == face)
+            .map(|i| (c[i][axis] * dir, local[i]))
+            .fold(None, |acc: Option<(f64, [f64; 2])>, x| match acc {
+                Some(a) if a.0 >= x.0 => Some(a),
+                _ => Some(x),
+            })
+    };
+    let dir_vec = |axis: usize, dir: f64| {
+        let e = if axis == 0 { e1 } else { e2 };
+        [e[0] * dir, e[1] * dir]
+    };
+    let step = p.beam_step;
+    let two_faces = na >= 2 && nb >= 2 && s1 != 0.0 && s2 != 0.0;
+    let (size, corner_c, faces) = if two_faces {
+        // Face B runs along e1 from the corner (at ma) into +s1; face A along e2 from mb.
+        let (fb, pb) = far_end(false, 0, s1)?;
+        let (fa, pa) = far_end(true, 1, s2)?;
+        let w1 = fb * s1 - ma;
+        let w2 = fa * s2 - mb;
+        let w1 = w1.abs() + end_extension(origin, pb, dir_vec(0, s1), step);
+        let w2 = w2.abs() + end_extension(origin, pa, dir_vec(1, s2), step);
+        ([w1, w2], [ma + s1 * w1 / 2.0, mb + s2 * w2 / 2.0], 2)
+    } else {
+        // One face: the one whose points dominate; the box is taken as square.
+        let (axis_along, off_face, into_sign) = if nb >= na && s2 != 0.0 {
+            (0, mb, s2)
+        } else if s1 != 0.0 {
+            (1, ma, s1)
+        } else {
+            (0, mb, s2)
+        };
+        if into_sign == 0.0 {
+            return None;
+        }
+        let (mut l, mut h) = (f64::INFINITY, f64::NEG_INFINITY);
+        let (mut pl, mut ph) = ([0.0; 2], [0.0; 2]);
+        for (i, q) in c.iter().enumerate() {
+            if q[axis_along] < l {
+                l = q[axis_along];
+                pl = local[i];
+            }
+            if q[axis_along] > h {
+                h = q[axis_along];
+                ph = local[i];
+            }
+        }
+        l -= end_extension(origin, pl, dir_vec(axis_along, -1.0), step);
+        h += end_extension(origin, ph, dir_vec(axis_along, 1.0), step);
+        let w = h - l;
+        let mut cc = [0.0; 2];
+        cc[axis_along] = 0.5 * (l + h);
+        cc[1 - axis_along] = off_face + into_sign * w / 2.0;
+        ([w, w], cc, 1)
+    };
+    let center = [
+        m[0] + corner_c[0] * e1[0] + corner_c[1] * e2[0],
+        m[1] + corner_c[0] * e1[1] + corner_c[1] * e2[1],
+    ];
+    Some(Rect {
+        center,
+        size,
+        angle: theta,
+        rms,
+        faces,
+    })
+}
+
+/// Gauss-Newton on the geometric circle residuals from `(a, b, r)`; `None` if singular.
+fn circle_gauss_newton(pts: &[[f64; 2]], mut x: Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
+    for _ in 0..20 {
+        let mut jtj = Matrix3::zeros();
+        let mut jtr = Vector3::zeros();
+        for q in pts {
+            let (dx, dy) = (q[0] - x[0], q[1] - x[1]);
+            let d = dx.hypot(dy);
+            if d == 0.0 {
+                return None;
+            }
+            let j = Vector3::new(-dx / d, -dy / d, -1.0);
+            let r = d - x[2];
+            jtj += j * j.transpose();
+            jtr += j * r;
+        }
+        let step = jtj.lu().solve(&(-jtr))?;
+        x += step;
+        if step.norm() < 1e-12 {
+            break;
+        }
+    }
+    let ss: f64 = pts
+        .iter()
+        .map(|q| ((q[0] - x[0]).hypot(q[1] - x[1]) - x[2]).powi(2))
+        .sum();
+    Some((x, (ss / pts.len() as f64).sqrt()))
+}
+
+fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2], f64, f64)> {
+    if pts.len() < 3 {
+        return None;
+    }
+    let local: Vec<[f64; 2]> = pts.iter().map(|q| sub(*q, m)).collect();
+    // Kasa: x^2 + y^2 + D x + E y + F = 0 in least squares, in centred coordinates.
+    let mut a = Matrix3::zeros();
+    let mut b = Vector3::zeros();
+    for q in &local {
+        let row = Vector3::new(q[0], q[1], 1.0);
+        a += row * row.transpose();
+        b -= row * (q[0] * q[0] + q[1] * q[1]);
+    }
+    let toward = sub(m, p.origin);
+    let dist = norm(toward);
+    let away = if dist > 0.0 { [toward[0] / dist, toward[1] / dist] } else { [1.0, 0.0] };
+    let mut starts = Vec::with_capacity(2);
+    if let Some(s) = a.lu().solve(&b) {
+        let (cx, cy) = (-s[0] / 2.0, -s[1] / 2.0);
+        let r2 = cx * cx + cy * cy - s[2];
+        if r2 > 0.0 {
+            starts.push(Vector3::new(cx, cy, r2.sqrt()));
+        }
+    }
+    // The arc is the near side of the circle: also start from a centre behind the points.
+    let spread = local.iter().map(|q| norm(*q)).fold(0.0, f64::max).max(1e-3);
+    starts.push(Vector3::new(away[0] * spread, away[1] * spread, spread));
+    let mut best: Option<([f64; 2], f64, f64)> = None;
+    for s in starts {
+        let Some((x, rms)) = circle_gauss_newton(&local, s) else {
+            continue;
+        };
+        let r = x[2].abs();
+        // The centre must lie beyond the visible arc, as seen from the sensor.
+        if dot([x[0], x[1]], away) <= 0.0 || r > p.max_radius || !rms.is_finite() {
+            continue;
+        }
+        if best.is_none_or(|b| rms < b.2) {
+            best = Some(([m[0] + x[0], m[1] + x[1]], r, rms));
+        }
+    }
+    best
+}
+
+/// Fits a line, a rectangle and a circle to every cluster of `labels` (`0..n_clusters`,
+/// negative labels ignored), keeping each cluster's points in their given order. Lengths
+/// and box sides include an end-point correction when `beam_step > 0`: a face is seen up to
+/// its last return and unseen from the next beam on, so its expected end is half a beam
+/// step beyond the last return. Rectangles are attempted only for clusters whose line
+/// length is at most `max_box_side * sqrt(2)` and circles for at most `2 * max_radius`.
+pub fn fit_shapes(points: &[[f64; 2]], labels: &[i64], params: ShapeParams) -> Result<Vec<ShapeFit>> {
+    if points.len() != labels.len() {
+        return Err(invalid!(
+            "points and labels must have the same length, got {} and {}",
+            points.len(),
+            labels.len()
+        ));
+    }
+    if !(params.origin[0].is_finite() && params.origin[1].is_finite()) {
+        return Err(invalid!("sensor origin must be finite"));
+    }
+    if !(params.beam_step.is_finite() && params.beam_step >= 0.0) {
+        return Err(invalid!("beam_step must be finite and >= 0, got {}", params.beam_step));
+    }
+    if !(params.max_box_side > 0.0 && params.max_radius > 0.0) {
+        return Err(invalid!("max_box_side and max_radius must be > 0"));
+    }
+    let n_clusters = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0)) as usize;
+    if n_clusters > points.len() {
+        return Err(invalid!("labels must be < the number of points"));
+    }
+    let mut members: Vec<Vec<[f64; 2]>> = vec![Vec::new(); n_clusters];
+    for (i, (&l, p)) in labels.iter().zip(points).enumerate() {
+        if l >= 0 {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Err(invalid!("points[{i}] is not finite but has label {l}"));
+            }
+            members[l as usize].push(*p);
+        }
+    }
+    let none = [f64::NAN, f64::NAN];
+    Ok(members
+        .iter()
+        .map(|pts| {
+            let mut fit = ShapeFit {
+                n: pts.len(),
+                mean: none,
+                line_center: none,
+                line_angle: f64::NAN,
+                line_length: 0.0,
+                line_rms: f64::INFINITY,
+                rect_center: none,
+                rect_size: [f64::NAN; 2],
+                rect_angle: f64::NAN,
+                rect_rms: f64::INFINITY,
+                rect_faces: 0,
+                circle_center: none,
+                circle_radius: f64::NAN,
+                circle_rms: f64::INFINITY,
+            };
+            if pts.is_empty() {
+                return fit;
+            }
+            let m = mean(pts);
+            fit.mean = m;
+            let (lc, la, ll, lr) = fit_line(pts, m, &params);
+            (fit.line_center, fit.line_angle, fit.line_length, fit.line_rms) = (lc, la, ll, lr);
+            if pts.len() >= 3 && ll <= params.max_box_side * std::f64::consts::SQRT_2 {
+                if let Some(r) = fit_rect(pts, m, &params) {
+                    fit.rect_center = r.center;
+                    fit.rect_size = r.size;
+                    fit.rect_angle = r.angle;
+                    fit.rect_rms = r.rms;
+                    fit.rect_faces = r.faces;
+                }
+            }
+            if ll <= 2.0 * params.max_radius {
+                if let Some((c, r, rms)) = fit_circle(pts, m, &params) {
+                    fit.circle_center = c;
+                    fit.circle_radius = r;
+                    fit.circle_rms = rms;
+                }
+            }
+            fit
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    fn params() -> ShapeParams {
+        ShapeParams {
+            origin: [0.0, 0.0],
+            beam_step: 0.0,
+            max_box_side: 1.5,
+            max_radius: 0.5,
+        }
+    }
+
+    /// Ray-cast a scene of one convex shape from the origin with `f` giving the range of a
+    /// beam (None: miss).
+    fn cast(f: impl Fn(f64) -> Option<f64>, step: f64) -> Vec<[f64; 2]> {
+        let n = (2.0 * PI / step) as usize;
+        (0..n)
+            .filter_map(|i| {
+                let a = -PI + i as f64 * step;
+                f(a).map(|r| [r * a.cos(), r * a.sin()])
+            })
+            .collect()
+    }
+
+    fn ray_circle(c: [f64; 2], r: f64, a: f64) -> Option<f64> {
+        let d = [a.cos(), a.sin()];
+        let b = dot(d, c);
+        let disc = b * b - (dot(c, c) - r * r);
+        (disc >= 0.0 && b > 0.0).then(|| b - disc.sqrt())
+    }
+
+    #[test]
+    fn circle_from_a_visible_arc() {
+        let (c, r) = ([3.0, 1.0], 0.2);
+        let pts = cast(|a| ray_circle(c, r, a), PI / 360.0);
+        assert!(pts.len() > 5);
+        let labels = vec![0; pts.len()];
+        let fit = fit_shapes(&pts, &labels, params()).unwrap()[0];
+        assert!((fit.circle_radius - r).abs() < 1e-9, "{}", fit.circle_radius);
+        assert!(norm(sub(fit.circle_center, c)) < 1e-9);
+        assert!(fit.circle_rms < 1e-9);
+    }
+
+    #[test]
+    fn line_of_a_wall() {
+        let pts: Vec<[f64; 2]> = (0..50).map(|i| [2.0, -1.0 + i as f64 * 0.04]).collect();
+        let fit = fit_shapes(&pts, &vec![0; 50], params()).unwrap()[0];
+        assert!((fit.line_length - 1.96).abs() < 1e-9);
+        assert!((fit.line_angle.abs() - PI / 2.0).abs() < 1e-9);
+        assert!(fit.line_rms < 1e-9);
+    }
+
+    #[test]
+    fn rectangle_from_an_l_shape() {
+        // Box centre (3, 2), sides 1.0 x 0.6, rotated 0.3 rad: sample the two faces that
+        // face the origin.
+        let (c, w, h, th) = ([3.0, 2.0], 1.0, 0.6, 0.3_f64);
+        let (e1, e2) = ([th.cos(), th.sin()], [-th.sin(), th.cos()]);
+        let corner = [c[0] - e1[0] * w / 2.0 - e2[0] * h / 2.0, c[1] - e1[1] * w / 2.0 - e2[1] * h / 2.0];
+        let mut pts = Vec::new();
+        for i in 0..=20 {
+            let t = h * (20 - i) as f64 / 20.0;
+            pts.push([corner[0] + e2[0] * t, corner[1] + e2[1] * t]);
+        }
+        for i in 1..=30 {
+            let t = w * i as f64 / 30.0;
+            pts.push([corner[0] + e1[0] * t, corner[1] + e1[1] * t]);
+        }
+        let fit = fit_shapes(&pts, &vec![0; pts.len()], params()).unwrap()[0];
+        assert_eq!(fit.rect_faces, 2);
+        assert!(fit.rect_rms < 1e-9);
+        assert!(norm(sub(fit.rect_center, c)) < 1e-9, "{:?}", fit.rect_center);
+        assert!((fit.rect_angle - th).abs() < 1e-9);
+        assert!((fit.rect_size[0] - w).abs() < 1e-9 && (fit.rect_size[1] - h).abs() < 1e-9);
+    }
+
+    #[test]
+    fn end_extension_is_half_a_beam() {
+        // Face x = 2 seen head-on; the next beam at angle +step hits y = 2 tan(step).
+        let step = 0.01;
+        let ext = end_extension([0.0, 0.0], [2.0, 0.0], [0.0, 1.0], step);
+        assert!((ext - 2.0 * (step / 2.0).tan()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        assert!(fit_shapes(&[[0.0, 0.0]], &[0, 0], params()).is_err());
+        assert!(fit_shapes(&[[f64::NAN, 0.0]], &[0], params()).is_err());
+        assert!(fit_shapes(&[[0.0, 0.0]], &[5], params()).is_err());
+        assert_eq!(fit_shapes(&[[0.0, 0.0]], &[-1], params()).unwrap().len(), 0);
+    }
+}
