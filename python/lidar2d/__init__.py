@@ -8,16 +8,22 @@ from __future__ import annotations
 
 from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
+from .perception.classify import Detection, classify
 from .perception.clustering import euclidean_clusters, jump_segments, knn_clusters
 from .perception.neighbors import knn
+from .perception.tracking import Track, Tracker
 from .scan import Scan
 
 __all__ = [
     "__version__",
     "DegenerateError",
+    "Detection",
     "InvalidInputError",
     "Lidar2dError",
     "Scan",
+    "Track",
+    "Tracker",
+    "classify",
     "euclidean_clusters",
     "jump_segments",
     "knn",

@@ -39,3 +39,20 @@ def jump_segments(
     max_size: int | None = None,
 ) -> NDArray[np.int64]:
     """Adaptive-breakpoint segmentation of an ordered scan: ``(N,)`` labels per beam."""
+
+def fit_shapes(
+    points_: NDArray[np.float64],
+    labels: NDArray[np.int64],
+    origin: tuple[float, float],
+    beam_step: float,
+    max_box_side: float,
+    max_radius: float,
+    square: bool,
+) -> NDArray[np.float64]:
+    """Line, rectangle and circle fits per cluster: ``(C, len(shape_columns()))``."""
+
+def shape_columns() -> list[str]:
+    """Column names of :func:`fit_shapes`."""
+
+def linear_assignment(cost: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Minimum-cost assignment ``(rows, cols)`` sorted by row; ``inf`` entries forbidden."""

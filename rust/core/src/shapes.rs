@@ -29,6 +29,9 @@ pub struct ShapeParams {
     pub max_box_side: f64,
     /// Largest circle radius (m); larger clusters are not fitted as circles.
     pub max_radius: f64,
+    /// Boxes are squares: both sides are the longer one seen (a face cut short by
+    /// occlusion or by sparse grazing returns then does not shrink the box).
+    pub square: bool,
 }
 
 /// Results of one cluster; fits that were not attempted or failed have `rms = inf`.
@@ -346,8 +349,12 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
         let (fa, pa) = far_end(true, 1, s2)?;
         let w1 = fb * s1 - ma;
         let w2 = fa * s2 - mb;
-        let w1 = w1.abs() + end_extension(origin, pb, dir_vec(0, s1), step);
-        let w2 = w2.abs() + end_extension(origin, pa, dir_vec(1, s2), step);
+        let mut w1 = w1.abs() + end_extension(origin, pb, dir_vec(0, s1), step);
+        let mut w2 = w2.abs() + end_extension(origin, pa, dir_vec(1, s2), step);
+        if p.square {
+            w1 = w1.max(w2);
+            w2 = w1;
+        }
         ([w1, w2], [ma + s1 * w1 / 2.0, mb + s2 * w2 / 2.0], 2)
     } else {
         // One face: the one whose points dominate; the box is taken as square.
@@ -562,6 +569,7 @@ mod tests {
             beam_step: 0.0,
             max_box_side: 1.5,
             max_radius: 0.5,
+            square: false,
         }
     }
 

@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 
 /// Line, rectangle and circle fits of every cluster: a `(C, 19)` float64 array.
 #[pyfunction]
+#[allow(clippy::too_many_arguments)]
 pub fn fit_shapes<'py>(
     py: Python<'py>,
     points_: PyReadonlyArray2<'py, f64>,
@@ -15,6 +16,7 @@ pub fn fit_shapes<'py>(
     beam_step: f64,
     max_box_side: f64,
     max_radius: f64,
+    square: bool,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let pts = points(py, "points", &points_)?;
     let lab = labels.as_array().to_vec();
@@ -23,6 +25,7 @@ pub fn fit_shapes<'py>(
         beam_step,
         max_box_side,
         max_radius,
+        square,
     };
     let fits = py.detach(|| shapes::fit_shapes(&pts, &lab, params)).py(py)?;
     let rows = fits.len();

@@ -1,0 +1,289 @@
+"""Shape classification of clusters: the paper's Algorithm 1 and a fitted classifier.
+
+Both take the points and the cluster labels of one frame and return one :class:`Detection`
+per cluster, in label order. Detections are in the frame of the points (``frame`` names
+it); the fitted classifier needs the sensor origin in that frame, because a LIDAR sees only
+the faces of a box that face it and at most half of a circle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import _core
+from .._validate import FloatArray, as_float_array, as_points, finite
+from ..errors import InvalidInputError
+
+Kind = Literal["wall", "square", "circle", "empty"]
+KINDS: tuple[Kind, ...] = ("wall", "square", "circle", "empty")
+
+_COLUMNS = {name: i for i, name in enumerate(_core.shape_columns())}
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One classified cluster.
+
+    Attributes:
+        kind: ``"wall"``, ``"square"`` (a box), ``"circle"`` or ``"empty"`` (no points).
+        center: ``(2,)`` centre (m) in ``frame``: wall segment midpoint, box centre, circle
+            centre.
+        size: wall ``(length,)``; box ``(width, height, angle)`` (m, m, rad; ``width`` along
+            ``angle``); circle ``(radius,)``, all in m.
+        n_points: points in the cluster.
+        residual: RMS distance (m) of the points to the chosen shape (0 when not fitted).
+        frame: the frame of ``center`` and ``angle`` (``"sensor"``, ``"robot"``, ``"world"``).
+        label: the cluster label the detection comes from.
+        angle: direction (rad) of a wall or of a box's first side, NaN for circles.
+    """
+
+    kind: Kind
+    center: FloatArray
+    size: tuple[float, ...]
+    n_points: int
+    residual: float
+    frame: str = "sensor"
+    label: int = -1
+    angle: float = float("nan")
+    extra: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
+
+
+def _grouped(points: FloatArray, labels: NDArray[np.int64]) -> tuple[FloatArray, NDArray[np.int64], int]:
+    """Clustered points grouped by label, each cluster in input order, and the cluster count."""
+    keep = labels >= 0
+    n_clusters = int(labels.max()) + 1 if keep.any() else 0
+    order = np.argsort(np.where(keep, labels, n_clusters), kind="stable")[: int(keep.sum())]
+    return points[order], labels[order], n_clusters
+
+
+def _check(points: Any, labels: Any) -> tuple[FloatArray, NDArray[np.int64]]:
+    pts = as_points(points, "points", allow_nonfinite=True)
+    lab_arr = np.asarray(labels)
+    if lab_arr.size == 0:
+        lab_arr = lab_arr.reshape(0)
+    if lab_arr.dtype.kind not in "iu" or lab_arr.ndim != 1:
+        raise InvalidInputError(
+            f"labels must be a 1-d integer array, got dtype {lab_arr.dtype} shape {lab_arr.shape}"
+        )
+    lab = lab_arr.astype(np.int64)
+    if lab.shape[0] != pts.shape[0]:
+        raise InvalidInputError(
+            f"points and labels must have the same length, got {pts.shape[0]} and {lab.shape[0]}"
+        )
+    bad = (lab >= 0) & ~np.all(np.isfinite(pts), axis=1)
+    if bad.any():
+        raise InvalidInputError(f"points[{int(np.flatnonzero(bad)[0])}] is not finite but is clustered")
+    return pts, lab
+
+
+def paper_features(points: Any, labels: Any) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The quantities of the paper's Algorithm 1 per cluster: ``(total_angle, count)``.
+
+    ``total_angle`` is eq. 21, the sum over a cluster of the angles (eq. 20) between
+    consecutive normalised gradients (eq. 18-19) of its points, taken in input order;
+    ``count`` is eq. 22. Zero-length gradients (repeated points) are dropped before eq. 19,
+    since they have no direction. Vectorised over all clusters of a frame.
+    """
+    pts, lab = _check(points, labels)
+    p, lab, c = _grouped(pts, lab)
+    count = np.bincount(lab, minlength=c).astype(np.int64)
+    g = np.diff(p, axis=0)  # eq. 18
+    g_lab = lab[:-1]
+    norm = np.hypot(g[:, 0], g[:, 1])
+    ok = (lab[1:] == g_lab) & (norm > 0)
+    nrm, g_lab = g[ok] / norm[ok, None], g_lab[ok]  # eq. 19
+    same = g_lab[1:] == g_lab[:-1]
+    dots = np.clip(np.sum(nrm[1:] * nrm[:-1], axis=1), -1.0, 1.0)
+    a = np.arccos(dots[same])  # eq. 20
+    total = np.bincount(g_lab[1:][same], weights=a, minlength=c)  # eq. 21
+    return total, count
+
+
+def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list[Detection]:
+    total, count = paper_features(pts, lab)
+    p, gl, c = _grouped(pts, lab)
+    if c == 0:
+        return []
+    has = count > 0
+    safe = np.maximum(count, 1)
+    mean = np.stack([np.bincount(gl, p[:, k], c) / safe for k in range(2)], axis=1)
+    lo = np.full((c, 2), np.inf)
+    hi = np.full((c, 2), -np.inf)
+    np.minimum.at(lo, gl, p)
+    np.maximum.at(hi, gl, p)
+    ext = np.where(has[:, None], hi - lo, 0.0)
+    dist = np.hypot(*(p - mean[gl]).T)
+    mean_radius = np.bincount(gl, dist, c) / safe
+    out = []
+    for i in range(c):
+        n = int(count[i])
+        centre = mean[i].copy()
+        if n > 1:
+            if abs(total[i] - np.pi / 2) < 0.1 or n >= 10:
+                size: tuple[float, ...] = (float(np.hypot(ext[i, 0], ext[i, 1])),)
+                kind: Kind = "wall"
+                angle = float(np.arctan2(ext[i, 1], ext[i, 0]))
+            else:
+                size, kind, angle = (float(ext[i, 0]), float(ext[i, 1]), 0.0), "square", 0.0
+        elif n == 1:
+            size, kind, angle = (float(mean_radius[i]),), "circle", float("nan")
+        else:
+            size, kind, angle, centre = (), "empty", float("nan"), np.full(2, np.nan)
+        out.append(
+            Detection(kind, centre, size, n, 0.0, frame, i, angle, {"total_angle": float(total[i])})
+        )
+    return out
+
+
+def _classify_fit(
+    pts: FloatArray,
+    lab: NDArray[np.int64],
+    frame: str,
+    origin: FloatArray,
+    noise: float,
+    beam_step: float,
+    max_box_side: float,
+    max_radius: float,
+    square: bool,
+) -> list[Detection]:
+    t = _core.fit_shapes(
+        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square
+    )
+    col = {k: t[:, i] for k, i in _COLUMNS.items()}
+    tol = 2.0 * noise + 0.005
+    straight = col["line_rms"] <= tol
+    long = col["line_length"] > max_box_side * 1.05
+    rect_ok = (col["rect_rms"] <= tol) & (np.fmax(col["rect_width"], col["rect_height"]) <= max_box_side * 1.15)
+    circ_ok = (col["circle_rms"] <= tol) & (col["circle_radius"] <= max_radius)
+    circle_better = col["circle_rms"] < col["rect_rms"]
+    n = col["n"].astype(np.int64)
+    out = []
+    for i in range(t.shape[0]):
+        ni = int(n[i])
+        if ni == 0:
+            out.append(Detection("empty", np.full(2, np.nan), (), 0, 0.0, frame, i))
+            continue
+        if ni < 3:
+            # Too few points for a shape: a small circle around them (the paper's rule for
+            # one-point clusters, extended to two).
+            half = 0.5 * float(col["line_length"][i])
+            c = np.array([col["mean_x"][i], col["mean_y"][i]])
+            out.append(Detection("circle", c, (half,), ni, 0.0, frame, i))
+            continue
+        line_c = np.array([col["line_x"][i], col["line_y"][i]])
+        rect_c = np.array([col["rect_x"][i], col["rect_y"][i]])
+        circ_c = np.array([col["circle_x"][i], col["circle_y"][i]])
+        wall = Detection(
+            "wall", line_c, (float(col["line_length"][i]),), ni, float(col["line_rms"][i]),
+            frame, i, float(col["line_angle"][i]),
+        )
+        square = Detection(
+            "square", rect_c,
+            (float(col["rect_width"][i]), float(col["rect_height"][i]), float(col["rect_angle"][i])),
+            ni, float(col["rect_rms"][i]), frame, i, float(col["rect_angle"][i]),
+            {"faces": float(col["rect_faces"][i])},
+        )
+        circle = Detection(
+            "circle", circ_c, (float(col["circle_radius"][i]),), ni, float(col["circle_rms"][i]), frame, i
+        )
+        if straight[i]:
+            out.append(wall if long[i] or not np.isfinite(col["rect_rms"][i]) else square)
+        elif rect_ok[i] and circ_ok[i]:
+            out.append(circle if circle_better[i] else square)
+        elif rect_ok[i]:
+            out.append(square)
+        elif circ_ok[i]:
+            out.append(circle)
+        else:
+            out.append(wall)
+    return out
+
+
+def classify(
+    points: Any,
+    labels: Any,
+    method: Literal["fit", "paper"] = "fit",
+    *,
+    frame: str = "sensor",
+    sensor_origin: Any = (0.0, 0.0),
+    range_noise: float = 0.01,
+    beam_step: float = 0.0,
+    max_box_side: float = 1.5,
+    max_radius: float = 0.5,
+    square: bool = True,
+) -> list[Detection]:
+    """Classify every cluster of one frame as a wall, a square (box), a circle or empty.
+
+    ``method="paper"`` is the paper's Algorithm 1 (section 2.3, eq. 18-22), faithfully:
+    for a cluster of ``n > 1`` points taken in their input (beam) order, the gradients of
+    consecutive points (eq. 18) are normalised (eq. 19), the angles between consecutive
+    normalised gradients (eq. 20) summed into ``total_angle`` (eq. 21); with the point count
+    ``PC = n`` (eq. 22), ``abs(total_angle - pi/2) < 0.1 or PC >= 10`` gives a wall and
+    anything else a square; a one-point cluster is a circle and a cluster without points is
+    empty. The paper leaves open, and this implementation chooses:
+
+    - zero-length gradients (repeated points) are dropped before eq. 19 (no direction);
+    - "wall dimensions" are the extents of the axis-aligned bounding box of the points; a
+      wall's ``size`` is ``(length,)`` with the length the box diagonal (exact for a straight
+      wall at any direction) and its ``angle`` the diagonal's direction; a square's ``size``
+      is ``(width, height, 0.0)``, the bounding box extents along x and y of ``frame``;
+    - "mean circle radius" is the mean distance of the points to their centroid, which is 0
+      for the one-point clusters that the rule classifies as circles;
+    - centres are the cluster centroids (the algorithm's ``centroids`` input);
+    - ``residual`` is 0 (nothing is fitted) and ``extra["total_angle"]`` holds eq. 21.
+
+    ``method="fit"`` (the default) fits, in one Rust call for all clusters, a
+    total-least-squares line, a search-based L-shape rectangle (closeness criterion of Zhang
+    et al. 2017, refined by a joint fit of two orthogonal lines, face offsets as means of the
+    points so that range noise does not inflate the sides) and a circle (Kasa's algebraic
+    fit refined by Gauss-Newton on the geometric distance, with the centre required to lie
+    beyond the points as seen from ``sensor_origin``). With ``tol = 2 * range_noise + 5 mm``
+    it chooses: a straight cluster (line RMS <= tol) is a wall when longer than
+    ``max_box_side`` and else one face of a box; otherwise the rectangle or the circle with
+    RMS <= tol (and sides <= ``max_box_side``, radius <= ``max_radius``), the smaller RMS
+    when both qualify; anything else (corners of a room, polylines) is a wall. A box seen by
+    one face only is taken as square, its centre half a side behind the face. Clusters of 1-2 points are small circles around their mean.
+
+    Args:
+        points: ``(N, 2)`` float64 points (m) in ``frame``, in beam order within clusters.
+        labels: ``(N,)`` integer cluster labels (``-1``: not clustered), e.g. from
+            :func:`~lidar2d.euclidean_clusters`.
+        method: ``"fit"`` or ``"paper"``.
+        frame: name of the frame of ``points``, copied into each detection.
+        sensor_origin: ``(x, y)`` of the sensor (m) in ``frame`` (``"fit"`` only).
+        range_noise: range noise standard deviation (m) that sets the residual tolerance.
+        beam_step: angular step between beams (rad); when > 0, lengths and sides are
+            extended by half a beam at each free end (the true end lies between the last
+            return and the next beam).
+        max_box_side: largest box side (m) the classifier expects.
+        max_radius: largest circle radius (m) the classifier expects.
+        square: boxes are squares (the paper's obstacles): both sides are the longer side
+            seen, so a face cut short by occlusion or sparse grazing returns does not shrink
+            the box. ``False`` fits rectangles, whose hidden side is unknown from one face.
+
+    Returns:
+        One :class:`Detection` per label ``0..max(labels)``, in label order.
+    """
+    pts, lab = _check(points, labels)
+    if method == "paper":
+        return _classify_paper(pts, lab, frame)
+    if method != "fit":
+        raise InvalidInputError(f"method must be 'fit' or 'paper', got {method!r}")
+    origin = as_float_array(sensor_origin, "sensor_origin", 1)
+    if origin.shape != (2,):
+        raise InvalidInputError(f"sensor_origin must be (x, y), got shape {origin.shape}")
+    return _classify_fit(
+        pts,
+        lab,
+        frame,
+        origin,
+        finite(range_noise, "range_noise", nonnegative=True),
+        finite(beam_step, "beam_step", nonnegative=True),
+        finite(max_box_side, "max_box_side", positive=True),
+        finite(max_radius, "max_radius", positive=True),
+        bool(square),
+    )
