@@ -13,6 +13,12 @@ from .perception.clustering import euclidean_clusters, jump_segments, knn_cluste
 from .perception.neighbors import knn
 from .perception.tracking import Track, Tracker
 from .scan import Scan
+from .sim.lidar import Lidar
+from .sim.pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
+from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
+from .sim.scenario import Scenario
+from .sim.simulation import Frame, ObjectState, Simulation, SimulationLog
+from .sim.world import World
 
 __all__ = [
     "__version__",
@@ -28,4 +34,20 @@ __all__ = [
     "jump_segments",
     "knn",
     "knn_clusters",
+    "Behavior",
+    "Crowd",
+    "DiffDriveRobot",
+    "Frame",
+    "Lidar",
+    "ObjectState",
+    "PathFollower",
+    "Pedestrian",
+    "Pursuer",
+    "Scenario",
+    "Simulation",
+    "SimulationLog",
+    "Wander",
+    "Waypoints",
+    "WheelOdometry",
+    "World",
 ]

@@ -9,5 +9,6 @@ pub mod assign;
 pub mod cluster;
 pub mod knn;
 pub mod shapes;
+pub mod world;
 
 pub use error::{Error, Result};

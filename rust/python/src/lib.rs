@@ -6,6 +6,7 @@ mod cluster;
 mod convert;
 mod knn;
 mod shapes;
+mod world;
 
 use pyo3::prelude::*;
 
@@ -21,6 +22,8 @@ mod _core {
     use super::knn::knn;
     #[pymodule_export]
     use super::shapes::{fit_shapes, shape_columns};
+    #[pymodule_export]
+    use super::world::World;
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
