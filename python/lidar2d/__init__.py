@@ -10,6 +10,7 @@ from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
 from .perception.classify import Detection, classify
 from .perception.clustering import euclidean_clusters, jump_segments, knn_clusters
+from .perception.evaluation import evaluate_perception, run_perception
 from .perception.neighbors import knn
 from .perception.tracking import Track, Tracker
 from .scan import Scan
@@ -31,9 +32,11 @@ __all__ = [
     "Tracker",
     "classify",
     "euclidean_clusters",
+    "evaluate_perception",
     "jump_segments",
     "knn",
     "knn_clusters",
+    "run_perception",
     "Behavior",
     "Crowd",
     "DiffDriveRobot",

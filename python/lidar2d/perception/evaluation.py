@@ -1,0 +1,329 @@
+"""Perception against the simulator's ground truth: the pipeline over a log, and its scores.
+
+:func:`run_perception` clusters, classifies and tracks every frame of a
+:class:`~lidar2d.sim.simulation.SimulationLog`; :func:`evaluate_perception` scores the result
+(or runs it first) with the log's per-beam hit ids, object poses and sizes:
+
+- clustering: purity, over-segmentation (objects split over several clusters) and
+  under-segmentation (clusters mixing objects);
+- detection: precision and recall of square/circle detections against boxes, circles and
+  pedestrians within a distance gate (robot frame, true pose);
+- classification: confusion matrix and accuracy (truth: wall -> "wall", box -> "square",
+  circle and pedestrian -> "circle");
+- size errors: circle radius, box sides, wall length;
+- tracking: moving/static accuracy over confirmed track-frames (moving = pedestrian) and
+  CLEAR-MOT (MOTA, MOTP, ID switches; Bernardin and Stiefelhagen 2008) in the world frame.
+
+Only objects with at least ``min_hits`` beams in a frame are scored in that frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import _core
+from .._validate import FloatArray, finite, integer
+from ..errors import InvalidInputError
+from .classify import Detection, classify
+from .clustering import euclidean_clusters, jump_segments, knn_clusters
+from .tracking import Track, Tracker
+
+if TYPE_CHECKING:
+    from ..sim.simulation import SimulationLog
+
+TRUE_CLASS = {"wall": "wall", "box": "square", "circle": "circle", "pedestrian": "circle"}
+CLASSES = ("wall", "square", "circle")
+
+
+@dataclass(frozen=True)
+class PerceptionFrame:
+    """The perception output of one frame.
+
+    Attributes:
+        labels: ``(B,)`` int64 cluster label per beam (``-1``: invalid beam or no cluster).
+        detections: the frame's detections in the robot frame.
+        tracks: the tracker's live tracks after this frame (world frame).
+    """
+
+    labels: NDArray[np.int64]
+    detections: list[Detection]
+    tracks: list[Track] = field(default_factory=list)
+
+
+def _cluster(
+    scan: Any, pts: FloatArray, clustering: str, tolerance: float, k: int, min_size: int, noise: float
+) -> NDArray[np.int64]:
+    if clustering == "euclidean":
+        return euclidean_clusters(pts, tolerance, min_size)
+    if clustering == "knn":
+        return knn_clusters(pts, k, tolerance, min_size)
+    if clustering == "jump":
+        return jump_segments(scan, sigma=noise, min_size=min_size)[scan.valid]
+    raise InvalidInputError(f"clustering must be 'euclidean', 'knn' or 'jump', got {clustering!r}")
+
+
+def run_perception(
+    log: SimulationLog,
+    *,
+    method: Literal["fit", "paper"] = "fit",
+    poses: Any = None,
+    clustering: Literal["euclidean", "knn", "jump"] = "euclidean",
+    tolerance: float = 0.15,
+    k: int = 100,
+    min_size: int = 3,
+    range_noise: float | None = None,
+    tracker: Tracker | None = None,
+) -> list[PerceptionFrame]:
+    """Cluster, classify and track every frame of ``log``.
+
+    Args:
+        log: a simulation log (any log with ``scans``, ``times``, ``true_poses``).
+        method: the classifier, ``"fit"`` or ``"paper"`` (see :func:`~lidar2d.classify`).
+        poses: ``(F, 3)`` robot pose estimates (world frame) given to the tracker, e.g. SLAM's;
+            the true poses by default.
+        clustering: ``"euclidean"`` (:func:`~lidar2d.euclidean_clusters`), ``"knn"``
+            (:func:`~lidar2d.knn_clusters` with ``k``) or ``"jump"``
+            (:func:`~lidar2d.jump_segments`).
+        tolerance: clustering distance (m).
+        k: neighbours for ``clustering="knn"``.
+        min_size: smallest cluster kept (points).
+        range_noise: the LIDAR's range noise (m) for the classifier; by default 0.01.
+        tracker: a configured :class:`~lidar2d.Tracker` (a default one otherwise).
+
+    Returns:
+        One :class:`PerceptionFrame` per frame.
+    """
+    f = len(log.scans)
+    est = np.asarray(log.true_poses if poses is None else poses, dtype=np.float64)
+    if est.shape != (f, 3):
+        raise InvalidInputError(f"poses must have shape ({f}, 3), got {est.shape}")
+    tol = finite(tolerance, "tolerance", positive=True)
+    noise = 0.01 if range_noise is None else finite(range_noise, "range_noise", nonnegative=True)
+    kk = integer(k, "k", minimum=1)
+    ms = integer(min_size, "min_size", minimum=1)
+    trk = Tracker() if tracker is None else tracker
+    out = []
+    for i, scan in enumerate(log.scans):
+        pts = scan.points("robot")
+        labels_v = _cluster(scan, pts, clustering, tol, kk, ms, noise)
+        angles = scan.angles
+        step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
+        det = classify(
+            pts, labels_v, method, frame="robot", sensor_origin=scan.mount[:2], range_noise=noise, beam_step=step
+        )
+        tracks = trk.update(det, est[i], float(log.times[i]))
+        labels = np.full(len(scan.ranges), -1, dtype=np.int64)
+        labels[scan.valid] = labels_v
+        out.append(PerceptionFrame(labels, det, tracks))
+    return out
+
+
+def _to_robot(pose: FloatArray, xy: FloatArray) -> FloatArray:
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    d = xy - pose[:2]
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def _match(cost: FloatArray, gate: float) -> list[tuple[int, int]]:
+    """Minimum-cost pairs with cost <= gate."""
+    if cost.size == 0:
+        return []
+    rows, cols = _core.linear_assignment(np.where(cost <= gate, cost, 1e6 * gate))
+    return [(int(r), int(c)) for r, c in zip(rows, cols) if cost[r, c] <= gate]
+
+
+def evaluate_perception(
+    log: SimulationLog,
+    frames: Sequence[PerceptionFrame] | None = None,
+    *,
+    min_hits: int = 5,
+    gate: float = 0.5,
+    **pipeline: Any,
+) -> dict[str, Any]:
+    """Score perception on a simulation log against its ground truth.
+
+    Args:
+        log: the :class:`~lidar2d.sim.simulation.SimulationLog`.
+        frames: per-frame results (e.g. from :func:`run_perception`: beam labels, robot-frame
+            detections, world-frame tracks); when ``None`` the pipeline is run here with
+            ``**pipeline`` passed to :func:`run_perception` (``method``, ``poses``, ...).
+        min_hits: an object is scored in a frame when at least this many beams hit it.
+        gate: distance (m) within which a detection or a track matches an object.
+
+    Returns:
+        A dict of plain floats, ints and lists:
+        ``frames``; clustering ``purity``, ``over_segmentation`` (fraction of scored
+        non-wall object-frames whose hits span several clusters), ``under_segmentation``
+        (fraction of clusters holding >= 2 points of each of two objects that are not both
+        walls); detection ``precision``, ``recall``; ``class_accuracy`` and
+        ``confusion`` (rows: true wall/square/circle; columns: predicted
+        wall/square/circle/empty/missed) over scored object-frames, plus
+        ``class_accuracy_objects`` (boxes, circles, pedestrians only); size errors
+        ``circle_radius_error`` (mean abs, m), ``box_side_error`` (mean abs over both
+        sides), ``wall_length_error`` (mean abs against the full wall, which occlusion
+        shortens), each over correctly classified object-frames, with ``*_count``;
+        ``moving_accuracy`` over confirmed track-frames matched to an object and its
+        ``moving_count``; CLEAR-MOT ``mota``, ``motp`` (m), ``id_switches``,
+        ``false_positives``, ``misses``, ``ground_truth``.
+    """
+    mh = integer(min_hits, "min_hits", minimum=1)
+    g = finite(gate, "gate", positive=True)
+    if frames is None:
+        frames = run_perception(log, **pipeline)
+    elif pipeline:
+        raise InvalidInputError(f"pipeline options {sorted(pipeline)} need frames=None")
+    if len(frames) != len(log.scans):
+        raise InvalidInputError(f"frames must have one entry per frame ({len(log.scans)}), got {len(frames)}")
+    ids = np.asarray(log.object_ids)
+    kinds = list(log.object_kinds)
+    sizes = np.asarray(log.object_sizes)
+    col = {int(o): j for j, o in enumerate(ids)}
+    is_wall = np.array([k == "wall" for k in kinds])
+    true_cls = [CLASSES.index(TRUE_CLASS[k]) for k in kinds]
+    pred_index = {"wall": 0, "square": 1, "circle": 2, "empty": 3}
+    n_obj = len(ids)
+
+    purity_num = purity_den = 0
+    over_num = over_den = 0
+    under_num = under_den = 0
+    tp = n_det = n_gt_det = 0
+    confusion = np.zeros((3, 5), dtype=np.int64)
+    confusion_objects = np.zeros((3, 5), dtype=np.int64)
+    radius_err: list[float] = []
+    side_err: list[float] = []
+    wall_err: list[float] = []
+    moving_ok = moving_n = 0
+    mot_gt = mot_fp = mot_miss = mot_sw = 0
+    mot_dist: list[float] = []
+    last_match: dict[int, int] = {}  # object column -> track id
+
+    for fi, (scan, pf) in enumerate(zip(log.scans, frames)):
+        pose = np.asarray(log.true_poses[fi])
+        hit = np.asarray(scan.hit_ids)
+        hcol = np.array([col.get(int(h), -1) for h in hit]) if hit.size else np.zeros(0, int)
+        labels = np.asarray(pf.labels)
+        if labels.shape != hit.shape:
+            raise InvalidInputError(f"frames[{fi}].labels must have shape {hit.shape}, got {labels.shape}")
+        valid = np.asarray(scan.valid) & (hcol >= 0)
+        n_c = len(pf.detections)
+        # Contingency table clusters x objects over valid beams.
+        cl = labels[valid]
+        ob = hcol[valid]
+        table = np.zeros((max(n_c, int(cl.max(initial=-1)) + 1), n_obj), dtype=np.int64)
+        inc = cl >= 0
+        np.add.at(table, (cl[inc], ob[inc]), 1)
+        hits_per_obj = np.bincount(ob, minlength=n_obj)
+        scored = hits_per_obj >= mh
+        # Clustering.
+        purity_num += int(table.max(axis=1).sum()) if table.size else 0
+        purity_den += int(table.sum())
+        for c in range(table.shape[0]):
+            present = np.flatnonzero(table[c] >= 2)
+            if present.size:
+                under_den += 1
+                if present.size >= 2 and not np.all(is_wall[present]):
+                    under_num += 1
+        for j in np.flatnonzero(scored & ~is_wall):
+            over_den += 1
+            over_num += int(np.count_nonzero(table[:, j]) > 1)
+        # Classification and sizes, per scored object via its majority cluster.
+        for j in np.flatnonzero(scored):
+            t = true_cls[j]
+            if table.shape[0] == 0 or table[:, j].max() == 0:
+                confusion[t, 4] += 1
+                if not is_wall[j]:
+                    confusion_objects[t, 4] += 1
+                continue
+            c = int(np.argmax(table[:, j]))
+            d = pf.detections[c] if c < n_c else None
+            p = 4 if d is None else pred_index[d.kind]
+            confusion[t, p] += 1
+            if not is_wall[j]:
+                confusion_objects[t, p] += 1
+            if d is None or p != t:
+                continue
+            if t == 2 and len(d.size) >= 1:
+                radius_err.append(abs(d.size[0] - sizes[j, 0]))
+            elif t == 1 and len(d.size) >= 2:
+                side_err.extend(np.abs(np.sort(d.size[:2]) - np.sort(sizes[j, :2])).tolist())
+            elif t == 0 and len(d.size) >= 1:
+                wall_err.append(abs(d.size[0] - sizes[j, 0]))
+        # Detection: square/circle detections vs scored non-wall objects, robot frame.
+        objs = np.flatnonzero(scored & ~is_wall)
+        dets = [d for d in pf.detections if d.kind in ("square", "circle")]
+        n_det += len(dets)
+        n_gt_det += len(objs)
+        if dets and objs.size:
+            truth_xy = _to_robot(pose, np.asarray(log.object_poses[fi])[objs, :2])
+            det_xy = np.array([d.center for d in dets])
+            cost = np.linalg.norm(det_xy[:, None, :] - truth_xy[None, :, :], axis=2)
+            tp += len(_match(cost, g))
+        # Tracking: confirmed tracks vs scored non-wall objects, world frame.
+        conf = [t for t in pf.tracks if t.confirmed]
+        truth_w = np.asarray(log.object_poses[fi])[objs, :2]
+        mot_gt += len(objs)
+        pairs: dict[int, int] = {}
+        if conf and objs.size:
+            tr_xy = np.array([t.position for t in conf])
+            cost = np.linalg.norm(truth_w[:, None, :] - tr_xy[None, :, :], axis=2)
+            tid = [t.id for t in conf]
+            # CLEAR-MOT: keep last frame's correspondences that are still within the gate.
+            for a, j in enumerate(objs):
+                prev = last_match.get(int(j))
+                if prev is not None and prev in tid:
+                    b = tid.index(prev)
+                    if cost[a, b] <= g and b not in pairs.values():
+                        pairs[a] = b
+            rest_a = [a for a in range(len(objs)) if a not in pairs]
+            rest_b = [b for b in range(len(conf)) if b not in pairs.values()]
+            sub = cost[np.ix_(rest_a, rest_b)]
+            for ra, rb in _match(sub, g):
+                pairs[rest_a[ra]] = rest_b[rb]
+            for a, b in pairs.items():
+                j = int(objs[a])
+                if j in last_match and last_match[j] != tid[b]:
+                    mot_sw += 1
+                last_match[j] = tid[b]
+                mot_dist.append(float(cost[a, b]))
+                moving_n += 1
+                moving_ok += int(conf[b].moving == (kinds[j] == "pedestrian"))
+        mot_fp += len(conf) - len(pairs)
+        mot_miss += len(objs) - len(pairs)
+
+    def ratio(a: float, b: float) -> float:
+        return float(a) / float(b) if b else float("nan")
+
+    def mean(v: list[float]) -> float:
+        return float(np.mean(v)) if v else float("nan")
+
+    return {
+        "frames": len(frames),
+        "purity": ratio(purity_num, purity_den),
+        "over_segmentation": ratio(over_num, over_den),
+        "under_segmentation": ratio(under_num, under_den),
+        "precision": ratio(tp, n_det),
+        "recall": ratio(tp, n_gt_det),
+        "class_accuracy": ratio(np.trace(confusion[:, :3]), confusion.sum()),
+        "class_accuracy_objects": ratio(np.trace(confusion_objects[:, :3]), confusion_objects.sum()),
+        "confusion": confusion.tolist(),
+        "confusion_labels": {"rows": list(CLASSES), "cols": [*CLASSES, "empty", "missed"]},
+        "circle_radius_error": mean(radius_err),
+        "circle_radius_error_count": len(radius_err),
+        "box_side_error": mean(side_err),
+        "box_side_error_count": len(side_err),
+        "wall_length_error": mean(wall_err),
+        "wall_length_error_count": len(wall_err),
+        "moving_accuracy": ratio(moving_ok, moving_n),
+        "moving_count": moving_n,
+        "mota": 1.0 - ratio(mot_miss + mot_fp + mot_sw, mot_gt),
+        "motp": mean(mot_dist),
+        "id_switches": mot_sw,
+        "false_positives": mot_fp,
+        "misses": mot_miss,
+        "ground_truth": mot_gt,
+    }
