@@ -148,50 +148,57 @@ def _classify_fit(
     beam_step: float,
     max_box_side: float,
     max_radius: float,
+    min_box_side: float,
     square: bool,
+    ends: NDArray[np.int64] | None,
 ) -> list[Detection]:
     t = _core.fit_shapes(
         pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square
     )
     col = {k: t[:, i] for k, i in _COLUMNS.items()}
+    n = col["n"].astype(np.int64)
     tol = 2.0 * noise + 0.005
-    straight = col["line_rms"] <= tol
-    long = col["line_length"] > max_box_side * 1.05
-    rect_ok = (col["rect_rms"] <= tol) & (np.fmax(col["rect_width"], col["rect_height"]) <= max_box_side * 1.15)
+    side = np.fmax(col["rect_width"], col["rect_height"])
+    # A box is at least min_box_side wide, and some end of its outline is free.
+    boxy = (side >= min_box_side) & (side <= max_box_side * 1.15)
+    if ends is not None:
+        boxy &= ends[: len(n)] > 0
+    rect_ok = (col["rect_rms"] <= tol) & boxy
     circ_ok = (col["circle_rms"] <= tol) & (col["circle_radius"] <= max_radius)
     circle_better = col["circle_rms"] < col["rect_rms"]
-    n = col["n"].astype(np.int64)
+    small = col["line_length"] < min_box_side
     out = []
     for i in range(t.shape[0]):
         ni = int(n[i])
         if ni == 0:
             out.append(Detection("empty", np.full(2, np.nan), (), 0, 0.0, frame, i))
             continue
-        if ni < 3:
-            # Too few points for a shape: a small circle around them (the paper's rule for
-            # one-point clusters, extended to two).
-            half = 0.5 * float(col["line_length"][i])
-            c = np.array([col["mean_x"][i], col["mean_y"][i]])
-            out.append(Detection("circle", c, (half,), ni, 0.0, frame, i))
-            continue
         line_c = np.array([col["line_x"][i], col["line_y"][i]])
-        rect_c = np.array([col["rect_x"][i], col["rect_y"][i]])
-        circ_c = np.array([col["circle_x"][i], col["circle_y"][i]])
+        half = 0.5 * float(col["line_length"][i])
+        if circ_ok[i]:
+            circle = Detection(
+                "circle", np.array([col["circle_x"][i], col["circle_y"][i]]),
+                (float(col["circle_radius"][i]),), ni, float(col["circle_rms"][i]), frame, i,
+            )
+        else:
+            # No circle fit (too few points, or no centre beyond the arc): a circle through
+            # the ends, behind the segment as seen from the sensor.
+            away = line_c - origin
+            away = away / max(float(np.hypot(*away)), 1e-12)
+            circle = Detection("circle", line_c + half * away, (half,), ni, float(col["line_rms"][i]), frame, i)
         wall = Detection(
             "wall", line_c, (float(col["line_length"][i]),), ni, float(col["line_rms"][i]),
             frame, i, float(col["line_angle"][i]),
         )
         square = Detection(
-            "square", rect_c,
+            "square", np.array([col["rect_x"][i], col["rect_y"][i]]),
             (float(col["rect_width"][i]), float(col["rect_height"][i]), float(col["rect_angle"][i])),
             ni, float(col["rect_rms"][i]), frame, i, float(col["rect_angle"][i]),
             {"faces": float(col["rect_faces"][i])},
         )
-        circle = Detection(
-            "circle", circ_c, (float(col["circle_radius"][i]),), ni, float(col["circle_rms"][i]), frame, i
-        )
-        if straight[i]:
-            out.append(wall if long[i] or not np.isfinite(col["rect_rms"][i]) else square)
+        if ni < 3 or (small[i] and not rect_ok[i]):
+            # Too small for a box: a circle, unless it is a piece of wall between occluders.
+            out.append(wall if ends is not None and ends[i] == 0 else circle)
         elif rect_ok[i] and circ_ok[i]:
             out.append(circle if circle_better[i] else square)
         elif rect_ok[i]:
@@ -214,7 +221,9 @@ def classify(
     beam_step: float = 0.0,
     max_box_side: float = 1.5,
     max_radius: float = 0.5,
+    min_box_side: float = 0.4,
     square: bool = True,
+    free_ends: Any = None,
 ) -> list[Detection]:
     """Classify every cluster of one frame as a wall, a square (box), a circle or empty.
 
@@ -285,5 +294,7 @@ def classify(
         finite(beam_step, "beam_step", nonnegative=True),
         finite(max_box_side, "max_box_side", positive=True),
         finite(max_radius, "max_radius", positive=True),
+        finite(min_box_side, "min_box_side", nonnegative=True),
         bool(square),
+        None if free_ends is None else np.asarray(free_ends, dtype=np.int64).reshape(-1),
     )

@@ -138,3 +138,58 @@ def jump_segments(
         step = span / (a.size - 1) if a.size > 1 else 0.0
         wrap = a.size > 2 and span + step >= 2 * np.pi - 1e-9
     return _core.jump_segments(r, a, lam_, sig, bool(wrap), lo, hi)
+
+
+def free_ends(ranges: Any, labels: Any, margin: float = 0.1) -> IntArray:
+    """How many ends (0, 1 or 2) of each cluster of an ordered scan are free, not occluded.
+
+    A cluster's ends are its first and last beams around the circle (the largest angular
+    gap between its beams is taken as the outside). An end is free when the beam next to it
+    has no return or returns farther than ``margin`` beyond the end: the cluster's outline
+    really ends there. An end whose neighbour returns closer is occluded, and one whose
+    neighbour returns at about the same range continues into another surface. A wall piece
+    seen between occluders has no free end; a box or a pedestrian has at least one.
+
+    Args:
+        ranges: ``(B,)`` ranges (m) in beam order, ``inf``/``nan`` for no return.
+        labels: ``(B,)`` int cluster labels per beam (``-1`` none), as from
+            :func:`jump_segments` or the beam-indexed labels of a cluster of valid returns.
+        margin: range difference (m) that counts as a depth jump, > 0.
+
+    Returns:
+        ``(C,)`` int64 number of free ends per cluster ``0..max(labels)``.
+    """
+    r = as_float_array(ranges, "ranges", 1, allow_nonfinite=True)
+    lab = np.asarray(labels)
+    if lab.dtype.kind not in "iu" or lab.shape != r.shape:
+        raise InvalidInputError(f"labels must be integers of shape {r.shape}, got {lab.dtype} {lab.shape}")
+    m = finite(margin, "margin", positive=True)
+    b = r.shape[0]
+    beams = np.flatnonzero(lab >= 0)
+    if beams.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    cl = lab[beams].astype(np.int64)
+    n_c = int(cl.max()) + 1
+    order = np.argsort(cl, kind="stable")
+    beams, cl = beams[order], cl[order]
+    starts = np.flatnonzero(np.r_[True, cl[1:] != cl[:-1]])
+    stops = np.r_[starts[1:], len(cl)]
+    group = np.repeat(np.arange(len(starts)), stops - starts)
+    # Gap after each beam to the next beam of its cluster, cyclically; the largest one is
+    # the cluster's outside.
+    nxt = np.arange(len(cl)) + 1
+    nxt[stops - 1] = starts
+    gap = (beams[nxt] - beams) % b
+    gap[nxt == np.arange(len(cl))] = b  # a one-beam cluster: the whole circle is outside
+    by_gap = np.lexsort((-gap, group))
+    out_at = by_gap[starts]  # per cluster, the beam before its outside gap
+    hi, lo = beams[out_at], beams[nxt[out_at]]
+    before, after = (lo - 1) % b, (hi + 1) % b
+
+    def free(end: NDArray[np.int64], nb: NDArray[np.int64]) -> NDArray[np.bool_]:
+        rn = r[nb]
+        return ~np.isfinite(rn) | (rn > r[end] + m)
+
+    counts = np.zeros(n_c, dtype=np.int64)
+    counts[cl[starts]] = free(lo, before).astype(np.int64) + free(hi, after).astype(np.int64)
+    return counts

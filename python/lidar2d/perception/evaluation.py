@@ -30,7 +30,7 @@ from .. import _core
 from .._validate import FloatArray, finite, integer
 from ..errors import InvalidInputError
 from .classify import Detection, classify
-from .clustering import euclidean_clusters, jump_segments, knn_clusters
+from .clustering import euclidean_clusters, free_ends, jump_segments, knn_clusters
 from .tracking import Track, Tracker
 
 if TYPE_CHECKING:
@@ -113,12 +113,17 @@ def run_perception(
         labels_v = _cluster(scan, pts, clustering, tol, kk, ms, noise)
         angles = scan.angles
         step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
-        det = classify(
-            pts, labels_v, method, frame="robot", sensor_origin=scan.mount[:2], range_noise=noise, beam_step=step
-        )
-        tracks = trk.update(det, est[i], float(log.times[i]))
         labels = np.full(len(scan.ranges), -1, dtype=np.int64)
         labels[scan.valid] = labels_v
+        if method == "fit":
+            ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
+            det = classify(
+                pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], range_noise=noise,
+                beam_step=step, free_ends=ends,
+            )
+        else:
+            det = classify(pts, labels_v, "paper", frame="robot")
+        tracks = trk.update(det, est[i], float(log.times[i]))
         out.append(PerceptionFrame(labels, det, tracks))
     return out
 
