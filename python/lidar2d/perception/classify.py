@@ -8,7 +8,7 @@ the faces of a box that face it and at most half of a circle.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -39,6 +39,8 @@ class Detection:
         frame: the frame of ``center`` and ``angle`` (``"sensor"``, ``"robot"``, ``"world"``).
         label: the cluster label the detection comes from.
         angle: direction (rad) of a wall or of a box's first side, NaN for circles.
+        occluded: an end of the cluster's outline is hidden behind something closer (from
+            ``free_ends`` given to :func:`classify`), so its size and centre are partial.
     """
 
     kind: Kind
@@ -49,6 +51,7 @@ class Detection:
     frame: str = "sensor"
     label: int = -1
     angle: float = float("nan")
+    occluded: bool = False
     extra: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
 
@@ -134,7 +137,7 @@ def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list
         else:
             size, kind, angle, centre = (), "empty", float("nan"), np.full(2, np.nan)
         out.append(
-            Detection(kind, centre, size, n, 0.0, frame, i, angle, {"total_angle": float(total[i])})
+            Detection(kind, centre, size, n, 0.0, frame, i, angle, extra={"total_angle": float(total[i])})
         )
     return out
 
@@ -194,7 +197,7 @@ def _classify_fit(
             "square", np.array([col["rect_x"][i], col["rect_y"][i]]),
             (float(col["rect_width"][i]), float(col["rect_height"][i]), float(col["rect_angle"][i])),
             ni, float(col["rect_rms"][i]), frame, i, float(col["rect_angle"][i]),
-            {"faces": float(col["rect_faces"][i])},
+            extra={"faces": float(col["rect_faces"][i])},
         )
         if ni < 3 or (small[i] and not rect_ok[i]):
             # Too small for a box: a circle, unless it is a piece of wall between occluders.
@@ -207,6 +210,8 @@ def _classify_fit(
             out.append(circle)
         else:
             out.append(wall)
+    if ends is not None:
+        out = [replace(d, occluded=True) if ends[i] < 2 else d for i, d in enumerate(out)]
     return out
 
 
@@ -270,6 +275,9 @@ def classify(
             return and the next beam).
         max_box_side: largest box side (m) the classifier expects.
         max_radius: largest circle radius (m) the classifier expects.
+        free_ends: ``(C,)`` free ends per cluster from :func:`~lidar2d.perception.clustering.free_ends`
+            (``"fit"`` only): a box needs a free end (a straight piece between occluders is
+            a wall), and a cluster with fewer than 2 is marked ``occluded``.
         square: boxes are squares (the paper's obstacles): both sides are the longer side
             seen, so a face cut short by occlusion or sparse grazing returns does not shrink
             the box. ``False`` fits rectangles, whose hidden side is unknown from one face.

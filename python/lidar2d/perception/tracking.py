@@ -37,7 +37,7 @@ class Track:
         position: ``(2,)`` filtered position (m), world frame.
         velocity: ``(2,)`` filtered velocity (m/s), world frame.
         covariance: ``(4, 4)`` covariance of ``(x, y, vx, vy)``.
-        size: mean of the matched detections' ``size`` (see :class:`Detection`).
+        size: mean ``size`` of the matched unoccluded detections (see :class:`Detection`).
         hits: frames with a matched detection; misses: consecutive frames without one.
         age: frames since birth.
         confirmed: at least ``confirm_hits`` matches.
@@ -80,6 +80,10 @@ class Tracker:
         min_age_moving: frames a track must have lived before it may be called moving (its
             velocity estimate needs a few frames to settle).
         kind_mismatch_cost: added distance (m) for matching a detection of another class.
+        occluded_noise: standard deviation (m) of the centre of an occluded detection (see
+            :attr:`Detection.occluded`): a partly hidden box or circle has a partial outline
+            and a shifted centre, so it keeps its track alive but barely moves it, and it
+            starts no track.
     """
 
     def __init__(
@@ -95,6 +99,7 @@ class Tracker:
         static_speed: float = 0.08,
         min_age_moving: int = 5,
         kind_mismatch_cost: float = 0.3,
+        occluded_noise: float = 0.5,
     ) -> None:
         self.gate = finite(gate, "gate", positive=True)
         self.measurement_noise = finite(measurement_noise, "measurement_noise", positive=True)
@@ -110,6 +115,7 @@ class Tracker:
             )
         self.min_age_moving = integer(min_age_moving, "min_age_moving", minimum=0)
         self.kind_mismatch_cost = finite(kind_mismatch_cost, "kind_mismatch_cost", nonnegative=True)
+        self.occluded_noise = finite(occluded_noise, "occluded_noise", positive=True)
         self._time: float | None = None
         self._next_id = 0
         self._ids = np.zeros(0, dtype=np.int64)
@@ -121,6 +127,7 @@ class Tracker:
         self._moving = np.zeros(0, dtype=bool)
         self._votes = np.zeros((0, len(_TRACKED)), dtype=np.int64)
         self._size_sum = np.zeros((0, 3))
+        self._size_n = np.zeros(0, dtype=np.int64)
 
     def __len__(self) -> int:
         return int(self._ids.shape[0])
@@ -160,6 +167,7 @@ class Tracker:
         z = np.zeros((len(keep), 2))
         zkind = np.zeros(len(keep), dtype=np.int64)
         zsize = np.full((len(keep), 3), np.nan)
+        zocc = np.array([detections[i].occluded for i in keep], dtype=bool)
         c, s = np.cos(pose[2]), np.sin(pose[2])
         for row, i in enumerate(keep):
             d = detections[i]
@@ -186,13 +194,16 @@ class Tracker:
         if hit.any():
             ti, di = np.flatnonzero(hit), matched_det[hit]
             p = self._p[ti]
-            s_mat = p[:, :2, :2] + np.eye(2) * self.measurement_noise**2
+            sigma = np.where(zocc[di], self.occluded_noise, self.measurement_noise)
+            s_mat = p[:, :2, :2] + np.eye(2) * (sigma**2)[:, None, None]
             k = p[:, :, :2] @ np.linalg.inv(s_mat)
             innov = z[di] - self._x[ti, :2]
             self._x[ti] += np.einsum("tij,tj->ti", k, innov)
             self._p[ti] = p - k @ p[:, :2, :]
             self._votes[ti, zkind[di]] += 1
-            self._size_sum[ti] += np.nan_to_num(zsize[di])
+            full = ~zocc[di]  # partial outlines do not enter the size
+            self._size_sum[ti[full]] += np.nan_to_num(zsize[di[full]])
+            self._size_n[ti[full]] += 1
         self._hits += hit
         self._misses = np.where(hit, 0, self._misses + 1)
         self._age += 1
@@ -206,7 +217,7 @@ class Tracker:
         # Births from unmatched detections.
         used = np.zeros(len(keep), dtype=bool)
         used[matched_det[hit]] = True
-        new = np.flatnonzero(~used)
+        new = np.flatnonzero(~used & ~zocc)
         nb = len(new)
         x0 = np.zeros((nb, 4))
         x0[:, :2] = z[new]
@@ -225,12 +236,13 @@ class Tracker:
         self._moving = np.concatenate([self._moving[alive], np.zeros(nb, dtype=bool)])
         self._votes = np.concatenate([self._votes[alive], votes0])
         self._size_sum = np.concatenate([self._size_sum[alive], np.nan_to_num(zsize[new])])
+        self._size_n = np.concatenate([self._size_n[alive], np.ones(nb, dtype=np.int64)])
         track_det = np.concatenate([track_det[alive], np.asarray(keep, dtype=np.int64)[new] if keep else np.zeros(0, np.int64)])
         return self._tracks(track_det)
 
     def _tracks(self, track_det: NDArray[np.int64]) -> list[Track]:
         kinds = np.argmax(self._votes, axis=1)
-        sizes = self._size_sum / np.maximum(self._hits, 1)[:, None]
+        sizes = self._size_sum / np.maximum(self._size_n, 1)[:, None]
         out = []
         for i in range(len(self)):
             kind = _TRACKED[int(kinds[i])]
