@@ -153,8 +153,9 @@ fn end_extension(origin: [f64; 2], end: [f64; 2], u: [f64; 2], step: f64) -> f64
     }
     // origin + t d = end + s u; crossing with d eliminates t.
     let ext = cross(sub(origin, end), d) / -den;
-    // A grazing face would extrapolate far: never more than one beam spacing at that range.
-    ext.clamp(0.0, range * step)
+    // A face at grazing incidence would extrapolate far: at most the spacing of beams that
+    // meet a face at ~6 degrees (10 times the head-on spacing).
+    ext.clamp(0.0, 10.0 * range * step)
 }
 
 fn fit_line(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> ([f64; 2], f64, f64, f64) {
