@@ -258,47 +258,58 @@ def evaluate_perception(
                 side_err.extend(np.abs(np.sort(d.size[:2]) - np.sort(sizes[j, :2])).tolist())
             elif t == 0 and len(d.size) >= 1:
                 wall_err.append(abs(d.size[0] - sizes[j, 0]))
-        # Detection: square/circle detections vs scored non-wall objects, robot frame.
+        # Detection: square/circle detections vs non-wall objects, robot frame. Objects with
+        # fewer than min_hits hits are "don't care": matching one is neither a hit nor a
+        # false positive.
+        seen = np.flatnonzero((hits_per_obj > 0) & ~is_wall)
         objs = np.flatnonzero(scored & ~is_wall)
         dets = [d for d in pf.detections if d.kind in ("square", "circle")]
         n_det += len(dets)
         n_gt_det += len(objs)
-        if dets and objs.size:
-            truth_xy = _to_robot(pose, np.asarray(log.object_poses[fi])[objs, :2])
+        if dets and seen.size:
+            truth_xy = _to_robot(pose, np.asarray(log.object_poses[fi])[seen, :2])
             det_xy = np.array([d.center for d in dets])
             cost = np.linalg.norm(det_xy[:, None, :] - truth_xy[None, :, :], axis=2)
-            tp += len(_match(cost, g))
-        # Tracking: confirmed tracks vs scored non-wall objects, world frame.
+            for _, b in _match(cost, g):
+                if scored[seen[b]]:
+                    tp += 1
+                else:
+                    n_det -= 1
+        # Tracking: confirmed tracks vs every non-wall object (a track may coast over an
+        # occluded one), world frame; only scored objects count as ground truth.
         conf = [t for t in pf.tracks if t.confirmed]
-        truth_w = np.asarray(log.object_poses[fi])[objs, :2]
+        cand = np.flatnonzero(~is_wall)
+        truth_w = np.asarray(log.object_poses[fi])[cand, :2]
         mot_gt += len(objs)
         pairs: dict[int, int] = {}
-        if conf and objs.size:
+        if conf and cand.size:
             tr_xy = np.array([t.position for t in conf])
             cost = np.linalg.norm(truth_w[:, None, :] - tr_xy[None, :, :], axis=2)
             tid = [t.id for t in conf]
             # CLEAR-MOT: keep last frame's correspondences that are still within the gate.
-            for a, j in enumerate(objs):
+            for a, j in enumerate(cand):
                 prev = last_match.get(int(j))
                 if prev is not None and prev in tid:
                     b = tid.index(prev)
                     if cost[a, b] <= g and b not in pairs.values():
                         pairs[a] = b
-            rest_a = [a for a in range(len(objs)) if a not in pairs]
+            rest_a = [a for a in range(len(cand)) if a not in pairs]
             rest_b = [b for b in range(len(conf)) if b not in pairs.values()]
-            sub = cost[np.ix_(rest_a, rest_b)]
-            for ra, rb in _match(sub, g):
+            for ra, rb in _match(cost[np.ix_(rest_a, rest_b)], g):
                 pairs[rest_a[ra]] = rest_b[rb]
-            for a, b in pairs.items():
-                j = int(objs[a])
+        matched_scored = 0
+        for a, b in pairs.items():
+            j = int(cand[a])
+            if scored[j]:
+                matched_scored += 1
                 if j in last_match and last_match[j] != tid[b]:
                     mot_sw += 1
-                last_match[j] = tid[b]
                 mot_dist.append(float(cost[a, b]))
                 moving_n += 1
                 moving_ok += int(conf[b].moving == (kinds[j] == "pedestrian"))
+            last_match[j] = tid[b]
         mot_fp += len(conf) - len(pairs)
-        mot_miss += len(objs) - len(pairs)
+        mot_miss += len(objs) - matched_scored
 
     def ratio(a: float, b: float) -> float:
         return float(a) / float(b) if b else float("nan")
