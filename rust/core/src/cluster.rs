@@ -139,14 +139,72 @@ fn check_len(n: usize) -> Result<()> {
     Ok(())
 }
 
+/// Points of `points` binned in square cells of side `cell`, sorted by cell: returns the
+/// sorted point indices and the cells as `(cx, cy, start, end)` ranges into them, in
+/// (cx, cy) order. Non-finite points are left out.
+fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize, usize)>) {
+    let mut keyed: Vec<(i64, i64, u32)> = points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| finite(p))
+        .map(|(i, p)| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64, i as u32))
+        .collect();
+    if keyed.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+    for k in &keyed {
+        x0 = x0.min(k.0);
+        x1 = x1.max(k.0);
+        y0 = y0.min(k.1);
+        y1 = y1.max(k.1);
+    }
+    let bits = |span: u64| 64 - span.leading_zeros();
+    let (bx, by) = (bits(x1.wrapping_sub(x0) as u64), bits(y1.wrapping_sub(y0) as u64));
+    let bi = bits(points.len() as u64);
+    if bx + by + bi <= 64 {
+        // One u64 per point (cell x, cell y, index): sorting plain integers is several times
+        // faster than sorting tuples.
+        let mut packed: Vec<u64> = keyed
+            .iter()
+            .map(|k| {
+                ((k.0.wrapping_sub(x0) as u64) << (by + bi))
+                    | ((k.1.wrapping_sub(y0) as u64) << bi)
+                    | k.2 as u64
+            })
+            .collect();
+        packed.sort_unstable();
+        let (imask, ymask) = ((1u64 << bi) - 1, 1u64.checked_shl(by).map_or(u64::MAX, |m| m - 1));
+        for (k, v) in keyed.iter_mut().zip(&packed) {
+            let cx = x0.wrapping_add(v.checked_shr(by + bi).unwrap_or(0) as i64);
+            let cy = y0.wrapping_add(((v >> bi) & ymask) as i64);
+            *k = (cx, cy, (v & imask) as u32);
+        }
+    } else {
+        keyed.sort_unstable();
+    }
+    let mut cells: Vec<(i64, i64, usize, usize)> = Vec::new();
+    for (j, k) in keyed.iter().enumerate() {
+        match cells.last_mut() {
+            Some(c) if c.0 == k.0 && c.1 == k.1 => c.3 = j + 1,
+            _ => cells.push((k.0, k.1, j, j + 1)),
+        }
+    }
+    (keyed.into_iter().map(|k| k.2).collect(), cells)
+}
+
 /// Euclidean clustering: single linkage at `tolerance` (m). Two points are linked when
 /// `dx*dx + dy*dy <= tolerance*tolerance`, the test of scikit-learn's tree-based
 /// `DBSCAN(eps=tolerance, min_samples=1)`, so pairs at exactly the tolerance are linked.
 ///
-/// Points are binned in square cells slightly larger than the tolerance (by a relative 1e-9,
-/// so that rounding in `x / cell` can never separate two linked points by two cells); each
-/// cell is compared with itself and four of its neighbours, and linked pairs are merged with
-/// union-find. Non-finite points get -1.
+/// Points are binned in square cells of side a little under `tolerance / sqrt(2)` (by a
+/// relative 1e-9), so that any two points of one cell are linked without a test; cells are
+/// merged with union-find, comparing each cell with the cells up to two columns and rows
+/// away and skipping pairs of cells already in one cluster, with an early exit at the first
+/// linked pair. Dense data thus costs about one test per cell pair, and the whole is close
+/// to O(N) after the sort of cell keys. The in-cell guarantee relies on `x / cell` being
+/// exact to 1e-9 relative, i.e. on coordinates within about 1e6 tolerances of the origin.
+/// Non-finite points get -1.
 pub fn euclidean_clusters(
     points: &[[f64; 2]],
     tolerance: f64,
@@ -155,82 +213,66 @@ pub fn euclidean_clusters(
     check_tolerance(tolerance)?;
     limits.check()?;
     check_len(points.len())?;
-    let cell = tolerance * (1.0 + 1e-9);
+    let cell = tolerance / std::f64::consts::SQRT_2 * (1.0 - 1e-9);
     let tol2 = tolerance * tolerance;
-    // (cell x, cell y, point index), sorted so that a cell's points are contiguous and
-    // cells are in column-major order.
-    let mut keyed: Vec<(i64, i64, u32)> = points
-        .iter()
-        .enumerate()
-        .filter(|(_, p)| finite(p))
-        .map(|(i, p)| {
-            (
-                (p[0] / cell).floor() as i64,
-                (p[1] / cell).floor() as i64,
-                i as u32,
-            )
+    let (order, cells) = bin_points(points, cell);
+    let pts: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
+    let mut uf = UnionFind::new(cells.len());
+    let linked = |a: (usize, usize), b: (usize, usize)| {
+        pts[a.0..a.1].iter().any(|p| {
+            pts[b.0..b.1].iter().any(|q| {
+                let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+                dx * dx + dy * dy <= tol2
+            })
         })
-        .collect();
-    keyed.sort_unstable();
-    let pts: Vec<[f64; 2]> = keyed.iter().map(|k| points[k.2 as usize]).collect();
-    // Cells as (cx, cy, start, end) into `keyed`.
-    let mut cells: Vec<(i64, i64, usize, usize)> = Vec::new();
-    for (j, k) in keyed.iter().enumerate() {
-        match cells.last_mut() {
-            Some(c) if c.0 == k.0 && c.1 == k.1 => c.3 = j + 1,
-            _ => cells.push((k.0, k.1, j, j + 1)),
-        }
-    }
-    // Union-find over sorted positions; mapped back to point indices at the end.
-    let mut uf = UnionFind::new(pts.len());
-    let link = |uf: &mut UnionFind, a: usize, b: usize| {
-        let (p, q) = (pts[a], pts[b]);
-        let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
-        if dx * dx + dy * dy <= tol2 {
-            uf.union(a as u32, b as u32);
+    };
+    let try_link = |uf: &mut UnionFind, a: usize, b: usize| {
+        let (ra, rb) = (uf.find(a as u32), uf.find(b as u32));
+        if ra != rb && linked((cells[a].2, cells[a].3), (cells[b].2, cells[b].3)) {
+            uf.union(ra, rb);
         }
     };
-    for (ci, &(cx, cy, s, e)) in cells.iter().enumerate() {
-        for a in s..e {
-            for b in a + 1..e {
-                link(&mut uf, a, b);
-            }
+    // Cells are visited in (cx, cy) order, so the first candidate cell of each of the next
+    // two columns only moves forward: one pointer per column offset, no search.
+    let mut first = [0usize; 3];
+    for ci in 0..cells.len() {
+        let (cx, cy) = (cells[ci].0, cells[ci].1);
+        // Same column: the next cells up to two rows above.
+        let mut j = ci + 1;
+        while j < cells.len() && cells[j].0 == cx && cells[j].1 <= cy.saturating_add(2) {
+            try_link(&mut uf, ci, j);
+            j += 1;
         }
-        // Neighbours: (cx, cy + 1), then (cx + 1, cy - 1 ..= cy + 1).
-        if let Some(&(nx, ny, ns, ne)) = cells.get(ci + 1) {
-            if nx == cx && ny == cy + 1 {
-                for a in s..e {
-                    for b in ns..ne {
-                        link(&mut uf, a, b);
-                    }
-                }
-            }
-        }
-        let Some(cx1) = cx.checked_add(1) else {
-            continue;
-        };
-        let lo = cells.partition_point(|c| (c.0, c.1) < (cx1, cy.saturating_sub(1)));
-        for &(nx, ny, ns, ne) in &cells[lo..] {
-            if nx != cx1 || ny > cy.saturating_add(1) {
+        // The next two columns, rows cy - 2 ..= cy + 2.
+        for dx in 1..=2 {
+            let Some(nx) = cx.checked_add(dx as i64) else {
                 break;
+            };
+            let lo = (nx, cy.saturating_sub(2));
+            let j0 = &mut first[dx];
+            while *j0 < cells.len() && (cells[*j0].0, cells[*j0].1) < lo {
+                *j0 += 1;
             }
-            for a in s..e {
-                for b in ns..ne {
-                    link(&mut uf, a, b);
-                }
+            let mut j = *j0;
+            while j < cells.len() && cells[j].0 == nx && cells[j].1 <= cy.saturating_add(2) {
+                try_link(&mut uf, ci, j);
+                j += 1;
             }
         }
     }
-    // Root of each original point, keyed by the smallest original index of its set.
-    let mut min_index = vec![u32::MAX; pts.len()];
-    for (j, k) in keyed.iter().enumerate() {
-        let r = uf.find(j as u32) as usize;
-        min_index[r] = min_index[r].min(k.2);
+    // Every point takes its cell's root, keyed by the smallest original index of the set.
+    let mut min_index = vec![u32::MAX; cells.len()];
+    for (c, &(_, _, s, e)) in cells.iter().enumerate() {
+        let r = uf.find(c as u32) as usize;
+        let m = order[s..e].iter().copied().min().unwrap_or(u32::MAX);
+        min_index[r] = min_index[r].min(m);
     }
     let mut roots = vec![u32::MAX; points.len()];
-    for (j, k) in keyed.iter().enumerate() {
-        let r = uf.find(j as u32) as usize;
-        roots[k.2 as usize] = min_index[r];
+    for (c, &(_, _, s, e)) in cells.iter().enumerate() {
+        let key = min_index[uf.find(c as u32) as usize];
+        for &i in &order[s..e] {
+            roots[i as usize] = key;
+        }
     }
     Ok(relabel(&roots, limits))
 }
