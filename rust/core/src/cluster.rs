@@ -193,6 +193,160 @@ fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize
     (keyed.into_iter().map(|k| k.2).collect(), cells)
 }
 
+/// Forward half of the 5 x 5 cell neighbourhood: each unordered pair of cells is visited once.
+const FORWARD_5X5: [(i64, i64); 12] = [
+    (0, 1), (0, 2), (1, -2), (1, -1), (1, 0), (1, 1), (1, 2), (2, -2), (2, -1), (2, 0), (2, 1), (2, 2),
+];
+/// Forward half of the 3 x 3 cell neighbourhood.
+const FORWARD_3X3: [(i64, i64); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
+
+/// Single linkage on a dense grid, when the bounding box of the points holds few enough cells:
+/// a counting sort puts the points in cell order and neighbours are found by index. Returns
+/// for each point its cluster key (the smallest original index of its cluster), `u32::MAX`
+/// for non-finite points; `None` when the grid would be too large.
+///
+/// Sparse data (under two points per tolerance square) uses cells a little larger than the
+/// tolerance, so that linked points are at most one cell apart (3 x 3 neighbourhood, with
+/// tests inside a cell too); denser data uses cells of `small_cell` (see
+/// [`euclidean_clusters`]), whose points are all linked, and a 5 x 5 neighbourhood.
+fn dense_roots(points: &[[f64; 2]], tolerance: f64, small_cell: f64) -> Option<Vec<u32>> {
+    let tol2 = tolerance * tolerance;
+    let (mut fx0, mut fx1, mut fy0, mut fy1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    let mut n_finite = 0usize;
+    for p in points.iter().filter(|p| finite(p)) {
+        fx0 = fx0.min(p[0]);
+        fx1 = fx1.max(p[0]);
+        fy0 = fy0.min(p[1]);
+        fy1 = fy1.max(p[1]);
+        n_finite += 1;
+    }
+    let area = ((fx1 - fx0).max(tolerance) * (fy1 - fy0).max(tolerance)).max(tol2);
+    let sparse = n_finite as f64 * tol2 / area < 2.0;
+    let (cell, forward, in_cell_linked): (f64, &[(i64, i64)], bool) = if sparse {
+        (tolerance * (1.0 + 1e-9), &FORWARD_3X3, false)
+    } else {
+        (small_cell, &FORWARD_5X5, true)
+    };
+    let mut roots = vec![u32::MAX; points.len()];
+    if n_finite == 0 {
+        return Some(roots);
+    }
+    let (x0, y0) = ((fx0 / cell).floor(), (fy0 / cell).floor());
+    let nx = (fx1 / cell).floor() - x0 + 1.0;
+    let ny = (fy1 / cell).floor() - y0 + 1.0;
+    if !(nx * ny <= (4 * points.len()).max(1024) as f64) {
+        return None;
+    }
+    let (nx, ny) = (nx as usize, ny as usize);
+    // Cell index per point (u32::MAX: not finite), clamped against rounding at the edges.
+    let cell_ids: Vec<u32> = points
+        .iter()
+        .map(|p| {
+            if finite(p) {
+                let gx = (((p[0] / cell).floor() - x0) as usize).min(nx - 1);
+                let gy = (((p[1] / cell).floor() - y0) as usize).min(ny - 1);
+                (gx * ny + gy) as u32
+            } else {
+                u32::MAX
+            }
+        })
+        .collect();
+    // Counting sort by cell; within a cell, points keep their input order.
+    let mut start = vec![0u32; nx * ny + 1];
+    for &k in &cell_ids {
+        if k != u32::MAX {
+            start[k as usize + 1] += 1;
+        }
+    }
+    for i in 0..nx * ny {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let m = n_finite;
+    let mut order = vec![0u32; m];
+    let mut pts = vec![[0.0; 2]; m];
+    for (i, &k) in cell_ids.iter().enumerate() {
+        if k != u32::MAX {
+            let j = fill[k as usize] as usize;
+            fill[k as usize] += 1;
+            order[j] = i as u32;
+            pts[j] = points[i];
+        }
+    }
+    // Union-find over sorted positions.
+    let mut uf = UnionFind::new(m);
+    for k in 0..nx * ny {
+        let (s, e) = (start[k] as usize, start[k + 1] as usize);
+        if in_cell_linked {
+            for j in s..e {
+                uf.parent[j] = s as u32;
+            }
+        } else {
+            for a in s..e {
+                for b in a + 1..e {
+                    let (dx, dy) = (pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]);
+                    if dx * dx + dy * dy <= tol2 {
+                        uf.union(a as u32, b as u32);
+                    }
+                }
+            }
+        }
+    }
+    for gx in 0..nx {
+        for gy in 0..ny {
+            let k = gx * ny + gy;
+            let (s, e) = (start[k] as usize, start[k + 1] as usize);
+            if s == e {
+                continue;
+            }
+            for &(dx, dy) in forward {
+                let (hx, hy) = (gx as i64 + dx, gy as i64 + dy);
+                if hx >= nx as i64 || hy < 0 || hy >= ny as i64 {
+                    continue;
+                }
+                let kn = hx as usize * ny + hy as usize;
+                let (ns, ne) = (start[kn] as usize, start[kn + 1] as usize);
+                if ns == ne {
+                    continue;
+                }
+                if in_cell_linked {
+                    // One set per cell: skip cells already in one cluster, else look for any
+                    // linked pair.
+                    let (ra, rb) = (uf.find(s as u32), uf.find(ns as u32));
+                    if ra != rb
+                        && pts[s..e].iter().any(|p| {
+                            pts[ns..ne].iter().any(|q| {
+                                let (ddx, ddy) = (p[0] - q[0], p[1] - q[1]);
+                                ddx * ddx + ddy * ddy <= tol2
+                            })
+                        })
+                    {
+                        uf.union(ra, rb);
+                    }
+                } else {
+                    for a in s..e {
+                        for b in ns..ne {
+                            let (ddx, ddy) = (pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]);
+                            if ddx * ddx + ddy * ddy <= tol2 {
+                                uf.union(a as u32, b as u32);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut min_index = vec![u32::MAX; m];
+    for (j, &i) in order.iter().enumerate() {
+        let r = uf.find(j as u32) as usize;
+        min_index[r] = min_index[r].min(i);
+    }
+    for (j, &i) in order.iter().enumerate() {
+        roots[i as usize] = min_index[uf.find(j as u32) as usize];
+    }
+    Some(roots)
+}
+
 /// Euclidean clustering: single linkage at `tolerance` (m). Two points are linked when
 /// `dx*dx + dy*dy <= tolerance*tolerance`, the test of scikit-learn's tree-based
 /// `DBSCAN(eps=tolerance, min_samples=1)`, so pairs at exactly the tolerance are linked.
@@ -201,8 +355,9 @@ fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize
 /// relative 1e-9), so that any two points of one cell are linked without a test; cells are
 /// merged with union-find, comparing each cell with the cells up to two columns and rows
 /// away and skipping pairs of cells already in one cluster, with an early exit at the first
-/// linked pair. Dense data thus costs about one test per cell pair, and the whole is close
-/// to O(N) after the sort of cell keys. The in-cell guarantee relies on `x / cell` being
+/// linked pair. Dense data thus costs about one test per cell pair. When the points' bounding
+/// box holds at most `max(4 N, 1024)` cells the grid is a dense array filled by a counting
+/// sort (O(N)); otherwise occupied cells are found by sorting their keys (O(N log N)). The in-cell guarantee relies on `x / cell` being
 /// exact to 1e-9 relative, i.e. on coordinates within about 1e6 tolerances of the origin.
 /// Non-finite points get -1.
 pub fn euclidean_clusters(
@@ -215,12 +370,32 @@ pub fn euclidean_clusters(
     check_len(points.len())?;
     let cell = tolerance / std::f64::consts::SQRT_2 * (1.0 - 1e-9);
     let tol2 = tolerance * tolerance;
+    if let Some(roots) = dense_roots(points, tolerance, cell) {
+        return Ok(relabel(&roots, limits));
+    }
     let (order, cells) = bin_points(points, cell);
     let pts: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
     let mut uf = UnionFind::new(cells.len());
-    let linked = |a: (usize, usize), b: (usize, usize)| {
-        pts[a.0..a.1].iter().any(|p| {
-            pts[b.0..b.1].iter().any(|q| {
+    // Bounding box of each cell's points: cell pairs farther apart than the tolerance are
+    // rejected without testing their points.
+    let boxes: Vec<[f64; 4]> = cells
+        .iter()
+        .map(|&(_, _, s, e)| {
+            pts[s..e].iter().fold([f64::MAX, f64::MIN, f64::MAX, f64::MIN], |b, p| {
+                [b[0].min(p[0]), b[1].max(p[0]), b[2].min(p[1]), b[3].max(p[1])]
+            })
+        })
+        .collect();
+    let linked = |a: usize, b: usize| {
+        let (ba, bb) = (boxes[a], boxes[b]);
+        let gx = (bb[0] - ba[1]).max(ba[0] - bb[1]).max(0.0);
+        let gy = (bb[2] - ba[3]).max(ba[2] - bb[3]).max(0.0);
+        if gx * gx + gy * gy > tol2 {
+            return false;
+        }
+        let ((sa, ea), (sb, eb)) = ((cells[a].2, cells[a].3), (cells[b].2, cells[b].3));
+        pts[sa..ea].iter().any(|p| {
+            pts[sb..eb].iter().any(|q| {
                 let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
                 dx * dx + dy * dy <= tol2
             })
@@ -228,7 +403,7 @@ pub fn euclidean_clusters(
     };
     let try_link = |uf: &mut UnionFind, a: usize, b: usize| {
         let (ra, rb) = (uf.find(a as u32), uf.find(b as u32));
-        if ra != rb && linked((cells[a].2, cells[a].3), (cells[b].2, cells[b].3)) {
+        if ra != rb && linked(a, b) {
             uf.union(ra, rb);
         }
     };

@@ -1,9 +1,18 @@
 //! Bindings of `lidar2d_core::cluster`.
 
 use crate::convert::{points, IntoPyResult};
+use numpy::PyUntypedArrayMethods;
 use lidar2d_core::cluster::{self, JumpParams, SizeLimits};
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
+
+/// Copies `(N, 2)` points, straight from memory when the array is C-contiguous.
+fn points_fast(py: Python<'_>, name: &str, arr: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<[f64; 2]>> {
+    match arr.as_slice() {
+        Ok(flat) if arr.shape()[1] == 2 => Ok(flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect()),
+        _ => points(py, name, arr),
+    }
+}
 
 fn limits(min_size: usize, max_size: Option<usize>) -> SizeLimits {
     SizeLimits {
@@ -22,7 +31,7 @@ pub fn euclidean_clusters<'py>(
     min_size: usize,
     max_size: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-    let pts = points(py, "points", &points_)?;
+    let pts = points_fast(py, "points", &points_)?;
     let lim = limits(min_size, max_size);
     let labels = py
         .detach(|| cluster::euclidean_clusters(&pts, tolerance, lim))
@@ -41,7 +50,7 @@ pub fn knn_clusters<'py>(
     min_size: usize,
     max_size: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-    let pts = points(py, "points", &points_)?;
+    let pts = points_fast(py, "points", &points_)?;
     let lim = limits(min_size, max_size);
     let labels = py
         .detach(|| cluster::knn_clusters(&pts, k, tolerance, lim))
