@@ -477,7 +477,7 @@ pub fn knn_clusters(
     let tol2 = tolerance * tolerance;
     let mut uf = UnionFind::new(pts.len());
     let kk = (k + 1).min(pts.len());
-    let mut buf = Vec::with_capacity(kk);
+    let mut buf = Vec::with_capacity(2 * kk);
     for (a, &q) in pts.iter().enumerate() {
         tree.nearest_into(q, kk, &mut buf);
         for &(d2, b) in &buf {

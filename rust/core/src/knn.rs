@@ -32,42 +32,51 @@ pub struct KdTree {
     nodes: Vec<Node>,
 }
 
-/// The best `k` candidates so far as (squared distance, index), sorted ascending by
-/// distance then index, so that equal distances keep the smaller index first. For the k
-/// used here (<= a few hundred) a sorted insertion buffer beats a binary heap: the worst
-/// candidate is the last element and an insertion is one short `memmove`.
+/// The best `k` candidates so far as (squared distance, index). Candidates are appended
+/// unsorted while they do not exceed `bound`, the k-th best distance known; when the buffer
+/// reaches `2k`, a quickselect keeps the best `k` and tightens the bound. Each candidate thus
+/// costs O(1) amortised, where a sorted buffer costs O(k) per insertion and a heap O(log k).
+/// Order is by distance, then by index, so equal distances keep the smaller index.
 struct Best<'a> {
     items: &'a mut Vec<(f64, usize)>,
     k: usize,
+    bound: f64,
+}
+
+fn by_distance_then_index(a: &(f64, usize), b: &(f64, usize)) -> std::cmp::Ordering {
+    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
 }
 
 impl Best<'_> {
     /// Squared distance a new candidate must not exceed to enter.
     #[inline]
     fn bound(&self) -> f64 {
-        if self.items.len() < self.k {
-            f64::INFINITY
-        } else {
-            self.items[self.k - 1].0
-        }
+        self.bound
     }
 
     #[inline]
     fn offer(&mut self, d2: f64, index: usize) {
-        let full = self.items.len() == self.k;
-        if full {
-            let (wd, wi) = self.items[self.k - 1];
-            if d2 > wd || (d2 == wd && index > wi) {
-                return;
-            }
+        self.items.push((d2, index));
+        let n = self.items.len();
+        if n == self.k {
+            self.bound = self.items.iter().fold(f64::NEG_INFINITY, |m, c| m.max(c.0));
+        } else if n == 2 * self.k {
+            self.shrink();
         }
-        let pos = self
-            .items
-            .partition_point(|&(d, i)| d < d2 || (d == d2 && i < index));
-        if full {
-            self.items.pop();
+    }
+
+    fn shrink(&mut self) {
+        if self.items.len() > self.k {
+            self.items.select_nth_unstable_by(self.k - 1, by_distance_then_index);
+            self.items.truncate(self.k);
+            self.bound = self.items[self.k - 1].0;
         }
-        self.items.insert(pos, (d2, index));
+    }
+
+    /// The best `k`, sorted.
+    fn finish(mut self) {
+        self.shrink();
+        self.items.sort_unstable_by(by_distance_then_index);
     }
 }
 
@@ -113,7 +122,7 @@ impl KdTree {
     /// the points given to [`KdTree::new`]). Returns fewer than `k` when the tree is smaller.
     /// Equal distances are ordered by index.
     pub fn nearest(&self, query: [f64; 2], k: usize) -> Vec<(f64, usize)> {
-        let mut out = Vec::with_capacity(k + 1);
+        let mut out = Vec::with_capacity(2 * k);
         self.nearest_into(query, k, &mut out);
         out
     }
@@ -124,8 +133,13 @@ impl KdTree {
         if k == 0 || self.is_empty() {
             return;
         }
-        let mut best = Best { items: out, k };
+        let mut best = Best {
+            items: out,
+            k,
+            bound: f64::INFINITY,
+        };
         self.search(0, query, [0.0, 0.0], 0.0, &mut best);
+        best.finish();
     }
 
     /// The nearest neighbour of `query` as (squared distance, index), `None` if empty.
@@ -255,7 +269,7 @@ pub fn knn(points: &[[f64; 2]], queries: &[[f64; 2]], k: usize) -> Result<(Vec<f
     let tree = KdTree::new(points)?;
     let mut dist = Vec::with_capacity(queries.len() * k);
     let mut idx = Vec::with_capacity(queries.len() * k);
-    let mut buf = Vec::with_capacity(k + 1);
+    let mut buf = Vec::with_capacity(2 * k);
     for &q in queries {
         tree.nearest_into(q, k, &mut buf);
         for &(d2, i) in &buf {
