@@ -59,17 +59,14 @@ def main() -> None:
     }
     totals = {}
     for name, fn in methods.items():
-        runs = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            if fn is None:
-                for s in log.scans:
-                    lidar2d.jump_segments(s)
-            else:
-                for q in scans:
-                    fn(q)
-            runs.append(time.perf_counter() - t0)
-        totals[name] = sorted(runs)[1]
+        t0 = time.perf_counter()
+        if fn is None:
+            for s in log.scans:
+                lidar2d.jump_segments(s)
+        else:
+            for q in scans:
+                fn(q)
+        totals[name] = time.perf_counter() - t0
     base = totals["euclidean"]
     for name, tot in totals.items():
         print(f"{name:<10} total {fmt(tot)}  per frame {fmt(tot / len(scans))}  ratio {tot / base:6.1f}x")

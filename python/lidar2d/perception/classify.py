@@ -8,7 +8,7 @@ the faces of a box that face it and at most half of a circle.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -111,34 +111,35 @@ def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list
     p, gl, c = _grouped(pts, lab)
     if c == 0:
         return []
-    has = count > 0
     safe = np.maximum(count, 1)
     mean = np.stack([np.bincount(gl, p[:, k], c) / safe for k in range(2)], axis=1)
-    lo = np.full((c, 2), np.inf)
-    hi = np.full((c, 2), -np.inf)
-    np.minimum.at(lo, gl, p)
-    np.maximum.at(hi, gl, p)
-    ext = np.where(has[:, None], hi - lo, 0.0)
+    ext = np.zeros((c, 2))
+    has = count > 0
+    if p.shape[0]:
+        starts = np.r_[0, np.cumsum(count)[:-1]][has]
+        ext[has] = np.maximum.reduceat(p, starts, axis=0) - np.minimum.reduceat(p, starts, axis=0)
     dist = np.hypot(*(p - mean[gl]).T)
-    mean_radius = np.bincount(gl, dist, c) / safe
+    mean_radius = (np.bincount(gl, dist, c) / safe).tolist()
+    wall = (np.abs(total - np.pi / 2) < 0.1) | (count >= 10)
+    diag = np.hypot(ext[:, 0], ext[:, 1]).tolist()
+    diag_angle = np.arctan2(ext[:, 1], ext[:, 0]).tolist()
+    ext_l, count_l, wall_l, total_l = ext.tolist(), count.tolist(), wall.tolist(), total.tolist()
     out = []
     for i in range(c):
-        n = int(count[i])
-        centre = mean[i].copy()
+        n = count_l[i]
+        centre = mean[i]
+        size: tuple[float, ...]
+        kind: Kind
         if n > 1:
-            if abs(total[i] - np.pi / 2) < 0.1 or n >= 10:
-                size: tuple[float, ...] = (float(np.hypot(ext[i, 0], ext[i, 1])),)
-                kind: Kind = "wall"
-                angle = float(np.arctan2(ext[i, 1], ext[i, 0]))
+            if wall_l[i]:
+                size, kind, angle = (diag[i],), "wall", diag_angle[i]
             else:
-                size, kind, angle = (float(ext[i, 0]), float(ext[i, 1]), 0.0), "square", 0.0
+                size, kind, angle = (ext_l[i][0], ext_l[i][1], 0.0), "square", 0.0
         elif n == 1:
-            size, kind, angle = (float(mean_radius[i]),), "circle", float("nan")
+            size, kind, angle = (mean_radius[i],), "circle", float("nan")
         else:
             size, kind, angle, centre = (), "empty", float("nan"), np.full(2, np.nan)
-        out.append(
-            Detection(kind, centre, size, n, 0.0, frame, i, angle, extra={"total_angle": float(total[i])})
-        )
+        out.append(Detection(kind, centre, size, n, 0.0, frame, i, angle, extra={"total_angle": total_l[i]}))
     return out
 
 
@@ -158,60 +159,61 @@ def _classify_fit(
     t = _core.fit_shapes(
         pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square
     )
-    col = {k: t[:, i] for k, i in _COLUMNS.items()}
-    n = col["n"].astype(np.int64)
+    if t.shape[0] == 0:
+        return []
+    col = dict(zip(_COLUMNS, t.T))
     tol = 2.0 * noise + 0.005
     side = np.fmax(col["rect_width"], col["rect_height"])
     # A box is at least min_box_side wide, and some end of its outline is free.
     boxy = (side >= min_box_side) & (side <= max_box_side * 1.15)
     if ends is not None:
-        boxy &= ends[: len(n)] > 0
+        boxy &= ends[: t.shape[0]] > 0
     rect_ok = (col["rect_rms"] <= tol) & boxy
     circ_ok = (col["circle_rms"] <= tol) & (col["circle_radius"] <= max_radius)
-    circle_better = col["circle_rms"] < col["rect_rms"]
     small = col["line_length"] < min_box_side
-    out = []
-    for i in range(t.shape[0]):
-        ni = int(n[i])
-        if ni == 0:
-            out.append(Detection("empty", np.full(2, np.nan), (), 0, 0.0, frame, i))
-            continue
-        line_c = np.array([col["line_x"][i], col["line_y"][i]])
-        half = 0.5 * float(col["line_length"][i])
-        if circ_ok[i]:
-            circle = Detection(
-                "circle", np.array([col["circle_x"][i], col["circle_y"][i]]),
-                (float(col["circle_radius"][i]),), ni, float(col["circle_rms"][i]), frame, i,
-            )
-        else:
-            # No circle fit (too few points, or no centre beyond the arc): a circle through
-            # the ends, behind the segment as seen from the sensor.
-            away = line_c - origin
-            away = away / max(float(np.hypot(*away)), 1e-12)
-            circle = Detection("circle", line_c + half * away, (half,), ni, float(col["line_rms"][i]), frame, i)
-        wall = Detection(
-            "wall", line_c, (float(col["line_length"][i]),), ni, float(col["line_rms"][i]),
-            frame, i, float(col["line_angle"][i]),
-        )
-        square = Detection(
-            "square", np.array([col["rect_x"][i], col["rect_y"][i]]),
-            (float(col["rect_width"][i]), float(col["rect_height"][i]), float(col["rect_angle"][i])),
-            ni, float(col["rect_rms"][i]), frame, i, float(col["rect_angle"][i]),
-            extra={"faces": float(col["rect_faces"][i])},
-        )
-        if ni < 3 or (small[i] and not rect_ok[i]):
-            # Too small for a box: a circle, unless it is a piece of wall between occluders.
-            out.append(wall if ends is not None and ends[i] == 0 else circle)
-        elif rect_ok[i] and circ_ok[i]:
-            out.append(circle if circle_better[i] else square)
-        elif rect_ok[i]:
-            out.append(square)
-        elif circ_ok[i]:
-            out.append(circle)
-        else:
-            out.append(wall)
+    # The class of each cluster, decided for all clusters at once:
+    # 0 empty, 1 wall, 2 square, 3 fitted circle, 4 circle through the segment's ends.
+    n = col["n"]
+    tiny = (n < 3) | (small & ~rect_ok)
     if ends is not None:
-        out = [replace(d, occluded=True) if ends[i] < 2 else d for i, d in enumerate(out)]
+        # Too small for a box and no free end: a piece of wall between occluders.
+        tiny_kind = np.where(ends[: t.shape[0]] == 0, 1, np.where(circ_ok & (n >= 3), 3, 4))
+    else:
+        tiny_kind = np.where(circ_ok & (n >= 3), 3, 4)
+    shaped = np.where(rect_ok, np.where(circ_ok & (col["circle_rms"] < col["rect_rms"]), 3, 2), np.where(circ_ok, 3, 1))
+    choice = np.where(n == 0, 0, np.where(tiny, tiny_kind, shaped))
+    occluded = (ends[: t.shape[0]] < 2).tolist() if ends is not None else [False] * t.shape[0]
+    # A circle through the ends of a short segment, behind it as seen from the sensor.
+    line_c = t[:, [_COLUMNS["line_x"], _COLUMNS["line_y"]]]
+    away = line_c - origin
+    away /= np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)[:, None]
+    half = 0.5 * col["line_length"]
+    end_circle = line_c + half[:, None] * away
+    rows = t.tolist()
+    ch = choice.tolist()
+    half_l = half.tolist()
+    c_ = _COLUMNS
+    out = []
+    for i, r in enumerate(rows):
+        k = ch[i]
+        ni = int(r[c_["n"]])
+        if k == 0:
+            d = Detection("empty", np.full(2, np.nan), (), 0, 0.0, frame, i)
+        elif k == 1:
+            d = Detection("wall", line_c[i], (r[c_["line_length"]],), ni, r[c_["line_rms"]], frame, i,
+                          r[c_["line_angle"]], occluded[i])
+        elif k == 2:
+            d = Detection("square", np.array([r[c_["rect_x"]], r[c_["rect_y"]]]),
+                          (r[c_["rect_width"]], r[c_["rect_height"]], r[c_["rect_angle"]]), ni,
+                          r[c_["rect_rms"]], frame, i, r[c_["rect_angle"]], occluded[i],
+                          extra={"faces": r[c_["rect_faces"]]})
+        elif k == 3:
+            d = Detection("circle", np.array([r[c_["circle_x"]], r[c_["circle_y"]]]), (r[c_["circle_radius"]],),
+                          ni, r[c_["circle_rms"]], frame, i, float("nan"), occluded[i])
+        else:
+            d = Detection("circle", end_circle[i], (half_l[i],), ni, r[c_["line_rms"]], frame, i,
+                          float("nan"), occluded[i])
+        out.append(d)
     return out
 
 
