@@ -117,6 +117,7 @@ class Tracker:
         self.kind_mismatch_cost = finite(kind_mismatch_cost, "kind_mismatch_cost", nonnegative=True)
         self.occluded_noise = finite(occluded_noise, "occluded_noise", positive=True)
         self._time: float | None = None
+        self._model: tuple[float, FloatArray, FloatArray] | None = None
         self._next_id = 0
         self._ids = np.zeros(0, dtype=np.int64)
         self._x = np.zeros((0, 4))
@@ -133,15 +134,19 @@ class Tracker:
         return int(self._ids.shape[0])
 
     def _predict(self, dt: float) -> None:
-        f = np.eye(4)
-        f[0, 2] = f[1, 3] = dt
-        q = self.acceleration_noise**2
-        g = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * q
-        qm = np.zeros((4, 4))
-        qm[np.ix_([0, 2], [0, 2])] = g
-        qm[np.ix_([1, 3], [1, 3])] = g
-        self._x = self._x @ f.T
-        self._p = f @ self._p @ f.T + qm
+        if self._model is None or self._model[0] != dt:
+            # Transition and white-acceleration process noise, rebuilt only when dt changes.
+            f = np.eye(4)
+            f[0, 2] = f[1, 3] = dt
+            g = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * self.acceleration_noise**2
+            qm = np.zeros((4, 4))
+            qm[np.ix_([0, 2], [0, 2])] = g
+            qm[np.ix_([1, 3], [1, 3])] = g
+            self._model = (dt, f, qm)
+        _, f, qm = self._model
+        if len(self):
+            self._x = self._x @ f.T
+            self._p = f @ self._p @ f.T + qm
 
     def update(self, detections: Sequence[Detection], robot_pose: object, time: float) -> list[Track]:
         """Advance to ``time`` (s) and fold in one frame's detections.
@@ -212,55 +217,50 @@ class Tracker:
         speed = np.hypot(self._x[:, 2], self._x[:, 3])
         old = self._age >= self.min_age_moving
         self._moving = np.where(self._moving, speed >= self.static_speed, old & (speed > self.moving_speed))
+        keep_arr = np.asarray(keep, dtype=np.int64)
         track_det = np.full(n_tracks, -1, dtype=np.int64)
-        track_det[hit] = np.asarray(keep, dtype=np.int64)[matched_det[hit]] if keep else []
-        # Births from unmatched detections.
+        track_det[hit] = keep_arr[matched_det[hit]]
+        # Births from unmatched, unoccluded detections; deaths of lost tracks.
         used = np.zeros(len(keep), dtype=bool)
         used[matched_det[hit]] = True
         new = np.flatnonzero(~used & ~zocc)
         nb = len(new)
-        x0 = np.zeros((nb, 4))
-        x0[:, :2] = z[new]
-        p0 = np.zeros((nb, 4, 4))
-        p0[:, 0, 0] = p0[:, 1, 1] = self.measurement_noise**2
-        p0[:, 2, 2] = p0[:, 3, 3] = self.initial_speed_std**2
-        votes0 = np.zeros((nb, len(_TRACKED)), dtype=np.int64)
-        votes0[np.arange(nb), zkind[new]] = 1
-        self._ids = np.concatenate([self._ids[alive], self._next_id + np.arange(nb)])
-        self._next_id += nb
-        self._x = np.concatenate([self._x[alive], x0])
-        self._p = np.concatenate([self._p[alive], p0])
-        self._hits = np.concatenate([self._hits[alive], np.ones(nb, dtype=np.int64)])
-        self._misses = np.concatenate([self._misses[alive], np.zeros(nb, dtype=np.int64)])
-        self._age = np.concatenate([self._age[alive], np.ones(nb, dtype=np.int64)])
-        self._moving = np.concatenate([self._moving[alive], np.zeros(nb, dtype=bool)])
-        self._votes = np.concatenate([self._votes[alive], votes0])
-        self._size_sum = np.concatenate([self._size_sum[alive], np.nan_to_num(zsize[new])])
-        self._size_n = np.concatenate([self._size_n[alive], np.ones(nb, dtype=np.int64)])
-        track_det = np.concatenate([track_det[alive], np.asarray(keep, dtype=np.int64)[new] if keep else np.zeros(0, np.int64)])
+        if nb or not alive.all():
+            x0 = np.zeros((nb, 4))
+            x0[:, :2] = z[new]
+            p0 = np.zeros((nb, 4, 4))
+            p0[:, 0, 0] = p0[:, 1, 1] = self.measurement_noise**2
+            p0[:, 2, 2] = p0[:, 3, 3] = self.initial_speed_std**2
+            votes0 = np.zeros((nb, len(_TRACKED)), dtype=np.int64)
+            votes0[np.arange(nb), zkind[new]] = 1
+            ones, zeros = np.ones(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64)
+            self._ids = np.concatenate([self._ids[alive], self._next_id + np.arange(nb)])
+            self._next_id += nb
+            self._x = np.concatenate([self._x[alive], x0])
+            self._p = np.concatenate([self._p[alive], p0])
+            self._hits = np.concatenate([self._hits[alive], ones])
+            self._misses = np.concatenate([self._misses[alive], zeros])
+            self._age = np.concatenate([self._age[alive], ones])
+            self._moving = np.concatenate([self._moving[alive], zeros.astype(bool)])
+            self._votes = np.concatenate([self._votes[alive], votes0])
+            self._size_sum = np.concatenate([self._size_sum[alive], np.nan_to_num(zsize[new])])
+            self._size_n = np.concatenate([self._size_n[alive], ones])
+            track_det = np.concatenate([track_det[alive], keep_arr[new]])
         return self._tracks(track_det)
 
     def _tracks(self, track_det: NDArray[np.int64]) -> list[Track]:
-        kinds = np.argmax(self._votes, axis=1)
-        sizes = self._size_sum / np.maximum(self._size_n, 1)[:, None]
+        kinds = np.argmax(self._votes, axis=1).tolist()
+        sizes = (self._size_sum / np.maximum(self._size_n, 1)[:, None]).tolist()
+        # One fresh copy of the state: the tracks' arrays are views of it, never written.
+        x, p = self._x.copy(), self._p.copy()
+        ids, hits, misses, age = (a.tolist() for a in (self._ids, self._hits, self._misses, self._age))
+        moving, det = self._moving.tolist(), track_det.tolist()
         out = []
-        for i in range(len(self)):
-            kind = _TRACKED[int(kinds[i])]
-            n_size = 3 if kind == "square" else 1
+        for i in range(len(ids)):
+            kind = _TRACKED[kinds[i]]
+            size = tuple(sizes[i][: 3 if kind == "square" else 1])
             out.append(
-                Track(
-                    id=int(self._ids[i]),
-                    kind=kind,
-                    position=self._x[i, :2].copy(),
-                    velocity=self._x[i, 2:].copy(),
-                    covariance=self._p[i].copy(),
-                    size=tuple(float(v) for v in sizes[i, :n_size]),
-                    hits=int(self._hits[i]),
-                    misses=int(self._misses[i]),
-                    age=int(self._age[i]),
-                    confirmed=bool(self._hits[i] >= self.confirm_hits),
-                    moving=bool(self._moving[i]),
-                    detection=int(track_det[i]),
-                )
+                Track(ids[i], kind, x[i, :2], x[i, 2:], p[i], size, hits[i], misses[i], age[i],
+                      hits[i] >= self.confirm_hits, moving[i], det[i])
             )
         return out
