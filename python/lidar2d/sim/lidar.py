@@ -14,7 +14,7 @@ import numpy as np
 from .._validate import FloatArray, as_float_array, as_pose, finite, integer
 from ..errors import InvalidInputError
 from ..scan import IntArray, Scan, compose
-from .world import World
+from .world import World, _ids
 
 
 class Lidar:
@@ -103,7 +103,7 @@ class Lidar:
             ids = np.zeros(0, dtype=np.int64)
             dyn = np.zeros((p.shape[0], 0, 3))
         else:
-            ids = np.asarray(dynamic_ids, dtype=np.int64).reshape(-1)
+            ids = _ids(dynamic_ids, "dynamic_ids")
             dyn = as_float_array(dynamic_circles, "dynamic_circles", 3)
             if dyn.shape != (p.shape[0], ids.shape[0], 3):
                 raise InvalidInputError(
@@ -116,7 +116,8 @@ class Lidar:
     def _corrupt(self, ranges: FloatArray, hit: IntArray) -> None:
         """Add range noise and dropout in place; returns pushed past ``max_range`` are lost."""
         if self.range_noise > 0:
-            ranges += self._rng.normal(0.0, self.range_noise, ranges.shape)
+            # float32 draws are twice as fast and ample for centimetre noise.
+            ranges += self.range_noise * self._rng.standard_normal(ranges.shape, dtype=np.float32)
             np.maximum(ranges, 0.0, out=ranges)
         lost = ranges > self.max_range
         if self.dropout > 0:

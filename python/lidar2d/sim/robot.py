@@ -11,6 +11,12 @@ Frames and symbols (paper's names):
   (rad/s). Eq. 7: ``q' = S(q) v + (dx, dy, 0)``.
 * ``tau = (tau_R, tau_L)``: wheel torques (N m).
 
+The paper prints ``M[2, 2] = I_c + 2 m a^2``; with the mass centre on the axle, Lagrange's
+equations give ``I + m a^2`` (``I`` about the mass centre), which we use: it makes the
+reduced inertia ``S^T M S = diag(m, I)`` physical (a robot spinning in place about its axle
+has inertia ``I``). The paper's ``lambda`` (``-m (x_c' cos + y_c' sin) theta'``, i.e.
+``-m v omega``) is what :meth:`DiffDriveRobot.constraint_force` returns for this model.
+
 Dynamics (eq. 2): ``M(q) q'' + V(q, q') = B(q) tau - A(q)^T lambda`` with the non-holonomic
 constraint ``A(q) q' = 0`` (no lateral velocity at the axle). Reduced with ``q' = S v``
 (eq. 3-5): ``M' v' + V' v = B' tau`` where ``M' = S^T M S``, ``V' = S^T (M S' + V_m S)``,
@@ -19,6 +25,7 @@ constraint ``A(q) q' = 0`` (no lateral velocity at the axle). Reduced with ``q' 
 
 from __future__ import annotations
 
+import bisect
 import math
 from typing import Any, Literal
 
@@ -158,7 +165,7 @@ class DiffDriveRobot:
         """``q''`` (3,) of the constrained model eq. 2, with ``lambda`` from :meth:`constraint_force`."""
         lam = self.constraint_force(q, qdot, tau)
         rhs = self.B(q) @ np.asarray(tau, dtype=np.float64) - self.V(q, qdot) - self.A(q) * lam
-        return np.linalg.solve(self.M(q), rhs)
+        return np.asarray(np.linalg.solve(self.M(q), rhs), dtype=np.float64)
 
     # -- control and integration -----------------------------------------------------------
     def torques(self, command: Any, velocity: Any | None = None) -> FloatArray:
@@ -261,32 +268,32 @@ class PathFollower:
         self.offset = finite(offset, "offset", positive=True)
         self.lookahead = finite(lookahead, "lookahead", positive=True)
         seg = np.diff(pts, axis=0)
-        self._lengths = np.hypot(seg[:, 0], seg[:, 1])
-        self._cum = np.concatenate([[0.0], np.cumsum(self._lengths)])
-        self.length = float(self._cum[-1])
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+        self.length = float(cum[-1])
+        self._pts = [(float(x), float(y)) for x, y in pts]
+        self._cum_list = [float(c) for c in cum]
         self._seg = 0
         self.progress = 0.0  # arc length (m) of C's projection on the path
 
     def _point_at(self, s: float) -> tuple[float, float]:
         s = min(max(s, 0.0), self.length)
-        i = int(np.searchsorted(self._cum, s, side="right")) - 1
-        i = min(i, len(self._lengths) - 1)
-        t = (s - self._cum[i]) / self._lengths[i] if self._lengths[i] > 0 else 0.0
-        p, q = self.waypoints[i], self.waypoints[i + 1]
-        return float(p[0] + t * (q[0] - p[0])), float(p[1] + t * (q[1] - p[1]))
+        i = min(bisect.bisect_right(self._cum_list, s) - 1, len(self._pts) - 2)
+        L = self._cum_list[i + 1] - self._cum_list[i]
+        t = (s - self._cum_list[i]) / L if L > 0 else 0.0
+        (px, py), (qx, qy) = self._pts[i], self._pts[i + 1]
+        return px + t * (qx - px), py + t * (qy - py)
 
     def _project(self, x: float, y: float) -> None:
         """Advance the progress along the current and next segments (never backwards)."""
-        n = len(self._lengths)
         best = (math.inf, self._seg, self.progress)
-        for i in range(self._seg, min(self._seg + 2, n)):
-            p, q = self.waypoints[i], self.waypoints[i + 1]
-            d = q - p
-            L2 = float(d @ d)
-            t = 0.0 if L2 == 0 else min(max(((x - p[0]) * d[0] + (y - p[1]) * d[1]) / L2, 0.0), 1.0)
-            dist = math.hypot(p[0] + t * d[0] - x, p[1] + t * d[1] - y)
+        for i in range(self._seg, min(self._seg + 2, len(self._pts) - 1)):
+            (px, py), (qx, qy) = self._pts[i], self._pts[i + 1]
+            dx, dy = qx - px, qy - py
+            L2 = dx * dx + dy * dy
+            t = 0.0 if L2 == 0 else min(max(((x - px) * dx + (y - py) * dy) / L2, 0.0), 1.0)
+            dist = math.hypot(px + t * dx - x, py + t * dy - y)
             if dist < best[0] - 1e-12:
-                best = (dist, i, float(self._cum[i] + t * self._lengths[i]))
+                best = (dist, i, self._cum_list[i] + t * math.sqrt(L2))
         self._seg, self.progress = best[1], max(self.progress, best[2])
 
     @property
@@ -375,8 +382,6 @@ class WheelOdometry:
         x = p[0, 0] + np.concatenate([[0.0], np.cumsum(cth * dx - sth * dy)])
         y = p[0, 1] + np.concatenate([[0.0], np.cumsum(sth * dx + cth * dy)])
         return np.column_stack([x, y, wrap_angle(th)])
-
-
 
 
 __all__ = ["DiffDriveRobot", "PathFollower", "WheelOdometry"]
