@@ -7,8 +7,9 @@ from collections.abc import Callable
 from typing import Any
 
 
-def median_time(fn: Callable[[], Any], repeat: int = 7, min_time: float = 0.05) -> float:
-    """Median seconds per call over ``repeat`` rounds of enough calls to last ``min_time``."""
+def timings(fn: Callable[[], Any], repeat: int = 7, min_time: float = 0.05) -> tuple[float, float]:
+    """(median, best) seconds per call over ``repeat`` rounds of enough calls to last
+    ``min_time``; on a shared machine the best round is the uncontended cost."""
     fn()
     t0 = time.perf_counter()
     fn()
@@ -21,7 +22,12 @@ def median_time(fn: Callable[[], Any], repeat: int = 7, min_time: float = 0.05) 
             fn()
         rounds.append((time.perf_counter() - t0) / number)
     rounds.sort()
-    return rounds[len(rounds) // 2]
+    return rounds[len(rounds) // 2], rounds[0]
+
+
+def median_time(fn: Callable[[], Any], repeat: int = 7, min_time: float = 0.05) -> float:
+    """Median seconds per call (see :func:`timings`)."""
+    return timings(fn, repeat, min_time)[0]
 
 
 def fmt(seconds: float) -> str:

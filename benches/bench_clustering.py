@@ -17,7 +17,7 @@ from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
 
 import lidar2d
-from _timing import fmt, median_time
+from _timing import fmt, median_time, timings
 
 TOL = 0.15
 
@@ -35,20 +35,22 @@ def main() -> None:
 
     print("== one 720-beam paper scan (frame 230), tolerance 0.15 m ==")
     p = scans[230]
-    ours = median_time(lambda: lidar2d.euclidean_clusters(p, TOL))
-    core = median_time(lambda: lidar2d._core.euclidean_clusters(p, TOL, 1, None))
+    ours, ours_b = timings(lambda: lidar2d.euclidean_clusters(p, TOL))
+    core, core_b = timings(lambda: lidar2d._core.euclidean_clusters(p, TOL, 1, None))
     sp = median_time(lambda: scipy_clusters(p, TOL))
     sk = median_time(lambda: DBSCAN(eps=TOL, min_samples=1).fit(p), repeat=5)
-    print(f"lidar2d {fmt(ours)} (extension call alone {fmt(core)}); scipy {fmt(sp)} "
-          f"({sp / ours:.1f}x); sklearn {fmt(sk)} ({sk / ours:.1f}x)")
+    print(f"lidar2d median {fmt(ours)} best {fmt(ours_b)} (extension call alone median {fmt(core)} "
+          f"best {fmt(core_b)}); scipy {fmt(sp)} ({sp / ours:.1f}x); sklearn {fmt(sk)} ({sk / ours:.1f}x)")
 
     print("== 100k uniform points in 100 m x 100 m, tolerance 0.3 m ==")
     rng = np.random.default_rng(0)
     u = rng.uniform(0, 100, (100_000, 2))
-    ours = median_time(lambda: lidar2d.euclidean_clusters(u, 0.3), repeat=5)
-    sp = median_time(lambda: scipy_clusters(u, 0.3), repeat=5)
-    sk = median_time(lambda: DBSCAN(eps=0.3, min_samples=1).fit(u), repeat=3, min_time=0)
-    print(f"lidar2d {fmt(ours)}; scipy {fmt(sp)} ({sp / ours:.1f}x); sklearn {fmt(sk)} ({sk / ours:.1f}x)")
+    ours, ours_b = timings(lambda: lidar2d.euclidean_clusters(u, 0.3), repeat=7)
+    sp, sp_b = timings(lambda: scipy_clusters(u, 0.3), repeat=7)
+    sk, sk_b = timings(lambda: DBSCAN(eps=0.3, min_samples=1).fit(u), repeat=3, min_time=0)
+    print(f"lidar2d median {fmt(ours)} best {fmt(ours_b)}; scipy median {fmt(sp)} best {fmt(sp_b)} "
+          f"({sp / ours:.1f}x median, {sp_b / ours_b:.1f}x best); sklearn median {fmt(sk)} "
+          f"({sk / ours:.1f}x median, {sk_b / ours_b:.1f}x best)")
 
     print(f"== Table 2 stand-in: all {len(scans)} frames of the paper mission, tolerance {TOL} m ==")
     methods = {
