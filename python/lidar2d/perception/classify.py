@@ -258,11 +258,17 @@ def classify(
     points so that range noise does not inflate the sides) and a circle (Kasa's algebraic
     fit refined by Gauss-Newton on the geometric distance, with the centre required to lie
     beyond the points as seen from ``sensor_origin``). With ``tol = 2 * range_noise + 5 mm``
-    it chooses: a straight cluster (line RMS <= tol) is a wall when longer than
-    ``max_box_side`` and else one face of a box; otherwise the rectangle or the circle with
-    RMS <= tol (and sides <= ``max_box_side``, radius <= ``max_radius``), the smaller RMS
-    when both qualify; anything else (corners of a room, polylines) is a wall. A box seen by
-    one face only is taken as square, its centre half a side behind the face. Clusters of 1-2 points are small circles around their mean.
+    it chooses, per cluster:
+
+    - 1-2 points, or shorter than ``min_box_side`` without a box fit: a circle (the fitted
+      one if any, else one through the segment's ends, behind it), unless ``free_ends``
+      says the cluster has no free end (then it is a piece of wall between occluders);
+    - a box when the rectangle has RMS <= tol, sides in ``[min_box_side, 1.15 *
+      max_box_side]`` and (with ``free_ends``) a free end; a circle when the circle has RMS
+      <= tol and radius <= ``max_radius``; the smaller RMS when both qualify;
+    - anything else is a wall: long straight runs, room corners, polylines.
+
+    A box seen by one face only is taken as square, its centre half a side behind the face.
 
     Args:
         points: ``(N, 2)`` float64 points (m) in ``frame``, in beam order within clusters.
@@ -277,6 +283,8 @@ def classify(
             return and the next beam).
         max_box_side: largest box side (m) the classifier expects.
         max_radius: largest circle radius (m) the classifier expects.
+        min_box_side: smallest box side (m) the classifier expects; smaller straight or
+            L-shaped pieces are circles seen by few beams, or bits of wall.
         free_ends: ``(C,)`` free ends per cluster from :func:`~lidar2d.perception.clustering.free_ends`
             (``"fit"`` only): a box needs a free end (a straight piece between occluders is
             a wall), and a cluster with fewer than 2 is marked ``occluded``.

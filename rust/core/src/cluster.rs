@@ -121,6 +121,18 @@ fn relabel(roots: &[u32], limits: SizeLimits) -> Vec<i64> {
         .collect()
 }
 
+/// `t.floor() as i64` without the libm call (the x86-64 baseline has no rounding
+/// instruction): exact for every finite `t`, saturating beyond the i64 range like `as`.
+#[inline]
+fn floor_i64(t: f64) -> i64 {
+    let i = t as i64;
+    if (i as f64) > t {
+        i - 1
+    } else {
+        i
+    }
+}
+
 fn finite(p: &[f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
 }
@@ -147,7 +159,7 @@ fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize
         .iter()
         .enumerate()
         .filter(|(_, p)| finite(p))
-        .map(|(i, p)| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64, i as u32))
+        .map(|(i, p)| (floor_i64(p[0] / cell), floor_i64(p[1] / cell), i as u32))
         .collect();
     if keyed.is_empty() {
         return (Vec::new(), Vec::new());
@@ -231,10 +243,10 @@ fn dense_roots(points: &[[f64; 2]], tolerance: f64, small_cell: f64) -> Option<V
     if n_finite == 0 {
         return Some(roots);
     }
-    let (x0, y0) = ((fx0 / cell).floor(), (fy0 / cell).floor());
-    let nx = (fx1 / cell).floor() - x0 + 1.0;
-    let ny = (fy1 / cell).floor() - y0 + 1.0;
-    if !(nx * ny <= (4 * points.len()).max(1024) as f64) {
+    let (x0, y0) = (floor_i64(fx0 / cell), floor_i64(fy0 / cell));
+    let nx = floor_i64(fx1 / cell).checked_sub(x0)?.checked_add(1)? as u64;
+    let ny = floor_i64(fy1 / cell).checked_sub(y0)?.checked_add(1)? as u64;
+    if nx.checked_mul(ny)? > (4 * points.len()).max(1024) as u64 {
         return None;
     }
     let (nx, ny) = (nx as usize, ny as usize);
@@ -243,8 +255,8 @@ fn dense_roots(points: &[[f64; 2]], tolerance: f64, small_cell: f64) -> Option<V
         .iter()
         .map(|p| {
             if finite(p) {
-                let gx = (((p[0] / cell).floor() - x0) as usize).min(nx - 1);
-                let gy = (((p[1] / cell).floor() - y0) as usize).min(ny - 1);
+                let gx = ((floor_i64(p[0] / cell) - x0) as usize).min(nx - 1);
+                let gy = ((floor_i64(p[1] / cell) - y0) as usize).min(ny - 1);
                 (gx * ny + gy) as u32
             } else {
                 u32::MAX
