@@ -14,8 +14,16 @@ fn room_scan() -> Vec<[f64; 2]> {
             let a = -PI + i as f64 * 2.0 * PI / 720.0;
             let (c, s) = (a.cos(), a.sin());
             let o = [-1.0, -1.0];
-            let tx = if c > 0.0 { (5.0 - o[0]) / c } else { (-5.0 - o[0]) / c };
-            let ty = if s > 0.0 { (4.0 - o[1]) / s } else { (-4.0 - o[1]) / s };
+            let tx = if c > 0.0 {
+                (5.0 - o[0]) / c
+            } else {
+                (-5.0 - o[0]) / c
+            };
+            let ty = if s > 0.0 {
+                (4.0 - o[1]) / s
+            } else {
+                (-4.0 - o[1]) / s
+            };
             let mut t = tx.min(ty);
             for (ctr, r) in circles {
                 let d = [ctr[0] - o[0], ctr[1] - o[1]];
@@ -33,7 +41,9 @@ fn room_scan() -> Vec<[f64; 2]> {
 fn uniform(n: usize, side: f64) -> Vec<[f64; 2]> {
     let mut s = 42u64;
     let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (s >> 11) as f64 / (1u64 << 53) as f64 * side
     };
     (0..n).map(|_| [next(), next()]).collect()

@@ -7,7 +7,9 @@ use std::hint::black_box;
 fn uniform(n: usize, side: f64) -> Vec<[f64; 2]> {
     let mut s = 7u64;
     let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (s >> 11) as f64 / (1u64 << 53) as f64 * side
     };
     (0..n).map(|_| [next(), next()]).collect()

@@ -19,7 +19,10 @@ pub fn linear_assignment(cost: &[f64], rows: usize, cols: usize) -> Result<Vec<(
             cost.len()
         ));
     }
-    if let Some(i) = cost.iter().position(|c| c.is_nan() || *c == f64::NEG_INFINITY) {
+    if let Some(i) = cost
+        .iter()
+        .position(|c| c.is_nan() || *c == f64::NEG_INFINITY)
+    {
         return Err(invalid!("cost[{}, {}] is {}", i / cols, i % cols, cost[i]));
     }
     if rows == 0 || cols == 0 {
@@ -27,8 +30,18 @@ pub fn linear_assignment(cost: &[f64], rows: usize, cols: usize) -> Result<Vec<(
     }
     // Work with at most as many rows as columns.
     let transpose = rows > cols;
-    let (nr, nc) = if transpose { (cols, rows) } else { (rows, cols) };
-    let at = |i: usize, j: usize| if transpose { cost[j * cols + i] } else { cost[i * cols + j] };
+    let (nr, nc) = if transpose {
+        (cols, rows)
+    } else {
+        (rows, cols)
+    };
+    let at = |i: usize, j: usize| {
+        if transpose {
+            cost[j * cols + i]
+        } else {
+            cost[i * cols + j]
+        }
+    };
     let mut u = vec![0.0; nr];
     let mut v = vec![0.0; nc];
     let mut col4row = vec![usize::MAX; nr];
@@ -64,7 +77,9 @@ pub fn linear_assignment(cost: &[f64], rows: usize, cols: usize) -> Result<Vec<(
             }
             min_val = lowest;
             if !min_val.is_finite() {
-                return Err(invalid!("cost matrix is infeasible: forbidden pairs leave no complete matching"));
+                return Err(invalid!(
+                    "cost matrix is infeasible: forbidden pairs leave no complete matching"
+                ));
             }
             let j = remaining.swap_remove(best);
             in_sc[j] = true;
@@ -130,7 +145,9 @@ mod tests {
     fn matches_brute_force() {
         let mut s = 1u64;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 33) % 10) as f64
         };
         for (rows, cols) in [(1, 1), (3, 3), (4, 6), (6, 4), (5, 5), (2, 7)] {
@@ -142,7 +159,9 @@ mod tests {
                 let want = if rows <= cols {
                     brute(&cost, rows, cols)
                 } else {
-                    let t: Vec<f64> = (0..cols * rows).map(|k| cost[(k % rows) * cols + k / rows]).collect();
+                    let t: Vec<f64> = (0..cols * rows)
+                        .map(|k| cost[(k % rows) * cols + k / rows])
+                        .collect();
                     brute(&t, cols, rows)
                 };
                 assert_eq!(total, want);

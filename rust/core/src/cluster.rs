@@ -139,22 +139,31 @@ fn finite(p: &[f64; 2]) -> bool {
 
 fn check_tolerance(tolerance: f64) -> Result<()> {
     if !(tolerance.is_finite() && tolerance > 0.0) {
-        return Err(invalid!("tolerance must be finite and > 0, got {tolerance}"));
+        return Err(invalid!(
+            "tolerance must be finite and > 0, got {tolerance}"
+        ));
     }
     Ok(())
 }
 
 fn check_len(n: usize) -> Result<()> {
     if n >= u32::MAX as usize {
-        return Err(invalid!("at most {} points are supported, got {n}", u32::MAX - 1));
+        return Err(invalid!(
+            "at most {} points are supported, got {n}",
+            u32::MAX - 1
+        ));
     }
     Ok(())
 }
 
+/// An occupied grid cell: its coordinates `(cx, cy)` and the range `start..end` of its
+/// points in the sorted order.
+type Cell = (i64, i64, usize, usize);
+
 /// Points of `points` binned in square cells of side `cell`, sorted by cell: returns the
-/// sorted point indices and the cells as `(cx, cy, start, end)` ranges into them, in
-/// (cx, cy) order. Non-finite points are left out.
-fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize, usize)>) {
+/// sorted point indices and the occupied cells in (cx, cy) order. Non-finite points are
+/// left out.
+fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<Cell>) {
     let mut keyed: Vec<(i64, i64, u32)> = points
         .iter()
         .enumerate()
@@ -172,7 +181,10 @@ fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize
         y1 = y1.max(k.1);
     }
     let bits = |span: u64| 64 - span.leading_zeros();
-    let (bx, by) = (bits(x1.wrapping_sub(x0) as u64), bits(y1.wrapping_sub(y0) as u64));
+    let (bx, by) = (
+        bits(x1.wrapping_sub(x0) as u64),
+        bits(y1.wrapping_sub(y0) as u64),
+    );
     let bi = bits(points.len() as u64);
     if bx + by + bi <= 64 {
         // One u64 per point (cell x, cell y, index): sorting plain integers is several times
@@ -186,7 +198,10 @@ fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize
             })
             .collect();
         packed.sort_unstable();
-        let (imask, ymask) = ((1u64 << bi) - 1, 1u64.checked_shl(by).map_or(u64::MAX, |m| m - 1));
+        let (imask, ymask) = (
+            (1u64 << bi) - 1,
+            1u64.checked_shl(by).map_or(u64::MAX, |m| m - 1),
+        );
         for (k, v) in keyed.iter_mut().zip(&packed) {
             let cx = x0.wrapping_add(v.checked_shr(by + bi).unwrap_or(0) as i64);
             let cy = y0.wrapping_add(((v >> bi) & ymask) as i64);
@@ -195,7 +210,7 @@ fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize
     } else {
         keyed.sort_unstable();
     }
-    let mut cells: Vec<(i64, i64, usize, usize)> = Vec::new();
+    let mut cells: Vec<Cell> = Vec::new();
     for (j, k) in keyed.iter().enumerate() {
         match cells.last_mut() {
             Some(c) if c.0 == k.0 && c.1 == k.1 => c.3 = j + 1,
@@ -207,7 +222,18 @@ fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<(i64, i64, usize
 
 /// Forward half of the 5 x 5 cell neighbourhood: each unordered pair of cells is visited once.
 const FORWARD_5X5: [(i64, i64); 12] = [
-    (0, 1), (0, 2), (1, -2), (1, -1), (1, 0), (1, 1), (1, 2), (2, -2), (2, -1), (2, 0), (2, 1), (2, 2),
+    (0, 1),
+    (0, 2),
+    (1, -2),
+    (1, -1),
+    (1, 0),
+    (1, 1),
+    (1, 2),
+    (2, -2),
+    (2, -1),
+    (2, 0),
+    (2, 1),
+    (2, 2),
 ];
 /// Forward half of the 3 x 3 cell neighbourhood.
 const FORWARD_3X3: [(i64, i64); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
@@ -393,9 +419,16 @@ pub fn euclidean_clusters(
     let boxes: Vec<[f64; 4]> = cells
         .iter()
         .map(|&(_, _, s, e)| {
-            pts[s..e].iter().fold([f64::MAX, f64::MIN, f64::MAX, f64::MIN], |b, p| {
-                [b[0].min(p[0]), b[1].max(p[0]), b[2].min(p[1]), b[3].max(p[1])]
-            })
+            pts[s..e]
+                .iter()
+                .fold([f64::MAX, f64::MIN, f64::MAX, f64::MIN], |b, p| {
+                    [
+                        b[0].min(p[0]),
+                        b[1].max(p[0]),
+                        b[2].min(p[1]),
+                        b[3].max(p[1]),
+                    ]
+                })
         })
         .collect();
     let linked = |a: usize, b: usize| {
@@ -421,7 +454,7 @@ pub fn euclidean_clusters(
     };
     // Cells are visited in (cx, cy) order, so the first candidate cell of each of the next
     // two columns only moves forward: one pointer per column offset, no search.
-    let mut first = [0usize; 3];
+    let mut first = [0usize; 2];
     for ci in 0..cells.len() {
         let (cx, cy) = (cells[ci].0, cells[ci].1);
         // Same column: the next cells up to two rows above.
@@ -431,12 +464,11 @@ pub fn euclidean_clusters(
             j += 1;
         }
         // The next two columns, rows cy - 2 ..= cy + 2.
-        for dx in 1..=2 {
-            let Some(nx) = cx.checked_add(dx as i64) else {
+        for (dx, j0) in (1i64..=2).zip(first.iter_mut()) {
+            let Some(nx) = cx.checked_add(dx) else {
                 break;
             };
             let lo = (nx, cy.saturating_sub(2));
-            let j0 = &mut first[dx];
             while *j0 < cells.len() && (cells[*j0].0, cells[*j0].1) < lo {
                 *j0 += 1;
             }
@@ -546,7 +578,10 @@ pub fn jump_segments(
         return Err(invalid!("lambda must be in (0, pi), got {}", params.lambda));
     }
     if !(params.sigma.is_finite() && params.sigma >= 0.0) {
-        return Err(invalid!("sigma must be finite and >= 0, got {}", params.sigma));
+        return Err(invalid!(
+            "sigma must be finite and >= 0, got {}",
+            params.sigma
+        ));
     }
     if let Some(i) = angles.iter().position(|a| !a.is_finite()) {
         return Err(invalid!("angles[{i}] is not finite"));
@@ -632,7 +667,11 @@ mod tests {
             let pts = lcg(300, seed, 10.0);
             for tol in [0.1, 0.37, 1.0] {
                 let got = euclidean_clusters(&pts, tol, SizeLimits::default()).unwrap();
-                assert_eq!(got, brute_single_linkage(&pts, tol), "seed {seed} tol {tol}");
+                assert_eq!(
+                    got,
+                    brute_single_linkage(&pts, tol),
+                    "seed {seed} tol {tol}"
+                );
             }
         }
     }
@@ -649,7 +688,14 @@ mod tests {
 
     #[test]
     fn labels_follow_first_points_and_sizes_filter() {
-        let pts = [[10.0, 0.0], [0.0, 0.0], [10.1, 0.0], [f64::NAN, 0.0], [0.05, 0.0], [10.2, 0.0]];
+        let pts = [
+            [10.0, 0.0],
+            [0.0, 0.0],
+            [10.1, 0.0],
+            [f64::NAN, 0.0],
+            [0.05, 0.0],
+            [10.2, 0.0],
+        ];
         let got = euclidean_clusters(&pts, 0.11, SizeLimits::default()).unwrap();
         assert_eq!(got, vec![0, 1, 0, -1, 1, 0]);
         let limits = SizeLimits {
@@ -694,7 +740,10 @@ mod tests {
         assert_eq!(got[120], 0);
         assert_eq!(got[200], -1);
         assert_eq!(got[n - 1], 0);
-        let no_wrap = JumpParams { wrap: false, ..params };
+        let no_wrap = JumpParams {
+            wrap: false,
+            ..params
+        };
         let got = jump_segments(&ranges, &angles, no_wrap, SizeLimits::default()).unwrap();
         assert_eq!((got[0], got[100], got[120], got[n - 1]), (0, 1, 2, 2));
     }
@@ -711,6 +760,9 @@ mod tests {
         };
         assert!(euclidean_clusters(&[[0.0, 0.0]], 1.0, bad).is_err());
         assert!(euclidean_clusters(&[], 1.0, l).unwrap().is_empty());
-        assert_eq!(euclidean_clusters(&[[1.0, 1.0]; 4], 1.0, l).unwrap(), vec![0; 4]);
+        assert_eq!(
+            euclidean_clusters(&[[1.0, 1.0]; 4], 1.0, l).unwrap(),
+            vec![0; 4]
+        );
     }
 }

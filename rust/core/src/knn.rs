@@ -67,7 +67,8 @@ impl Best<'_> {
 
     fn shrink(&mut self) {
         if self.items.len() > self.k {
-            self.items.select_nth_unstable_by(self.k - 1, by_distance_then_index);
+            self.items
+                .select_nth_unstable_by(self.k - 1, by_distance_then_index);
             self.items.truncate(self.k);
             self.bound = self.items[self.k - 1].0;
         }
@@ -287,7 +288,9 @@ mod tests {
     fn lcg_points(n: usize, seed: u64) -> Vec<[f64; 2]> {
         let mut s = seed;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         (0..n).map(|_| [next() * 10.0, next() * 10.0]).collect()

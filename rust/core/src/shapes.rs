@@ -11,10 +11,25 @@ use nalgebra::{Matrix3, Vector3};
 
 /// Columns of one row of [`fit_shapes`], in order.
 pub const COLUMNS: [&str; 19] = [
-    "n", "mean_x", "mean_y", // cluster
-    "line_x", "line_y", "line_angle", "line_length", "line_rms", // line
-    "rect_x", "rect_y", "rect_width", "rect_height", "rect_angle", "rect_rms", "rect_faces",
-    "circle_x", "circle_y", "circle_radius", "circle_rms",
+    "n",
+    "mean_x",
+    "mean_y", // cluster
+    "line_x",
+    "line_y",
+    "line_angle",
+    "line_length",
+    "line_rms", // line
+    "rect_x",
+    "rect_y",
+    "rect_width",
+    "rect_height",
+    "rect_angle",
+    "rect_rms",
+    "rect_faces",
+    "circle_x",
+    "circle_y",
+    "circle_radius",
+    "circle_rms",
 ];
 
 /// Parameters of [`fit_shapes`].
@@ -112,7 +127,9 @@ fn norm(a: [f64; 2]) -> f64 {
 
 fn mean(pts: &[[f64; 2]]) -> [f64; 2] {
     let n = pts.len() as f64;
-    let s = pts.iter().fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
+    let s = pts
+        .iter()
+        .fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
     [s[0] / n, s[1] / n]
 }
 
@@ -267,8 +284,16 @@ fn assign_faces(
     out.clear();
     for q in pts {
         let c = [dot(*q, e1), dot(*q, e2)];
-        let da = if b[0].is_nan() { f64::INFINITY } else { (c[0] - b[0]).abs() };
-        let db = if b[1].is_nan() { f64::INFINITY } else { (c[1] - b[1]).abs() };
+        let da = if b[0].is_nan() {
+            f64::INFINITY
+        } else {
+            (c[0] - b[0]).abs()
+        };
+        let db = if b[1].is_nan() {
+            f64::INFINITY
+        } else {
+            (c[1] - b[1]).abs()
+        };
         out.push(da < db);
     }
     Some((lo, hi))
@@ -283,14 +308,23 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
     let mut theta = (0..STEPS)
         .map(|i| i as f64 * FRAC_PI_2 / STEPS as f64)
         .map(|t| (closeness(&local, t), t))
-        .fold((f64::NEG_INFINITY, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        .fold(
+            (f64::NEG_INFINITY, 0.0),
+            |a, b| if b.0 > a.0 { b } else { a },
+        )
         .1;
     let mut face_a = Vec::with_capacity(pts.len());
     // Refine: the best pair of orthogonal lines through the current face assignment.
     for _ in 0..3 {
         assign_faces(&local, theta, origin, &mut face_a)?;
-        let pa: Vec<[f64; 2]> = (0..local.len()).filter(|&i| face_a[i]).map(|i| local[i]).collect();
-        let pb: Vec<[f64; 2]> = (0..local.len()).filter(|&i| !face_a[i]).map(|i| local[i]).collect();
+        let pa: Vec<[f64; 2]> = (0..local.len())
+            .filter(|&i| face_a[i])
+            .map(|i| local[i])
+            .collect();
+        let pb: Vec<[f64; 2]> = (0..local.len())
+            .filter(|&i| !face_a[i])
+            .map(|i| local[i])
+            .collect();
         let mut s = [0.0; 3];
         if pa.len() >= 2 {
             // Face A has normal e1: its scatter enters as is.
@@ -316,17 +350,32 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
     let nb = c.len() - na;
     // Face offsets as means (unbiased by the range noise, unlike min/max).
     let off = |face: bool, axis: usize| {
-        let v: Vec<f64> = (0..c.len()).filter(|&i| face_a[i] == face).map(|i| c[i][axis]).collect();
+        let v: Vec<f64> = (0..c.len())
+            .filter(|&i| face_a[i] == face)
+            .map(|i| c[i][axis])
+            .collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64
     };
     let mut ss = 0.0;
     let (ma, mb) = (off(true, 0), off(false, 1));
     for (i, q) in c.iter().enumerate() {
-        ss += if face_a[i] { (q[0] - ma).powi(2) } else { (q[1] - mb).powi(2) };
+        ss += if face_a[i] {
+            (q[0] - ma).powi(2)
+        } else {
+            (q[1] - mb).powi(2)
+        };
     }
     let rms = (ss / c.len() as f64).sqrt();
     // Interior direction along each axis: away from the sensor.
-    let into = |a: usize| if o[a] <= lo[a] { 1.0 } else if o[a] >= hi[a] { -1.0 } else { 0.0 };
+    let into = |a: usize| {
+        if o[a] <= lo[a] {
+            1.0
+        } else if o[a] >= hi[a] {
+            -1.0
+        } else {
+            0.0
+        }
+    };
     let (s1, s2) = (into(0), into(1));
     // Far ends of each face, measured from the other face, with the end-point correction.
     let far_end = |face: bool, axis: usize, dir: f64| -> Option<(f64, [f64; 2])> {
@@ -446,7 +495,11 @@ fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2
     }
     let toward = sub(m, p.origin);
     let dist = norm(toward);
-    let away = if dist > 0.0 { [toward[0] / dist, toward[1] / dist] } else { [1.0, 0.0] };
+    let away = if dist > 0.0 {
+        [toward[0] / dist, toward[1] / dist]
+    } else {
+        [1.0, 0.0]
+    };
     let mut starts = Vec::with_capacity(2);
     if let Some(s) = a.lu().solve(&b) {
         let (cx, cy) = (-s[0] / 2.0, -s[1] / 2.0);
@@ -481,7 +534,11 @@ fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2
 /// its last return and unseen from the next beam on, so its expected end is half a beam
 /// step beyond the last return. Rectangles are attempted only for clusters whose line
 /// length is at most `max_box_side * sqrt(2)` and circles for at most `2 * max_radius`.
-pub fn fit_shapes(points: &[[f64; 2]], labels: &[i64], params: ShapeParams) -> Result<Vec<ShapeFit>> {
+pub fn fit_shapes(
+    points: &[[f64; 2]],
+    labels: &[i64],
+    params: ShapeParams,
+) -> Result<Vec<ShapeFit>> {
     if points.len() != labels.len() {
         return Err(invalid!(
             "points and labels must have the same length, got {} and {}",
@@ -493,7 +550,10 @@ pub fn fit_shapes(points: &[[f64; 2]], labels: &[i64], params: ShapeParams) -> R
         return Err(invalid!("sensor origin must be finite"));
     }
     if !(params.beam_step.is_finite() && params.beam_step >= 0.0) {
-        return Err(invalid!("beam_step must be finite and >= 0, got {}", params.beam_step));
+        return Err(invalid!(
+            "beam_step must be finite and >= 0, got {}",
+            params.beam_step
+        ));
     }
     if !(params.max_box_side > 0.0 && params.max_radius > 0.0) {
         return Err(invalid!("max_box_side and max_radius must be > 0"));
@@ -537,7 +597,12 @@ pub fn fit_shapes(points: &[[f64; 2]], labels: &[i64], params: ShapeParams) -> R
             let m = mean(pts);
             fit.mean = m;
             let (lc, la, ll, lr) = fit_line(pts, m, &params);
-            (fit.line_center, fit.line_angle, fit.line_length, fit.line_rms) = (lc, la, ll, lr);
+            (
+                fit.line_center,
+                fit.line_angle,
+                fit.line_length,
+                fit.line_rms,
+            ) = (lc, la, ll, lr);
             if pts.len() >= 3 && ll <= params.max_box_side * std::f64::consts::SQRT_2 {
                 if let Some(r) = fit_rect(pts, m, &params) {
                     fit.rect_center = r.center;
@@ -600,7 +665,11 @@ mod tests {
         assert!(pts.len() > 5);
         let labels = vec![0; pts.len()];
         let fit = fit_shapes(&pts, &labels, params()).unwrap()[0];
-        assert!((fit.circle_radius - r).abs() < 1e-9, "{}", fit.circle_radius);
+        assert!(
+            (fit.circle_radius - r).abs() < 1e-9,
+            "{}",
+            fit.circle_radius
+        );
         assert!(norm(sub(fit.circle_center, c)) < 1e-9);
         assert!(fit.circle_rms < 1e-9);
     }
@@ -620,7 +689,10 @@ mod tests {
         // face the origin.
         let (c, w, h, th) = ([3.0, 2.0], 1.0, 0.6, 0.3_f64);
         let (e1, e2) = ([th.cos(), th.sin()], [-th.sin(), th.cos()]);
-        let corner = [c[0] - e1[0] * w / 2.0 - e2[0] * h / 2.0, c[1] - e1[1] * w / 2.0 - e2[1] * h / 2.0];
+        let corner = [
+            c[0] - e1[0] * w / 2.0 - e2[0] * h / 2.0,
+            c[1] - e1[1] * w / 2.0 - e2[1] * h / 2.0,
+        ];
         let mut pts = Vec::new();
         for i in 0..=20 {
             let t = h * (20 - i) as f64 / 20.0;
@@ -633,7 +705,11 @@ mod tests {
         let fit = fit_shapes(&pts, &vec![0; pts.len()], params()).unwrap()[0];
         assert_eq!(fit.rect_faces, 2);
         assert!(fit.rect_rms < 1e-9);
-        assert!(norm(sub(fit.rect_center, c)) < 1e-9, "{:?}", fit.rect_center);
+        assert!(
+            norm(sub(fit.rect_center, c)) < 1e-9,
+            "{:?}",
+            fit.rect_center
+        );
         assert!((fit.rect_angle - th).abs() < 1e-9);
         assert!((fit.rect_size[0] - w).abs() < 1e-9 && (fit.rect_size[1] - h).abs() < 1e-9);
     }

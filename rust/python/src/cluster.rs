@@ -1,13 +1,17 @@
 //! Bindings of `lidar2d_core::cluster`.
 
 use crate::convert::{points, IntoPyResult};
-use numpy::PyUntypedArrayMethods;
 use lidar2d_core::cluster::{self, JumpParams, SizeLimits};
+use numpy::PyUntypedArrayMethods;
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 /// Copies `(N, 2)` points, straight from memory when the array is C-contiguous.
-fn points_fast(py: Python<'_>, name: &str, arr: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<[f64; 2]>> {
+pub(crate) fn points_fast(
+    py: Python<'_>,
+    name: &str,
+    arr: &PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<[f64; 2]>> {
     match arr.as_slice() {
         Ok(flat) if arr.shape()[1] == 2 => Ok(flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect()),
         _ => points(py, name, arr),

@@ -1,6 +1,7 @@
 //! Bindings of `lidar2d_core::shapes`.
 
-use crate::convert::{array2, points, IntoPyResult};
+use crate::cluster::points_fast;
+use crate::convert::{array2, IntoPyResult};
 use lidar2d_core::shapes::{self, ShapeParams, COLUMNS};
 use numpy::{PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -18,7 +19,7 @@ pub fn fit_shapes<'py>(
     max_radius: f64,
     square: bool,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let pts = points(py, "points", &points_)?;
+    let pts = points_fast(py, "points", &points_)?;
     let lab = labels.as_array().to_vec();
     let params = ShapeParams {
         origin: [origin.0, origin.1],
@@ -27,7 +28,9 @@ pub fn fit_shapes<'py>(
         max_radius,
         square,
     };
-    let fits = py.detach(|| shapes::fit_shapes(&pts, &lab, params)).py(py)?;
+    let fits = py
+        .detach(|| shapes::fit_shapes(&pts, &lab, params))
+        .py(py)?;
     let rows = fits.len();
     let data: Vec<f64> = fits.iter().flat_map(|f| f.row()).collect();
     array2(py, data, rows, COLUMNS.len())
