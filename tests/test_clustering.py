@@ -177,3 +177,34 @@ def test_jump_segments_take_a_scan() -> None:
     labels = lidar2d.jump_segments(scan)
     assert np.all(labels[10:20] == -1)
     assert np.all(labels[np.r_[0:10, 20:360]] == 0)
+
+
+def free_ends_oracle(ranges: np.ndarray, labels: np.ndarray, margin: float) -> list[int]:
+    b = len(ranges)
+    out = []
+    for c in range(labels.max() + 1):
+        beams = np.flatnonzero(labels == c)
+        # The outside of the cluster is its largest cyclic gap.
+        gaps = [(beams[(i + 1) % len(beams)] - beams[i]) % b or b for i in range(len(beams))]
+        k = int(np.argmax(gaps))
+        hi, lo = beams[k], beams[(k + 1) % len(beams)]
+        n = 0
+        for end, beyond in ((lo, (lo - 1) % b), (hi, (hi + 1) % b)):
+            n += bool(not np.isfinite(ranges[beyond]) or ranges[beyond] > ranges[end] + margin)
+        out.append(n)
+    return out
+
+
+def test_free_ends_match_a_loop_over_clusters(rng: np.random.Generator) -> None:
+    from lidar2d.perception.clustering import free_ends
+
+    for seed in range(20):
+        r = np.random.default_rng(seed)
+        ranges, angles = ring_scan(360)
+        ranges = ranges + r.normal(0, 0.01, 360)
+        for _ in range(4):  # objects in front of the wall
+            a = int(r.integers(0, 350))
+            ranges[a : a + int(r.integers(2, 12))] = r.uniform(0.5, 3.5)
+        ranges[r.integers(0, 360, 5)] = np.inf
+        labels = lidar2d.jump_segments(ranges, angles)
+        np.testing.assert_array_equal(free_ends(ranges, labels, 0.1), free_ends_oracle(ranges, labels, 0.1))

@@ -42,6 +42,9 @@ def jump_segments(
 ) -> NDArray[np.int64]:
     """Adaptive-breakpoint segmentation of an ordered scan: ``(N,)`` labels per beam."""
 
+def free_ends(ranges: NDArray[np.float64], labels: NDArray[np.int64], margin: float) -> NDArray[np.int64]:
+    """Free ends (0, 1 or 2) of each cluster of an ordered scan: ``(C,)``."""
+
 def fit_shapes(
     points_: NDArray[np.float64],
     labels: NDArray[np.int64],

@@ -164,32 +164,4 @@ def free_ends(ranges: Any, labels: Any, margin: float = 0.1) -> IntArray:
     if lab.dtype.kind not in "iu" or lab.shape != r.shape:
         raise InvalidInputError(f"labels must be integers of shape {r.shape}, got {lab.dtype} {lab.shape}")
     m = finite(margin, "margin", positive=True)
-    b = r.shape[0]
-    beams = np.flatnonzero(lab >= 0)
-    if beams.size == 0:
-        return np.zeros(0, dtype=np.int64)
-    cl = lab[beams].astype(np.int64)
-    n_c = int(cl.max()) + 1
-    order = np.argsort(cl, kind="stable")
-    beams, cl = beams[order], cl[order]
-    starts = np.flatnonzero(np.r_[True, cl[1:] != cl[:-1]])
-    stops = np.r_[starts[1:], len(cl)]
-    group = np.repeat(np.arange(len(starts)), stops - starts)
-    # Gap after each beam to the next beam of its cluster, cyclically; the largest one is
-    # the cluster's outside.
-    nxt = np.arange(len(cl)) + 1
-    nxt[stops - 1] = starts
-    gap = (beams[nxt] - beams) % b
-    gap[nxt == np.arange(len(cl))] = b  # a one-beam cluster: the whole circle is outside
-    by_gap = np.lexsort((-gap, group))
-    out_at = by_gap[starts]  # per cluster, the beam before its outside gap
-    hi, lo = beams[out_at], beams[nxt[out_at]]
-    before, after = (lo - 1) % b, (hi + 1) % b
-
-    def free(end: NDArray[np.int64], nb: NDArray[np.int64]) -> NDArray[np.bool_]:
-        rn = r[nb]
-        return ~np.isfinite(rn) | (rn > r[end] + m)
-
-    counts = np.zeros(n_c, dtype=np.int64)
-    counts[cl[starts]] = free(lo, before).astype(np.int64) + free(hi, after).astype(np.int64)
-    return counts
+    return _core.free_ends(r, lab.astype(np.int64, copy=False), m)

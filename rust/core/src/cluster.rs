@@ -629,6 +629,65 @@ pub fn jump_segments(
     Ok(relabel(&roots, limits))
 }
 
+/// How many ends (0, 1 or 2) of each cluster `0..=max(labels)` of an ordered scan are free.
+///
+/// A cluster's ends are its first and last beams around the circle, the largest cyclic gap
+/// between its beams being its outside. An end is free when the beam beyond it has no
+/// return (non-finite range) or returns more than `margin` (m) farther: the outline really
+/// ends there, rather than being hidden by something closer or continuing into another
+/// surface. `labels[i] < 0` marks beams in no cluster.
+pub fn free_ends(ranges: &[f64], labels: &[i64], margin: f64) -> Result<Vec<i64>> {
+    if ranges.len() != labels.len() {
+        return Err(invalid!(
+            "ranges and labels must have the same length, got {} and {}",
+            ranges.len(),
+            labels.len()
+        ));
+    }
+    if !(margin.is_finite() && margin > 0.0) {
+        return Err(invalid!("margin must be finite and > 0, got {margin}"));
+    }
+    let b = ranges.len();
+    let n_c = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0) as usize);
+    if n_c > b {
+        return Err(invalid!("labels must be < the number of beams"));
+    }
+    // Beams of each cluster in increasing order, by a counting sort.
+    let mut start = vec![0usize; n_c + 1];
+    for &l in labels.iter().filter(|&&l| l >= 0) {
+        start[l as usize + 1] += 1;
+    }
+    for c in 0..n_c {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut beams = vec![0usize; start[n_c]];
+    for (i, &l) in labels.iter().enumerate().filter(|(_, &l)| l >= 0) {
+        beams[fill[l as usize]] = i;
+        fill[l as usize] += 1;
+    }
+    let free = |end: usize, beyond: usize| {
+        let r = ranges[beyond];
+        !r.is_finite() || r > ranges[end] + margin
+    };
+    Ok((0..n_c)
+        .map(|c| {
+            let bs = &beams[start[c]..start[c + 1]];
+            let Some(&last) = bs.last() else {
+                return 0;
+            };
+            // Largest cyclic gap: after `hi` comes `lo`, the cluster's outside between them.
+            let (mut hi, mut lo, mut gap) = (last, bs[0], bs[0] + b - last);
+            for w in bs.windows(2) {
+                if w[1] - w[0] > gap {
+                    (hi, lo, gap) = (w[0], w[1], w[1] - w[0]);
+                }
+            }
+            i64::from(free(lo, (lo + b - 1) % b)) + i64::from(free(hi, (hi + 1) % b))
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -746,6 +805,19 @@ mod tests {
         };
         let got = jump_segments(&ranges, &angles, no_wrap, SizeLimits::default()).unwrap();
         assert_eq!((got[0], got[100], got[120], got[n - 1]), (0, 1, 2, 2));
+    }
+
+    #[test]
+    fn free_ends_of_occluded_and_free_clusters() {
+        let r = [5.0, 5.0, 5.0, 2.0, 2.0, 2.0, 5.0, 5.0, 1.0, 1.0, 5.0, 5.0];
+        let l = [0, 0, 0, 1, 1, 1, 0, 0, 2, 2, 0, 0];
+        assert_eq!(free_ends(&r, &l, 0.1).unwrap(), vec![0, 2, 2]);
+        // A cluster across the wrap-around, and one beam with no return beside it.
+        let r = [2.0, 2.0, 5.0, 5.0, f64::INFINITY, 5.0, 2.0, 2.0];
+        let l = [0, 0, 1, 1, -1, 1, 0, 0];
+        assert_eq!(free_ends(&r, &l, 0.1).unwrap(), vec![2, 0]);
+        assert!(free_ends(&r, &l[..3], 0.1).is_err());
+        assert!(free_ends(&r, &l, 0.0).is_err());
     }
 
     #[test]

@@ -89,3 +89,17 @@ pub fn jump_segments<'py>(
         .py(py)?;
     Ok(PyArray1::from_vec(py, labels))
 }
+
+/// Free ends (0, 1, 2) of each cluster of an ordered scan: `(C,)` int64.
+#[pyfunction]
+pub fn free_ends<'py>(
+    py: Python<'py>,
+    ranges: PyReadonlyArray1<'py, f64>,
+    labels: PyReadonlyArray1<'py, i64>,
+    margin: f64,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let r = ranges.as_array().to_vec();
+    let l = labels.as_array().to_vec();
+    let ends = py.detach(|| cluster::free_ends(&r, &l, margin)).py(py)?;
+    Ok(PyArray1::from_vec(py, ends))
+}

@@ -17,7 +17,7 @@ mod _core {
     #[pymodule_export]
     use super::assign::linear_assignment;
     #[pymodule_export]
-    use super::cluster::{euclidean_clusters, jump_segments, knn_clusters};
+    use super::cluster::{euclidean_clusters, free_ends, jump_segments, knn_clusters};
     #[pymodule_export]
     use super::knn::knn;
     #[pymodule_export]
