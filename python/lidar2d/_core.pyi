@@ -93,3 +93,40 @@ class World:
     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Scans from sensor poses ``(F, 3)`` with beam angles ``(B,)`` and circles ``(F, D, 3)``:
         ``(ranges (F, B), ids (F, B))``."""
+
+class TrackerCore:
+    """The tracking engine of :class:`lidar2d.Tracker` (see ``lidar2d-core`` ``track``)."""
+
+    def __init__(
+        self,
+        gate: float,
+        measurement_noise: float,
+        acceleration_noise: float,
+        initial_speed_std: float,
+        confirm_hits: int,
+        max_misses: int,
+        moving_speed: float,
+        static_speed: float,
+        min_age_moving: int,
+        kind_mismatch_cost: float,
+        occluded_noise: float,
+    ) -> None: ...
+    def update(
+        self,
+        z: NDArray[np.float64],
+        kinds: NDArray[np.int64],
+        sizes: NDArray[np.float64],
+        occluded: NDArray[np.bool_],
+        time: float,
+    ) -> tuple[
+        NDArray[np.int64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.int64],
+        NDArray[np.bool_],
+        NDArray[np.float64],
+        NDArray[np.int64],
+    ]:
+        """One frame; returns ids, states (T, 4), covariances (T, 16), (hits, misses, age,
+        kind) (T, 4), (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
+    def __len__(self) -> int: ...

@@ -1,9 +1,9 @@
 """Multi-object tracking of detections in the world frame.
 
-A constant-velocity Kalman filter per object (state ``x, y, vx, vy`` in the world frame),
-vectorised over all tracks; detections are lifted to the world frame with the robot pose
-estimate and matched to the predicted tracks by a minimum-cost assignment (the Rust
-Jonker-Volgenant solver) inside a distance gate. A track is born tentative from an unmatched
+A constant-velocity Kalman filter per object (state ``x, y, vx, vy`` in the world frame);
+detections are lifted to the world frame with the robot pose estimate and matched to the
+predicted tracks by a minimum-cost assignment (Jonker-Volgenant) inside a distance gate.
+The filter, the assignment and the bookkeeping run in Rust (``lidar2d-core`` ``track``). A track is born tentative from an unmatched
 detection, confirmed after ``confirm_hits`` matches, and deleted after ``max_misses``
 consecutive frames without one (a tentative track after its first miss). Its moving/static
 label switches to moving above ``moving_speed`` and back below ``static_speed``
@@ -117,36 +117,14 @@ class Tracker:
         self.kind_mismatch_cost = finite(kind_mismatch_cost, "kind_mismatch_cost", nonnegative=True)
         self.occluded_noise = finite(occluded_noise, "occluded_noise", positive=True)
         self._time: float | None = None
-        self._model: tuple[float, FloatArray, FloatArray] | None = None
-        self._next_id = 0
-        self._ids = np.zeros(0, dtype=np.int64)
-        self._x = np.zeros((0, 4))
-        self._p = np.zeros((0, 4, 4))
-        self._hits = np.zeros(0, dtype=np.int64)
-        self._misses = np.zeros(0, dtype=np.int64)
-        self._age = np.zeros(0, dtype=np.int64)
-        self._moving = np.zeros(0, dtype=bool)
-        self._votes = np.zeros((0, len(_TRACKED)), dtype=np.int64)
-        self._size_sum = np.zeros((0, 3))
-        self._size_n = np.zeros(0, dtype=np.int64)
+        self._core = _core.TrackerCore(
+            self.gate, self.measurement_noise, self.acceleration_noise, self.initial_speed_std,
+            self.confirm_hits, self.max_misses, self.moving_speed, self.static_speed,
+            self.min_age_moving, self.kind_mismatch_cost, self.occluded_noise,
+        )
 
     def __len__(self) -> int:
-        return int(self._ids.shape[0])
-
-    def _predict(self, dt: float) -> None:
-        if self._model is None or self._model[0] != dt:
-            # Transition and white-acceleration process noise, rebuilt only when dt changes.
-            f = np.eye(4)
-            f[0, 2] = f[1, 3] = dt
-            g = np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]]) * self.acceleration_noise**2
-            qm = np.zeros((4, 4))
-            qm[np.ix_([0, 2], [0, 2])] = g
-            qm[np.ix_([1, 3], [1, 3])] = g
-            self._model = (dt, f, qm)
-        _, f, qm = self._model
-        if len(self):
-            self._x = self._x @ f.T
-            self._p = f @ self._p @ f.T + qm
+        return len(self._core)
 
     def update(self, detections: Sequence[Detection], robot_pose: object, time: float) -> list[Track]:
         """Advance to ``time`` (s) and fold in one frame's detections.
@@ -166,101 +144,48 @@ class Tracker:
         t = finite(time, "time")
         if self._time is not None and t < self._time:
             raise InvalidInputError(f"time must not decrease: {t} after {self._time}")
-        dt = 0.0 if self._time is None else t - self._time
-        self._time = t
         keep = [i for i, d in enumerate(detections) if d.kind in _TRACKED]
-        z = np.zeros((len(keep), 2))
-        zkind = np.zeros(len(keep), dtype=np.int64)
-        zsize = np.full((len(keep), 3), np.nan)
-        zocc = np.array([detections[i].occluded for i in keep], dtype=bool)
-        c, s = np.cos(pose[2]), np.sin(pose[2])
+        m = len(keep)
+        z = np.zeros((m, 2))
+        zkind = np.zeros(m, dtype=np.int64)
+        zsize = np.zeros((m, 3))
+        zocc = np.zeros(m, dtype=bool)
+        world = np.zeros(m, dtype=bool)
         for row, i in enumerate(keep):
             d = detections[i]
-            ctr = np.asarray(d.center, dtype=np.float64)
-            z[row] = ctr if d.frame == "world" else (pose[0] + c * ctr[0] - s * ctr[1], pose[1] + s * ctr[0] + c * ctr[1])
+            z[row] = d.center
             zkind[row] = _TRACKED.index(d.kind)
             zsize[row, : len(d.size)] = d.size
+            zocc[row] = d.occluded
+            world[row] = d.frame == "world"
         if not np.all(np.isfinite(z)):
             raise InvalidInputError("detections must have finite centres")
-        self._predict(dt)
-        n_tracks = len(self)
-        matched_det = np.full(n_tracks, -1, dtype=np.int64)
-        if n_tracks and len(keep):
-            diff = self._x[:, None, :2] - z[None, :, :]
-            cost = np.hypot(diff[..., 0], diff[..., 1])
-            track_kind = np.argmax(self._votes, axis=1)
-            cost = cost + self.kind_mismatch_cost * (track_kind[:, None] != zkind[None, :])
-            gated = np.where(cost <= self.gate, cost, 1e6 * self.gate)
-            rows, cols = _core.linear_assignment(gated)
-            ok = cost[rows, cols] <= self.gate
-            matched_det[rows[ok]] = cols[ok]
-        hit = matched_det >= 0
-        # Kalman update of the matched tracks, batched.
-        if hit.any():
-            ti, di = np.flatnonzero(hit), matched_det[hit]
-            p = self._p[ti]
-            sigma = np.where(zocc[di], self.occluded_noise, self.measurement_noise)
-            s_mat = p[:, :2, :2] + np.eye(2) * (sigma**2)[:, None, None]
-            k = p[:, :, :2] @ np.linalg.inv(s_mat)
-            innov = z[di] - self._x[ti, :2]
-            self._x[ti] += np.einsum("tij,tj->ti", k, innov)
-            self._p[ti] = p - k @ p[:, :2, :]
-            self._votes[ti, zkind[di]] += 1
-            full = ~zocc[di]  # partial outlines do not enter the size
-            self._size_sum[ti[full]] += np.nan_to_num(zsize[di[full]])
-            self._size_n[ti[full]] += 1
-        self._hits += hit
-        self._misses = np.where(hit, 0, self._misses + 1)
-        self._age += 1
-        confirmed = self._hits >= self.confirm_hits
-        alive = np.where(confirmed, self._misses <= self.max_misses, self._misses == 0)
-        speed = np.hypot(self._x[:, 2], self._x[:, 3])
-        old = self._age >= self.min_age_moving
-        self._moving = np.where(self._moving, speed >= self.static_speed, old & (speed > self.moving_speed))
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        lifted = np.column_stack([pose[0] + c * z[:, 0] - s * z[:, 1], pose[1] + s * z[:, 0] + c * z[:, 1]])
+        z = np.where(world[:, None], z, lifted)
+        ids, x, p, ints, flags, size, det = self._core.update(z, zkind, np.nan_to_num(zsize), zocc, t)
+        self._time = t
         keep_arr = np.asarray(keep, dtype=np.int64)
-        track_det = np.full(n_tracks, -1, dtype=np.int64)
-        track_det[hit] = keep_arr[matched_det[hit]]
-        # Births from unmatched, unoccluded detections; deaths of lost tracks.
-        used = np.zeros(len(keep), dtype=bool)
-        used[matched_det[hit]] = True
-        new = np.flatnonzero(~used & ~zocc)
-        nb = len(new)
-        if nb or not alive.all():
-            x0 = np.zeros((nb, 4))
-            x0[:, :2] = z[new]
-            p0 = np.zeros((nb, 4, 4))
-            p0[:, 0, 0] = p0[:, 1, 1] = self.measurement_noise**2
-            p0[:, 2, 2] = p0[:, 3, 3] = self.initial_speed_std**2
-            votes0 = np.zeros((nb, len(_TRACKED)), dtype=np.int64)
-            votes0[np.arange(nb), zkind[new]] = 1
-            ones, zeros = np.ones(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64)
-            self._ids = np.concatenate([self._ids[alive], self._next_id + np.arange(nb)])
-            self._next_id += nb
-            self._x = np.concatenate([self._x[alive], x0])
-            self._p = np.concatenate([self._p[alive], p0])
-            self._hits = np.concatenate([self._hits[alive], ones])
-            self._misses = np.concatenate([self._misses[alive], zeros])
-            self._age = np.concatenate([self._age[alive], ones])
-            self._moving = np.concatenate([self._moving[alive], zeros.astype(bool)])
-            self._votes = np.concatenate([self._votes[alive], votes0])
-            self._size_sum = np.concatenate([self._size_sum[alive], np.nan_to_num(zsize[new])])
-            self._size_n = np.concatenate([self._size_n[alive], ones])
-            track_det = np.concatenate([track_det[alive], keep_arr[new]])
-        return self._tracks(track_det)
+        det = np.where(det >= 0, keep_arr[np.maximum(det, 0)] if m else -1, -1)
+        return self._tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)
 
-    def _tracks(self, track_det: NDArray[np.int64]) -> list[Track]:
-        kinds = np.argmax(self._votes, axis=1).tolist()
-        sizes = (self._size_sum / np.maximum(self._size_n, 1)[:, None]).tolist()
-        # One fresh copy of the state: the tracks' arrays are views of it, never written.
-        x, p = self._x.copy(), self._p.copy()
-        ids, hits, misses, age = (a.tolist() for a in (self._ids, self._hits, self._misses, self._age))
-        moving, det = self._moving.tolist(), track_det.tolist()
+    def _tracks(
+        self,
+        ids: NDArray[np.int64],
+        x: FloatArray,
+        p: FloatArray,
+        ints: NDArray[np.int64],
+        flags: NDArray[np.bool_],
+        size: FloatArray,
+        det: NDArray[np.int64],
+    ) -> list[Track]:
+        ids_l, ints_l, flags_l, size_l, det_l = ids.tolist(), ints.tolist(), flags.tolist(), size.tolist(), det.tolist()
         out = []
-        for i in range(len(ids)):
-            kind = _TRACKED[kinds[i]]
-            size = tuple(sizes[i][: 3 if kind == "square" else 1])
+        for i in range(len(ids_l)):
+            hits, misses, age, kind_i = ints_l[i]
+            kind = _TRACKED[kind_i]
             out.append(
-                Track(ids[i], kind, x[i, :2], x[i, 2:], p[i], size, hits[i], misses[i], age[i],
-                      hits[i] >= self.confirm_hits, moving[i], det[i])
+                Track(ids_l[i], kind, x[i, :2], x[i, 2:], p[i], tuple(size_l[i][: 3 if kind == "square" else 1]),
+                      hits, misses, age, flags_l[i][1], flags_l[i][0], det_l[i])
             )
         return out

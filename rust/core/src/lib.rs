@@ -9,6 +9,7 @@ pub mod assign;
 pub mod cluster;
 pub mod knn;
 pub mod shapes;
+pub mod track;
 pub mod world;
 
 pub use error::{Error, Result};

@@ -6,6 +6,7 @@ mod cluster;
 mod convert;
 mod knn;
 mod shapes;
+mod track;
 mod world;
 
 use pyo3::prelude::*;
@@ -22,6 +23,8 @@ mod _core {
     use super::knn::knn;
     #[pymodule_export]
     use super::shapes::{fit_shapes, shape_columns};
+    #[pymodule_export]
+    use super::track::TrackerCore;
     #[pymodule_export]
     use super::world::World;
 

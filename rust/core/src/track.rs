@@ -1,0 +1,379 @@
+//! Multi-object tracking in the world frame: a constant-velocity Kalman filter per object,
+//! minimum-cost assignment of detections to predicted tracks inside a distance gate, track
+//! birth, confirmation and deletion, and a moving/static label with hysteresis.
+//!
+//! `lidar2d.Tracker` (Python) documents the behaviour; this is its engine, so that a frame
+//! costs a few microseconds whatever the number of tracks.
+
+use crate::assign::linear_assignment;
+use crate::{invalid, Result};
+
+/// Tracker settings (units: m, s, m/s, m/s^2; counts in frames).
+#[derive(Debug, Clone, Copy)]
+pub struct TrackerParams {
+    /// Largest distance between a predicted track and a detection to match them.
+    pub gate: f64,
+    /// Standard deviation of a detection's centre.
+    pub measurement_noise: f64,
+    /// Standard deviation of the white acceleration of the motion model.
+    pub acceleration_noise: f64,
+    /// Standard deviation of a new track's velocity.
+    pub initial_speed_std: f64,
+    /// Matches that confirm a track.
+    pub confirm_hits: u32,
+    /// Consecutive misses that delete a confirmed track.
+    pub max_misses: u32,
+    /// Speed above which a track becomes moving.
+    pub moving_speed: f64,
+    /// Speed below which a moving track becomes static.
+    pub static_speed: f64,
+    /// Frames a track must have lived before it may be moving.
+    pub min_age_moving: u32,
+    /// Added cost for matching a detection of another class.
+    pub kind_mismatch_cost: f64,
+    /// Standard deviation of an occluded detection's centre.
+    pub occluded_noise: f64,
+}
+
+/// One detection given to [`Tracker::update`], world frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Measurement {
+    /// Centre (m).
+    pub z: [f64; 2],
+    /// Class index (the caller's numbering, `< KINDS`).
+    pub kind: usize,
+    /// Size values (unused entries 0).
+    pub size: [f64; 3],
+    /// Partial outline: it keeps a track alive but barely moves it, and starts none.
+    pub occluded: bool,
+}
+
+/// Number of classes a track votes over.
+pub const KINDS: usize = 2;
+
+/// The state of one track.
+#[derive(Debug, Clone)]
+pub struct TrackState {
+    /// Unique id, increasing in birth order.
+    pub id: u64,
+    /// `(x, y, vx, vy)`.
+    pub x: [f64; 4],
+    /// Covariance of `x`.
+    pub p: [[f64; 4]; 4],
+    /// Frames with a match.
+    pub hits: u32,
+    /// Consecutive frames without one.
+    pub misses: u32,
+    /// Frames since birth.
+    pub age: u32,
+    /// Moving/static label.
+    pub moving: bool,
+    /// Matches per class.
+    pub votes: [u32; KINDS],
+    /// Sum and count of the sizes of unoccluded matches.
+    pub size_sum: [f64; 3],
+    /// Number of sizes summed.
+    pub size_n: u32,
+    /// Index of the measurement matched in the last update, -1 if none.
+    pub detection: i64,
+}
+
+impl TrackState {
+    /// The class with most votes (the first on ties).
+    pub fn kind(&self) -> usize {
+        let mut best = 0;
+        for k in 1..KINDS {
+            if self.votes[k] > self.votes[best] {
+                best = k;
+            }
+        }
+        best
+    }
+}
+
+/// The tracker: its tracks in id order.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    params: TrackerParams,
+    tracks: Vec<TrackState>,
+    next_id: u64,
+    time: Option<f64>,
+}
+
+fn mat_mul(a: &[[f64; 4]; 4], b: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
+    let mut c = [[0.0; 4]; 4];
+    for i in 0..4 {
+        for j in 0..4 {
+            c[i][j] = (0..4).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    c
+}
+
+impl Tracker {
+    /// A tracker with no tracks; errors on out-of-domain settings.
+    pub fn new(params: TrackerParams) -> Result<Self> {
+        let p = &params;
+        let positive = [
+            p.gate,
+            p.measurement_noise,
+            p.initial_speed_std,
+            p.moving_speed,
+            p.occluded_noise,
+        ];
+        if positive.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(invalid!("tracker settings must be finite and > 0"));
+        }
+        let nonneg = [p.acceleration_noise, p.static_speed, p.kind_mismatch_cost];
+        if nonneg.iter().any(|v| !(v.is_finite() && *v >= 0.0)) || p.static_speed > p.moving_speed {
+            return Err(invalid!("tracker settings out of range"));
+        }
+        if p.confirm_hits < 1 || p.max_misses < 1 {
+            return Err(invalid!("confirm_hits and max_misses must be >= 1"));
+        }
+        Ok(Tracker {
+            params,
+            tracks: Vec::new(),
+            next_id: 0,
+            time: None,
+        })
+    }
+
+    /// The live tracks, in id order.
+    pub fn tracks(&self) -> &[TrackState] {
+        &self.tracks
+    }
+
+    /// Whether a track has been matched `confirm_hits` times.
+    pub fn confirmed(&self, t: &TrackState) -> bool {
+        t.hits >= self.params.confirm_hits
+    }
+
+    fn predict(&mut self, dt: f64) {
+        let f = [
+            [1.0, 0.0, dt, 0.0],
+            [0.0, 1.0, 0.0, dt],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        let mut ft = f;
+        for (i, row) in ft.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = f[j][i];
+            }
+        }
+        let q = self.params.acceleration_noise.powi(2);
+        let (q11, q12, q22) = (q * dt.powi(4) / 4.0, q * dt.powi(3) / 2.0, q * dt * dt);
+        for t in &mut self.tracks {
+            let x = t.x;
+            t.x = [x[0] + dt * x[2], x[1] + dt * x[3], x[2], x[3]];
+            let mut p = mat_mul(&mat_mul(&f, &t.p), &ft);
+            p[0][0] += q11;
+            p[1][1] += q11;
+            p[0][2] += q12;
+            p[2][0] += q12;
+            p[1][3] += q12;
+            p[3][1] += q12;
+            p[2][2] += q22;
+            p[3][3] += q22;
+            t.p = p;
+        }
+    }
+
+    fn correct(t: &mut TrackState, z: [f64; 2], sigma: f64) {
+        let p = t.p;
+        let (a, b, c) = (p[0][0] + sigma * sigma, p[0][1], p[1][1] + sigma * sigma);
+        let det = a * c - b * b;
+        let inv = [[c / det, -b / det], [-b / det, a / det]];
+        // K = P[:, :2] S^-1 (4 x 2).
+        let mut k = [[0.0; 2]; 4];
+        for (i, row) in k.iter_mut().enumerate() {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = p[i][0] * inv[0][j] + p[i][1] * inv[1][j];
+            }
+        }
+        let innov = [z[0] - t.x[0], z[1] - t.x[1]];
+        for i in 0..4 {
+            t.x[i] += k[i][0] * innov[0] + k[i][1] * innov[1];
+        }
+        let mut np = p;
+        for i in 0..4 {
+            for j in 0..4 {
+                np[i][j] -= k[i][0] * p[0][j] + k[i][1] * p[1][j];
+            }
+        }
+        t.p = np;
+    }
+
+    /// Advances to `time` (s, non-decreasing) and folds in one frame's measurements.
+    pub fn update(&mut self, meas: &[Measurement], time: f64) -> Result<()> {
+        if !time.is_finite() {
+            return Err(invalid!("time must be finite, got {time}"));
+        }
+        if let Some(t0) = self.time {
+            if time < t0 {
+                return Err(invalid!("time must not decrease: {time} after {t0}"));
+            }
+        }
+        if let Some(i) = meas
+            .iter()
+            .position(|m| !(m.z[0].is_finite() && m.z[1].is_finite()) || m.kind >= KINDS)
+        {
+            return Err(invalid!(
+                "detection {i} has a non-finite centre or an unknown class"
+            ));
+        }
+        let dt = self.time.map_or(0.0, |t0| time - t0);
+        self.time = Some(time);
+        self.predict(dt);
+        let prm = self.params;
+        let (nt, nm) = (self.tracks.len(), meas.len());
+        let mut matched = vec![-1i64; nt];
+        let mut used = vec![false; nm];
+        if nt > 0 && nm > 0 {
+            let mut cost = vec![0.0; nt * nm];
+            for (i, t) in self.tracks.iter().enumerate() {
+                let kind = t.kind();
+                for (j, m) in meas.iter().enumerate() {
+                    let d = (t.x[0] - m.z[0]).hypot(t.x[1] - m.z[1])
+                        + if kind != m.kind {
+                            prm.kind_mismatch_cost
+                        } else {
+                            0.0
+                        };
+                    cost[i * nm + j] = d;
+                }
+            }
+            let gated: Vec<f64> = cost
+                .iter()
+                .map(|&c| if c <= prm.gate { c } else { 1e6 * prm.gate })
+                .collect();
+            for (i, j) in linear_assignment(&gated, nt, nm)? {
+                if cost[i * nm + j] <= prm.gate {
+                    matched[i] = j as i64;
+                    used[j] = true;
+                }
+            }
+        }
+        for (t, &j) in self.tracks.iter_mut().zip(&matched) {
+            t.age += 1;
+            t.detection = j;
+            if j >= 0 {
+                let m = &meas[j as usize];
+                let sigma = if m.occluded {
+                    prm.occluded_noise
+                } else {
+                    prm.measurement_noise
+                };
+                Self::correct(t, m.z, sigma);
+                t.votes[m.kind] += 1;
+                if !m.occluded {
+                    for k in 0..3 {
+                        t.size_sum[k] += m.size[k];
+                    }
+                    t.size_n += 1;
+                }
+                t.hits += 1;
+                t.misses = 0;
+            } else {
+                t.misses += 1;
+            }
+            let speed = t.x[2].hypot(t.x[3]);
+            t.moving = if t.moving {
+                speed >= prm.static_speed
+            } else {
+                t.age >= prm.min_age_moving && speed > prm.moving_speed
+            };
+        }
+        self.tracks.retain(|t| {
+            if t.hits >= prm.confirm_hits {
+                t.misses <= prm.max_misses
+            } else {
+                t.misses == 0
+            }
+        });
+        let (s2, v2) = (prm.measurement_noise.powi(2), prm.initial_speed_std.powi(2));
+        for (j, m) in meas.iter().enumerate() {
+            if used[j] || m.occluded {
+                continue;
+            }
+            let mut votes = [0; KINDS];
+            votes[m.kind] = 1;
+            let mut p = [[0.0; 4]; 4];
+            (p[0][0], p[1][1], p[2][2], p[3][3]) = (s2, s2, v2, v2);
+            self.tracks.push(TrackState {
+                id: self.next_id,
+                x: [m.z[0], m.z[1], 0.0, 0.0],
+                p,
+                hits: 1,
+                misses: 0,
+                age: 1,
+                moving: false,
+                votes,
+                size_sum: m.size,
+                size_n: 1,
+                detection: j as i64,
+            });
+            self.next_id += 1;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> TrackerParams {
+        TrackerParams {
+            gate: 0.8,
+            measurement_noise: 0.02,
+            acceleration_noise: 0.05,
+            initial_speed_std: 0.5,
+            confirm_hits: 3,
+            max_misses: 10,
+            moving_speed: 0.15,
+            static_speed: 0.08,
+            min_age_moving: 5,
+            kind_mismatch_cost: 0.3,
+            occluded_noise: 0.5,
+        }
+    }
+
+    fn at(x: f64, y: f64) -> Measurement {
+        Measurement {
+            z: [x, y],
+            kind: 1,
+            size: [0.2, 0.0, 0.0],
+            occluded: false,
+        }
+    }
+
+    #[test]
+    fn constant_velocity_is_estimated() {
+        let mut tr = Tracker::new(params()).unwrap();
+        for k in 0..100 {
+            let t = k as f64 * 0.1;
+            tr.update(&[at(0.3 * t, -0.1 * t), at(5.0, 5.0)], t)
+                .unwrap();
+        }
+        let ts = tr.tracks();
+        assert_eq!(ts.len(), 2);
+        assert!((ts[0].x[2] - 0.3).abs() < 1e-3 && (ts[0].x[3] + 0.1).abs() < 1e-3);
+        assert!(ts[0].moving && !ts[1].moving);
+        assert!(tr.confirmed(&ts[0]));
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        let mut tr = Tracker::new(params()).unwrap();
+        tr.update(&[], 1.0).unwrap();
+        assert!(tr.update(&[], 0.5).is_err());
+        assert!(tr.update(&[at(f64::NAN, 0.0)], 2.0).is_err());
+        assert!(Tracker::new(TrackerParams {
+            gate: 0.0,
+            ..params()
+        })
+        .is_err());
+    }
+}
