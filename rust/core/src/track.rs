@@ -193,8 +193,8 @@ impl Tracker {
             }
         }
         let innov = [z[0] - t.x[0], z[1] - t.x[1]];
-        for i in 0..4 {
-            t.x[i] += k[i][0] * innov[0] + k[i][1] * innov[1];
+        for (x, ki) in t.x.iter_mut().zip(&k) {
+            *x += ki[0] * innov[0] + ki[1] * innov[1];
         }
         let mut np = p;
         for i in 0..4 {
