@@ -102,7 +102,7 @@ def paper_features(points: Any, labels: Any) -> tuple[FloatArray, NDArray[np.int
     same = g_lab[1:] == g_lab[:-1]
     dots = np.clip(np.sum(nrm[1:] * nrm[:-1], axis=1), -1.0, 1.0)
     a = np.arccos(dots[same])  # eq. 20
-    total = np.bincount(g_lab[1:][same], weights=a, minlength=c)  # eq. 21
+    total = np.bincount(g_lab[1:][same], weights=a, minlength=c).astype(np.float64)  # eq. 21
     return total, count
 
 

@@ -287,8 +287,8 @@ def evaluate_perception(
             cost = np.linalg.norm(truth_w[:, None, :] - tr_xy[None, :, :], axis=2)
             tid = [t.id for t in conf]
             # CLEAR-MOT: keep last frame's correspondences that are still within the gate.
-            for a, j in enumerate(cand):
-                prev = last_match.get(int(j))
+            for a, cj in enumerate(cand):
+                prev = last_match.get(int(cj))
                 if prev is not None and prev in tid:
                     b = tid.index(prev)
                     if cost[a, b] <= g and b not in pairs.values():
@@ -299,15 +299,15 @@ def evaluate_perception(
                 pairs[rest_a[ra]] = rest_b[rb]
         matched_scored = 0
         for a, b in pairs.items():
-            j = int(cand[a])
-            if scored[j]:
+            obj = int(cand[a])
+            if scored[obj]:
                 matched_scored += 1
-                if j in last_match and last_match[j] != tid[b]:
+                if obj in last_match and last_match[obj] != tid[b]:
                     mot_sw += 1
                 mot_dist.append(float(cost[a, b]))
                 moving_n += 1
-                moving_ok += int(conf[b].moving == (kinds[j] == "pedestrian"))
-            last_match[j] = tid[b]
+                moving_ok += int(conf[b].moving == (kinds[obj] == "pedestrian"))
+            last_match[obj] = tid[b]
         mot_fp += len(conf) - len(pairs)
         mot_miss += len(objs) - matched_scored
 
