@@ -22,6 +22,8 @@ Kind = Literal["wall", "square", "circle", "empty"]
 KINDS: tuple[Kind, ...] = ("wall", "square", "circle", "empty")
 
 _COLUMNS = {name: i for i, name in enumerate(_core.shape_columns())}
+# Class of each decision code of the fitted classifier (see _classify_fit).
+_CHOICE_KIND: tuple[Kind, ...] = ("empty", "wall", "square", "circle", "circle")
 
 
 @dataclass(frozen=True)
@@ -184,36 +186,31 @@ def _classify_fit(
     choice = np.where(n == 0, 0, np.where(tiny, tiny_kind, shaped))
     occluded = (ends[: t.shape[0]] < 2).tolist() if ends is not None else [False] * t.shape[0]
     # A circle through the ends of a short segment, behind it as seen from the sensor.
-    line_c = t[:, [_COLUMNS["line_x"], _COLUMNS["line_y"]]]
+    line_c = np.column_stack([col["line_x"], col["line_y"]])
     away = line_c - origin
     away /= np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)[:, None]
     half = 0.5 * col["line_length"]
-    end_circle = line_c + half[:, None] * away
-    rows = t.tolist()
-    ch = choice.tolist()
-    half_l = half.tolist()
-    c_ = _COLUMNS
+    # Centre, residual and angle of the chosen shape, for all clusters at once.
+    rect_c = np.column_stack([col["rect_x"], col["rect_y"]])
+    circ_c = np.column_stack([col["circle_x"], col["circle_y"]])
+    k2 = choice[:, None]
+    centers = np.where(k2 == 1, line_c, np.where(k2 == 2, rect_c, np.where(k2 == 3, circ_c, line_c + half[:, None] * away)))
+    centers[choice == 0] = np.nan
+    residual = np.where(choice == 2, col["rect_rms"], np.where(choice == 3, col["circle_rms"], col["line_rms"]))
+    residual[choice == 0] = 0.0
+    angle = np.where(choice == 1, col["line_angle"], np.where(choice == 2, col["rect_angle"], np.nan)).tolist()
+    length, width, height = col["line_length"].tolist(), col["rect_width"].tolist(), col["rect_height"].tolist()
+    rect_angle, radius, faces = col["rect_angle"].tolist(), col["circle_radius"].tolist(), col["rect_faces"].tolist()
+    half_l, n_l, res_l, ch = half.tolist(), n.astype(np.int64).tolist(), residual.tolist(), choice.tolist()
     out = []
-    for i, r in enumerate(rows):
+    for i in range(len(ch)):
         k = ch[i]
-        ni = int(r[c_["n"]])
-        if k == 0:
-            d = Detection("empty", np.full(2, np.nan), (), 0, 0.0, frame, i)
-        elif k == 1:
-            d = Detection("wall", line_c[i], (r[c_["line_length"]],), ni, r[c_["line_rms"]], frame, i,
-                          r[c_["line_angle"]], occluded[i])
-        elif k == 2:
-            d = Detection("square", np.array([r[c_["rect_x"]], r[c_["rect_y"]]]),
-                          (r[c_["rect_width"]], r[c_["rect_height"]], r[c_["rect_angle"]]), ni,
-                          r[c_["rect_rms"]], frame, i, r[c_["rect_angle"]], occluded[i],
-                          extra={"faces": r[c_["rect_faces"]]})
-        elif k == 3:
-            d = Detection("circle", np.array([r[c_["circle_x"]], r[c_["circle_y"]]]), (r[c_["circle_radius"]],),
-                          ni, r[c_["circle_rms"]], frame, i, float("nan"), occluded[i])
-        else:
-            d = Detection("circle", end_circle[i], (half_l[i],), ni, r[c_["line_rms"]], frame, i,
-                          float("nan"), occluded[i])
-        out.append(d)
+        if k == 2:
+            out.append(Detection("square", centers[i], (width[i], height[i], rect_angle[i]), n_l[i], res_l[i],
+                                 frame, i, angle[i], occluded[i], extra={"faces": faces[i]}))
+            continue
+        size = (length[i],) if k == 1 else (radius[i],) if k == 3 else (half_l[i],) if k == 4 else ()
+        out.append(Detection(_CHOICE_KIND[k], centers[i], size, n_l[i], res_l[i], frame, i, angle[i], occluded[i]))
     return out
 
 
