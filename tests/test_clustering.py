@@ -52,7 +52,9 @@ def test_pythagorean_tie_is_linked() -> None:
     assert DBSCAN(eps=0.625, min_samples=1).fit(pts).labels_.tolist() == [0, 0]
 
 
-@pytest.mark.parametrize("n,tol", [(2000, 0.05), (5000, 0.2), (20000, 0.03)])
+# The three grid paths: sorted cell keys (2000, 0.05 and 20000, 0.03), a dense grid of small
+# cells (5000, 0.2) and a dense grid of tolerance cells for sparse data (20000, 0.08).
+@pytest.mark.parametrize("n,tol", [(2000, 0.05), (5000, 0.2), (20000, 0.03), (20000, 0.08)])
 def test_euclidean_equals_scipy_on_random_points(rng: np.random.Generator, n: int, tol: float) -> None:
     pts = rng.uniform(-5, 5, (n, 2))
     np.testing.assert_array_equal(lidar2d.euclidean_clusters(pts, tol), scipy_single_linkage(pts, tol))
