@@ -81,6 +81,11 @@ def run_perception(
 ) -> list[PerceptionFrame]:
     """Cluster, classify and track every frame of ``log``.
 
+    Per frame: the scan's valid returns in the robot frame are clustered; for ``"fit"``,
+    each cluster's free ends (:func:`~lidar2d.perception.clustering.free_ends`) tell boxes
+    from wall pieces between occluders and mark partial outlines; the detections go to the
+    tracker with the frame's pose.
+
     Args:
         log: a simulation log (any log with ``scans``, ``times``, ``true_poses``).
         method: the classifier, ``"fit"`` or ``"paper"`` (see :func:`~lidar2d.classify`).
@@ -162,7 +167,9 @@ def evaluate_perception(
 
     Returns:
         A dict of plain floats, ints and lists:
-        ``frames``; clustering ``purity``, ``over_segmentation`` (fraction of scored
+        ``frames``; clustering ``purity`` (share of clustered beams that belong to their
+        cluster's majority object; the room's walls meet at corners, so wall clusters
+        holding two walls count as impure), ``over_segmentation`` (fraction of scored
         non-wall object-frames whose hits span several clusters), ``under_segmentation``
         (fraction of clusters holding >= 2 points of each of two objects that are not both
         walls); detection ``precision``, ``recall``; ``class_accuracy`` and
@@ -174,7 +181,9 @@ def evaluate_perception(
         shortens), each over correctly classified object-frames, with ``*_count``;
         ``moving_accuracy`` over confirmed track-frames matched to an object and its
         ``moving_count``; CLEAR-MOT ``mota``, ``motp`` (m), ``id_switches``,
-        ``false_positives``, ``misses``, ``ground_truth``.
+        ``false_positives``, ``misses``, ``ground_truth``. Detections and tracks that match
+        an object seen by fewer than ``min_hits`` beams (or by none, for a track coasting
+        over an occluded object) are "don't care": neither hits nor false positives.
     """
     mh = integer(min_hits, "min_hits", minimum=1)
     g = finite(gate, "gate", positive=True)

@@ -3,8 +3,8 @@
 A constant-velocity Kalman filter per object (state ``x, y, vx, vy`` in the world frame);
 detections are lifted to the world frame with the robot pose estimate and matched to the
 predicted tracks by a minimum-cost assignment (Jonker-Volgenant) inside a distance gate.
-The filter, the assignment and the bookkeeping run in Rust (``lidar2d-core`` ``track``). A track is born tentative from an unmatched
-detection, confirmed after ``confirm_hits`` matches, and deleted after ``max_misses``
+The filter, the assignment and the bookkeeping run in Rust (``lidar2d-core`` ``track``).
+A track is born tentative from an unmatched detection, confirmed after ``confirm_hits`` matches, and deleted after ``max_misses``
 consecutive frames without one (a tentative track after its first miss). Its moving/static
 label switches to moving above ``moving_speed`` and back below ``static_speed``
 (hysteresis, so noise around one threshold does not flicker). Walls are never moving and are
