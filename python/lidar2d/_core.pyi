@@ -45,7 +45,7 @@ def jump_segments(
 def free_ends(ranges: NDArray[np.float64], labels: NDArray[np.int64], margin: float) -> NDArray[np.int64]:
     """Free ends (0, 1 or 2) of each cluster of an ordered scan: ``(C,)``."""
 
-def fit_shapes(
+def classify_shapes(
     points_: NDArray[np.float64],
     labels: NDArray[np.int64],
     origin: tuple[float, float],
@@ -53,11 +53,12 @@ def fit_shapes(
     max_box_side: float,
     max_radius: float,
     square: bool,
-) -> NDArray[np.float64]:
-    """Line, rectangle and circle fits per cluster: ``(C, len(shape_columns()))``."""
-
-def shape_columns() -> list[str]:
-    """Column names of :func:`fit_shapes`."""
+    tol: float,
+    min_box_side: float,
+    free_ends: NDArray[np.int64] | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+    """Fits and class decision per cluster: ``(choice (C,), rows (C, 8), n_size (C,))``; rows
+    hold centre x, y, three size values, residual, angle and the rectangle's faces."""
 
 def linear_assignment(cost: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Minimum-cost assignment ``(rows, cols)`` sorted by row; ``inf`` entries forbidden."""

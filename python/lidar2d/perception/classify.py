@@ -21,8 +21,7 @@ from ..errors import InvalidInputError
 Kind = Literal["wall", "square", "circle", "empty"]
 KINDS: tuple[Kind, ...] = ("wall", "square", "circle", "empty")
 
-_COLUMNS = {name: i for i, name in enumerate(_core.shape_columns())}
-# Class of each decision code of the fitted classifier (see _classify_fit).
+# Class of each decision code of the fitted classifier (lidar2d-core shapes::Choice).
 _CHOICE_KIND: tuple[Kind, ...] = ("empty", "wall", "square", "circle", "circle")
 
 
@@ -158,59 +157,21 @@ def _classify_fit(
     square: bool,
     ends: NDArray[np.int64] | None,
 ) -> list[Detection]:
-    t = _core.fit_shapes(
-        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square
+    # Fits and the decision in one Rust call (the rules are given in classify's docstring).
+    choice, rows, n_size = _core.classify_shapes(
+        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square,
+        2.0 * noise + 0.005, min_box_side, ends,
     )
-    if t.shape[0] == 0:
-        return []
-    col = dict(zip(_COLUMNS, t.T))
-    tol = 2.0 * noise + 0.005
-    side = np.fmax(col["rect_width"], col["rect_height"])
-    # A box is at least min_box_side wide, and some end of its outline is free.
-    boxy = (side >= min_box_side) & (side <= max_box_side * 1.15)
-    if ends is not None:
-        boxy &= ends[: t.shape[0]] > 0
-    rect_ok = (col["rect_rms"] <= tol) & boxy
-    circ_ok = (col["circle_rms"] <= tol) & (col["circle_radius"] <= max_radius)
-    small = col["line_length"] < min_box_side
-    # The class of each cluster, decided for all clusters at once:
-    # 0 empty, 1 wall, 2 square, 3 fitted circle, 4 circle through the segment's ends.
-    n = col["n"]
-    tiny = (n < 3) | (small & ~rect_ok)
-    if ends is not None:
-        # Too small for a box and no free end: a piece of wall between occluders.
-        tiny_kind = np.where(ends[: t.shape[0]] == 0, 1, np.where(circ_ok & (n >= 3), 3, 4))
-    else:
-        tiny_kind = np.where(circ_ok & (n >= 3), 3, 4)
-    shaped = np.where(rect_ok, np.where(circ_ok & (col["circle_rms"] < col["rect_rms"]), 3, 2), np.where(circ_ok, 3, 1))
-    choice = np.where(n == 0, 0, np.where(tiny, tiny_kind, shaped))
-    occluded = (ends[: t.shape[0]] < 2).tolist() if ends is not None else [False] * t.shape[0]
-    # A circle through the ends of a short segment, behind it as seen from the sensor.
-    line_c = np.column_stack([col["line_x"], col["line_y"]])
-    away = line_c - origin
-    away /= np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-12)[:, None]
-    half = 0.5 * col["line_length"]
-    # Centre, residual and angle of the chosen shape, for all clusters at once.
-    rect_c = np.column_stack([col["rect_x"], col["rect_y"]])
-    circ_c = np.column_stack([col["circle_x"], col["circle_y"]])
-    k2 = choice[:, None]
-    centers = np.where(k2 == 1, line_c, np.where(k2 == 2, rect_c, np.where(k2 == 3, circ_c, line_c + half[:, None] * away)))
-    centers[choice == 0] = np.nan
-    residual = np.where(choice == 2, col["rect_rms"], np.where(choice == 3, col["circle_rms"], col["line_rms"]))
-    residual[choice == 0] = 0.0
-    angle = np.where(choice == 1, col["line_angle"], np.where(choice == 2, col["rect_angle"], np.nan)).tolist()
-    length, width, height = col["line_length"].tolist(), col["rect_width"].tolist(), col["rect_height"].tolist()
-    rect_angle, radius, faces = col["rect_angle"].tolist(), col["circle_radius"].tolist(), col["rect_faces"].tolist()
-    half_l, n_l, res_l, ch = half.tolist(), n.astype(np.int64).tolist(), residual.tolist(), choice.tolist()
+    counts = np.bincount(lab[lab >= 0], minlength=len(choice)).tolist()
+    occluded = (ends[: len(choice)] < 2).tolist() if ends is not None else [False] * len(choice)
+    centers = rows[:, :2]
+    vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
     out = []
-    for i in range(len(ch)):
-        k = ch[i]
-        if k == 2:
-            out.append(Detection("square", centers[i], (width[i], height[i], rect_angle[i]), n_l[i], res_l[i],
-                                 frame, i, angle[i], occluded[i], extra={"faces": faces[i]}))
-            continue
-        size = (length[i],) if k == 1 else (radius[i],) if k == 3 else (half_l[i],) if k == 4 else ()
-        out.append(Detection(_CHOICE_KIND[k], centers[i], size, n_l[i], res_l[i], frame, i, angle[i], occluded[i]))
+    for i, k in enumerate(ch):
+        r = vals[i]
+        size = tuple(r[2 : 2 + ns[i]])
+        extra = {"faces": r[7]} if k == 2 else {}
+        out.append(Detection(_CHOICE_KIND[k], centers[i], size, counts[i], r[5], frame, i, r[6], occluded[i], extra))
     return out
 
 

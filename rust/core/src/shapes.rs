@@ -9,29 +9,6 @@
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
 
-/// Columns of one row of [`fit_shapes`], in order.
-pub const COLUMNS: [&str; 19] = [
-    "n",
-    "mean_x",
-    "mean_y", // cluster
-    "line_x",
-    "line_y",
-    "line_angle",
-    "line_length",
-    "line_rms", // line
-    "rect_x",
-    "rect_y",
-    "rect_width",
-    "rect_height",
-    "rect_angle",
-    "rect_rms",
-    "rect_faces",
-    "circle_x",
-    "circle_y",
-    "circle_radius",
-    "circle_rms",
-];
-
 /// Parameters of [`fit_shapes`].
 #[derive(Debug, Clone, Copy)]
 pub struct ShapeParams {
@@ -80,33 +57,6 @@ pub struct ShapeFit {
     pub circle_radius: f64,
     /// RMS geometric residual of the circle.
     pub circle_rms: f64,
-}
-
-impl ShapeFit {
-    /// The row of [`COLUMNS`].
-    pub fn row(&self) -> [f64; 19] {
-        [
-            self.n as f64,
-            self.mean[0],
-            self.mean[1],
-            self.line_center[0],
-            self.line_center[1],
-            self.line_angle,
-            self.line_length,
-            self.line_rms,
-            self.rect_center[0],
-            self.rect_center[1],
-            self.rect_size[0],
-            self.rect_size[1],
-            self.rect_angle,
-            self.rect_rms,
-            self.rect_faces as f64,
-            self.circle_center[0],
-            self.circle_center[1],
-            self.circle_radius,
-            self.circle_rms,
-        ]
-    }
 }
 
 fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
@@ -620,6 +570,161 @@ pub fn fit_shapes(
                 }
             }
             fit
+        })
+        .collect())
+}
+
+/// Thresholds of [`decide`].
+#[derive(Debug, Clone, Copy)]
+pub struct DecideParams {
+    /// Largest RMS residual (m) of a fit that explains a cluster.
+    pub tol: f64,
+    /// Smallest box side (m).
+    pub min_box_side: f64,
+    /// Largest box side (m); sides up to 1.15 times it are accepted.
+    pub max_box_side: f64,
+    /// Largest circle radius (m).
+    pub max_radius: f64,
+}
+
+/// The class chosen for a cluster by [`decide`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Choice {
+    /// No points.
+    Empty = 0,
+    /// A wall: the line fit.
+    Wall = 1,
+    /// A box: the rectangle fit.
+    Square = 2,
+    /// A circle: the circle fit.
+    Circle = 3,
+    /// A circle through the ends of a short segment, behind it (no circle fit).
+    EndCircle = 4,
+}
+
+/// One decided cluster: class, centre, size (`n_size` values used), residual, angle.
+#[derive(Debug, Clone, Copy)]
+pub struct Decision {
+    /// The class.
+    pub choice: Choice,
+    /// Centre (m), NaN when empty.
+    pub center: [f64; 2],
+    /// Wall `(length)`, box `(width, height, angle)`, circle `(radius)`.
+    pub size: [f64; 3],
+    /// Entries of `size` in use.
+    pub n_size: usize,
+    /// RMS residual of the chosen shape (m).
+    pub residual: f64,
+    /// Direction of a wall or box (rad), NaN for circles.
+    pub angle: f64,
+}
+
+/// Chooses each cluster's class from its fits (the rules of `lidar2d.classify`,
+/// `method="fit"`): 1-2 points, or shorter than `min_box_side` without a box fit, make a
+/// circle (the fitted one if any, else one through the ends) unless `free_ends` is 0 (a piece
+/// of wall between occluders); a rectangle with RMS <= `tol`, sides in `[min_box_side,
+/// 1.15 max_box_side]` and a free end makes a box, a circle with RMS <= `tol` and radius <=
+/// `max_radius` a circle, the smaller RMS winning when both qualify; anything else is a wall.
+/// `free_ends` (one per fit) may be `None` (no occlusion information).
+pub fn decide(
+    fits: &[ShapeFit],
+    free_ends: Option<&[i64]>,
+    origin: [f64; 2],
+    p: DecideParams,
+) -> Result<Vec<Decision>> {
+    if let Some(e) = free_ends {
+        if e.len() < fits.len() {
+            return Err(invalid!(
+                "free_ends must have one entry per cluster ({}), got {}",
+                fits.len(),
+                e.len()
+            ));
+        }
+    }
+    Ok(fits
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let ends = free_ends.map(|e| e[i]);
+            let side = f.rect_size[0].max(f.rect_size[1]);
+            let boxy = side >= p.min_box_side
+                && side <= p.max_box_side * 1.15
+                && ends.is_none_or(|e| e > 0);
+            let rect_ok = f.rect_rms <= p.tol && boxy;
+            let circ_ok = f.circle_rms <= p.tol && f.circle_radius <= p.max_radius;
+            let tiny = f.n < 3 || (f.line_length < p.min_box_side && !rect_ok);
+            let choice = if f.n == 0 {
+                Choice::Empty
+            } else if tiny {
+                if ends == Some(0) {
+                    Choice::Wall
+                } else if circ_ok && f.n >= 3 {
+                    Choice::Circle
+                } else {
+                    Choice::EndCircle
+                }
+            } else if rect_ok {
+                if circ_ok && f.circle_rms < f.rect_rms {
+                    Choice::Circle
+                } else {
+                    Choice::Square
+                }
+            } else if circ_ok {
+                Choice::Circle
+            } else {
+                Choice::Wall
+            };
+            let nan = f64::NAN;
+            match choice {
+                Choice::Empty => Decision {
+                    choice,
+                    center: [nan; 2],
+                    size: [0.0; 3],
+                    n_size: 0,
+                    residual: 0.0,
+                    angle: nan,
+                },
+                Choice::Wall => Decision {
+                    choice,
+                    center: f.line_center,
+                    size: [f.line_length, 0.0, 0.0],
+                    n_size: 1,
+                    residual: f.line_rms,
+                    angle: f.line_angle,
+                },
+                Choice::Square => Decision {
+                    choice,
+                    center: f.rect_center,
+                    size: [f.rect_size[0], f.rect_size[1], f.rect_angle],
+                    n_size: 3,
+                    residual: f.rect_rms,
+                    angle: f.rect_angle,
+                },
+                Choice::Circle => Decision {
+                    choice,
+                    center: f.circle_center,
+                    size: [f.circle_radius, 0.0, 0.0],
+                    n_size: 1,
+                    residual: f.circle_rms,
+                    angle: nan,
+                },
+                Choice::EndCircle => {
+                    let half = 0.5 * f.line_length;
+                    let away = sub(f.line_center, origin);
+                    let d = norm(away).max(1e-12);
+                    Decision {
+                        choice,
+                        center: [
+                            f.line_center[0] + half * away[0] / d,
+                            f.line_center[1] + half * away[1] / d,
+                        ],
+                        size: [half, 0.0, 0.0],
+                        n_size: 1,
+                        residual: f.line_rms,
+                        angle: nan,
+                    }
+                }
+            }
         })
         .collect())
 }

@@ -22,7 +22,7 @@ mod _core {
     #[pymodule_export]
     use super::knn::knn;
     #[pymodule_export]
-    use super::shapes::{fit_shapes, shape_columns};
+    use super::shapes::classify_shapes;
     #[pymodule_export]
     use super::track::TrackerCore;
     #[pymodule_export]
