@@ -6,7 +6,11 @@
 
 pub mod error;
 pub mod graph;
+pub mod assign;
+pub mod cluster;
 pub mod knn;
+pub mod shapes;
+pub mod track;
 pub mod world;
 
 pub use error::{Error, Result};

@@ -1,9 +1,13 @@
 //! The private extension module `lidar2d._core`. Conversion only: every algorithm lives in
 //! `lidar2d-core`; the public, documented API is the Python package `lidar2d`.
 
+mod assign;
+mod cluster;
 mod convert;
 mod graph;
 mod knn;
+mod shapes;
+mod track;
 mod world;
 
 use pyo3::prelude::*;
@@ -13,9 +17,17 @@ mod _core {
     use pyo3::prelude::*;
 
     #[pymodule_export]
+    use super::assign::linear_assignment;
+    #[pymodule_export]
+    use super::cluster::{euclidean_clusters, free_ends, jump_segments, knn_clusters};
+    #[pymodule_export]
     use super::graph::PyPoseGraph;
     #[pymodule_export]
     use super::knn::knn;
+    #[pymodule_export]
+    use super::shapes::classify_shapes;
+    #[pymodule_export]
+    use super::track::TrackerCore;
     #[pymodule_export]
     use super::world::World;
 

@@ -1,0 +1,840 @@
+//! Segmenting scan points into clusters: grid Euclidean clustering (single linkage at a
+//! distance tolerance), the paper's K-NN baseline, and jump-distance segmentation of ordered
+//! scans with the adaptive breakpoint threshold of Borges and Aldon (2004).
+//!
+//! Every function returns one label per input point: clusters are numbered `0..C` in the
+//! order of their first point, and `-1` marks points that belong to no kept cluster
+//! (non-finite points, or clusters outside `[min_size, max_size]`).
+
+use crate::knn::KdTree;
+use crate::{invalid, Result};
+
+/// Disjoint sets over `0..n` with path halving; the root of a set is its smallest member,
+/// which keeps the structure deterministic.
+struct UnionFind {
+    parent: Vec<u32>,
+}
+
+impl UnionFind {
+    fn new(n: usize) -> Self {
+        UnionFind {
+            parent: (0..n as u32).collect(),
+        }
+    }
+
+    #[inline]
+    fn find(&mut self, mut i: u32) -> u32 {
+        while self.parent[i as usize] != i {
+            let grand = self.parent[self.parent[i as usize] as usize];
+            self.parent[i as usize] = grand;
+            i = grand;
+        }
+        i
+    }
+
+    #[inline]
+    fn union(&mut self, a: u32, b: u32) {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra != rb {
+            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+            self.parent[hi as usize] = lo;
+        }
+    }
+}
+
+/// Size limits of kept clusters, in points.
+#[derive(Debug, Clone, Copy)]
+pub struct SizeLimits {
+    /// Smallest kept cluster (>= 1).
+    pub min_size: usize,
+    /// Largest kept cluster.
+    pub max_size: usize,
+}
+
+impl Default for SizeLimits {
+    fn default() -> Self {
+        SizeLimits {
+            min_size: 1,
+            max_size: usize::MAX,
+        }
+    }
+}
+
+impl SizeLimits {
+    fn check(&self) -> Result<()> {
+        if self.min_size < 1 {
+            return Err(invalid!("min_size must be >= 1, got {}", self.min_size));
+        }
+        if self.max_size < self.min_size {
+            return Err(invalid!(
+                "max_size ({}) must be >= min_size ({})",
+                self.max_size,
+                self.min_size
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Labels from cluster roots: `roots[i]` is any per-cluster key (`u32::MAX` for "no
+/// cluster"). Clusters are numbered in the order of their first point; clusters whose size
+/// is outside `limits` get -1.
+fn relabel(roots: &[u32], limits: SizeLimits) -> Vec<i64> {
+    let n = roots.len();
+    let mut first_label = vec![u32::MAX; n];
+    let mut dense = Vec::with_capacity(n);
+    let mut sizes: Vec<usize> = Vec::new();
+    for &r in roots {
+        if r == u32::MAX {
+            dense.push(u32::MAX);
+            continue;
+        }
+        let slot = &mut first_label[r as usize];
+        if *slot == u32::MAX {
+            *slot = sizes.len() as u32;
+            sizes.push(0);
+        }
+        sizes[*slot as usize] += 1;
+        dense.push(*slot);
+    }
+    let mut next = 0i64;
+    let final_label: Vec<i64> = sizes
+        .iter()
+        .map(|&s| {
+            if s >= limits.min_size && s <= limits.max_size {
+                next += 1;
+                next - 1
+            } else {
+                -1
+            }
+        })
+        .collect();
+    dense
+        .into_iter()
+        .map(|d| {
+            if d == u32::MAX {
+                -1
+            } else {
+                final_label[d as usize]
+            }
+        })
+        .collect()
+}
+
+/// `t.floor() as i64` without the libm call (the x86-64 baseline has no rounding
+/// instruction): exact for every finite `t`, saturating beyond the i64 range like `as`.
+#[inline]
+fn floor_i64(t: f64) -> i64 {
+    let i = t as i64;
+    if (i as f64) > t {
+        i - 1
+    } else {
+        i
+    }
+}
+
+fn finite(p: &[f64; 2]) -> bool {
+    p[0].is_finite() && p[1].is_finite()
+}
+
+fn check_tolerance(tolerance: f64) -> Result<()> {
+    if !(tolerance.is_finite() && tolerance > 0.0) {
+        return Err(invalid!(
+            "tolerance must be finite and > 0, got {tolerance}"
+        ));
+    }
+    Ok(())
+}
+
+fn check_len(n: usize) -> Result<()> {
+    if n >= u32::MAX as usize {
+        return Err(invalid!(
+            "at most {} points are supported, got {n}",
+            u32::MAX - 1
+        ));
+    }
+    Ok(())
+}
+
+/// An occupied grid cell: its coordinates `(cx, cy)` and the range `start..end` of its
+/// points in the sorted order.
+type Cell = (i64, i64, usize, usize);
+
+/// Points of `points` binned in square cells of side `cell`, sorted by cell: returns the
+/// sorted point indices and the occupied cells in (cx, cy) order. Non-finite points are
+/// left out.
+fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<Cell>) {
+    let mut keyed: Vec<(i64, i64, u32)> = points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| finite(p))
+        .map(|(i, p)| (floor_i64(p[0] / cell), floor_i64(p[1] / cell), i as u32))
+        .collect();
+    if keyed.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+    for k in &keyed {
+        x0 = x0.min(k.0);
+        x1 = x1.max(k.0);
+        y0 = y0.min(k.1);
+        y1 = y1.max(k.1);
+    }
+    let bits = |span: u64| 64 - span.leading_zeros();
+    let (bx, by) = (
+        bits(x1.wrapping_sub(x0) as u64),
+        bits(y1.wrapping_sub(y0) as u64),
+    );
+    let bi = bits(points.len() as u64);
+    if bx + by + bi <= 64 {
+        // One u64 per point (cell x, cell y, index): sorting plain integers is several times
+        // faster than sorting tuples.
+        let mut packed: Vec<u64> = keyed
+            .iter()
+            .map(|k| {
+                ((k.0.wrapping_sub(x0) as u64) << (by + bi))
+                    | ((k.1.wrapping_sub(y0) as u64) << bi)
+                    | k.2 as u64
+            })
+            .collect();
+        packed.sort_unstable();
+        let (imask, ymask) = (
+            (1u64 << bi) - 1,
+            1u64.checked_shl(by).map_or(u64::MAX, |m| m - 1),
+        );
+        for (k, v) in keyed.iter_mut().zip(&packed) {
+            let cx = x0.wrapping_add(v.checked_shr(by + bi).unwrap_or(0) as i64);
+            let cy = y0.wrapping_add(((v >> bi) & ymask) as i64);
+            *k = (cx, cy, (v & imask) as u32);
+        }
+    } else {
+        keyed.sort_unstable();
+    }
+    let mut cells: Vec<Cell> = Vec::new();
+    for (j, k) in keyed.iter().enumerate() {
+        match cells.last_mut() {
+            Some(c) if c.0 == k.0 && c.1 == k.1 => c.3 = j + 1,
+            _ => cells.push((k.0, k.1, j, j + 1)),
+        }
+    }
+    (keyed.into_iter().map(|k| k.2).collect(), cells)
+}
+
+/// Forward half of the 5 x 5 cell neighbourhood: each unordered pair of cells is visited once.
+const FORWARD_5X5: [(i64, i64); 12] = [
+    (0, 1),
+    (0, 2),
+    (1, -2),
+    (1, -1),
+    (1, 0),
+    (1, 1),
+    (1, 2),
+    (2, -2),
+    (2, -1),
+    (2, 0),
+    (2, 1),
+    (2, 2),
+];
+/// Forward half of the 3 x 3 cell neighbourhood.
+const FORWARD_3X3: [(i64, i64); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
+
+/// Single linkage on a dense grid, when the bounding box of the points holds few enough cells:
+/// a counting sort puts the points in cell order and neighbours are found by index. Returns
+/// for each point its cluster key (the smallest original index of its cluster), `u32::MAX`
+/// for non-finite points; `None` when the grid would be too large.
+///
+/// Sparse data (under two points per tolerance square) uses cells a little larger than the
+/// tolerance, so that linked points are at most one cell apart (3 x 3 neighbourhood, with
+/// tests inside a cell too); denser data uses cells of `small_cell` (see
+/// [`euclidean_clusters`]), whose points are all linked, and a 5 x 5 neighbourhood.
+fn dense_roots(points: &[[f64; 2]], tolerance: f64, small_cell: f64) -> Option<Vec<u32>> {
+    let tol2 = tolerance * tolerance;
+    let (mut fx0, mut fx1, mut fy0, mut fy1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    let mut n_finite = 0usize;
+    for p in points.iter().filter(|p| finite(p)) {
+        fx0 = fx0.min(p[0]);
+        fx1 = fx1.max(p[0]);
+        fy0 = fy0.min(p[1]);
+        fy1 = fy1.max(p[1]);
+        n_finite += 1;
+    }
+    let area = ((fx1 - fx0).max(tolerance) * (fy1 - fy0).max(tolerance)).max(tol2);
+    let sparse = n_finite as f64 * tol2 / area < 2.0;
+    let (cell, forward, in_cell_linked): (f64, &[(i64, i64)], bool) = if sparse {
+        (tolerance * (1.0 + 1e-9), &FORWARD_3X3, false)
+    } else {
+        (small_cell, &FORWARD_5X5, true)
+    };
+    let mut roots = vec![u32::MAX; points.len()];
+    if n_finite == 0 {
+        return Some(roots);
+    }
+    let (x0, y0) = (floor_i64(fx0 / cell), floor_i64(fy0 / cell));
+    let nx = floor_i64(fx1 / cell).checked_sub(x0)?.checked_add(1)? as u64;
+    let ny = floor_i64(fy1 / cell).checked_sub(y0)?.checked_add(1)? as u64;
+    if nx.checked_mul(ny)? > (4 * points.len()).max(1024) as u64 {
+        return None;
+    }
+    let (nx, ny) = (nx as usize, ny as usize);
+    // Cell index per point (u32::MAX: not finite), clamped against rounding at the edges.
+    let cell_ids: Vec<u32> = points
+        .iter()
+        .map(|p| {
+            if finite(p) {
+                let gx = ((floor_i64(p[0] / cell) - x0) as usize).min(nx - 1);
+                let gy = ((floor_i64(p[1] / cell) - y0) as usize).min(ny - 1);
+                (gx * ny + gy) as u32
+            } else {
+                u32::MAX
+            }
+        })
+        .collect();
+    // Counting sort by cell; within a cell, points keep their input order.
+    let mut start = vec![0u32; nx * ny + 1];
+    for &k in &cell_ids {
+        if k != u32::MAX {
+            start[k as usize + 1] += 1;
+        }
+    }
+    for i in 0..nx * ny {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let m = n_finite;
+    let mut order = vec![0u32; m];
+    let mut pts = vec![[0.0; 2]; m];
+    for (i, &k) in cell_ids.iter().enumerate() {
+        if k != u32::MAX {
+            let j = fill[k as usize] as usize;
+            fill[k as usize] += 1;
+            order[j] = i as u32;
+            pts[j] = points[i];
+        }
+    }
+    // Union-find over sorted positions.
+    let mut uf = UnionFind::new(m);
+    for k in 0..nx * ny {
+        let (s, e) = (start[k] as usize, start[k + 1] as usize);
+        if in_cell_linked {
+            for j in s..e {
+                uf.parent[j] = s as u32;
+            }
+        } else {
+            for a in s..e {
+                for b in a + 1..e {
+                    let (dx, dy) = (pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]);
+                    if dx * dx + dy * dy <= tol2 {
+                        uf.union(a as u32, b as u32);
+                    }
+                }
+            }
+        }
+    }
+    for gx in 0..nx {
+        for gy in 0..ny {
+            let k = gx * ny + gy;
+            let (s, e) = (start[k] as usize, start[k + 1] as usize);
+            if s == e {
+                continue;
+            }
+            for &(dx, dy) in forward {
+                let (hx, hy) = (gx as i64 + dx, gy as i64 + dy);
+                if hx >= nx as i64 || hy < 0 || hy >= ny as i64 {
+                    continue;
+                }
+                let kn = hx as usize * ny + hy as usize;
+                let (ns, ne) = (start[kn] as usize, start[kn + 1] as usize);
+                if ns == ne {
+                    continue;
+                }
+                if in_cell_linked {
+                    // One set per cell: skip cells already in one cluster, else look for any
+                    // linked pair.
+                    let (ra, rb) = (uf.find(s as u32), uf.find(ns as u32));
+                    if ra != rb
+                        && pts[s..e].iter().any(|p| {
+                            pts[ns..ne].iter().any(|q| {
+                                let (ddx, ddy) = (p[0] - q[0], p[1] - q[1]);
+                                ddx * ddx + ddy * ddy <= tol2
+                            })
+                        })
+                    {
+                        uf.union(ra, rb);
+                    }
+                } else {
+                    for a in s..e {
+                        for b in ns..ne {
+                            let (ddx, ddy) = (pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]);
+                            if ddx * ddx + ddy * ddy <= tol2 {
+                                uf.union(a as u32, b as u32);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut min_index = vec![u32::MAX; m];
+    for (j, &i) in order.iter().enumerate() {
+        let r = uf.find(j as u32) as usize;
+        min_index[r] = min_index[r].min(i);
+    }
+    for (j, &i) in order.iter().enumerate() {
+        roots[i as usize] = min_index[uf.find(j as u32) as usize];
+    }
+    Some(roots)
+}
+
+/// Euclidean clustering: single linkage at `tolerance` (m). Two points are linked when
+/// `dx*dx + dy*dy <= tolerance*tolerance`, the test of scikit-learn's tree-based
+/// `DBSCAN(eps=tolerance, min_samples=1)`, so pairs at exactly the tolerance are linked.
+///
+/// Points are binned in square cells of side a little under `tolerance / sqrt(2)` (by a
+/// relative 1e-9), so that any two points of one cell are linked without a test; cells are
+/// merged with union-find, comparing each cell with the cells up to two columns and rows
+/// away and skipping pairs of cells already in one cluster, with an early exit at the first
+/// linked pair. Dense data thus costs about one test per cell pair. When the points' bounding
+/// box holds at most `max(4 N, 1024)` cells the grid is a dense array filled by a counting
+/// sort (O(N)); otherwise occupied cells are found by sorting their keys (O(N log N)). The in-cell guarantee relies on `x / cell` being
+/// exact to 1e-9 relative, i.e. on coordinates within about 1e6 tolerances of the origin.
+/// Non-finite points get -1.
+pub fn euclidean_clusters(
+    points: &[[f64; 2]],
+    tolerance: f64,
+    limits: SizeLimits,
+) -> Result<Vec<i64>> {
+    check_tolerance(tolerance)?;
+    limits.check()?;
+    check_len(points.len())?;
+    let cell = tolerance / std::f64::consts::SQRT_2 * (1.0 - 1e-9);
+    let tol2 = tolerance * tolerance;
+    if let Some(roots) = dense_roots(points, tolerance, cell) {
+        return Ok(relabel(&roots, limits));
+    }
+    let (order, cells) = bin_points(points, cell);
+    let pts: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
+    let mut uf = UnionFind::new(cells.len());
+    // Bounding box of each cell's points: cell pairs farther apart than the tolerance are
+    // rejected without testing their points.
+    let boxes: Vec<[f64; 4]> = cells
+        .iter()
+        .map(|&(_, _, s, e)| {
+            pts[s..e]
+                .iter()
+                .fold([f64::MAX, f64::MIN, f64::MAX, f64::MIN], |b, p| {
+                    [
+                        b[0].min(p[0]),
+                        b[1].max(p[0]),
+                        b[2].min(p[1]),
+                        b[3].max(p[1]),
+                    ]
+                })
+        })
+        .collect();
+    let linked = |a: usize, b: usize| {
+        let (ba, bb) = (boxes[a], boxes[b]);
+        let gx = (bb[0] - ba[1]).max(ba[0] - bb[1]).max(0.0);
+        let gy = (bb[2] - ba[3]).max(ba[2] - bb[3]).max(0.0);
+        if gx * gx + gy * gy > tol2 {
+            return false;
+        }
+        let ((sa, ea), (sb, eb)) = ((cells[a].2, cells[a].3), (cells[b].2, cells[b].3));
+        pts[sa..ea].iter().any(|p| {
+            pts[sb..eb].iter().any(|q| {
+                let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+                dx * dx + dy * dy <= tol2
+            })
+        })
+    };
+    let try_link = |uf: &mut UnionFind, a: usize, b: usize| {
+        let (ra, rb) = (uf.find(a as u32), uf.find(b as u32));
+        if ra != rb && linked(a, b) {
+            uf.union(ra, rb);
+        }
+    };
+    // Cells are visited in (cx, cy) order, so the first candidate cell of each of the next
+    // two columns only moves forward: one pointer per column offset, no search.
+    let mut first = [0usize; 2];
+    for ci in 0..cells.len() {
+        let (cx, cy) = (cells[ci].0, cells[ci].1);
+        // Same column: the next cells up to two rows above.
+        let mut j = ci + 1;
+        while j < cells.len() && cells[j].0 == cx && cells[j].1 <= cy.saturating_add(2) {
+            try_link(&mut uf, ci, j);
+            j += 1;
+        }
+        // The next two columns, rows cy - 2 ..= cy + 2.
+        for (dx, j0) in (1i64..=2).zip(first.iter_mut()) {
+            let Some(nx) = cx.checked_add(dx) else {
+                break;
+            };
+            let lo = (nx, cy.saturating_sub(2));
+            while *j0 < cells.len() && (cells[*j0].0, cells[*j0].1) < lo {
+                *j0 += 1;
+            }
+            let mut j = *j0;
+            while j < cells.len() && cells[j].0 == nx && cells[j].1 <= cy.saturating_add(2) {
+                try_link(&mut uf, ci, j);
+                j += 1;
+            }
+        }
+    }
+    // Every point takes its cell's root, keyed by the smallest original index of the set.
+    let mut min_index = vec![u32::MAX; cells.len()];
+    for (c, &(_, _, s, e)) in cells.iter().enumerate() {
+        let r = uf.find(c as u32) as usize;
+        let m = order[s..e].iter().copied().min().unwrap_or(u32::MAX);
+        min_index[r] = min_index[r].min(m);
+    }
+    let mut roots = vec![u32::MAX; points.len()];
+    for (c, &(_, _, s, e)) in cells.iter().enumerate() {
+        let key = min_index[uf.find(c as u32) as usize];
+        for &i in &order[s..e] {
+            roots[i as usize] = key;
+        }
+    }
+    Ok(relabel(&roots, limits))
+}
+
+/// The paper's K-NN clustering baseline: each finite point is linked to those of its `k`
+/// nearest other points that lie within `tolerance` (inclusive, squared test as in
+/// [`euclidean_clusters`]); clusters are the connected components of these (undirected)
+/// links. When `k >= N - 1` every other point is a candidate and the result equals
+/// [`euclidean_clusters`]. Neighbour ties at equal distance are broken by the smaller index.
+pub fn knn_clusters(
+    points: &[[f64; 2]],
+    k: usize,
+    tolerance: f64,
+    limits: SizeLimits,
+) -> Result<Vec<i64>> {
+    check_tolerance(tolerance)?;
+    limits.check()?;
+    check_len(points.len())?;
+    if k < 1 {
+        return Err(invalid!("k must be >= 1, got {k}"));
+    }
+    let index: Vec<u32> = (0..points.len() as u32)
+        .filter(|&i| finite(&points[i as usize]))
+        .collect();
+    let pts: Vec<[f64; 2]> = index.iter().map(|&i| points[i as usize]).collect();
+    let tree = KdTree::new(&pts)?;
+    let tol2 = tolerance * tolerance;
+    let mut uf = UnionFind::new(pts.len());
+    let kk = (k + 1).min(pts.len());
+    let mut buf = Vec::with_capacity(2 * kk);
+    for (a, &q) in pts.iter().enumerate() {
+        tree.nearest_into(q, kk, &mut buf);
+        for &(d2, b) in &buf {
+            if d2 > tol2 {
+                break;
+            }
+            if b != a {
+                uf.union(a as u32, b as u32);
+            }
+        }
+    }
+    let mut roots = vec![u32::MAX; points.len()];
+    for (a, &i) in index.iter().enumerate() {
+        // The root is the smallest compact index of the set, whose original index is also
+        // the set's smallest, since `index` is increasing.
+        roots[i as usize] = index[uf.find(a as u32) as usize];
+    }
+    Ok(relabel(&roots, limits))
+}
+
+/// Parameters of the adaptive breakpoint detector (Borges and Aldon 2004).
+#[derive(Debug, Clone, Copy)]
+pub struct JumpParams {
+    /// Worst incidence angle (rad) of a surface still seen as continuous, `0 < lambda < pi`.
+    pub lambda: f64,
+    /// Range noise standard deviation (m); the threshold adds `3 * sigma`.
+    pub sigma: f64,
+    /// Whether the scan covers a full turn, so that the last and first beams are neighbours.
+    pub wrap: bool,
+}
+
+/// Jump-distance segmentation of an ordered scan. Consecutive valid returns `p_{n-1}`, `p_n`
+/// (ranges `r`, beam angles `phi`) stay in one segment when
+/// `|p_n - p_{n-1}| <= r_{n-1} * sin(dphi) / sin(lambda - dphi) + 3 sigma` with
+/// `dphi = |phi_n - phi_{n-1}|` (the Borges-Aldon adaptive threshold, where the smaller range
+/// is used as `r_{n-1}` so the test is symmetric); a gap `dphi >= lambda` always breaks.
+/// Invalid beams (non-finite or non-positive range) get -1 and are skipped, so a dropout
+/// does not split a surface. With `wrap`, the last and first valid returns are tested too.
+pub fn jump_segments(
+    ranges: &[f64],
+    angles: &[f64],
+    params: JumpParams,
+    limits: SizeLimits,
+) -> Result<Vec<i64>> {
+    if ranges.len() != angles.len() {
+        return Err(invalid!(
+            "ranges and angles must have the same length, got {} and {}",
+            ranges.len(),
+            angles.len()
+        ));
+    }
+    check_len(ranges.len())?;
+    if !(params.lambda > 0.0 && params.lambda < std::f64::consts::PI) {
+        return Err(invalid!("lambda must be in (0, pi), got {}", params.lambda));
+    }
+    if !(params.sigma.is_finite() && params.sigma >= 0.0) {
+        return Err(invalid!(
+            "sigma must be finite and >= 0, got {}",
+            params.sigma
+        ));
+    }
+    if let Some(i) = angles.iter().position(|a| !a.is_finite()) {
+        return Err(invalid!("angles[{i}] is not finite"));
+    }
+    limits.check()?;
+    let valid: Vec<usize> = (0..ranges.len())
+        .filter(|&i| ranges[i].is_finite() && ranges[i] > 0.0)
+        .collect();
+    let continuous = |i: usize, j: usize| {
+        let (ri, rj) = (ranges[i], ranges[j]);
+        let (ai, aj) = (angles[i], angles[j]);
+        // Angular gap on the circle, so that wrap-around pairs are measured correctly.
+        let mut dphi = (aj - ai).abs() % (2.0 * std::f64::consts::PI);
+        if dphi > std::f64::consts::PI {
+            dphi = 2.0 * std::f64::consts::PI - dphi;
+        }
+        if dphi >= params.lambda {
+            return false;
+        }
+        let dmax = ri.min(rj) * dphi.sin() / (params.lambda - dphi).sin() + 3.0 * params.sigma;
+        let (dx, dy) = (rj * aj.cos() - ri * ai.cos(), rj * aj.sin() - ri * ai.sin());
+        (dx * dx + dy * dy).sqrt() <= dmax
+    };
+    let mut roots = vec![u32::MAX; ranges.len()];
+    let mut root = u32::MAX;
+    for (w, &i) in valid.iter().enumerate() {
+        if w == 0 || !continuous(valid[w - 1], i) {
+            root = i as u32;
+        }
+        roots[i] = root;
+    }
+    if params.wrap && valid.len() > 1 {
+        let (first, last) = (valid[0], valid[valid.len() - 1]);
+        let last_root = roots[last];
+        if last_root != roots[first] && continuous(last, first) {
+            // The last segment is the start of the first one.
+            for &i in valid.iter().rev() {
+                if roots[i] != last_root {
+                    break;
+                }
+                roots[i] = roots[first];
+            }
+        }
+    }
+    Ok(relabel(&roots, limits))
+}
+
+/// How many ends (0, 1 or 2) of each cluster `0..=max(labels)` of an ordered scan are free.
+///
+/// A cluster's ends are its first and last beams around the circle, the largest cyclic gap
+/// between its beams being its outside. An end is free when the beam beyond it has no
+/// return (non-finite range) or returns more than `margin` (m) farther: the outline really
+/// ends there, rather than being hidden by something closer or continuing into another
+/// surface. `labels[i] < 0` marks beams in no cluster.
+pub fn free_ends(ranges: &[f64], labels: &[i64], margin: f64) -> Result<Vec<i64>> {
+    if ranges.len() != labels.len() {
+        return Err(invalid!(
+            "ranges and labels must have the same length, got {} and {}",
+            ranges.len(),
+            labels.len()
+        ));
+    }
+    if !(margin.is_finite() && margin > 0.0) {
+        return Err(invalid!("margin must be finite and > 0, got {margin}"));
+    }
+    let b = ranges.len();
+    let n_c = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0) as usize);
+    if n_c > b {
+        return Err(invalid!("labels must be < the number of beams"));
+    }
+    // Beams of each cluster in increasing order, by a counting sort.
+    let mut start = vec![0usize; n_c + 1];
+    for &l in labels.iter().filter(|&&l| l >= 0) {
+        start[l as usize + 1] += 1;
+    }
+    for c in 0..n_c {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut beams = vec![0usize; start[n_c]];
+    for (i, &l) in labels.iter().enumerate().filter(|(_, &l)| l >= 0) {
+        beams[fill[l as usize]] = i;
+        fill[l as usize] += 1;
+    }
+    let free = |end: usize, beyond: usize| {
+        let r = ranges[beyond];
+        !r.is_finite() || r > ranges[end] + margin
+    };
+    Ok((0..n_c)
+        .map(|c| {
+            let bs = &beams[start[c]..start[c + 1]];
+            let Some(&last) = bs.last() else {
+                return 0;
+            };
+            // Largest cyclic gap: after `hi` comes `lo`, the cluster's outside between them.
+            let (mut hi, mut lo, mut gap) = (last, bs[0], bs[0] + b - last);
+            for w in bs.windows(2) {
+                if w[1] - w[0] > gap {
+                    (hi, lo, gap) = (w[0], w[1], w[1] - w[0]);
+                }
+            }
+            i64::from(free(lo, (lo + b - 1) % b)) + i64::from(free(hi, (hi + 1) % b))
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute_single_linkage(points: &[[f64; 2]], tol: f64) -> Vec<i64> {
+        let n = points.len();
+        let mut uf = UnionFind::new(n);
+        for a in 0..n {
+            for b in a + 1..n {
+                let (dx, dy) = (points[a][0] - points[b][0], points[a][1] - points[b][1]);
+                if dx * dx + dy * dy <= tol * tol {
+                    uf.union(a as u32, b as u32);
+                }
+            }
+        }
+        let roots: Vec<u32> = (0..n as u32).map(|i| uf.find(i)).collect();
+        relabel(&roots, SizeLimits::default())
+    }
+
+    fn lcg(n: usize, seed: u64, scale: f64) -> Vec<[f64; 2]> {
+        let mut s = seed;
+        let mut next = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..n)
+            .map(|_| [next() * scale - scale / 2.0, next() * scale - scale / 2.0])
+            .collect()
+    }
+
+    #[test]
+    fn euclidean_matches_brute_force() {
+        for seed in 0..20 {
+            let pts = lcg(300, seed, 10.0);
+            for tol in [0.1, 0.37, 1.0] {
+                let got = euclidean_clusters(&pts, tol, SizeLimits::default()).unwrap();
+                assert_eq!(
+                    got,
+                    brute_single_linkage(&pts, tol),
+                    "seed {seed} tol {tol}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn pairs_exactly_at_the_tolerance_are_linked() {
+        // 3-4-5 triangle scaled to the exact binary fractions 0.375, 0.5, 0.625.
+        let pts = [[0.0, 0.0], [0.375, 0.5], [5.0, 5.0], [5.625, 5.0]];
+        let got = euclidean_clusters(&pts, 0.625, SizeLimits::default()).unwrap();
+        assert_eq!(got, vec![0, 0, 1, 1]);
+        let got = euclidean_clusters(&pts, 0.624, SizeLimits::default()).unwrap();
+        assert_eq!(got, vec![0, 1, 2, 3]);
+    }
+
+    #[test]
+    fn labels_follow_first_points_and_sizes_filter() {
+        let pts = [
+            [10.0, 0.0],
+            [0.0, 0.0],
+            [10.1, 0.0],
+            [f64::NAN, 0.0],
+            [0.05, 0.0],
+            [10.2, 0.0],
+        ];
+        let got = euclidean_clusters(&pts, 0.11, SizeLimits::default()).unwrap();
+        assert_eq!(got, vec![0, 1, 0, -1, 1, 0]);
+        let limits = SizeLimits {
+            min_size: 3,
+            max_size: 10,
+        };
+        let got = euclidean_clusters(&pts, 0.11, limits).unwrap();
+        assert_eq!(got, vec![0, -1, 0, -1, -1, 0]);
+    }
+
+    #[test]
+    fn knn_with_large_k_equals_euclidean() {
+        let pts = lcg(200, 5, 5.0);
+        let e = euclidean_clusters(&pts, 0.4, SizeLimits::default()).unwrap();
+        let k = knn_clusters(&pts, 500, 0.4, SizeLimits::default()).unwrap();
+        assert_eq!(e, k);
+        // With k = 1 a point links only to its nearest neighbour: never more merging.
+        let k1 = knn_clusters(&pts, 1, 0.4, SizeLimits::default()).unwrap();
+        let clusters = |l: &[i64]| l.iter().max().map_or(0, |m| m + 1);
+        assert!(clusters(&k1) >= clusters(&e));
+    }
+
+    #[test]
+    fn jump_segments_split_at_a_depth_jump_and_wrap() {
+        let n = 360;
+        let angles: Vec<f64> = (0..n)
+            .map(|i| -std::f64::consts::PI + i as f64 * 2.0 * std::f64::consts::PI / n as f64)
+            .collect();
+        let mut ranges = vec![3.0; n];
+        for r in &mut ranges[100..120] {
+            *r = 1.5;
+        }
+        ranges[200] = f64::INFINITY;
+        let params = JumpParams {
+            lambda: 10f64.to_radians(),
+            sigma: 0.01,
+            wrap: true,
+        };
+        let got = jump_segments(&ranges, &angles, params, SizeLimits::default()).unwrap();
+        assert_eq!(got[0], 0);
+        assert_eq!(got[100], 1);
+        assert_eq!(got[120], 0);
+        assert_eq!(got[200], -1);
+        assert_eq!(got[n - 1], 0);
+        let no_wrap = JumpParams {
+            wrap: false,
+            ..params
+        };
+        let got = jump_segments(&ranges, &angles, no_wrap, SizeLimits::default()).unwrap();
+        assert_eq!((got[0], got[100], got[120], got[n - 1]), (0, 1, 2, 2));
+    }
+
+    #[test]
+    fn free_ends_of_occluded_and_free_clusters() {
+        let r = [5.0, 5.0, 5.0, 2.0, 2.0, 2.0, 5.0, 5.0, 1.0, 1.0, 5.0, 5.0];
+        let l = [0, 0, 0, 1, 1, 1, 0, 0, 2, 2, 0, 0];
+        assert_eq!(free_ends(&r, &l, 0.1).unwrap(), vec![0, 2, 2]);
+        // A cluster across the wrap-around, and one beam with no return beside it.
+        let r = [2.0, 2.0, 5.0, 5.0, f64::INFINITY, 5.0, 2.0, 2.0];
+        let l = [0, 0, 1, 1, -1, 1, 0, 0];
+        assert_eq!(free_ends(&r, &l, 0.1).unwrap(), vec![2, 0]);
+        assert!(free_ends(&r, &l[..3], 0.1).is_err());
+        assert!(free_ends(&r, &l, 0.0).is_err());
+    }
+
+    #[test]
+    fn rejects_bad_input() {
+        let l = SizeLimits::default();
+        assert!(euclidean_clusters(&[[0.0, 0.0]], 0.0, l).is_err());
+        assert!(euclidean_clusters(&[[0.0, 0.0]], f64::NAN, l).is_err());
+        assert!(knn_clusters(&[[0.0, 0.0]], 0, 1.0, l).is_err());
+        let bad = SizeLimits {
+            min_size: 0,
+            max_size: 1,
+        };
+        assert!(euclidean_clusters(&[[0.0, 0.0]], 1.0, bad).is_err());
+        assert!(euclidean_clusters(&[], 1.0, l).unwrap().is_empty());
+        assert_eq!(
+            euclidean_clusters(&[[1.0, 1.0]; 4], 1.0, l).unwrap(),
+            vec![0; 4]
+        );
+    }
+}
