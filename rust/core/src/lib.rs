@@ -5,6 +5,9 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod grid;
+pub mod icp;
 pub mod knn;
+pub mod matcher;
 
 pub use error::{Error, Result};

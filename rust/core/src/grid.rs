@@ -1,0 +1,273 @@
+//! Log-odds occupancy grid that grows with the map.
+//!
+//! Each beam lowers the log-odds of the cells it crosses (an exact grid traversal,
+//! Amanatides & Woo 1987) and raises the cell of its end point when the beam hit something;
+//! values are clamped so that the map can change its mind. Cell `(i, j)` covers
+//! `[i, i + 1) / resolution` in x and `[j, j + 1) / resolution` in y (world frame, m); the grid
+//! keeps its lower-left cell index so that growing never shifts a cell.
+
+use crate::{invalid, Result};
+
+/// Log-odds increments and clamps of the occupancy update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Params {
+    /// Added to a cell holding a beam end point (log-odds of p(hit | occupied) = 0.7: 0.847).
+    pub hit: f32,
+    /// Added to a cell a beam passes through (p = 0.4: -0.405).
+    pub miss: f32,
+    /// Lower clamp.
+    pub min: f32,
+    /// Upper clamp.
+    pub max: f32,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            hit: 0.847,
+            miss: -0.405,
+            min: -4.0,
+            max: 4.0,
+        }
+    }
+}
+
+/// Growing margin in cells, so that a moving robot does not reallocate every scan.
+const MARGIN: i64 = 64;
+
+/// A 2-D log-odds occupancy grid in the world frame.
+#[derive(Debug, Clone)]
+pub struct OccupancyGrid {
+    resolution: f64,
+    params: Params,
+    /// Cell index of the first stored cell.
+    lower: [i64; 2],
+    width: usize,
+    height: usize,
+    /// Row-major, `height` rows of `width` cells; row 0 is the lowest y.
+    logodds: Vec<f32>,
+}
+
+impl OccupancyGrid {
+    /// An empty grid with `resolution` cells per metre.
+    pub fn new(resolution: f64, params: Params) -> Result<Self> {
+        if !(resolution > 0.0 && resolution.is_finite()) {
+            return Err(invalid!("resolution must be > 0 cells/m, got {resolution}"));
+        }
+        if !(params.hit > 0.0 && params.miss < 0.0 && params.min < 0.0 && params.max > 0.0) {
+            return Err(invalid!("log-odds must satisfy hit > 0 > miss and min < 0 < max, got {params:?}"));
+        }
+        Ok(OccupancyGrid {
+            resolution,
+            params,
+            lower: [0, 0],
+            width: 0,
+            height: 0,
+            logodds: Vec::new(),
+        })
+    }
+
+    /// Cells per metre.
+    pub fn resolution(&self) -> f64 {
+        self.resolution
+    }
+
+    /// `(width, height)` in cells.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
+    /// World coordinates (m) of the lower-left corner of the stored grid.
+    pub fn origin(&self) -> [f64; 2] {
+        [self.lower[0] as f64 / self.resolution, self.lower[1] as f64 / self.resolution]
+    }
+
+    /// Row-major log-odds, `height` rows of `width`, row 0 at the lowest y.
+    pub fn logodds(&self) -> &[f32] {
+        &self.logodds
+    }
+
+    /// Resets every cell to unknown (log-odds 0), keeping the extent.
+    pub fn clear(&mut self) {
+        self.logodds.iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    fn cell(&self, p: [f64; 2]) -> [i64; 2] {
+        [(p[0] * self.resolution).floor() as i64, (p[1] * self.resolution).floor() as i64]
+    }
+
+    /// Grows the grid so that cells `lo..=hi` are stored.
+    fn reserve(&mut self, lo: [i64; 2], hi: [i64; 2]) {
+        let (w, h) = (self.width as i64, self.height as i64);
+        let inside = self.width > 0
+            && lo[0] >= self.lower[0]
+            && lo[1] >= self.lower[1]
+            && hi[0] < self.lower[0] + w
+            && hi[1] < self.lower[1] + h;
+        if inside {
+            return;
+        }
+        // Grow only the sides that overflow, each by a margin beyond the new extent.
+        let (mut nlo, mut nhi) = if self.width == 0 {
+            (lo, hi)
+        } else {
+            (self.lower, [self.lower[0] + w - 1, self.lower[1] + h - 1])
+        };
+        for k in 0..2 {
+            if self.width == 0 || lo[k] < nlo[k] {
+                nlo[k] = lo[k] - MARGIN;
+            }
+            if self.width == 0 || hi[k] > nhi[k] {
+                nhi[k] = hi[k] + MARGIN;
+            }
+        }
+        let (nw, nh) = ((nhi[0] - nlo[0] + 1) as usize, (nhi[1] - nlo[1] + 1) as usize);
+        let mut data = vec![0.0f32; nw * nh];
+        let (dx, dy) = ((self.lower[0] - nlo[0]) as usize, (self.lower[1] - nlo[1]) as usize);
+        for row in 0..self.height {
+            let src = &self.logodds[row * self.width..(row + 1) * self.width];
+            let start = (row + dy) * nw + dx;
+            data[start..start + self.width].copy_from_slice(src);
+        }
+        self.lower = nlo;
+        self.width = nw;
+        self.height = nh;
+        self.logodds = data;
+    }
+
+    fn add(&mut self, c: [i64; 2], delta: f32) {
+        let i = (c[0] - self.lower[0]) as usize;
+        let j = (c[1] - self.lower[1]) as usize;
+        let v = &mut self.logodds[j * self.width + i];
+        *v = (*v + delta).clamp(self.params.min, self.params.max);
+    }
+
+    /// Integrates one scan: beams from `origin` (the sensor position, world frame, m) to each
+    /// of `ends` (world frame, m). `hits[i]` says whether beam `i` ended on an obstacle; a
+    /// beam without a return (ended at the maximum range) only clears cells.
+    pub fn insert_scan(&mut self, origin: [f64; 2], ends: &[[f64; 2]], hits: &[bool]) -> Result<()> {
+        if ends.len() != hits.len() {
+            return Err(invalid!("ends and hits must have the same length, got {} and {}", ends.len(), hits.len()));
+        }
+        if !(origin[0].is_finite() && origin[1].is_finite()) {
+            return Err(invalid!("origin must be finite, got {origin:?}"));
+        }
+        if let Some(i) = ends.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+            return Err(invalid!("ends[{i}] is not finite"));
+        }
+        let o = self.cell(origin);
+        let (mut lo, mut hi) = (o, o);
+        for &e in ends {
+            let c = self.cell(e);
+            lo = [lo[0].min(c[0]), lo[1].min(c[1])];
+            hi = [hi[0].max(c[0]), hi[1].max(c[1])];
+        }
+        // Cells are addressed with i64 and stored with usize: refuse absurd extents.
+        let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        if span > 100_000 {
+            return Err(invalid!("the scan spans {span} cells; the grid is limited to 100000 per axis"));
+        }
+        self.reserve(lo, hi);
+        let start = [origin[0] * self.resolution, origin[1] * self.resolution];
+        for (&e, &hit) in ends.iter().zip(hits) {
+            let end = [e[0] * self.resolution, e[1] * self.resolution];
+            let target = self.cell(e);
+            traverse(start, end, |c| {
+                if c != target {
+                    self.add(c, self.params.miss);
+                }
+            });
+            self.add(target, if hit { self.params.hit } else { self.params.miss });
+        }
+        Ok(())
+    }
+
+    /// Occupancy probabilities `1 - 1 / (1 + exp(l))`, row-major like [`Self::logodds`].
+    pub fn probabilities(&self) -> Vec<f64> {
+        self.logodds
+            .iter()
+            .map(|&l| 1.0 - 1.0 / (1.0 + (l as f64).exp()))
+            .collect()
+    }
+}
+
+/// Visits every cell the segment `a -> b` (in cell units) passes through, from `a`'s cell to
+/// `b`'s cell inclusive.
+pub fn traverse(a: [f64; 2], b: [f64; 2], mut visit: impl FnMut([i64; 2])) {
+    let mut c = [a[0].floor() as i64, a[1].floor() as i64];
+    let end = [b[0].floor() as i64, b[1].floor() as i64];
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let mut step = [0i64; 2];
+    let mut t_max = [f64::INFINITY; 2];
+    let mut t_delta = [f64::INFINITY; 2];
+    for k in 0..2 {
+        if d[k] > 0.0 {
+            step[k] = 1;
+            t_max[k] = (c[k] as f64 + 1.0 - a[k]) / d[k];
+            t_delta[k] = 1.0 / d[k];
+        } else if d[k] < 0.0 {
+            step[k] = -1;
+            t_max[k] = (a[k] - c[k] as f64) / -d[k];
+            t_delta[k] = -1.0 / d[k];
+        }
+    }
+    // The number of cells is known in advance: a safe bound even with rounding at corners.
+    let n = (end[0] - c[0]).abs() + (end[1] - c[1]).abs();
+    visit(c);
+    for _ in 0..n {
+        let k = usize::from(t_max[1] < t_max[0]);
+        c[k] += step[k];
+        t_max[k] += t_delta[k];
+        visit(c);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn traversal_is_connected_and_ends_at_target() {
+        let cases = [([0.5, 0.5], [7.3, 2.9]), ([3.2, -1.7], [-4.6, 5.5]), ([1.0, 1.0], [1.0, 9.0])];
+        for (a, b) in cases {
+            let mut cells = Vec::new();
+            traverse(a, b, |c| cells.push(c));
+            assert_eq!(cells[0], [a[0].floor() as i64, a[1].floor() as i64]);
+            assert_eq!(*cells.last().unwrap(), [b[0].floor() as i64, b[1].floor() as i64]);
+            for w in cells.windows(2) {
+                assert_eq!((w[0][0] - w[1][0]).abs() + (w[0][1] - w[1][1]).abs(), 1);
+            }
+        }
+    }
+
+    #[test]
+    fn beam_clears_path_and_marks_hit_and_grows() {
+        let mut g = OccupancyGrid::new(10.0, Params::default()).unwrap();
+        g.insert_scan([0.05, 0.05], &[[2.05, 0.05]], &[true]).unwrap();
+        let (w0, _) = g.shape();
+        g.insert_scan([0.05, 0.05], &[[-30.05, 0.05]], &[false]).unwrap();
+        assert!(g.shape().0 > w0);
+        let (w, _) = g.shape();
+        let o = g.origin();
+        let at = |x: f64, y: f64| {
+            let i = ((x - o[0]) * 10.0).floor() as usize;
+            let j = ((y - o[1]) * 10.0).floor() as usize;
+            g.probabilities()[j * w + i]
+        };
+        assert!(at(2.05, 0.05) > 0.69);
+        assert!(at(1.05, 0.05) < 0.41);
+        assert!(at(-20.05, 0.05) < 0.41);
+        assert!(at(-30.05, 0.05) < 0.41);
+        assert_eq!(at(1.05, 1.05), 0.5);
+    }
+
+    #[test]
+    fn clamps() {
+        let mut g = OccupancyGrid::new(5.0, Params::default()).unwrap();
+        for _ in 0..100 {
+            g.insert_scan([0.1, 0.1], &[[1.1, 0.1]], &[true]).unwrap();
+        }
+        let m = g.logodds().iter().cloned().fold(f32::MIN, f32::max);
+        assert_eq!(m, Params::default().max);
+    }
+}
