@@ -10,6 +10,7 @@ from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
 from .perception.neighbors import knn
 from .scan import Scan
+from .slam import Alignment, CorrelativeMatcher, OccupancyGrid, Slam, icp, match_scan
 from . import eval, io  # noqa: E402  (subpackages: lidar2d.io.read_carmen, lidar2d.eval...)
 
 __all__ = [
@@ -17,6 +18,12 @@ __all__ = [
     "DegenerateError",
     "InvalidInputError",
     "Lidar2dError",
+    "Alignment",
+    "CorrelativeMatcher",
+    "OccupancyGrid",
     "Scan",
+    "Slam",
+    "icp",
     "knn",
+    "match_scan",
 ]

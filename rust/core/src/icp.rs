@@ -152,7 +152,7 @@ impl Target {
 }
 
 /// Normal of the line through the `k` neighbours of `p`, or zero when they are not collinear
-/// enough (the smaller scatter eigenvalue above a tenth of the larger one) or too few.
+/// enough (the smaller scatter eigenvalue above a quarter of the larger one) or too few.
 fn normal_at(tree: &KdTree, points: &[[f64; 2]], p: [f64; 2], k: usize) -> [f64; 2] {
     let nb = tree.nearest(p, k);
     if nb.len() < 3 {
@@ -177,7 +177,7 @@ fn normal_at(tree: &KdTree, points: &[[f64; 2]], p: [f64; 2], k: usize) -> [f64;
     let tr = sxx + syy;
     let disc = ((sxx - syy).powi(2) + 4.0 * sxy * sxy).sqrt();
     let (l_big, l_small) = (0.5 * (tr + disc), 0.5 * (tr - disc));
-    if l_big <= 0.0 || l_small > 0.1 * l_big {
+    if l_big <= 0.0 || l_small > 0.25 * l_big {
         return [0.0, 0.0];
     }
     // The normal is the eigenvector of the smaller eigenvalue.
@@ -237,7 +237,7 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
         rows: 0,
         inliers: 0,
     };
-    let mut add_row = |sys: &mut System, j: Vector3<f64>, r: f64| {
+    let add_row = |sys: &mut System, j: Vector3<f64>, r: f64| {
         let w = weight(cfg.kernel, cfg.kernel_width, r);
         sys.h += j * j.transpose() * w;
         sys.g += j * (w * r);

@@ -2,7 +2,10 @@
 //! `lidar2d-core`; the public, documented API is the Python package `lidar2d`.
 
 mod convert;
+mod grid;
+mod icp;
 mod knn;
+mod matcher;
 
 use pyo3::prelude::*;
 
@@ -12,6 +15,12 @@ mod _core {
 
     #[pymodule_export]
     use super::knn::knn;
+    #[pymodule_export]
+    use super::icp::IcpTarget;
+    #[pymodule_export]
+    use super::grid::OccupancyGridCore;
+    #[pymodule_export]
+    use super::matcher::SubmapCore;
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

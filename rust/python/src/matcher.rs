@@ -1,0 +1,46 @@
+//! Bindings of `lidar2d_core::matcher`.
+
+use crate::convert::{array2, points, IntoPyResult};
+use lidar2d_core::matcher::{self, Window};
+use numpy::{PyArray2, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+/// A submap lookup table with its max-pooled pyramid.
+#[pyclass(frozen, module = "lidar2d._core")]
+pub struct SubmapCore {
+    inner: matcher::Submap,
+}
+
+#[pymethods]
+impl SubmapCore {
+    #[new]
+    fn new(py: Python<'_>, points_: PyReadonlyArray2<'_, f64>, resolution: f64, sigma: f64, depth: usize) -> PyResult<Self> {
+        let pts = points(py, "points", &points_)?;
+        let inner = py.detach(|| matcher::Submap::new(&pts, resolution, sigma, depth)).py(py)?;
+        Ok(SubmapCore { inner })
+    }
+
+    /// `(table (height, width) float32, origin (x, y))`.
+    fn table<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray2<f32>>, (f64, f64))> {
+        let (t, w, h, o) = self.inner.table();
+        Ok((array2(py, t.to_vec(), h, w)?, (o[0], o[1])))
+    }
+
+    /// Best pose of `points` (robot frame) around `initial`: `((x, y, theta), score)` or None.
+    fn match_scan(
+        &self,
+        py: Python<'_>,
+        points_: PyReadonlyArray2<'_, f64>,
+        initial: (f64, f64, f64),
+        linear: f64,
+        angular: f64,
+        angular_step: f64,
+        min_score: f64,
+    ) -> PyResult<Option<((f64, f64, f64), f64)>> {
+        let pts = points(py, "points", &points_)?;
+        let w = Window { linear, angular, angular_step, min_score };
+        let init = [initial.0, initial.1, initial.2];
+        let m = py.detach(|| matcher::match_scan(&self.inner, &pts, init, &w)).py(py)?;
+        Ok(m.map(|m| ((m.pose[0], m.pose[1], m.pose[2]), m.score)))
+    }
+}
