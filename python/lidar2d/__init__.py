@@ -11,6 +11,7 @@ from .errors import DegenerateError, InvalidInputError, Lidar2dError
 from .perception.neighbors import knn
 from .scan import Scan
 from .slam import Alignment, CorrelativeMatcher, OccupancyGrid, Slam, icp, match_scan
+from .slam.pose_graph import PoseGraph
 from . import eval, io  # noqa: E402  (subpackages: lidar2d.io.read_carmen, lidar2d.eval...)
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "Alignment",
     "CorrelativeMatcher",
     "OccupancyGrid",
+    "PoseGraph",
     "Scan",
     "Slam",
     "icp",

@@ -22,10 +22,7 @@ from .grid import OccupancyGrid
 from .icp import Alignment, IcpTarget
 from .matcher import CorrelativeMatcher, match_scan
 
-try:
-    from .pose_graph import PoseGraph
-except ImportError:  # pragma: no cover - until the data branch's pose graph lands
-    from ._standin_graph import PoseGraph
+from .pose_graph import PoseGraph
 
 
 class SlamWarning(UserWarning):
@@ -82,6 +79,7 @@ class Slam:
             exceeds ``rollback_chi2`` and optimise again (``LoopClosureAutoRollback``).
         local_map_keyframes: the recent keyframes whose points form the local map each scan
             is matched against (scan-to-map ICP drifts less than scan-to-scan).
+        local_map_voxel: the local map keeps one point (the mean) per square of this size (m).
         icp_max_correspondence_distance: ICP outlier gate (m).
         loop_closure_angular_window: half-width (rad) of the matcher's rotation window.
         loop_closure_min_separation: keyframes closer than this many keyframes to the
@@ -106,6 +104,7 @@ class Slam:
         *,
         loop_closure_auto_rollback: bool = True,
         local_map_keyframes: int = 10,
+        local_map_voxel: float = 0.05,
         icp_max_correspondence_distance: float = 0.5,
         loop_closure_angular_window: float = math.radians(30.0),
         loop_closure_min_separation: int = 30,
@@ -125,6 +124,7 @@ class Slam:
         self.optimization_interval = integer(optimization_interval, "optimization_interval", minimum=1)
         self.loop_closure_auto_rollback = bool(loop_closure_auto_rollback)
         self.local_map_keyframes = integer(local_map_keyframes, "local_map_keyframes", minimum=1)
+        self.local_map_voxel = finite(local_map_voxel, "local_map_voxel", positive=True)
         self.icp_max_correspondence_distance = finite(
             icp_max_correspondence_distance, "icp_max_correspondence_distance", positive=True
         )
@@ -228,7 +228,8 @@ class Slam:
             predicted,
             max_correspondence_distance=self.icp_max_correspondence_distance,
             kernel_width=0.05,
-            max_iterations=30,
+            max_iterations=20,
+            tolerance=1e-5,
         )
         if a.inliers < max(20, points.shape[0] // 4) or not np.all(np.isfinite(a.pose)):
             return predicted, f"{a.inliers} of {points.shape[0]} points matched"
@@ -279,7 +280,7 @@ class Slam:
     def _rebuild_local_map(self) -> None:
         first = max(0, len(self._kf_poses) - self.local_map_keyframes)
         clouds = [transform_points(self._kf_poses[k], self._kf_points[k]) for k in range(first, len(self._kf_poses))]
-        pts = np.concatenate(clouds) if clouds else np.zeros((0, 2))
+        pts = _voxel_mean(np.concatenate(clouds), self.local_map_voxel) if clouds else np.zeros((0, 2))
         self._local = IcpTarget(pts) if pts.shape[0] else None
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
@@ -387,8 +388,15 @@ class Slam:
         return self._grid
 
 
-def _edge_error(errors: np.ndarray, edge: int) -> float:
-    return float(errors[edge]) if edge < errors.shape[0] else 0.0
+def _voxel_mean(points: FloatArray, size: float) -> FloatArray:
+    """One point per ``size`` m square cell, the mean of those in it: overlapping keyframes
+    would otherwise stack points so densely that neighbourhoods lose their line shape."""
+    cells = np.floor(points / size).astype(np.int64)
+    key = (cells[:, 0] << 32) + cells[:, 1]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    return np.column_stack(
+        [np.bincount(inverse, points[:, 0]) / counts, np.bincount(inverse, points[:, 1]) / counts]
+    )
 
 
 # Information of the edges: sigma 2 cm and 0.3 deg between keyframes, 3 cm and 0.5 deg for

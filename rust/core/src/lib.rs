@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod graph;
 pub mod grid;
 pub mod icp;
 pub mod knn;
