@@ -82,8 +82,10 @@ class Slam:
         local_map_voxel: the local map keeps one point (the mean) per square of this size (m).
         icp_max_correspondence_distance: ICP outlier gate (m).
         loop_closure_angular_window: half-width (rad) of the matcher's rotation window.
-        loop_closure_min_separation: keyframes closer than this many keyframes to the
-            current one are never loop closure candidates.
+        loop_closure_min_travel: a keyframe is a loop closure candidate only once the robot
+            has travelled this far (m, along its path) since it.
+        max_correction: ``(m, rad)``: a scan match farther than this from the motion
+            prediction is distrusted (a false match in a corridor or in clutter).
         rollback_chi2: the residual chi-square of a loop edge counted as blown up.
 
     The estimate never becomes NaN: when matching fails (too few valid returns, too few
@@ -103,11 +105,12 @@ class Slam:
         optimization_interval: int = 1,
         *,
         loop_closure_auto_rollback: bool = True,
-        local_map_keyframes: int = 10,
+        local_map_keyframes: int = 5,
         local_map_voxel: float = 0.05,
         icp_max_correspondence_distance: float = 0.5,
         loop_closure_angular_window: float = math.radians(30.0),
-        loop_closure_min_separation: int = 30,
+        loop_closure_min_travel: float = 30.0,
+        max_correction: tuple[float, float] = (0.3, math.radians(15.0)),
         rollback_chi2: float = 50.0,
     ) -> None:
         self.max_lidar_range = finite(max_lidar_range, "max_lidar_range", positive=True)
@@ -129,7 +132,11 @@ class Slam:
             icp_max_correspondence_distance, "icp_max_correspondence_distance", positive=True
         )
         self.loop_closure_angular_window = finite(loop_closure_angular_window, "loop_closure_angular_window", nonnegative=True)
-        self.loop_closure_min_separation = integer(loop_closure_min_separation, "loop_closure_min_separation", minimum=1)
+        self.loop_closure_min_travel = finite(loop_closure_min_travel, "loop_closure_min_travel", nonnegative=True)
+        self.max_correction = (
+            finite(max_correction[0], "max_correction[0]", positive=True),
+            finite(max_correction[1], "max_correction[1]", positive=True),
+        )
         self.rollback_chi2 = finite(rollback_chi2, "rollback_chi2", positive=True)
 
         self._graph = PoseGraph()
@@ -227,14 +234,15 @@ class Slam:
             points,
             predicted,
             max_correspondence_distance=self.icp_max_correspondence_distance,
-            kernel_width=0.05,
+            kernel_width=0.2,
             max_iterations=20,
             tolerance=1e-5,
         )
         if a.inliers < max(20, points.shape[0] // 4) or not np.all(np.isfinite(a.pose)):
             return predicted, f"{a.inliers} of {points.shape[0]} points matched"
-        if np.linalg.norm(a.pose[:2] - predicted[:2]) > 2 * self.icp_max_correspondence_distance:
-            return predicted, "ICP jumped away from the prediction"
+        jump = _between(predicted, a.pose)
+        if math.hypot(jump[0], jump[1]) > self.max_correction[0] or abs(jump[2]) > self.max_correction[1]:
+            return predicted, f"ICP moved {math.hypot(jump[0], jump[1]):.2f} m / {math.degrees(abs(jump[2])):.1f} deg from the prediction"
         # A direction with a large variance is not constrained (a corridor, one wall): keep
         # the prediction there and the match across it.
         cov = a.covariance[:2, :2]
@@ -285,17 +293,24 @@ class Slam:
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
         k = len(self._kf_poses) - 1
-        if self.loop_closure_max_attempts == 0 or points.shape[0] < 20:
+        if self.loop_closure_max_attempts == 0 or points.shape[0] < 20 or k < 1:
             return
-        old = k - self.loop_closure_min_separation
-        if old < 0:
-            return
-        centers = np.array(self._kf_poses[: old + 1])
+        # Candidates: keyframes near the current estimate that the robot left long ago (by
+        # path length), so that a match is a revisit and not the ordinary overlap of
+        # consecutive keyframes.
+        centers = np.array(self._kf_poses)
+        path = self._path_length()
+        old = path[k] - path < self.loop_closure_min_travel
         dist = np.hypot(centers[:, 0] - pose[0], centers[:, 1] - pose[1])
+        dist[old] = np.inf
         order = np.argsort(dist)
         order = order[dist[order] <= self.loop_closure_search_radius][: self.loop_closure_max_attempts]
         for ref in order:
             self._try_closure(int(ref), k, points, pose)
+
+    def _path_length(self) -> FloatArray:
+        steps = np.diff(np.array(self._kf_poses)[:, :2], axis=0)
+        return np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
 
     def _submap_points(self, ref: int) -> FloatArray:
         lo, hi = max(0, ref - 5), min(len(self._kf_poses), ref + 6)
@@ -317,6 +332,9 @@ class Slam:
         # Verify the candidate with a fine ICP against the submap's points.
         a = IcpTarget(sub_pts).align(points, found.pose, max_correspondence_distance=0.3, kernel_width=0.05)
         if not a.converged or a.inliers < 0.5 * points.shape[0] or a.rmse > 0.1:
+            return
+        # A corridor matches anywhere along itself: refuse closures the geometry cannot pin.
+        if np.linalg.eigvalsh(a.covariance[:2, :2])[-1] > 1e-3:
             return
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return

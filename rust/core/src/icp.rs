@@ -4,7 +4,7 @@
 //! drops pairs farther apart than the gate, weights the rest with a robust kernel and takes
 //! one damped Gauss-Newton step on `(x, y, theta)`. Point-to-line uses the target's normals,
 //! estimated once per target from its `k` nearest neighbours (principal axis of their
-//! scatter); a point whose neighbourhood is not line-like falls back to point-to-point.
+//! scatter); a point whose nearest target point has no line-like neighbourhood is left out.
 //!
 //! The covariance is the inverse Gauss-Newton Hessian scaled by the residual variance. The
 //! Hessian's eigenvalues are floored before inversion, so a direction the geometry does not
@@ -259,10 +259,14 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
         let t = target.points[idx];
         let (ex, ey) = (q[0] - t[0], q[1] - t[1]);
         let n = target.normals[idx];
-        if cfg.method == Method::PointToLine && (n[0] != 0.0 || n[1] != 0.0) {
-            let r = n[0] * ex + n[1] * ey;
-            let j = Vector3::new(n[0], n[1], n[0] * -ry + n[1] * rx);
-            add_row(&mut sys, j, r);
+        if cfg.method == Method::PointToLine {
+            // Without a normal a point-to-point row would tie the point to one discrete
+            // sample and bias the line fit; such points are left out.
+            if n[0] != 0.0 || n[1] != 0.0 {
+                let r = n[0] * ex + n[1] * ey;
+                let j = Vector3::new(n[0], n[1], n[0] * -ry + n[1] * rx);
+                add_row(&mut sys, j, r);
+            }
         } else {
             add_row(&mut sys, Vector3::new(1.0, 0.0, -ry), ex);
             add_row(&mut sys, Vector3::new(0.0, 1.0, rx), ey);
