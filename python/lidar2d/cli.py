@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from . import __version__
 from .errors import Lidar2dError
 
-_COMMAND_MODULES: tuple[str, ...] = ("lidar2d.eval.commands",)
+_COMMAND_MODULES: tuple[str, ...] = ("lidar2d.eval.commands", "lidar2d.slam.commands")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -59,16 +59,22 @@ class OccupancyGrid:
             raise InvalidInputError(f"hits must have {e.shape[0]} entries, got {h.shape[0]}")
         self._inner.insert_scan((float(o[0]), float(o[1])), e, h)
 
-    def insert_scan(self, scan: Scan, pose: Any) -> None:
-        """Integrate ``scan`` taken at robot ``pose`` (world frame). Returns beyond
-        ``max_range`` and beams without a return clear cells up to ``max_range``."""
+    def insert_scan(self, scan: Scan, pose: Any, *, clear_no_return: bool = False) -> None:
+        """Integrate ``scan`` taken at robot ``pose`` (world frame).
+
+        Returns beyond ``max_range`` clear cells up to ``max_range``. Beams without a return
+        (``+inf``) are skipped unless ``clear_no_return``: many sensors (e.g. Hokuyo URG) also
+        report errors that way, and clearing along them erases walls.
+        """
         p = as_pose(pose, "pose")
         sensor = compose(p, scan.mount)
         r = np.asarray(scan.ranges)
-        ok = (r >= scan.min_range) & np.isfinite(r) & (r <= min(self.max_range, scan.max_range))
-        length = np.where(ok, r, self.max_range)
-        local = np.column_stack([length * np.cos(scan.angles), length * np.sin(scan.angles)])
-        self.insert_rays(sensor[:2], transform_points(sensor, local), ok)
+        a = np.asarray(scan.angles)
+        hit = (r >= scan.min_range) & np.isfinite(r) & (r <= min(self.max_range, scan.max_range))
+        use = hit | (np.isfinite(r) & (r > self.max_range)) | (clear_no_return & np.isinf(r))
+        length = np.where(hit, r, self.max_range)[use]
+        local = np.column_stack([length * np.cos(a[use]), length * np.sin(a[use])])
+        self.insert_rays(sensor[:2], transform_points(sensor, local), hit[use])
 
     def clear(self) -> None:
         """Reset every cell to unknown, keeping the extent."""

@@ -84,6 +84,7 @@ class Slam:
         loop_closure_angular_window: half-width (rad) of the matcher's rotation window.
         loop_closure_min_travel: a keyframe is a loop closure candidate only once the robot
             has travelled this far (m, along its path) since it.
+        loop_closure_interval: loop closures are searched at every this many keyframes.
         max_correction: ``(m, rad)``: a scan match farther than this from the motion
             prediction is distrusted (a false match in a corridor or in clutter).
         rollback_chi2: the residual chi-square of a loop edge counted as blown up.
@@ -109,8 +110,9 @@ class Slam:
         local_map_voxel: float = 0.05,
         icp_max_correspondence_distance: float = 0.5,
         loop_closure_angular_window: float = math.radians(30.0),
-        loop_closure_min_travel: float = 30.0,
+        loop_closure_min_travel: float = 16.0,
         max_correction: tuple[float, float] = (0.3, math.radians(15.0)),
+        loop_closure_interval: int = 3,
         rollback_chi2: float = 50.0,
     ) -> None:
         self.max_lidar_range = finite(max_lidar_range, "max_lidar_range", positive=True)
@@ -133,6 +135,7 @@ class Slam:
         )
         self.loop_closure_angular_window = finite(loop_closure_angular_window, "loop_closure_angular_window", nonnegative=True)
         self.loop_closure_min_travel = finite(loop_closure_min_travel, "loop_closure_min_travel", nonnegative=True)
+        self.loop_closure_interval = integer(loop_closure_interval, "loop_closure_interval", minimum=1)
         self.max_correction = (
             finite(max_correction[0], "max_correction[0]", positive=True),
             finite(max_correction[1], "max_correction[1]", positive=True),
@@ -293,7 +296,7 @@ class Slam:
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
         k = len(self._kf_poses) - 1
-        if self.loop_closure_max_attempts == 0 or points.shape[0] < 20 or k < 1:
+        if self.loop_closure_max_attempts == 0 or points.shape[0] < 20 or k % self.loop_closure_interval:
             return
         # Candidates: keyframes near the current estimate that the robot left long ago (by
         # path length), so that a match is a revisit and not the ordinary overlap of
@@ -319,9 +322,11 @@ class Slam:
     def _try_closure(self, ref: int, k: int, points: FloatArray, pose: FloatArray) -> None:
         sub_pts = self._submap_points(ref)
         submap = CorrelativeMatcher(sub_pts, resolution=10.0)
+        # The correlative search needs the shape, not every beam: at most 150 points.
+        sparse = points[:: max(1, points.shape[0] // 150)]
         found = match_scan(
             submap,
-            points,
+            sparse,
             pose,
             linear_window=self.loop_closure_search_radius,
             angular_window=self.loop_closure_angular_window,
