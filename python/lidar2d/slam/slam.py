@@ -187,8 +187,9 @@ class Slam:
         pose, reason = self._register(points, predicted)
         # 5. Fall back on the prediction when registration failed, and say so.
         self._record_status(reason)
-        # 6. Keyframe decision: enough motion since the last keyframe?
-        keyframe = self._moved_enough(pose)
+        # 6. Keyframe decision: enough motion since the last keyframe, and enough points
+        #    to be worth mapping?
+        keyframe = self._moved_enough(pose) and points.shape[0] >= _MIN_POINTS
         self._advance(pose, odom)
         if not keyframe:
             self._scan_ref.append(len(self._kf_poses) - 1)
@@ -229,9 +230,9 @@ class Slam:
 
     def _register(self, points: FloatArray, predicted: FloatArray) -> tuple[FloatArray, str | None]:
         """Pose from ICP, or the prediction with the reason ICP was not trusted."""
-        if points.shape[0] < 20:
+        if points.shape[0] < _MIN_POINTS:
             return predicted, f"only {points.shape[0]} valid returns"
-        if self._local is None or len(self._local) < 20:
+        if self._local is None or len(self._local) < _MIN_POINTS:
             return predicted, "empty local map"
         a: Alignment = self._local.align(
             points,
@@ -241,16 +242,15 @@ class Slam:
             max_iterations=20,
             tolerance=1e-5,
         )
-        if a.inliers < max(20, points.shape[0] // 4) or not np.all(np.isfinite(a.pose)):
+        if a.inliers < max(_MIN_POINTS, points.shape[0] // 4) or not np.all(np.isfinite(a.pose)):
             return predicted, f"{a.inliers} of {points.shape[0]} points matched"
         jump = _between(predicted, a.pose)
         if math.hypot(jump[0], jump[1]) > self.max_correction[0] or abs(jump[2]) > self.max_correction[1]:
             return predicted, f"ICP moved {math.hypot(jump[0], jump[1]):.2f} m / {math.degrees(abs(jump[2])):.1f} deg from the prediction"
         # A direction with a large variance is not constrained (a corridor, one wall): keep
         # the prediction there and the match across it.
-        cov = a.covariance[:2, :2]
-        evals, evecs = np.linalg.eigh(cov)
-        if evals[-1] > 1e-2:
+        evals, evecs = np.linalg.eigh(a.covariance[:2, :2])
+        if _degenerate(evals):
             weak = evecs[:, -1]
             corrected = a.pose.copy()
             corrected[:2] -= weak * float(weak @ (a.pose[:2] - predicted[:2]))
@@ -296,7 +296,7 @@ class Slam:
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
         k = len(self._kf_poses) - 1
-        if self.loop_closure_max_attempts == 0 or points.shape[0] < 20 or k % self.loop_closure_interval:
+        if self.loop_closure_max_attempts == 0 or k % self.loop_closure_interval:
             return
         # Candidates: keyframes near the current estimate that the robot left long ago (by
         # path length), so that a match is a revisit and not the ordinary overlap of
@@ -339,7 +339,7 @@ class Slam:
         if not a.converged or a.inliers < 0.5 * points.shape[0] or a.rmse > 0.1:
             return
         # A corridor matches anywhere along itself: refuse closures the geometry cannot pin.
-        if np.linalg.eigvalsh(a.covariance[:2, :2])[-1] > 1e-3:
+        if _degenerate(np.linalg.eigvalsh(a.covariance[:2, :2])):
             return
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return
@@ -411,6 +411,12 @@ class Slam:
         return self._grid
 
 
+def _degenerate(evals: np.ndarray) -> bool:
+    """A translational covariance (ascending eigenvalues) far longer than wide: the scan
+    pins one direction only (a corridor, one wall)."""
+    return bool(evals[-1] > 100.0 * max(evals[0], 1e-12))
+
+
 def _voxel_mean(points: FloatArray, size: float) -> FloatArray:
     """One point per ``size`` m square cell, the mean of those in it: overlapping keyframes
     would otherwise stack points so densely that neighbourhoods lose their line shape."""
@@ -421,6 +427,9 @@ def _voxel_mean(points: FloatArray, size: float) -> FloatArray:
         [np.bincount(inverse, points[:, 0]) / counts, np.bincount(inverse, points[:, 1]) / counts]
     )
 
+
+_MIN_POINTS = 20
+"""Fewer valid returns than this cannot be matched reliably."""
 
 # Information of the edges: sigma 2 cm and 0.3 deg between keyframes, 3 cm and 0.5 deg for
 # closures (ICP's own covariance is optimistic: it ignores correlated range errors).

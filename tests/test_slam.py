@@ -1,0 +1,160 @@
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import lidar2d
+from lidar2d import Scan, Slam
+from lidar2d.scan import compose
+from lidar2d.slam import SlamWarning
+
+ANGLES = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+
+
+def _segments() -> np.ndarray:
+    """A 12 x 8 m room with an inner block and a few pillars: (S, 4) x0 y0 x1 y1."""
+    rect = lambda x0, y0, x1, y1: [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+    segs = rect(-6, -4, 6, 4) + rect(-2, -1, 2, 1) + rect(3.5, 2.0, 4.0, 2.5) + rect(-4.5, -3, -4.0, -2.5)
+    segs += [(-6, 0.5, -4.5, 0.5), (4.0, -4, 4.0, -2.5)]
+    return np.array(segs, dtype=float)
+
+
+def _cast(pose: np.ndarray, segs: np.ndarray, max_range: float = 18.0) -> np.ndarray:
+    """Exact ray-segment intersection ranges (closed form), +inf where nothing is hit."""
+    th = pose[2] + ANGLES
+    d = np.c_[np.cos(th), np.sin(th)]
+    a, b = segs[:, :2], segs[:, 2:]
+    e = b - a
+    w = a - pose[:2]
+    den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[None, :, 0] * e[None, :, 1] - w[None, :, 1] * e[None, :, 0]) / den
+        u = (w[None, :, 0] * d[:, None, 1] - w[None, :, 1] * d[:, None, 0]) / den
+    t = np.where((np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1), t, np.inf)
+    r = t.min(axis=1)
+    return np.where(r <= max_range, r, np.inf)
+
+
+def _path(n: int = 200) -> np.ndarray:
+    """A loop around the inner block, 0.1 m per step."""
+    s = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    x, y = 4.0 * np.cos(s), 2.6 * np.sin(s)
+    th = np.arctan2(2.6 * np.cos(s), -4.0 * np.sin(s))
+    return np.c_[x, y, th]
+
+
+def _run(truth: np.ndarray, odometry: np.ndarray | None, rng: np.random.Generator, **kw) -> Slam:
+    segs = _segments()
+    slam = Slam(**kw)
+    for i, p in enumerate(truth):
+        r = _cast(p, segs) + rng.normal(0, 0.005, ANGLES.shape)
+        slam.add_scan(Scan(r, ANGLES, time=0.1 * i), None if odometry is None else odometry[i])
+    return slam
+
+
+def _in_first_frame(truth: np.ndarray) -> np.ndarray:
+    c, s = math.cos(truth[0, 2]), math.sin(truth[0, 2])
+    d = truth[:, :2] - truth[0, :2]
+    return np.c_[c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], np.angle(np.exp(1j * (truth[:, 2] - truth[0, 2])))]
+
+
+def _noisy_odometry(truth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    odo = [truth[0]]
+    for a, b in zip(truth[:-1], truth[1:]):
+        c, s = math.cos(a[2]), math.sin(a[2])
+        d = b[:2] - a[:2]
+        inc = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], np.angle(np.exp(1j * (b[2] - a[2])))])
+        inc *= [1.05, 1.0, 1.08]  # biased wheels: the odometry drifts
+        odo.append(compose(odo[-1], inc + rng.normal(0, [0.005, 0.005, 0.005])))
+    return np.array(odo)
+
+
+def test_scan_matching_alone_tracks_the_truth(rng: np.random.Generator) -> None:
+    truth = _path()
+    slam = _run(truth, None, rng)
+    traj = slam.trajectory()
+    assert traj.shape == truth.shape
+    err = traj - _in_first_frame(truth)
+    assert np.max(np.hypot(err[:, 0], err[:, 1])) < 0.05
+    assert np.max(np.abs(np.angle(np.exp(1j * err[:, 2])))) < math.radians(1.0)
+    assert slam.fallbacks == 0
+    assert len(slam.poses()) < len(truth)
+
+
+def test_odometry_initial_guess_beats_drifting_odometry(rng: np.random.Generator) -> None:
+    truth = _path()
+    odo = _noisy_odometry(truth, rng)
+    slam = _run(truth, odo, rng)
+    ref = _in_first_frame(truth)
+    slam_err = np.hypot(*(slam.trajectory()[:, :2] - ref[:, :2]).T)
+    odo_err = np.hypot(*(_in_first_frame(odo)[:, :2] - ref[:, :2]).T)
+    assert slam_err.max() < 0.05 < odo_err.max()
+
+
+def test_results_and_graph_are_consistent(rng: np.random.Generator, tmp_path) -> None:
+    truth = _path(120)
+    slam = _run(truth, None, rng, movement_threshold=(0.3, 0.3))
+    graph = slam.pose_graph()
+    np.testing.assert_allclose(graph.poses(), slam.poses(), atol=1e-9)
+    kf = slam.keyframe_scans()
+    assert len(kf) == len(slam.poses())
+    grid = slam.occupancy_grid()
+    assert grid.resolution == 20.0
+    assert (grid.probabilities > 0.65).sum() > 100
+    graph.write_g2o(tmp_path / "g.g2o")
+    assert lidar2d.PoseGraph.read_g2o(tmp_path / "g.g2o").poses().shape == slam.poses().shape
+
+
+def test_invalid_scans_fall_back_with_a_warning(rng: np.random.Generator) -> None:
+    truth = _path(40)
+    odo = truth.copy()
+    slam = Slam()
+    segs = _segments()
+    for i, p in enumerate(truth):
+        r = _cast(p, segs)
+        if 10 <= i < 15:
+            r = np.full_like(r, np.inf)  # a blinded sensor
+        if i == 20:
+            r = np.where(np.arange(r.size) % 2 == 0, np.inf, r)
+        if 10 <= i < 15:
+            with pytest.warns(SlamWarning, match="valid returns"):
+                slam.add_scan(Scan(r, ANGLES), odo[i])
+            assert slam.status.startswith("fallback")
+        else:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")
+                slam.add_scan(Scan(r, ANGLES), odo[i])
+    traj = slam.trajectory()
+    assert np.all(np.isfinite(traj))
+    err = traj - _in_first_frame(truth)
+    err[:, 2] = np.angle(np.exp(1j * err[:, 2]))
+    np.testing.assert_allclose(err, 0.0, atol=0.02)
+    assert slam.fallbacks == 5
+
+
+def test_corridor_keeps_prediction_along_it() -> None:
+    # Two parallel walls, no ends in range: scan matching cannot see motion along x.
+    segs = np.array([(-100.0, 1.0, 100.0, 1.0), (-100.0, -1.0, 100.0, -1.0)])
+    slam = Slam(max_lidar_range=10.0)
+    truth = np.c_[np.arange(30) * 0.1, np.zeros(30), np.zeros(30)]
+    odo = truth * [0.9, 1.0, 1.0]  # the odometry under-reports the motion
+    with pytest.warns(SlamWarning, match="degenerate"):
+        for i, p in enumerate(truth):
+            slam.add_scan(Scan(_cast(p, segs, 10.0), ANGLES), odo[i])
+    traj = slam.trajectory()
+    assert np.all(np.isfinite(traj))
+    # Across the corridor and in heading the walls fix the pose; along it odometry rules.
+    np.testing.assert_allclose(traj[:, 1:], 0.0, atol=1e-3)
+    np.testing.assert_allclose(traj[:, 0], odo[:, 0], atol=0.05)
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(lidar2d.InvalidInputError, match="map_resolution"):
+        Slam(map_resolution=0)
+    with pytest.raises(lidar2d.InvalidInputError, match="scan"):
+        Slam().add_scan(np.zeros(10))
+    with pytest.raises(lidar2d.InvalidInputError, match="odometry"):
+        Slam().add_scan(Scan([1.0], [0.0]), odometry=(0, np.nan, 0))
