@@ -178,13 +178,13 @@ class Slam:
         odom = None if odometry is None else as_pose(odometry, "odometry")
         # 1. Preprocess: valid returns within the range limit, in the robot frame.
         points = self._robot_points(scan)
-        # 2. Predict the pose: odometry increment, else constant velocity.
-        predicted = self._predict(odom)
+        # 2. Predict the pose: odometry increment, constant velocity, standing still.
+        guesses = self._predict(odom)
         # 3. First scan: it anchors the world frame and the graph.
         if self._last_pose is None:
             return self._start(scan, points, odom)
         # 4. Register: ICP of the scan against the local map of recent keyframes.
-        pose, reason = self._register(points, predicted)
+        pose, reason = self._register(points, guesses)
         # 5. Fall back on the prediction when registration failed, and say so.
         self._record_status(reason)
         # 6. Keyframe decision: enough motion since the last keyframe, and enough points
@@ -212,14 +212,19 @@ class Slam:
         rr, aa = r[keep], scan.angles[keep]
         return transform_points(scan.mount, np.column_stack([rr * np.cos(aa), rr * np.sin(aa)]))
 
-    def _predict(self, odom: FloatArray | None) -> FloatArray:
+    def _predict(self, odom: FloatArray | None) -> list[FloatArray]:
+        """Motion predictions, the most trusted first: the odometry increment, constant
+        velocity, standing still. Real odometry stalls and then jumps (MIT CSAIL repeats a
+        reading and then catches up by up to 85 deg), so a later guess can rescue a match."""
         if self._last_pose is None:
-            return np.zeros(3)
+            return [np.zeros(3)]
+        guesses = []
         if odom is not None and self._last_odom is not None:
-            return compose(self._last_pose, _between(self._last_odom, odom))
-        if self._prev_pose is None:
-            return self._last_pose.copy()
-        return compose(self._last_pose, _between(self._prev_pose, self._last_pose))
+            guesses.append(compose(self._last_pose, _between(self._last_odom, odom)))
+        if self._prev_pose is not None:
+            guesses.append(compose(self._last_pose, _between(self._prev_pose, self._last_pose)))
+        guesses.append(self._last_pose.copy())
+        return guesses
 
     def _start(self, scan: Scan, points: FloatArray, odom: FloatArray | None) -> bool:
         pose = np.zeros(3)
@@ -228,34 +233,41 @@ class Slam:
         self._add_keyframe(scan, points, pose)
         return True
 
-    def _register(self, points: FloatArray, predicted: FloatArray) -> tuple[FloatArray, str | None]:
-        """Pose from ICP, or the prediction with the reason ICP was not trusted."""
+    def _register(self, points: FloatArray, guesses: list[FloatArray]) -> tuple[FloatArray, str | None]:
+        """Pose from ICP started at the first guess that gives a trusted match, or the first
+        guess with the reason no match was trusted."""
+        predicted = guesses[0]
         if points.shape[0] < _MIN_POINTS:
             return predicted, f"only {points.shape[0]} valid returns"
         if self._local is None or len(self._local) < _MIN_POINTS:
             return predicted, "empty local map"
-        a: Alignment = self._local.align(
-            points,
-            predicted,
-            max_correspondence_distance=self.icp_max_correspondence_distance,
-            kernel_width=0.2,
-            max_iterations=20,
-            tolerance=1e-5,
-        )
-        if a.inliers < max(_MIN_POINTS, points.shape[0] // 4) or not np.all(np.isfinite(a.pose)):
-            return predicted, f"{a.inliers} of {points.shape[0]} points matched"
-        jump = _between(predicted, a.pose)
-        if math.hypot(jump[0], jump[1]) > self.max_correction[0] or abs(jump[2]) > self.max_correction[1]:
-            return predicted, f"ICP moved {math.hypot(jump[0], jump[1]):.2f} m / {math.degrees(abs(jump[2])):.1f} deg from the prediction"
-        # A direction with a large variance is not constrained (a corridor, one wall): keep
-        # the prediction there and the match across it.
-        evals, evecs = np.linalg.eigh(a.covariance[:2, :2])
-        if _degenerate(evals):
-            weak = evecs[:, -1]
-            corrected = a.pose.copy()
-            corrected[:2] -= weak * float(weak @ (a.pose[:2] - predicted[:2]))
-            return corrected, "degenerate geometry (kept the prediction along the unconstrained direction)"
-        return a.pose, None
+        reason = ""
+        for guess in guesses:
+            a: Alignment = self._local.align(
+                points,
+                guess,
+                max_correspondence_distance=self.icp_max_correspondence_distance,
+                kernel_width=0.2,
+                max_iterations=20,
+                tolerance=1e-5,
+            )
+            if a.inliers < max(_MIN_POINTS, points.shape[0] // 2) or not np.all(np.isfinite(a.pose)):
+                reason = f"{a.inliers} of {points.shape[0]} points matched"
+                continue
+            jump = _between(guess, a.pose)
+            if math.hypot(jump[0], jump[1]) > self.max_correction[0] or abs(jump[2]) > self.max_correction[1]:
+                reason = f"ICP moved {math.hypot(jump[0], jump[1]):.2f} m / {math.degrees(abs(jump[2])):.1f} deg from the prediction"
+                continue
+            # A direction with a large variance is not constrained (a corridor, one wall): keep
+            # the prediction there and the match across it.
+            evals, evecs = np.linalg.eigh(a.covariance[:2, :2])
+            if _degenerate(evals):
+                weak = evecs[:, -1]
+                corrected = a.pose.copy()
+                corrected[:2] -= weak * float(weak @ (a.pose[:2] - guess[:2]))
+                return corrected, "degenerate geometry (kept the prediction along the unconstrained direction)"
+            return a.pose, None
+        return predicted, reason
 
     def _record_status(self, reason: str | None) -> None:
         if reason is None:
