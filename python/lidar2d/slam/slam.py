@@ -151,6 +151,7 @@ class Slam:
         self._closures: list[LoopClosure] = []
         self._closure_edges: list[int] = []
         self._pending_closures = 0
+        self._candidate: tuple[LoopClosure, FloatArray] | None = None
         self._local: IcpTarget | None = None
         self._grid: OccupancyGrid | None = None
         self._grid_dirty = False
@@ -242,6 +243,7 @@ class Slam:
         if self._local is None or len(self._local) < _MIN_POINTS:
             return predicted, "empty local map"
         reason = ""
+        best: tuple[int, float, FloatArray, str | None] | None = None
         for guess in guesses:
             a: Alignment = self._local.align(
                 points,
@@ -261,12 +263,19 @@ class Slam:
             # A direction with a large variance is not constrained (a corridor, one wall): keep
             # the prediction there and the match across it.
             evals, evecs = np.linalg.eigh(a.covariance[:2, :2])
+            pose, note = a.pose, None
             if _degenerate(evals):
                 weak = evecs[:, -1]
-                corrected = a.pose.copy()
-                corrected[:2] -= weak * float(weak @ (a.pose[:2] - guess[:2]))
-                return corrected, "degenerate geometry (kept the prediction along the unconstrained direction)"
-            return a.pose, None
+                pose = a.pose.copy()
+                pose[:2] -= weak * float(weak @ (a.pose[:2] - guess[:2]))
+                note = "degenerate geometry (kept the prediction along the unconstrained direction)"
+            # A clean match ends the search; a mediocre one competes with the other guesses.
+            if a.inliers >= 0.9 * points.shape[0]:
+                return pose, note
+            if best is None or (a.inliers, -a.rmse) > best[:2]:
+                best = (a.inliers, -a.rmse, pose, note)
+        if best is not None:
+            return best[2], best[3]
         return predicted, reason
 
     def _record_status(self, reason: str | None) -> None:
@@ -347,19 +356,32 @@ class Slam:
         if found is None:
             return
         # Verify the candidate with a fine ICP against the submap's points.
-        a = IcpTarget(sub_pts).align(points, found.pose, max_correspondence_distance=0.3, kernel_width=0.05)
-        if not a.converged or a.inliers < 0.5 * points.shape[0] or a.rmse > 0.1:
+        target = IcpTarget(_voxel_mean(sub_pts, self.local_map_voxel))
+        a = target.align(points, found.pose, max_correspondence_distance=0.3, kernel_width=0.1, tolerance=1e-5)
+        if a.inliers < 0.5 * points.shape[0] or a.rmse > 0.1:
             return
         # A corridor matches anywhere along itself: refuse closures the geometry cannot pin.
         if _degenerate(np.linalg.eigvalsh(a.covariance[:2, :2])):
             return
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return
-        meas = _between(self._kf_poses[ref], a.pose)
-        e = self._graph.add_edge(ref, k, tuple(float(v) for v in meas), _LOOP_INFORMATION, kind="loop")
-        self._closures.append(LoopClosure(ref, k, meas, found.score, a.rmse))
-        self._closure_edges.append(e)
-        self._pending_closures += 1
+        closure = LoopClosure(ref, k, _between(self._kf_poses[ref], a.pose), found.score, a.rmse)
+        # A single match can be a look-alike place; two successive matches that ask for the
+        # same correction of the trajectory (a world-frame transform) are accepted together.
+        correction = compose(a.pose, _inverse(pose))
+        previous, self._candidate = self._candidate, (closure, correction)
+        if previous is None or k - previous[0].current > 3 * self.loop_closure_interval:
+            return
+        diff = _between(previous[1], correction)
+        if math.hypot(diff[0], diff[1]) > 0.3 or abs(diff[2]) > math.radians(2.0):
+            return
+        for c in (previous[0], closure):
+            if c.current in {x.current for x in self._closures}:
+                continue
+            e = self._graph.add_edge(c.reference, c.current, tuple(float(v) for v in c.measurement), _LOOP_INFORMATION, kind="loop")
+            self._closures.append(c)
+            self._closure_edges.append(e)
+            self._pending_closures += 1
 
     def _optimize(self) -> None:
         self._graph.optimize(max_iterations=20, robust_kernel="cauchy", kernel_width=1.0)
