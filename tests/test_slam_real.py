@@ -1,0 +1,39 @@
+"""SLAM on the real logs (skipped without them): MIT CSAIL scored with the benchmark relations,
+and the BreezySLAM / DP-SLAM loops mapped."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lidar2d import Slam
+from lidar2d.eval import relations_error
+from lidar2d.eval.relations import read_relations
+from lidar2d.io import read_carmen, read_dpslam
+from lidar2d.slam.commands import run_log
+
+
+def test_csail_local_accuracy_beats_odometry(data_root) -> None:
+    d = data_root / "mit-csail"
+    log = read_carmen(d / "mit-csail.clf")
+    slam = Slam(loop_closure_max_attempts=0)
+    run_log(log, slam, progress=False)
+    traj = slam.trajectory()
+    assert traj.shape == (len(log), 3) and np.all(np.isfinite(traj))
+    rel = read_relations(d / "mit-csail.relations")
+    short = rel[np.abs(rel[:, 1] - rel[:, 0]) < 1.0]
+    ours = relations_error(log.times, traj, short)
+    odo = relations_error(log.times, log.odometry, short)
+    # Scan matching must beat the wheels, most of all in rotation.
+    assert ours.translation.mean < odo.translation.mean
+    assert ours.rotation.mean < 0.5 * odo.rotation.mean
+
+
+def test_loop5_maps_the_loop(data_root, tmp_path) -> None:
+    log = read_dpslam(data_root / "dpslam-loop5" / "loop5.log")
+    slam = Slam(max_lidar_range=min(18.0, log.max_range))
+    run_log(log, slam, progress=False)
+    grid = slam.occupancy_grid()
+    assert np.all(np.isfinite(slam.trajectory()))
+    assert (grid.probabilities > 0.65).sum() > 1000
+    grid.save_map_server(tmp_path / "loop5")
+    assert (tmp_path / "loop5.pgm").stat().st_size > 0
