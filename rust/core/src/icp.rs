@@ -106,10 +106,117 @@ pub struct Alignment {
 /// Neighbours used to estimate a normal.
 pub const NORMAL_NEIGHBORS: usize = 5;
 
+/// Nearest-neighbour lookup for correspondences: the points bucketed in a uniform grid
+/// (compressed rows), searched ring by ring outwards from the query's cell. Within the ICP
+/// gate this visits a handful of points with no allocation, several times faster than a
+/// general k-NN query.
+#[derive(Debug, Clone)]
+struct Buckets {
+    lower: [f64; 2],
+    cell: f64,
+    dims: [i64; 2],
+    /// `start[c]..start[c + 1]` indexes `order` for cell `c`.
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+/// Bucket size (m); grown for very large targets so the grid stays below ~4M cells.
+const BUCKET: f64 = 0.1;
+
+impl Buckets {
+    fn new(points: &[[f64; 2]]) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if points.is_empty() {
+            lo = [0.0; 2];
+            hi = [0.0; 2];
+        }
+        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let cell = BUCKET.max(extent / 2048.0);
+        let dims = [((hi[0] - lo[0]) / cell) as i64 + 1, ((hi[1] - lo[1]) / cell) as i64 + 1];
+        let n_cells = (dims[0] * dims[1]) as usize;
+        let key = |p: &[f64; 2]| {
+            let i = (((p[0] - lo[0]) / cell) as i64).clamp(0, dims[0] - 1);
+            let j = (((p[1] - lo[1]) / cell) as i64).clamp(0, dims[1] - 1);
+            (j * dims[0] + i) as usize
+        };
+        let mut start = vec![0u32; n_cells + 1];
+        for p in points {
+            start[key(p) + 1] += 1;
+        }
+        for c in 0..n_cells {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; points.len()];
+        for (idx, p) in points.iter().enumerate() {
+            let c = key(p);
+            order[fill[c] as usize] = idx as u32;
+            fill[c] += 1;
+        }
+        Buckets { lower: lo, cell, dims, start, order }
+    }
+
+    /// Nearest point within `gate` of `q` as (squared distance, index); ties go to the
+    /// smaller index.
+    fn nearest(&self, points: &[[f64; 2]], q: [f64; 2], gate: f64) -> Option<(f64, usize)> {
+        let fi = ((q[0] - self.lower[0]) / self.cell).floor();
+        let fj = ((q[1] - self.lower[1]) / self.cell).floor();
+        let rings = (gate / self.cell).ceil() as i64 + 1;
+        // A query farther than the gate outside the grid has no neighbour (and this keeps
+        // the cell arithmetic far from overflow).
+        let r = rings as f64;
+        if !(fi >= -r - 1.0 && fj >= -r - 1.0 && fi <= self.dims[0] as f64 + r && fj <= self.dims[1] as f64 + r) {
+            return None;
+        }
+        let (ci, cj) = (fi as i64, fj as i64);
+        let mut best: Option<(f64, usize)> = None;
+        let gate2 = gate * gate;
+        for r in 0..=rings {
+            for j in (cj - r)..=(cj + r) {
+                if j < 0 || j >= self.dims[1] {
+                    continue;
+                }
+                let edge_row = j == cj - r || j == cj + r;
+                let step = if edge_row { 1 } else { (2 * r).max(1) };
+                let mut i = ci - r;
+                while i <= ci + r {
+                    if i >= 0 && i < self.dims[0] {
+                        let c = (j * self.dims[0] + i) as usize;
+                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
+                            let p = points[idx as usize];
+                            let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+                            let better = match best {
+                                None => d2 <= gate2,
+                                Some((bd, bi)) => d2 < bd || (d2 == bd && (idx as usize) < bi),
+                            };
+                            if better {
+                                best = Some((d2, idx as usize));
+                            }
+                        }
+                    }
+                    i += step;
+                }
+            }
+            // Cells of ring r + 1 lie at least r cells away from the query.
+            let reach = r as f64 * self.cell;
+            if best.is_some_and(|(d2, _)| d2 <= reach * reach) {
+                break;
+            }
+        }
+        best
+    }
+}
+
 /// A target cloud prepared for repeated alignments: its 2-d tree and normals.
 #[derive(Debug, Clone)]
 pub struct Target {
-    tree: KdTree,
+    buckets: Buckets,
     points: Vec<[f64; 2]>,
     /// Unit normal per point; `[0, 0]` where the neighbourhood is not line-like.
     normals: Vec<[f64; 2]>,
@@ -124,7 +231,7 @@ impl Target {
         let tree = KdTree::new(points)?;
         let normals = points.iter().map(|&p| normal_at(&tree, points, p, k)).collect();
         Ok(Target {
-            tree,
+            buckets: Buckets::new(points),
             points: points.to_vec(),
             normals,
         })
@@ -228,7 +335,6 @@ struct System {
 
 fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config) -> System {
     let (c, s) = (pose[2].cos(), pose[2].sin());
-    let gate2 = cfg.max_correspondence_distance.powi(2);
     let mut sys = System {
         h: Matrix3::zeros(),
         g: Vector3::zeros(),
@@ -249,12 +355,9 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
         // Rotated source point and the transformed point.
         let (rx, ry) = (c * p[0] - s * p[1], s * p[0] + c * p[1]);
         let q = [rx + pose[0], ry + pose[1]];
-        let Some((d2, idx)) = target.tree.nearest_one(q) else {
+        let Some((_, idx)) = target.buckets.nearest(&target.points, q, cfg.max_correspondence_distance) else {
             continue;
         };
-        if d2 > gate2 {
-            continue;
-        }
         sys.inliers += 1;
         let t = target.points[idx];
         let (ex, ey) = (q[0] - t[0], q[1] - t[1]);
@@ -424,6 +527,22 @@ mod tests {
         assert!((a.pose[1] - 0.02).abs() < 1e-6);
         // Along the wall (x) the variance dwarfs the one across it (y).
         assert!(a.covariance[0] > 1e3 * a.covariance[4]);
+    }
+
+    #[test]
+    fn buckets_find_the_same_nearest_point_as_the_tree() {
+        let pts = room();
+        let tree = KdTree::new(&pts).unwrap();
+        let b = Buckets::new(&pts);
+        let mut s = 1u64;
+        for _ in 0..2000 {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let x = (s >> 11) as f64 / (1u64 << 53) as f64 * 12.0 - 6.0;
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let y = (s >> 11) as f64 / (1u64 << 53) as f64 * 10.0 - 5.0;
+            let want = tree.nearest_one([x, y]).filter(|c| c.0 <= 0.25);
+            assert_eq!(b.nearest(&pts, [x, y], 0.5), want, "{x} {y}");
+        }
     }
 
     #[test]
