@@ -19,7 +19,7 @@ fn room() -> Vec<[f64; 2]> {
 
 fn bench(c: &mut Criterion) {
     let map = room();
-    let truth = [1.5, -0.7, 0.2];
+    let truth: [f64; 3] = [1.5, -0.7, 0.2];
     let (cs, sn) = (truth[2].cos(), truth[2].sin());
     let scan: Vec<[f64; 2]> = map
         .iter()
