@@ -358,7 +358,7 @@ class Slam:
         # Verify the candidate with a fine ICP against the submap's points.
         target = IcpTarget(_voxel_mean(sub_pts, self.local_map_voxel))
         a = target.align(points, found.pose, max_correspondence_distance=0.3, kernel_width=0.1, tolerance=1e-5)
-        if a.inliers < 0.5 * points.shape[0] or a.rmse > 0.1:
+        if a.inliers < 0.5 * points.shape[0] or a.rmse > 0.05:
             return
         # A corridor matches anywhere along itself: refuse closures the geometry cannot pin.
         if _degenerate(np.linalg.eigvalsh(a.covariance[:2, :2])):
@@ -384,23 +384,34 @@ class Slam:
             self._pending_closures += 1
 
     def _optimize(self) -> None:
+        before = np.asarray(self._graph.poses())
         self._graph.optimize(max_iterations=20, robust_kernel="cauchy", kernel_width=1.0)
         recent = list(range(len(self._closures) - self._pending_closures, len(self._closures)))
         if self.loop_closure_auto_rollback:
-            # Roll back closures that the optimised graph cannot agree with, then re-solve.
+            # Roll back the new closures when the optimised graph cannot agree with them:
+            # their own residual stays large, or they bend the odometry chain beyond what
+            # scan matching allows (a false closure the robust kernel could not absorb).
             poses = np.asarray(self._graph.poses())
-            bad = [i for i in recent if self._closure_chi2(poses, self._closures[i]) > self.rollback_chi2]
+            ids, _, _, _, is_loop = self._graph.edges()
+            chi2 = np.asarray(self._graph.edge_errors())[ids]
+            bent = chi2[~is_loop].max(initial=0.0) > self.rollback_chi2
+            bad = [i for i in recent if bent or self._closure_chi2(poses, self._closures[i]) > self.rollback_chi2]
             for i in reversed(bad):
                 self._graph.remove_edge(self._closure_edges[i])
                 del self._closure_edges[i]
                 del self._closures[i]
-            if bad:
+            if bent:
+                for n, p in enumerate(before):
+                    self._graph.set_pose(n, p)
+            elif bad:
                 self._graph.optimize(max_iterations=20, robust_kernel="cauchy", kernel_width=1.0)
         self._pending_closures = 0
         self._kf_poses = [p.copy() for p in np.asarray(self._graph.poses())]
-        # The last pose follows its keyframe; the local map and the grid follow the graph.
+        # The last pose follows its keyframe, keeping its velocity; the local map and the grid
+        # follow the graph.
+        step = None if self._prev_pose is None else _between(self._prev_pose, self._last_pose)
         self._last_pose = compose(self._kf_poses[self._scan_ref[-1]], self._scan_rel[-1])
-        self._prev_pose = None
+        self._prev_pose = None if step is None else compose(self._last_pose, _inverse(step))
         self._rebuild_local_map()
         self._grid_dirty = True
 
