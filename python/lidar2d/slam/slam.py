@@ -244,6 +244,10 @@ class Slam:
             return predicted, "empty local map"
         reason = ""
         best: tuple[int, float, FloatArray, str | None] | None = None
+        # When the guesses disagree (odometry stalled or jumped), a clean-looking match from
+        # the first one may still be a wrong local minimum: let them all compete.
+        spread = _between(guesses[0], guesses[-2]) if len(guesses) > 2 else np.zeros(3)
+        compete = math.hypot(spread[0], spread[1]) > self.max_correction[0] or abs(spread[2]) > self.max_correction[1]
         for guess in guesses:
             a: Alignment = self._local.align(
                 points,
@@ -270,7 +274,7 @@ class Slam:
                 pose[:2] -= weak * float(weak @ (a.pose[:2] - guess[:2]))
                 note = "degenerate geometry (kept the prediction along the unconstrained direction)"
             # A clean match ends the search; a mediocre one competes with the other guesses.
-            if a.inliers >= 0.9 * points.shape[0]:
+            if a.inliers >= 0.9 * points.shape[0] and not compete:
                 return pose, note
             if best is None or (a.inliers, -a.rmse) > best[:2]:
                 best = (a.inliers, -a.rmse, pose, note)
