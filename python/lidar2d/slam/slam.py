@@ -276,7 +276,8 @@ class Slam:
             # A clean match ends the search; a mediocre one competes with the other guesses.
             if a.inliers >= 0.9 * points.shape[0] and not compete:
                 return pose, note
-            if best is None or (a.inliers, -a.rmse) > best[:2]:
+            # An earlier (more trusted) guess keeps the lead unless clearly out-matched.
+            if best is None or a.inliers > 1.05 * best[0]:
                 best = (a.inliers, -a.rmse, pose, note)
         if best is not None:
             return best[2], best[3]
@@ -341,14 +342,18 @@ class Slam:
         return np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
 
     def _submap_points(self, ref: int) -> FloatArray:
+        """World-frame points of the keyframes around ``ref``, within the closure reach."""
         lo, hi = max(0, ref - 5), min(len(self._kf_poses), ref + 6)
-        return np.concatenate([transform_points(self._kf_poses[j], self._kf_points[j]) for j in range(lo, hi)])
+        pts = np.concatenate([transform_points(self._kf_poses[j], self._kf_points[j]) for j in range(lo, hi)])
+        d = pts - self._kf_poses[ref][:2]
+        return pts[np.einsum("ij,ij->i", d, d) <= _CLOSURE_REACH**2]
 
     def _try_closure(self, ref: int, k: int, points: FloatArray, pose: FloatArray) -> None:
         sub_pts = self._submap_points(ref)
         submap = CorrelativeMatcher(sub_pts, resolution=10.0)
         # The correlative search needs the shape, not every beam: at most 150 points.
-        sparse = points[:: max(1, points.shape[0] // 150)]
+        near = points[np.einsum("ij,ij->i", points, points) <= _CLOSURE_REACH**2]
+        sparse = near[:: max(1, near.shape[0] // 150)]
         found = match_scan(
             submap,
             sparse,
@@ -479,6 +484,9 @@ def _voxel_mean(points: FloatArray, size: float) -> FloatArray:
 
 _MIN_POINTS = 20
 """Fewer valid returns than this cannot be matched reliably."""
+_CLOSURE_REACH = 10.0
+"""Loop closures match the points within this range (m) of the two keyframes: the far
+returns are few and sparse, and they would make the submap's lookup table four times larger."""
 
 # Information of the edges: sigma 2 cm and 0.3 deg between keyframes, 3 cm and 0.5 deg for
 # closures (ICP's own covariance is optimistic: it ignores correlated range errors).

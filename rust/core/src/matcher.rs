@@ -1,7 +1,8 @@
 //! Correlative scan-to-submap matching by branch and bound (Olson 2009; Hess et al. 2016).
 //!
 //! A submap is rasterised into a lookup table: each cell holds `exp(-d^2 / 2 sigma^2)` of the
-//! distance `d` from its centre to the nearest submap point, in [0, 1]. The score of a pose is
+//! distance `d` from its centre to the centre of the nearest cell holding a submap point, in
+//! [0, 1]. The score of a pose is
 //! the mean table value under the scan's points transformed by it, so 1 means every point
 //! sits on a submap point.
 //!
@@ -61,18 +62,29 @@ impl Submap {
         let lower = [lo[0] - pad, lo[1] - pad];
         let width = (hi[0] - lo[0] + 1 + 2 * pad) as usize;
         let height = (hi[1] - lo[1] + 1 + 2 * pad) as usize;
-        let mut base = vec![0.0f32; width * height];
-        let s2 = 2.0 * (sigma * resolution).powi(2);
+        // Each occupied cell spreads a precomputed kernel of cell-centre distances (points
+        // sharing a cell are one: no exp per point and cell).
+        let mut occupied = vec![false; width * height];
         for c in &cells {
-            let (ci, cj) = (c[0].floor() as i64, c[1].floor() as i64);
-            for j in cj - reach..=cj + reach {
-                for i in ci - reach..=ci + reach {
-                    let (dx, dy) = (i as f64 + 0.5 - c[0], j as f64 + 0.5 - c[1]);
-                    let v = (-(dx * dx + dy * dy) / s2).exp() as f32;
-                    let idx = (j - lower[1]) as usize * width + (i - lower[0]) as usize;
-                    if v > base[idx] {
-                        base[idx] = v;
-                    }
+            let (ci, cj) = (c[0].floor() as i64 - lower[0], c[1].floor() as i64 - lower[1]);
+            occupied[cj as usize * width + ci as usize] = true;
+        }
+        let s2 = 2.0 * (sigma * resolution).powi(2);
+        let side = (2 * reach + 1) as usize;
+        let kernel: Vec<f32> = (0..side * side)
+            .map(|k| {
+                let (dx, dy) = ((k % side) as f64 - reach as f64, (k / side) as f64 - reach as f64);
+                (-(dx * dx + dy * dy) / s2).exp() as f32
+            })
+            .collect();
+        let mut base = vec![0.0f32; width * height];
+        let r = reach as usize;
+        for idx in (0..occupied.len()).filter(|&i| occupied[i]) {
+            let (ci, cj) = (idx % width, idx / width);
+            for (k, &v) in kernel.iter().enumerate() {
+                let cell = &mut base[(cj + k / side - r) * width + ci + k % side - r];
+                if v > *cell {
+                    *cell = v;
                 }
             }
         }
