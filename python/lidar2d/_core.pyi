@@ -50,3 +50,54 @@ class PoseGraph:
         NDArray[np.bool_],
     ]:
         """Active edges: ``(ids, ends (M, 2), measurements (M, 3), information (M, 3, 3), loop)``."""
+
+class IcpTarget:
+    """A target cloud prepared for repeated ICP: its 2-d tree, normals and correspondence grid."""
+
+    def __init__(self, points_: NDArray[np.float64]) -> None: ...
+    def __len__(self) -> int: ...
+    def normals(self) -> NDArray[np.float64]:
+        """``(N, 2)`` unit normals, zero where the neighbourhood is not line-like."""
+    def align(
+        self,
+        source: NDArray[np.float64],
+        initial: tuple[float, float, float],
+        method: str,
+        kernel: str,
+        kernel_width: float,
+        max_correspondence_distance: float,
+        max_iterations: int,
+        tolerance: float,
+    ) -> tuple[tuple[float, float, float], NDArray[np.float64], float, int, int, bool]:
+        """``(pose, covariance (3, 3), rmse, inliers, iterations, converged)``."""
+
+class OccupancyGridCore:
+    """A growing log-odds occupancy grid (world frame)."""
+
+    def __init__(self, resolution: float, hit: float, miss: float, min: float, max: float) -> None: ...
+    def insert_scan(
+        self, origin: tuple[float, float], ends: NDArray[np.float64], hits: NDArray[np.bool_]
+    ) -> None: ...
+    def clear(self) -> None: ...
+    def logodds(self) -> NDArray[np.float32]:
+        """``(rows, cols)`` log-odds, row 0 at the lowest y."""
+    def origin(self) -> tuple[float, float]: ...
+    def resolution(self) -> float: ...
+
+class SubmapCore:
+    """A submap's lookup table with its max-pooled pyramid, for branch and bound."""
+
+    def __init__(
+        self, points_: NDArray[np.float64], resolution: float, sigma: float, depth: int
+    ) -> None: ...
+    def table(self) -> tuple[NDArray[np.float32], tuple[float, float]]: ...
+    def match_scan(
+        self,
+        points_: NDArray[np.float64],
+        initial: tuple[float, float, float],
+        linear: float,
+        angular: float,
+        angular_step: float,
+        min_score: float,
+    ) -> tuple[tuple[float, float, float], float] | None:
+        """``((x, y, theta), mean score in [0, 1])`` or None below ``min_score``."""

@@ -418,7 +418,8 @@ class Slam:
         self._kf_poses = [p.copy() for p in np.asarray(self._graph.poses())]
         # The last pose follows its keyframe, keeping its velocity; the local map and the grid
         # follow the graph.
-        step = None if self._prev_pose is None else _between(self._prev_pose, self._last_pose)
+        last = self._last_pose if self._last_pose is not None else np.zeros(3)
+        step = None if self._prev_pose is None else _between(self._prev_pose, last)
         self._last_pose = compose(self._kf_poses[self._scan_ref[-1]], self._scan_rel[-1])
         self._prev_pose = None if step is None else compose(self._last_pose, _inverse(step))
         self._rebuild_local_map()

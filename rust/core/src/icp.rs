@@ -70,7 +70,7 @@ impl Config {
         if !(self.kernel_width > 0.0 && self.kernel_width.is_finite()) {
             return Err(invalid!("kernel_width must be > 0, got {}", self.kernel_width));
         }
-        if !(self.max_correspondence_distance > 0.0) {
+        if self.max_correspondence_distance.is_nan() || self.max_correspondence_distance <= 0.0 {
             return Err(invalid!(
                 "max_correspondence_distance must be > 0, got {}",
                 self.max_correspondence_distance
@@ -79,7 +79,7 @@ impl Config {
         if self.max_iterations == 0 {
             return Err(invalid!("max_iterations must be >= 1"));
         }
-        if !(self.tolerance >= 0.0) {
+        if self.tolerance.is_nan() || self.tolerance < 0.0 {
             return Err(invalid!("tolerance must be >= 0, got {}", self.tolerance));
         }
         Ok(())
