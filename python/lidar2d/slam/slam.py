@@ -152,6 +152,7 @@ class Slam:
         self._closure_edges: list[int] = []
         self._pending_closures = 0
         self._candidate: tuple[LoopClosure, FloatArray] | None = None
+        self._submaps: dict[int, tuple[CorrelativeMatcher, FloatArray]] = {}
         self._local: IcpTarget | None = None
         self._grid: OccupancyGrid | None = None
         self._grid_dirty = False
@@ -348,9 +349,16 @@ class Slam:
         d = pts - self._kf_poses[ref][:2]
         return pts[np.einsum("ij,ij->i", d, d) <= _CLOSURE_REACH**2]
 
+    def _submap(self, ref: int) -> tuple[CorrelativeMatcher, FloatArray]:
+        """Keyframe ``ref``'s submap for the correlative search, and its points; cached until
+        the next optimisation moves the keyframes."""
+        if ref not in self._submaps:
+            pts = self._submap_points(ref)
+            self._submaps[ref] = (CorrelativeMatcher(pts, resolution=10.0), pts)
+        return self._submaps[ref]
+
     def _try_closure(self, ref: int, k: int, points: FloatArray, pose: FloatArray) -> None:
-        sub_pts = self._submap_points(ref)
-        submap = CorrelativeMatcher(sub_pts, resolution=10.0)
+        submap, sub_pts = self._submap(ref)
         # The correlative search needs the shape, not every beam: at most 150 points.
         near = points[np.einsum("ij,ij->i", points, points) <= _CLOSURE_REACH**2]
         sparse = near[:: max(1, near.shape[0] // 150)]
@@ -423,6 +431,7 @@ class Slam:
         self._last_pose = compose(self._kf_poses[self._scan_ref[-1]], self._scan_rel[-1])
         self._prev_pose = None if step is None else compose(self._last_pose, _inverse(step))
         self._rebuild_local_map()
+        self._submaps.clear()
         self._grid_dirty = True
 
     @staticmethod

@@ -5,6 +5,11 @@ use lidar2d_core::matcher::{self, Window};
 use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
+/// `(table (height, width), origin (x, y))`.
+type Table<'py> = (Bound<'py, PyArray2<f32>>, (f64, f64));
+/// `((x, y, theta), score)` of the best match, if any.
+type Found = Option<((f64, f64, f64), f64)>;
+
 /// A submap lookup table with its max-pooled pyramid.
 #[pyclass(frozen, module = "lidar2d._core")]
 pub struct SubmapCore {
@@ -21,12 +26,13 @@ impl SubmapCore {
     }
 
     /// `(table (height, width) float32, origin (x, y))`.
-    fn table<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyArray2<f32>>, (f64, f64))> {
+    fn table<'py>(&self, py: Python<'py>) -> PyResult<Table<'py>> {
         let (t, w, h, o) = self.inner.table();
         Ok((array2(py, t.to_vec(), h, w)?, (o[0], o[1])))
     }
 
     /// Best pose of `points` (robot frame) around `initial`: `((x, y, theta), score)` or None.
+    #[allow(clippy::too_many_arguments)]
     fn match_scan(
         &self,
         py: Python<'_>,
@@ -36,7 +42,7 @@ impl SubmapCore {
         angular: f64,
         angular_step: f64,
         min_score: f64,
-    ) -> PyResult<Option<((f64, f64, f64), f64)>> {
+    ) -> PyResult<Found> {
         let pts = points(py, "points", &points_)?;
         let w = Window { linear, angular, angular_step, min_score };
         let init = [initial.0, initial.1, initial.2];

@@ -1,0 +1,73 @@
+"""SLAM on the real logs: accuracy on MIT CSAIL (relations metric) and speed, same run.
+
+    LIDAR2D_DATA=../shared/data python benches/bench_slam.py
+
+Prints, for MIT CSAIL, the Kuemmerle et al. 2009 relations error of lidar2d (with and without
+loop closure) and of the raw odometry beside the published Graph Mapping and Cartographer
+figures, and for every log the wall and CPU time and the real-time factor.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lidar2d import Slam
+from lidar2d.eval import relations_error
+from lidar2d.io import read_breezyslam, read_carmen, read_dpslam
+from lidar2d.slam.commands import run_log
+
+PUBLISHED = {
+    "Graph Mapping (Kuemmerle 2009)": (0.004, 0.009, 0.05, 0.08),
+    "Cartographer (Hess 2016)": (0.0319, 0.0363, 0.369, 0.365),
+}
+
+
+def _data() -> Path:
+    env = os.environ.get("LIDAR2D_DATA")
+    return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def timed(log, **kw):
+    slam = Slam(max_lidar_range=min(18.0, log.max_range), **kw)
+    w0, c0 = time.perf_counter(), time.process_time()
+    run_log(log, slam, progress=False)
+    return slam, time.perf_counter() - w0, time.process_time() - c0
+
+
+def main() -> None:
+    root = _data()
+    csail = read_carmen(root / "mit-csail" / "mit-csail.clf")
+    rel = root / "mit-csail" / "mit-csail.relations"
+    rows = []
+    print(f"{'MIT CSAIL relations':34s} {'trans (m)':>18s} {'rot (deg)':>16s}")
+    for name, (tm, ts, rm, rs) in PUBLISHED.items():
+        print(f"{name:34s} {tm:8.4f} +- {ts:6.4f} {rm:7.3f} +- {rs:5.3f}")
+    odo = relations_error(csail.times, csail.odometry, rel)
+    print(f"{'raw odometry':34s} {odo.translation.mean:8.4f} +- {odo.translation.std:6.4f} "
+          f"{odo.rotation.mean:7.3f} +- {odo.rotation.std:5.3f}")
+    for label, kw in (("lidar2d Slam() (defaults)", {}), ("lidar2d, no loop closure", {"loop_closure_max_attempts": 0})):
+        slam, wall, cpu = timed(csail, **kw)
+        r = relations_error(csail.times, slam.trajectory(), rel)
+        print(f"{label:34s} {r.translation.mean:8.4f} +- {r.translation.std:6.4f} "
+              f"{r.rotation.mean:7.3f} +- {r.rotation.std:5.3f}   ({len(slam.loop_closures())} closures)")
+        rows.append((f"mit-csail, {label}", len(csail), csail.duration, wall, cpu))
+    for log in (
+        read_breezyslam(root / "breezyslam-mines" / "exp1.dat"),
+        read_dpslam(root / "dpslam-loop5" / "loop5.log"),
+    ):
+        slam, wall, cpu = timed(log)
+        rows.append((f"{log.name} ({len(slam.loop_closures())} closures)", len(log), log.duration, wall, cpu))
+    print()
+    print(f"{'log':44s} {'scans':>6s} {'data (s)':>9s} {'wall (s)':>9s} {'cpu (s)':>8s} {'x real time':>12s}")
+    for name, n, dur, wall, cpu in rows:
+        rate = f"{dur / wall:10.0f}x" if dur > 0 else "    (no clock)"
+        print(f"{name:44s} {n:6d} {dur:9.1f} {wall:9.2f} {cpu:8.2f} {rate}")
+    print(f"\nper scan: {1e3 * np.mean([r[3] / r[1] for r in rows]):.2f} ms wall (mean over logs)")
+
+
+if __name__ == "__main__":
+    main()
