@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import lidar2d
@@ -149,3 +151,38 @@ def test_cli_evaluate(rng, tmp_path, capsys):
     assert code == 0
     assert "translational (m)      0.500000" in out
     assert "ATE" in out and "RPE" in out
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    x=st.floats(-50, 50), y=st.floats(-50, 50), th=st.floats(-np.pi, np.pi),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_relations_error_ignores_the_world_frame(x, y, th, seed):
+    rng = np.random.default_rng(seed)
+    t, q = _trajectory(rng, n=40)
+    noisy = q + rng.normal(0, [0.05, 0.05, 0.01], q.shape)
+    rel = _relations(t, q, rng.integers(0, 40, (30, 2)))
+    a = relations_error(t, noisy, rel)
+    b = relations_error(t, compose(np.array([x, y, th]), noisy), rel)
+    np.testing.assert_allclose(b.translational_errors, a.translational_errors, atol=1e-9)
+    np.testing.assert_allclose(b.rotational_errors, a.rotational_errors, atol=1e-7)
+
+
+def test_keyframes_plus_odometry_score_like_the_full_trajectory(rng):
+    t, q = _trajectory(rng)
+    pairs = rng.integers(0, len(t), (200, 2))
+    rel = _relations(t, q, pairs)
+    # Odometry in its own frame, exact increments; the estimate keeps every 5th pose only.
+    odo = compose(np.array([3.0, 1.0, -0.5]), q)
+    full = relations_error(t, q, rel)
+    keys = relations_error(t[::5], q[::5], rel, odometry=(t, odo))
+    assert keys.translation.max < 1e-9 and full.translation.max < 1e-9
+    noisy = q + rng.normal(0, 0.02, q.shape)
+    a = relations_error(t, noisy, rel)
+    b = relations_error(t[::5], noisy[::5], rel, odometry=(t, odo))
+    c = relations_error(t[::5], noisy[::5], rel)
+    assert b.translation.mean < c.translation.mean  # the correction helps
+    assert a.n == b.n == 200
+    with pytest.raises(lidar2d.InvalidInputError, match="odometry"):
+        relations_error(t, q, rel, odometry=(t[:1], odo[:1]))
