@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InvalidInputError
-from ..io import LaserLog, read_breezyslam, read_carmen, read_dpslam, write_tum
+from ..io import LaserLog, read_breezyslam, read_carmen, read_dpslam, read_log, write_tum
 from .slam import Slam, SlamWarning
 
 _READERS = {"carmen": read_carmen, "breezyslam": read_breezyslam, "dpslam": read_dpslam}
@@ -26,24 +26,11 @@ def register(sub: Any) -> None:
     )
     p.add_argument("log", help="the log file (CARMEN .clf/.log[.gz], BreezySLAM .dat, DP-SLAM .log)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--format", choices=sorted(_READERS), help="log format (default: from the file)")
+    p.add_argument("--format", choices=sorted(_READERS), help="log format (default: recognised from the first line)")
     p.add_argument("--force", action="store_true", help="overwrite files in an existing --out")
     p.add_argument("--no-odometry", action="store_true", help="ignore the log's odometry")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
-
-
-def guess_format(path: Path) -> str:
-    """The reader for ``path``: ``.dat`` is BreezySLAM, a log starting with ``Odometry`` or
-    ``Laser`` lines is DP-SLAM, anything else CARMEN."""
-    if path.suffix == ".dat":
-        return "breezyslam"
-    if path.suffix == ".log":
-        with path.open("r", errors="replace") as fh:
-            head = fh.readline().split()
-        if head and head[0] in ("Odometry", "Laser"):
-            return "dpslam"
-    return "carmen"
 
 
 def run_log(log: LaserLog, slam: Slam, *, odometry: bool = True, progress: bool = True) -> int:
@@ -88,8 +75,7 @@ def _run(args: argparse.Namespace) -> int:
     names = ["map.png", "map.pgm", "map.yaml", "trajectory.tum", "graph.g2o", "slam.png"]
     if out.exists() and not args.force and any((out / n).exists() for n in names):
         raise InvalidInputError(f"{out} already holds SLAM output; pass --force to overwrite")
-    fmt = args.format or guess_format(path)
-    log = _READERS[fmt](path)
+    log = _READERS[args.format](path) if args.format else read_log(path)
     slam = Slam(max_lidar_range=min(18.0, log.max_range))
     t0 = time.perf_counter()
     fallbacks = run_log(log, slam, odometry=not args.no_odometry, progress=not args.no_progress)

@@ -112,7 +112,7 @@ class Slam:
         loop_closure_angular_window: float = math.radians(30.0),
         loop_closure_min_travel: float = 16.0,
         max_correction: tuple[float, float] = (0.3, math.radians(15.0)),
-        loop_closure_interval: int = 3,
+        loop_closure_interval: int = 5,
         rollback_chi2: float = 50.0,
     ) -> None:
         self.max_lidar_range = finite(max_lidar_range, "max_lidar_range", positive=True)
@@ -249,10 +249,22 @@ class Slam:
         # the first one may still be a wrong local minimum: let them all compete.
         spread = _between(guesses[0], guesses[-2]) if len(guesses) > 2 else np.zeros(3)
         compete = math.hypot(spread[0], spread[1]) > self.max_correction[0] or abs(spread[2]) > self.max_correction[1]
+        last = self._last_pose if self._last_pose is not None else guesses[-1]
         for guess in guesses:
+            start = guess
+            turn = abs(_between(last, guess)[2])
+            if compete or turn > math.radians(5.0):
+                # A fast turn moves far points beyond the gate: a coarse pass with a wide gate
+                # brings them in before the fine one.
+                coarse = self._local.align(
+                    points, guess, max_correspondence_distance=3 * self.icp_max_correspondence_distance,
+                    kernel_width=0.5, max_iterations=10, tolerance=1e-4,
+                )
+                if coarse.inliers >= points.shape[0] // 2 and np.all(np.isfinite(coarse.pose)):
+                    start = coarse.pose
             a: Alignment = self._local.align(
                 points,
-                guess,
+                start,
                 max_correspondence_distance=self.icp_max_correspondence_distance,
                 kernel_width=0.2,
                 max_iterations=20,
