@@ -317,7 +317,7 @@ class Slam:
         k = self._graph.add_node(tuple(float(v) for v in pose))
         if k > 0:
             meas = _between(self._kf_poses[-1], pose)
-            self._graph.add_edge(k - 1, k, tuple(float(v) for v in meas), _ODOMETRY_INFORMATION, kind="odometry")
+            self._graph.add_edge(k - 1, k, tuple(float(v) for v in meas), _odometry_information(meas), kind="odometry")
         self._kf_points.append(points)
         self._kf_scans.append(scan)
         self._kf_poses.append(pose.copy())
@@ -510,7 +510,12 @@ _CLOSURE_REACH = 10.0
 """Loop closures match the points within this range (m) of the two keyframes: the far
 returns are few and sparse, and they would make the submap's lookup table four times larger."""
 
-# Information of the edges: sigma 2 cm and 0.3 deg between keyframes, 3 cm and 0.5 deg for
-# closures (ICP's own covariance is optimistic: it ignores correlated range errors).
-_ODOMETRY_INFORMATION = np.diag([1 / 0.02**2, 1 / 0.02**2, 1 / math.radians(0.3) ** 2])
+# Information of loop closure edges: sigma 3 cm and 0.5 deg (ICP's own covariance is optimistic: it ignores correlated range errors).
+def _odometry_information(step: FloatArray) -> FloatArray:
+    """Information of a keyframe-to-keyframe edge: sigma 2 cm + 5 % of the distance and
+    0.3 deg + 5 % of the turn. Scan matching fails most on fast turns, so those edges give
+    way first when a loop closure pulls."""
+    dist, turn = math.hypot(step[0], step[1]), abs(step[2])
+    st, sr = 0.02 + 0.05 * dist, math.radians(0.3) + 0.05 * turn
+    return np.diag([1 / st**2, 1 / st**2, 1 / sr**2])
 _LOOP_INFORMATION = np.diag([1 / 0.03**2, 1 / 0.03**2, 1 / math.radians(0.5) ** 2])
