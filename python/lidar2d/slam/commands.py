@@ -8,6 +8,8 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..errors import InvalidInputError
 from ..io import LaserLog, read_breezyslam, read_carmen, read_dpslam, read_log, write_tum
 from .slam import Slam, SlamWarning
@@ -56,7 +58,15 @@ def save_figure(slam: Slam, path: Path, title: str) -> None:
     traj = slam.trajectory()
     kf = slam.poses()
     fig, ax = plt.subplots(figsize=(9, 9))
-    ax.imshow(grid.image(), cmap="gray", vmin=0, vmax=255, extent=grid.extent, interpolation="nearest")
+    # Walls are one cell thick: pool the image by its darkest pixel so that they survive
+    # the figure's resolution.
+    img = grid.image()
+    f = max(1, int(np.ceil(max(img.shape) / 1000)))
+    rows, cols = (img.shape[0] // f) * f, (img.shape[1] // f) * f
+    pooled = img[:rows, :cols].reshape(rows // f, f, cols // f, f).min(axis=(1, 3))
+    x0, _, _, y1 = grid.extent
+    extent = (x0, x0 + cols / grid.resolution, y1 - rows / grid.resolution, y1)
+    ax.imshow(pooled, cmap="gray", vmin=0, vmax=255, extent=extent, interpolation="nearest")
     ax.plot(traj[:, 0], traj[:, 1], "-", color="tab:blue", lw=0.8, label="trajectory")
     for k, c in enumerate(slam.loop_closures()):
         a, b = kf[c.reference], kf[c.current]
