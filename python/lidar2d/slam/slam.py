@@ -75,8 +75,10 @@ class Slam:
             this far or turned this much since the last one (``MovementThreshold``).
         optimization_interval: accepted loop closures between pose-graph optimisations
             (``OptimizationInterval``).
-        loop_closure_auto_rollback: remove loop edges whose residual after optimisation
-            exceeds ``rollback_chi2`` and optimise again (``LoopClosureAutoRollback``).
+        loop_closure_auto_rollback: after an optimisation, remove new loop edges whose
+            residual exceeds ``rollback_chi2`` and optimise again; when the new closures bend
+            an odometry edge beyond ``rollback_chi2``, drop them all and restore the poses
+            (``LoopClosureAutoRollback``).
         local_map_keyframes: the recent keyframes whose points form the local map each scan
             is matched against (scan-to-map ICP drifts less than scan-to-scan).
         local_map_voxel: the local map keeps one point (the mean) per square of this size (m).
@@ -89,10 +91,22 @@ class Slam:
             prediction is distrusted (a false match in a corridor or in clutter).
         rollback_chi2: the residual chi-square of a loop edge counted as blown up.
 
+    Each scan is matched (point-to-line ICP) against the voxelised points of the last
+    ``local_map_keyframes`` keyframes, starting from the odometry increment, and from constant
+    velocity and from standing still when that fails or disagrees (real odometry stalls and
+    jumps). Keyframes are pose-graph nodes; consecutive ones are joined by edges whose
+    uncertainty grows with the step. Every ``loop_closure_interval``-th keyframe looks for a
+    loop: the nearest keyframe within ``loop_closure_search_radius`` that the robot left at least
+    ``loop_closure_min_travel`` ago is searched with the correlative branch-and-bound matcher
+    (10 cells/m, points within 10 m), verified by ICP (half the points within 0.3 m, rmse
+    <= 5 cm, not degenerate), and accepted once two successive candidates ask for the same
+    correction (0.3 m, 2 deg). The graph is optimised with a Cauchy kernel.
+
     The estimate never becomes NaN: when matching fails (too few valid returns, too few
-    inliers, degenerate geometry) the pose falls back on the prediction (odometry increment,
-    or constant velocity without odometry), :attr:`status` says so and a
-    :class:`SlamWarning` is issued.
+    inliers, a match too far from every guess) the pose falls back on the first guess, and in
+    degenerate geometry (a corridor, one wall) the guess is kept along the unconstrained
+    direction; :attr:`status` says so and a :class:`SlamWarning` is issued. Scans with fewer
+    than 20 valid returns never become keyframes.
     """
 
     def __init__(
