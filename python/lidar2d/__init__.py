@@ -13,6 +13,12 @@ from .scan import Scan
 from .slam import Alignment, CorrelativeMatcher, OccupancyGrid, Slam, icp, match_scan
 from .slam.pose_graph import PoseGraph
 from . import eval, io  # noqa: E402  (subpackages: lidar2d.io.read_carmen, lidar2d.eval...)
+from .sim.lidar import Lidar
+from .sim.pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
+from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
+from .sim.scenario import Scenario
+from .sim.simulation import Frame, ObjectState, Simulation, SimulationLog
+from .sim.world import World
 
 __all__ = [
     "__version__",
@@ -28,4 +34,20 @@ __all__ = [
     "icp",
     "knn",
     "match_scan",
+    "Behavior",
+    "Crowd",
+    "DiffDriveRobot",
+    "Frame",
+    "Lidar",
+    "ObjectState",
+    "PathFollower",
+    "Pedestrian",
+    "Pursuer",
+    "Scenario",
+    "Simulation",
+    "SimulationLog",
+    "Wander",
+    "Waypoints",
+    "WheelOdometry",
+    "World",
 ]

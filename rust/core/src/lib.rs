@@ -10,5 +10,6 @@ pub mod grid;
 pub mod icp;
 pub mod knn;
 pub mod matcher;
+pub mod world;
 
 pub use error::{Error, Result};

@@ -7,6 +7,7 @@ mod grid;
 mod icp;
 mod knn;
 mod matcher;
+mod world;
 
 use pyo3::prelude::*;
 
@@ -24,6 +25,8 @@ mod _core {
     use super::grid::OccupancyGridCore;
     #[pymodule_export]
     use super::matcher::SubmapCore;
+    #[pymodule_export]
+    use super::world::World;
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
