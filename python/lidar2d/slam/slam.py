@@ -120,7 +120,7 @@ class Slam:
         optimization_interval: int = 1,
         *,
         loop_closure_auto_rollback: bool = True,
-        local_map_keyframes: int = 5,
+        local_map_keyframes: int = 10,
         local_map_voxel: float = 0.05,
         icp_max_correspondence_distance: float = 0.5,
         loop_closure_angular_window: float = math.radians(30.0),
