@@ -1,4 +1,4 @@
-"""SLAM on the real logs: accuracy on MIT CSAIL (relations metric) and speed, same run.
+"""SLAM on the real logs and the paper mission: accuracy (CSAIL relations, mission ATE) and speed.
 
     LIDAR2D_DATA=../shared/data python benches/bench_slam.py
 
@@ -61,6 +61,20 @@ def main() -> None:
     ):
         slam, wall, cpu = timed(log)
         rows.append((f"{log.name} ({len(slam.loop_closures())} closures)", len(log), log.duration, wall, cpu))
+    from lidar2d.eval.trajectory import ate
+    from lidar2d.sim.scenario import Scenario
+    from lidar2d.sim.simulation import Simulation
+
+    sim = Simulation(Scenario.paper(), seed=0).run(progress=False)
+    slam = Slam()
+    w0, c0 = time.perf_counter(), time.process_time()
+    for scan, odom in zip(sim.scans, sim.odometry_poses):
+        slam.add_scan(scan, odom)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    ours, wheels = ate(slam.trajectory(), sim.true_poses), ate(sim.odometry_poses, sim.true_poses)
+    print(f"\npaper mission (seed 0): ATE RMSE {ours.rmse:.4f} m (max {ours.max:.4f}, rotation "
+          f"{ours.rotation_rmse:.3f} deg); wheel odometry {wheels.rmse:.4f} m ({wheels.rotation_rmse:.3f} deg)")
+    rows.append(("paper mission (simulated)", len(sim), float(sim.times[-1] - sim.times[0]), wall, cpu))
     print()
     print(f"{'log':44s} {'scans':>6s} {'data (s)':>9s} {'wall (s)':>9s} {'cpu (s)':>8s} {'x real time':>12s}")
     for name, n, dur, wall, cpu in rows:

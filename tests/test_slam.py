@@ -158,3 +158,17 @@ def test_bad_arguments() -> None:
         Slam().add_scan(np.zeros(10))
     with pytest.raises(lidar2d.InvalidInputError, match="odometry"):
         Slam().add_scan(Scan([1.0], [0.0]), odometry=(0, np.nan, 0))
+
+
+def test_paper_mission_ate_within_two_centimetres() -> None:
+    from lidar2d.eval.trajectory import ate
+    from lidar2d.sim.scenario import Scenario
+
+    log = lidar2d.Simulation(Scenario.paper(), seed=0).run(progress=False)
+    slam = Slam()
+    for scan, odom in zip(log.scans, log.odometry_poses):
+        slam.add_scan(scan, odom)
+    ours = ate(slam.trajectory(), log.true_poses)
+    wheels = ate(log.odometry_poses, log.true_poses)
+    assert ours.rmse <= 0.02
+    assert ours.rmse < 0.2 * wheels.rmse
