@@ -175,9 +175,10 @@ class Slam:
         self._last_odom: FloatArray | None = None
         self.status = "empty"
         """Outcome of the last :meth:`add_scan`: ``"first"``, ``"matched"``, or
-        ``"fallback: <reason>"`` when the pose came from the prediction alone."""
+        ``"fallback: <reason>"`` when the pose came from the prediction, wholly or along a
+        direction the scan could not constrain."""
         self.fallbacks = 0
-        """Scans whose pose came from the prediction alone."""
+        """Scans whose status was a fallback."""
 
     # -- the pipeline --------------------------------------------------------------------
 
@@ -254,11 +255,11 @@ class Slam:
         guess with the reason no match was trusted."""
         predicted = guesses[0]
         if points.shape[0] < _MIN_POINTS:
-            return predicted, f"only {points.shape[0]} valid returns"
+            return predicted, f"only {points.shape[0]} valid returns; kept the motion prediction"
         if self._local is None or len(self._local) < _MIN_POINTS:
-            return predicted, "empty local map"
+            return predicted, "empty local map; kept the motion prediction"
         reason = ""
-        best: tuple[int, float, FloatArray, str | None] | None = None
+        best: tuple[int, FloatArray, str | None] | None = None
         # When the guesses disagree (odometry stalled or jumped), a clean-looking match from
         # the first one may still be a wrong local minimum: let them all compete.
         spread = _between(guesses[0], guesses[-2]) if len(guesses) > 2 else np.zeros(3)
@@ -305,10 +306,10 @@ class Slam:
                 return pose, note
             # An earlier (more trusted) guess keeps the lead unless clearly out-matched.
             if best is None or a.inliers > 1.05 * best[0]:
-                best = (a.inliers, -a.rmse, pose, note)
+                best = (a.inliers, pose, note)
         if best is not None:
-            return best[2], best[3]
-        return predicted, reason
+            return best[1], best[2]
+        return predicted, f"{reason}; kept the motion prediction"
 
     def _record_status(self, reason: str | None) -> None:
         if reason is None:
@@ -316,7 +317,7 @@ class Slam:
             return
         self.status = f"fallback: {reason}"
         self.fallbacks += 1
-        warnings.warn(f"scan {len(self._scan_ref)}: {reason}; using the motion prediction", SlamWarning, stacklevel=3)
+        warnings.warn(f"scan {len(self._scan_ref)}: {reason}", SlamWarning, stacklevel=3)
 
     def _moved_enough(self, pose: FloatArray) -> bool:
         rel = _between(self._kf_poses[-1], pose)
