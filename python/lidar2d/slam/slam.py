@@ -122,7 +122,7 @@ class Slam:
         loop_closure_auto_rollback: bool = True,
         local_map_keyframes: int = 10,
         local_map_voxel: float = 0.05,
-        icp_max_correspondence_distance: float = 0.5,
+        icp_max_correspondence_distance: float = 0.3,
         loop_closure_angular_window: float = math.radians(30.0),
         loop_closure_min_travel: float = 16.0,
         max_correction: tuple[float, float] = (0.3, math.radians(15.0)),
