@@ -510,8 +510,8 @@ mod tests {
                 ..Config::default()
             };
             let a = icp(&source, &target, [0.0, 0.0, 0.0], &cfg).unwrap();
-            for k in 0..3 {
-                assert!((a.pose[k] - truth[k]).abs() < 1e-6, "{method:?} {a:?}");
+            for (got, want) in a.pose.iter().zip(truth) {
+                assert!((got - want).abs() < 1e-6, "{method:?} {a:?}");
             }
             assert!(a.converged);
             assert_eq!(a.inliers, source.len());
