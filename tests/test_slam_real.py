@@ -37,3 +37,20 @@ def test_loop5_maps_the_loop(data_root, tmp_path) -> None:
     assert (grid.probabilities > 0.65).sum() > 1000
     grid.save_map_server(tmp_path / "loop5")
     assert (tmp_path / "loop5.pgm").stat().st_size > 0
+
+
+def test_cli_writes_every_output(data_root, tmp_path, capsys) -> None:
+    from lidar2d.cli import main
+    from lidar2d.io import read_tum
+
+    out = tmp_path / "out"
+    log = data_root / "dpslam-loop5" / "loop5.log"
+    assert main(["slam", str(log), "--out", str(out), "--no-progress"]) == 0
+    for name in ["map.png", "map.pgm", "map.yaml", "trajectory.tum", "graph.g2o", "slam.png"]:
+        assert (out / name).stat().st_size > 0, name
+    times, poses = read_tum(out / "trajectory.tum")
+    assert poses.shape == (551, 3) and np.all(np.isfinite(poses))
+    assert "loop5: 551 scans" in capsys.readouterr().out
+    # A second run refuses to overwrite without --force.
+    assert main(["slam", str(log), "--out", str(out), "--no-progress"]) == 1
+    assert main(["slam", str(log), "--out", str(out), "--no-progress", "--force"]) == 0
