@@ -47,6 +47,9 @@ impl Submap {
             return Err(invalid!("points[{i}] is not finite"));
         }
         let reach = (3.0 * sigma * resolution).ceil() as i64;
+        // Below the data a block of the pyramid may start up to 2^depth cells early and still
+        // cover points, so that side is padded; above it reads outside the table are zero,
+        // which is also the pooled value there.
         let pad = (1i64 << depth) + reach;
         let cells: Vec<[f64; 2]> = points.iter().map(|p| [p[0] * resolution, p[1] * resolution]).collect();
         let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
@@ -60,8 +63,8 @@ impl Submap {
             return Err(invalid!("the submap spans more than 20000 cells per axis"));
         }
         let lower = [lo[0] - pad, lo[1] - pad];
-        let width = (hi[0] - lo[0] + 1 + 2 * pad) as usize;
-        let height = (hi[1] - lo[1] + 1 + 2 * pad) as usize;
+        let width = (hi[0] - lo[0] + 1 + pad + reach) as usize;
+        let height = (hi[1] - lo[1] + 1 + pad + reach) as usize;
         // Each occupied cell spreads a precomputed kernel of cell-centre distances (points
         // sharing a cell are one: no exp per point and cell).
         let mut occupied = vec![false; width * height];
