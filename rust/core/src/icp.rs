@@ -175,6 +175,8 @@ impl Buckets {
             return None;
         }
         let (ci, cj) = (fi as i64, fj as i64);
+        let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
+        let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let mut best: Option<(f64, usize)> = None;
         let gate2 = gate * gate;
         for r in 0..=rings {
@@ -203,8 +205,9 @@ impl Buckets {
                     i += step;
                 }
             }
-            // Cells of ring r + 1 lie at least r cells away from the query.
-            let reach = r as f64 * self.cell;
+            // Cells of ring r + 1 lie at least r cells plus the query's distance to the
+            // nearest side of its own cell away.
+            let reach = (r as f64 + margin) * self.cell;
             if best.is_some_and(|(d2, _)| d2 <= reach * reach) {
                 break;
             }
