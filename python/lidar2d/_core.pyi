@@ -57,7 +57,7 @@ class PoseGraph:
         """Active edges: ``(ids, ends (M, 2), measurements (M, 3), information (M, 3, 3), loop)``."""
 
 class IcpTarget:
-    """A target cloud prepared for repeated ICP: its 2-d tree, normals and correspondence grid."""
+    """A target cloud prepared for repeated ICP: its bucket grid and normals."""
 
     def __init__(self, points_: NDArray[np.float64]) -> None: ...
     def __len__(self) -> int: ...

@@ -54,7 +54,7 @@ def _kernel(kernel: str | None) -> str:
 
 
 class IcpTarget:
-    """A target cloud prepared once for many alignments (its 2-d tree and normals).
+    """A target cloud prepared once for many alignments (its bucket grid and normals).
 
     Args:
         points: ``(N, 2)`` float64 target points (m), reference frame; finite.
@@ -123,7 +123,7 @@ def icp(
     Args:
         source: ``(N, 2)`` float64 points (m) in the source frame; finite.
         target: ``(M, 2)`` float64 points (m) in the target frame; finite. Pass an
-            :class:`IcpTarget` to reuse its tree and normals across calls.
+            :class:`IcpTarget` to reuse its grid and normals across calls.
         initial: the guessed pose ``(x, y, theta)`` of the source frame in the target frame.
         method: ``"point_to_line"`` (residual along the target's normal, estimated from its 5
             nearest neighbours; points without a line-like neighbourhood fall back to

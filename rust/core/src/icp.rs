@@ -1,7 +1,8 @@
 //! Iterative closest point in SE(2): point-to-line (default) or point-to-point.
 //!
-//! Each iteration associates every source point with its nearest target point (a 2-d tree),
-//! drops pairs farther apart than the gate, weights the rest with a robust kernel and takes
+//! Each iteration associates every source point with its nearest target point (a bucket grid
+//! searched ring by ring, exact, ties to the smaller index like `knn::KdTree`), drops pairs
+//! farther apart than the gate, weights the rest with a robust kernel and takes
 //! one damped Gauss-Newton step on `(x, y, theta)`. Point-to-line uses the target's normals,
 //! estimated once per target from its `k` nearest neighbours (principal axis of their
 //! scatter); a point whose nearest target point has no line-like neighbourhood is left out.
@@ -11,6 +12,7 @@
 //! constrain (a corridor, one wall) gets a large variance instead of a NaN, and the damped
 //! step leaves that direction at the initial guess.
 
+#[cfg(test)]
 use crate::knn::KdTree;
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
@@ -214,9 +216,56 @@ impl Buckets {
         }
         best
     }
+
+    /// The `k` nearest points of `q` as (squared distance, index), ordered by distance then
+    /// index: the same list as [`KdTree::nearest`].
+    fn nearest_k(&self, points: &[[f64; 2]], q: [f64; 2], k: usize, out: &mut Vec<(f64, usize)>) {
+        out.clear();
+        if k == 0 || points.is_empty() {
+            return;
+        }
+        let fi = ((q[0] - self.lower[0]) / self.cell).floor();
+        let fj = ((q[1] - self.lower[1]) / self.cell).floor();
+        let (ci, cj) = (fi as i64, fj as i64);
+        let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
+        let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
+        let last = self.dims[0].max(self.dims[1]) + ci.abs().max(cj.abs()) + 1;
+        let key = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        for r in 0..=last {
+            for j in (cj - r)..=(cj + r) {
+                if j < 0 || j >= self.dims[1] {
+                    continue;
+                }
+                let edge_row = j == cj - r || j == cj + r;
+                let step = if edge_row { 1 } else { (2 * r).max(1) };
+                let mut i = ci - r;
+                while i <= ci + r {
+                    if i >= 0 && i < self.dims[0] {
+                        let c = (j * self.dims[0] + i) as usize;
+                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
+                            let p = points[idx as usize];
+                            out.push(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), idx as usize));
+                        }
+                    }
+                    i += step;
+                }
+            }
+            if out.len() >= k {
+                out.sort_unstable_by(key);
+                out.truncate(k);
+                // Strictly inside the next ring's reach: a tie on its border is still visited.
+                let reach = (r as f64 + margin) * self.cell;
+                if out[k - 1].0 < reach * reach {
+                    return;
+                }
+            }
+        }
+        out.sort_unstable_by(key);
+        out.truncate(k);
+    }
 }
 
-/// A target cloud prepared for repeated alignments: its 2-d tree and normals.
+/// A target cloud prepared for repeated alignments: its bucket grid and normals.
 #[derive(Debug, Clone)]
 pub struct Target {
     buckets: Buckets,
@@ -226,15 +275,25 @@ pub struct Target {
 }
 
 impl Target {
-    /// Builds the tree and estimates normals from `k` nearest neighbours (`k >= 2`).
+    /// Buckets the points and estimates normals from `k` nearest neighbours (`k >= 2`).
     pub fn new(points: &[[f64; 2]], k: usize) -> Result<Self> {
         if k < 2 {
             return Err(invalid!("normal neighbours must be >= 2, got {k}"));
         }
-        let tree = KdTree::new(points)?;
-        let normals = points.iter().map(|&p| normal_at(&tree, points, p, k)).collect();
+        if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+            return Err(invalid!("points[{i}] is not finite"));
+        }
+        let buckets = Buckets::new(points);
+        let mut nb = Vec::new();
+        let normals = points
+            .iter()
+            .map(|&p| {
+                buckets.nearest_k(points, p, k, &mut nb);
+                normal_of(points, &nb)
+            })
+            .collect();
         Ok(Target {
-            buckets: Buckets::new(points),
+            buckets,
             points: points.to_vec(),
             normals,
         })
@@ -261,23 +320,22 @@ impl Target {
     }
 }
 
-/// Normal of the line through the `k` neighbours of `p`, or zero when they are not collinear
+/// Normal of the line through the neighbours `nb`, or zero when they are not collinear
 /// enough (the smaller scatter eigenvalue above a quarter of the larger one) or too few.
-fn normal_at(tree: &KdTree, points: &[[f64; 2]], p: [f64; 2], k: usize) -> [f64; 2] {
-    let nb = tree.nearest(p, k);
+fn normal_of(points: &[[f64; 2]], nb: &[(f64, usize)]) -> [f64; 2] {
     if nb.len() < 3 {
         return [0.0, 0.0];
     }
     let m = nb.len() as f64;
     let (mut mx, mut my) = (0.0, 0.0);
-    for &(_, i) in &nb {
+    for &(_, i) in nb {
         mx += points[i][0];
         my += points[i][1];
     }
     mx /= m;
     my /= m;
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for &(_, i) in &nb {
+    for &(_, i) in nb {
         let (dx, dy) = (points[i][0] - mx, points[i][1] - my);
         sxx += dx * dx;
         sxy += dx * dy;
@@ -546,6 +604,23 @@ mod tests {
             let want = tree.nearest_one([x, y]).filter(|c| c.0 <= 0.25);
             assert_eq!(b.nearest(&pts, [x, y], 0.5), want, "{x} {y}");
         }
+    }
+
+    #[test]
+    fn bucket_knn_equals_the_tree() {
+        let mut pts = room();
+        pts.extend([[0.0, 0.0], [0.0, 0.0], [30.0, -20.0]]);
+        let tree = KdTree::new(&pts).unwrap();
+        let b = Buckets::new(&pts);
+        let mut out = Vec::new();
+        for (n, &q) in pts.iter().enumerate().step_by(7) {
+            for k in [1, 5, 12] {
+                b.nearest_k(&pts, q, k, &mut out);
+                assert_eq!(out, tree.nearest(q, k), "point {n}, k {k}");
+            }
+        }
+        b.nearest_k(&pts, [500.0, 500.0], 3, &mut out);
+        assert_eq!(out, tree.nearest([500.0, 500.0], 3));
     }
 
     #[test]
