@@ -68,9 +68,17 @@ def main() -> None:
         return float(np.hypot(*(pose[:2] - truth[:2]))), math.degrees(abs(pose[2] - truth[2]))
 
     a = lidar2d.icp(source, target)
-    rows.append(("lidar2d point-to-line (incl. tree+normals)", median_time(lambda: lidar2d.icp(source, target)), *err(a.pose)))
+    rows.append(("lidar2d point-to-line (incl. target build)", median_time(lambda: lidar2d.icp(source, target)), *err(a.pose)))
     tgt = IcpTarget(target)
     rows.append(("lidar2d point-to-line (prepared target)", median_time(lambda: tgt.align(source)), *err(tgt.align(source).pose)))
+    # small_gicp stops at 1 mm / 0.1 deg steps; the same rule for lidar2d (1e-3 m and rad).
+    rows.append(
+        (
+            "lidar2d point-to-line (prepared, tol 1e-3)",
+            median_time(lambda: tgt.align(source, tolerance=1e-3)),
+            *err(tgt.align(source, tolerance=1e-3).pose),
+        )
+    )
     b = lidar2d.icp(source, target, method="point_to_point", kernel=None, max_iterations=50)
     rows.append(
         (
