@@ -79,6 +79,13 @@ def main() -> None:
             *err(tgt.align(source, tolerance=1e-3).pose),
         )
     )
+    rows.append(
+        (
+            "lidar2d point-to-line (incl. build, tol 1e-3)",
+            median_time(lambda: lidar2d.icp(source, target, tolerance=1e-3)),
+            *err(lidar2d.icp(source, target, tolerance=1e-3).pose),
+        )
+    )
     b = lidar2d.icp(source, target, method="point_to_point", kernel=None, max_iterations=50)
     rows.append(
         (
