@@ -56,10 +56,11 @@ class PoseGraph:
     ]:
         """Active edges: ``(ids, ends (M, 2), measurements (M, 3), information (M, 3, 3), loop)``."""
 
+@final
 class IcpTarget:
     """A target cloud prepared for repeated ICP: its bucket grid and normals."""
 
-    def __init__(self, points_: NDArray[np.float64]) -> None: ...
+    def __new__(cls, points_: NDArray[np.float64]) -> IcpTarget: ...
     def __len__(self) -> int: ...
     def normals(self) -> NDArray[np.float64]:
         """``(N, 2)`` unit normals, zero where the neighbourhood is not line-like."""
@@ -76,10 +77,13 @@ class IcpTarget:
     ) -> tuple[tuple[float, float, float], NDArray[np.float64], float, int, int, bool]:
         """``(pose, covariance (3, 3), rmse, inliers, iterations, converged)``."""
 
+@final
 class OccupancyGridCore:
     """A growing log-odds occupancy grid (world frame)."""
 
-    def __init__(self, resolution: float, hit: float, miss: float, min: float, max: float) -> None: ...
+    def __new__(
+        cls, resolution: float, hit: float, miss: float, min: float, max: float
+    ) -> OccupancyGridCore: ...
     def insert_scan(
         self, origin: tuple[float, float], ends: NDArray[np.float64], hits: NDArray[np.bool_]
     ) -> None: ...
@@ -89,12 +93,13 @@ class OccupancyGridCore:
     def origin(self) -> tuple[float, float]: ...
     def resolution(self) -> float: ...
 
+@final
 class SubmapCore:
     """A submap's lookup table with its max-pooled pyramid, for branch and bound."""
 
-    def __init__(
-        self, points_: NDArray[np.float64], resolution: float, sigma: float, depth: int
-    ) -> None: ...
+    def __new__(
+        cls, points_: NDArray[np.float64], resolution: float, sigma: float, depth: int
+    ) -> SubmapCore: ...
     def table(self) -> tuple[NDArray[np.float32], tuple[float, float]]: ...
     def match_scan(
         self,
