@@ -167,6 +167,7 @@ class Slam:
         self._pending_closures = 0
         self._candidate: tuple[LoopClosure, FloatArray] | None = None
         self._submaps: dict[int, tuple[CorrelativeMatcher, FloatArray]] = {}
+        self._world_cache: dict[int, FloatArray] = {}
         self._local: IcpTarget | None = None
         self._grid: OccupancyGrid | None = None
         self._grid_dirty = False
@@ -344,9 +345,15 @@ class Slam:
 
     def _rebuild_local_map(self) -> None:
         first = max(0, len(self._kf_poses) - self.local_map_keyframes)
-        clouds = [transform_points(self._kf_poses[k], self._kf_points[k]) for k in range(first, len(self._kf_poses))]
+        clouds = [self._world_points(k) for k in range(first, len(self._kf_poses))]
         pts = _voxel_mean(np.concatenate(clouds), self.local_map_voxel) if clouds else np.zeros((0, 2))
         self._local = IcpTarget(pts) if pts.shape[0] else None
+
+    def _world_points(self, k: int) -> FloatArray:
+        """Keyframe ``k``'s points in the world frame, cached until an optimisation moves it."""
+        if k not in self._world_cache:
+            self._world_cache[k] = transform_points(self._kf_poses[k], self._kf_points[k])
+        return self._world_cache[k]
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
         k = len(self._kf_poses) - 1
@@ -372,7 +379,7 @@ class Slam:
     def _submap_points(self, ref: int) -> FloatArray:
         """World-frame points of the keyframes around ``ref``, within the closure reach."""
         lo, hi = max(0, ref - 5), min(len(self._kf_poses), ref + 6)
-        pts = np.concatenate([transform_points(self._kf_poses[j], self._kf_points[j]) for j in range(lo, hi)])
+        pts = np.concatenate([self._world_points(j) for j in range(lo, hi)])
         d = pts - self._kf_poses[ref][:2]
         return pts[np.einsum("ij,ij->i", d, d) <= _CLOSURE_REACH**2]
 
@@ -451,6 +458,7 @@ class Slam:
                 self._graph.optimize(max_iterations=20, robust_kernel="cauchy", kernel_width=1.0)
         self._pending_closures = 0
         self._kf_poses = [p.copy() for p in np.asarray(self._graph.poses())]
+        self._world_cache.clear()
         # The last pose follows its keyframe, keeping its velocity; the local map and the grid
         # follow the graph.
         last = self._last_pose if self._last_pose is not None else np.zeros(3)
