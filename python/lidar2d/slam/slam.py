@@ -166,7 +166,7 @@ class Slam:
         self._closure_edges: list[int] = []
         self._pending_closures = 0
         self._candidate: tuple[LoopClosure, FloatArray] | None = None
-        self._submaps: dict[int, tuple[CorrelativeMatcher, FloatArray]] = {}
+        self._submaps: dict[int, tuple[CorrelativeMatcher, IcpTarget]] = {}
         self._world_cache: dict[int, FloatArray] = {}
         self._local: IcpTarget | None = None
         self._grid: OccupancyGrid | None = None
@@ -383,16 +383,19 @@ class Slam:
         d = pts - self._kf_poses[ref][:2]
         return pts[np.einsum("ij,ij->i", d, d) <= _CLOSURE_REACH**2]
 
-    def _submap(self, ref: int) -> tuple[CorrelativeMatcher, FloatArray]:
-        """Keyframe ``ref``'s submap for the correlative search, and its points; cached until
-        the next optimisation moves the keyframes."""
+    def _submap(self, ref: int) -> tuple[CorrelativeMatcher, IcpTarget]:
+        """Keyframe ``ref``'s submap for the correlative search and for the verifying ICP;
+        cached until the next optimisation moves the keyframes."""
         if ref not in self._submaps:
             pts = self._submap_points(ref)
-            self._submaps[ref] = (CorrelativeMatcher(pts, resolution=10.0), pts)
+            self._submaps[ref] = (
+                CorrelativeMatcher(pts, resolution=10.0),
+                IcpTarget(_voxel_mean(pts, self.local_map_voxel)),
+            )
         return self._submaps[ref]
 
     def _try_closure(self, ref: int, k: int, points: FloatArray, pose: FloatArray) -> None:
-        submap, sub_pts = self._submap(ref)
+        submap, target = self._submap(ref)
         # The correlative search needs the shape, not every beam: at most 150 points.
         near = points[np.einsum("ij,ij->i", points, points) <= _CLOSURE_REACH**2]
         sparse = near[:: max(1, near.shape[0] // 150)]
@@ -407,7 +410,6 @@ class Slam:
         if found is None:
             return
         # Verify the candidate with a fine ICP against the submap's points.
-        target = IcpTarget(_voxel_mean(sub_pts, self.local_map_voxel))
         a = target.align(points, found.pose, max_correspondence_distance=0.3, kernel_width=0.1, tolerance=1e-5)
         if a.inliers < 0.5 * points.shape[0] or a.rmse > 0.05:
             return
