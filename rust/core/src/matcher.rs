@@ -134,8 +134,26 @@ impl Submap {
         (&self.levels[0], self.width, self.height, o)
     }
 
-    fn score(&self, level: usize, cells: &[[i64; 2]], off: [i64; 2]) -> f64 {
+    fn score(&self, level: usize, rot: &Rotated, off: [i64; 2]) -> f64 {
         let t = &self.levels[level];
+        let (w, h) = (self.width as i64, self.height as i64);
+        let inside = rot.lo[0] + off[0] >= 0
+            && rot.lo[1] + off[1] >= 0
+            && rot.hi[0] + off[0] < w
+            && rot.hi[1] + off[1] < h;
+        if inside {
+            // Every point lands in the table: flat indices, no per-point bounds logic.
+            let shift = off[1] * w + off[0];
+            let mut sum = 0.0f64;
+            for &f in &rot.flat {
+                sum += t[(f + shift) as usize] as f64;
+            }
+            return sum / rot.cells.len() as f64;
+        }
+        self.score_clipped(t, &rot.cells, off)
+    }
+
+    fn score_clipped(&self, t: &[f32], cells: &[[i64; 2]], off: [i64; 2]) -> f64 {
         let mut sum = 0.0f64;
         for c in cells {
             let (i, j) = (c[0] + off[0], c[1] + off[1]);
@@ -144,6 +162,30 @@ impl Submap {
             }
         }
         sum / cells.len() as f64
+    }
+}
+
+/// The scan's points under one rotation, as table cells at zero offset.
+#[derive(Debug, Clone)]
+struct Rotated {
+    cells: Vec<[i64; 2]>,
+    /// `j * width + i` of each cell.
+    flat: Vec<i64>,
+    lo: [i64; 2],
+    hi: [i64; 2],
+}
+
+impl Rotated {
+    fn new(cells: Vec<[i64; 2]>, width: usize) -> Self {
+        let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+        for c in &cells {
+            for k in 0..2 {
+                lo[k] = lo[k].min(c[k]);
+                hi[k] = hi[k].max(c[k]);
+            }
+        }
+        let flat = cells.iter().map(|c| c[1] * width as i64 + c[0]).collect();
+        Rotated { cells, flat, lo, hi }
     }
 }
 
@@ -212,18 +254,19 @@ pub fn match_scan(submap: &Submap, points: &[[f64; 2]], initial: [f64; 3], windo
     }
     // Discretised points of every rotation, as stored-grid cell indices at zero offset.
     let thetas: Vec<f64> = (-n_rot..=n_rot).map(|k| initial[2] + k as f64 * step).collect();
-    let rotated: Vec<Vec<[i64; 2]>> = thetas
+    let rotated: Vec<Rotated> = thetas
         .iter()
         .map(|&th| {
             let (c, s) = (th.cos(), th.sin());
-            points
+            let cells = points
                 .iter()
                 .map(|p| {
                     let x = (initial[0] + c * p[0] - s * p[1]) * res;
                     let y = (initial[1] + s * p[0] + c * p[1]) * res;
                     [x.floor() as i64 - submap.lower[0], y.floor() as i64 - submap.lower[1]]
                 })
-                .collect()
+                .collect();
+            Rotated::new(cells, submap.width)
         })
         .collect();
     // The coarsest level whose block still fits the window.
@@ -269,7 +312,7 @@ fn sort_desc(c: &mut [Candidate]) {
 /// Depth-first branch and bound over `candidates` (sorted, best first) at `level`.
 fn branch(
     submap: &Submap,
-    rotated: &[Vec<[i64; 2]>],
+    rotated: &[Rotated],
     candidates: &[Candidate],
     level: usize,
     win: i64,
@@ -365,7 +408,7 @@ mod tests {
                 .collect();
             for ix in -15..=15 {
                 for iy in -15..=15 {
-                    best = best.max(sub.score(0, &cells, [ix, iy]));
+                    best = best.max(sub.score_clipped(&sub.levels[0], &cells, [ix, iy]));
                 }
             }
         }
