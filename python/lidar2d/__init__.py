@@ -2,10 +2,19 @@
 
 A Python library with a Rust core. Units are SI (m, s, rad); poses are ``(x, y, theta)``;
 point arrays are ``(N, 2)`` float64 with their frame named in each docstring.
+
+- Simulation: :class:`Scenario`, :class:`Simulation`, :class:`World`, :class:`Lidar`,
+  :class:`DiffDriveRobot`, :class:`Pedestrian` and its behaviours.
+- Perception: :func:`euclidean_clusters`, :func:`knn_clusters`, :func:`jump_segments`,
+  :func:`knn`, :func:`classify`, :class:`Tracker`, :func:`evaluate_perception`.
+- SLAM: :func:`icp`, :func:`match_scan`, :class:`PoseGraph`, :class:`OccupancyGrid`,
+  :class:`Slam`.
+- Real logs and metrics: :mod:`lidar2d.io`, :mod:`lidar2d.eval`.
 """
 
 from __future__ import annotations
 
+from . import eval, io
 from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
 from .perception.classify import Detection, classify
@@ -20,26 +29,18 @@ from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
 from .sim.scenario import Scenario
 from .sim.simulation import Frame, ObjectState, Simulation, SimulationLog
 from .sim.world import World
+from .slam import Alignment, CorrelativeMatcher, OccupancyGrid, Slam, icp, match_scan
 from .slam.pose_graph import PoseGraph
-from . import eval, io  # noqa: E402  (subpackages: lidar2d.io.read_carmen, lidar2d.eval...)
 
 __all__ = [
     "__version__",
+    # errors
     "DegenerateError",
-    "Detection",
     "InvalidInputError",
     "Lidar2dError",
-    "PoseGraph",
+    # data
     "Scan",
-    "Track",
-    "Tracker",
-    "classify",
-    "euclidean_clusters",
-    "evaluate_perception",
-    "jump_segments",
-    "knn",
-    "knn_clusters",
-    "run_perception",
+    # simulation
     "Behavior",
     "Crowd",
     "DiffDriveRobot",
@@ -56,4 +57,26 @@ __all__ = [
     "Waypoints",
     "WheelOdometry",
     "World",
+    # perception
+    "Detection",
+    "Track",
+    "Tracker",
+    "classify",
+    "euclidean_clusters",
+    "evaluate_perception",
+    "jump_segments",
+    "knn",
+    "knn_clusters",
+    "run_perception",
+    # SLAM
+    "Alignment",
+    "CorrelativeMatcher",
+    "OccupancyGrid",
+    "PoseGraph",
+    "Slam",
+    "icp",
+    "match_scan",
+    # subpackages
+    "eval",
+    "io",
 ]

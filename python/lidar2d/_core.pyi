@@ -168,3 +168,58 @@ class TrackerCore:
         """One frame; returns ids, states (T, 4), covariances (T, 16), (hits, misses, age,
         kind) (T, 4), (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
     def __len__(self) -> int: ...
+@final
+class IcpTarget:
+    """A target cloud prepared for repeated ICP: its bucket grid and normals."""
+
+    def __new__(cls, points_: NDArray[np.float64]) -> IcpTarget: ...
+    def __len__(self) -> int: ...
+    def normals(self) -> NDArray[np.float64]:
+        """``(N, 2)`` unit normals, zero where the neighbourhood is not line-like."""
+    def align(
+        self,
+        source: NDArray[np.float64],
+        initial: tuple[float, float, float],
+        method: str,
+        kernel: str,
+        kernel_width: float,
+        max_correspondence_distance: float,
+        max_iterations: int,
+        tolerance: float,
+    ) -> tuple[tuple[float, float, float], NDArray[np.float64], float, int, int, bool]:
+        """``(pose, covariance (3, 3), rmse, inliers, iterations, converged)``."""
+
+@final
+class OccupancyGridCore:
+    """A growing log-odds occupancy grid (world frame)."""
+
+    def __new__(
+        cls, resolution: float, hit: float, miss: float, min: float, max: float
+    ) -> OccupancyGridCore: ...
+    def insert_scan(
+        self, origin: tuple[float, float], ends: NDArray[np.float64], hits: NDArray[np.bool_]
+    ) -> None: ...
+    def clear(self) -> None: ...
+    def logodds(self) -> NDArray[np.float32]:
+        """``(rows, cols)`` log-odds, row 0 at the lowest y."""
+    def origin(self) -> tuple[float, float]: ...
+    def resolution(self) -> float: ...
+
+@final
+class SubmapCore:
+    """A submap's lookup table with its max-pooled pyramid, for branch and bound."""
+
+    def __new__(
+        cls, points_: NDArray[np.float64], resolution: float, sigma: float, depth: int
+    ) -> SubmapCore: ...
+    def table(self) -> tuple[NDArray[np.float32], tuple[float, float]]: ...
+    def match_scan(
+        self,
+        points_: NDArray[np.float64],
+        initial: tuple[float, float, float],
+        linear: float,
+        angular: float,
+        angular_step: float,
+        min_score: float,
+    ) -> tuple[tuple[float, float, float], float] | None:
+        """``((x, y, theta), mean score in [0, 1])`` or None below ``min_score``."""

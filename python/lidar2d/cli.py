@@ -16,6 +16,7 @@ from .errors import Lidar2dError
 
 _COMMAND_MODULES: tuple[str, ...] = (
     "lidar2d.sim.commands",
+    "lidar2d.slam.commands",
     "lidar2d.eval.commands",
 )
 

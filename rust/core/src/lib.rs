@@ -5,10 +5,13 @@
 #![warn(missing_docs)]
 
 pub mod error;
-pub mod graph;
 pub mod assign;
 pub mod cluster;
+pub mod graph;
+pub mod grid;
+pub mod icp;
 pub mod knn;
+pub mod matcher;
 pub mod shapes;
 pub mod track;
 pub mod world;

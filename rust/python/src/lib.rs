@@ -5,7 +5,10 @@ mod assign;
 mod cluster;
 mod convert;
 mod graph;
+mod grid;
+mod icp;
 mod knn;
+mod matcher;
 mod shapes;
 mod track;
 mod world;
@@ -23,7 +26,13 @@ mod _core {
     #[pymodule_export]
     use super::graph::PyPoseGraph;
     #[pymodule_export]
+    use super::grid::OccupancyGridCore;
+    #[pymodule_export]
+    use super::icp::IcpTarget;
+    #[pymodule_export]
     use super::knn::knn;
+    #[pymodule_export]
+    use super::matcher::SubmapCore;
     #[pymodule_export]
     use super::shapes::classify_shapes;
     #[pymodule_export]

@@ -1,0 +1,635 @@
+//! Iterative closest point in SE(2): point-to-line (default) or point-to-point.
+//!
+//! Each iteration associates every source point with its nearest target point (a bucket grid
+//! searched ring by ring, exact, ties to the smaller index like `knn::KdTree`), drops pairs
+//! farther apart than the gate, weights the rest with a robust kernel and takes
+//! one damped Gauss-Newton step on `(x, y, theta)`. Point-to-line uses the target's normals,
+//! estimated once per target from its `k` nearest neighbours (principal axis of their
+//! scatter); a point whose nearest target point has no line-like neighbourhood is left out.
+//!
+//! The covariance is the inverse Gauss-Newton Hessian scaled by the residual variance. The
+//! Hessian's eigenvalues are floored before inversion, so a direction the geometry does not
+//! constrain (a corridor, one wall) gets a large variance instead of a NaN, and the damped
+//! step leaves that direction at the initial guess.
+
+#[cfg(test)]
+use crate::knn::KdTree;
+use crate::{invalid, Result};
+use nalgebra::{Matrix3, Vector3};
+
+/// Residual model of the alignment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Distance from each source point to the tangent line of its matched target point.
+    PointToLine,
+    /// Euclidean distance between matched points.
+    PointToPoint,
+}
+
+/// Robust kernel weighting the residuals (Hampel et al.; width in m).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernel {
+    /// Plain least squares.
+    None,
+    /// Quadratic below the width, linear above.
+    Huber,
+    /// `log(1 + (r/c)^2)`: down-weights gross outliers more than Huber.
+    Cauchy,
+}
+
+/// Parameters of [`align`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Config {
+    /// Residual model.
+    pub method: Method,
+    /// Robust kernel.
+    pub kernel: Kernel,
+    /// Kernel width (m).
+    pub kernel_width: f64,
+    /// Pairs farther apart than this (m) are outliers and ignored.
+    pub max_correspondence_distance: f64,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Converged when a step moves less than this (m) and less than this (rad).
+    pub tolerance: f64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            method: Method::PointToLine,
+            kernel: Kernel::Cauchy,
+            kernel_width: 0.1,
+            max_correspondence_distance: 0.5,
+            max_iterations: 30,
+            tolerance: 1e-6,
+        }
+    }
+}
+
+impl Config {
+    fn validate(&self) -> Result<()> {
+        if !(self.kernel_width > 0.0 && self.kernel_width.is_finite()) {
+            return Err(invalid!("kernel_width must be > 0, got {}", self.kernel_width));
+        }
+        if self.max_correspondence_distance.is_nan() || self.max_correspondence_distance <= 0.0 {
+            return Err(invalid!(
+                "max_correspondence_distance must be > 0, got {}",
+                self.max_correspondence_distance
+            ));
+        }
+        if self.max_iterations == 0 {
+            return Err(invalid!("max_iterations must be >= 1"));
+        }
+        if self.tolerance.is_nan() || self.tolerance < 0.0 {
+            return Err(invalid!("tolerance must be >= 0, got {}", self.tolerance));
+        }
+        Ok(())
+    }
+}
+
+/// The result of an alignment: the pose of the source frame in the target frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alignment {
+    /// `(x, y, theta)` (m, m, rad), theta wrapped to [-pi, pi).
+    pub pose: [f64; 3],
+    /// Row-major 3x3 covariance of `pose` (m^2, m rad, rad^2).
+    pub covariance: [f64; 9],
+    /// Root mean square of the unweighted inlier residuals (m).
+    pub rmse: f64,
+    /// Source points matched within the gate at the final pose.
+    pub inliers: usize,
+    /// Gauss-Newton iterations taken.
+    pub iterations: usize,
+    /// True when the last step was below the tolerance before the iteration limit.
+    pub converged: bool,
+}
+
+/// Neighbours used to estimate a normal.
+pub const NORMAL_NEIGHBORS: usize = 5;
+
+/// Nearest-neighbour lookup for correspondences: the points bucketed in a uniform grid
+/// (compressed rows), searched ring by ring outwards from the query's cell. Within the ICP
+/// gate this visits a handful of points with no allocation, several times faster than a
+/// general k-NN query.
+#[derive(Debug, Clone)]
+struct Buckets {
+    lower: [f64; 2],
+    cell: f64,
+    dims: [i64; 2],
+    /// `start[c]..start[c + 1]` indexes `order` for cell `c`.
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+/// Bucket size (m); grown for very large targets so the grid stays below ~4M cells.
+const BUCKET: f64 = 0.1;
+
+impl Buckets {
+    fn new(points: &[[f64; 2]]) -> Self {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if points.is_empty() {
+            lo = [0.0; 2];
+            hi = [0.0; 2];
+        }
+        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let cell = BUCKET.max(extent / 2048.0);
+        let dims = [((hi[0] - lo[0]) / cell) as i64 + 1, ((hi[1] - lo[1]) / cell) as i64 + 1];
+        let n_cells = (dims[0] * dims[1]) as usize;
+        let key = |p: &[f64; 2]| {
+            let i = (((p[0] - lo[0]) / cell) as i64).clamp(0, dims[0] - 1);
+            let j = (((p[1] - lo[1]) / cell) as i64).clamp(0, dims[1] - 1);
+            (j * dims[0] + i) as usize
+        };
+        let mut start = vec![0u32; n_cells + 1];
+        for p in points {
+            start[key(p) + 1] += 1;
+        }
+        for c in 0..n_cells {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut order = vec![0u32; points.len()];
+        for (idx, p) in points.iter().enumerate() {
+            let c = key(p);
+            order[fill[c] as usize] = idx as u32;
+            fill[c] += 1;
+        }
+        Buckets { lower: lo, cell, dims, start, order }
+    }
+
+    /// Nearest point within `gate` of `q` as (squared distance, index); ties go to the
+    /// smaller index.
+    fn nearest(&self, points: &[[f64; 2]], q: [f64; 2], gate: f64) -> Option<(f64, usize)> {
+        let fi = ((q[0] - self.lower[0]) / self.cell).floor();
+        let fj = ((q[1] - self.lower[1]) / self.cell).floor();
+        let rings = (gate / self.cell).ceil() as i64 + 1;
+        // A query farther than the gate outside the grid has no neighbour (and this keeps
+        // the cell arithmetic far from overflow).
+        let r = rings as f64;
+        if !(fi >= -r - 1.0 && fj >= -r - 1.0 && fi <= self.dims[0] as f64 + r && fj <= self.dims[1] as f64 + r) {
+            return None;
+        }
+        let (ci, cj) = (fi as i64, fj as i64);
+        let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
+        let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
+        let mut best: Option<(f64, usize)> = None;
+        let gate2 = gate * gate;
+        for r in 0..=rings {
+            for j in (cj - r)..=(cj + r) {
+                if j < 0 || j >= self.dims[1] {
+                    continue;
+                }
+                let edge_row = j == cj - r || j == cj + r;
+                let step = if edge_row { 1 } else { (2 * r).max(1) };
+                let mut i = ci - r;
+                while i <= ci + r {
+                    if i >= 0 && i < self.dims[0] {
+                        let c = (j * self.dims[0] + i) as usize;
+                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
+                            let p = points[idx as usize];
+                            let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+                            let better = match best {
+                                None => d2 <= gate2,
+                                Some((bd, bi)) => d2 < bd || (d2 == bd && (idx as usize) < bi),
+                            };
+                            if better {
+                                best = Some((d2, idx as usize));
+                            }
+                        }
+                    }
+                    i += step;
+                }
+            }
+            // Cells of ring r + 1 lie at least r cells plus the query's distance to the
+            // nearest side of its own cell away.
+            let reach = (r as f64 + margin) * self.cell;
+            if best.is_some_and(|(d2, _)| d2 <= reach * reach) {
+                break;
+            }
+        }
+        best
+    }
+
+    /// The `k` nearest points of `q` as (squared distance, index), ordered by distance then
+    /// index: the same list as [`KdTree::nearest`].
+    fn nearest_k(&self, points: &[[f64; 2]], q: [f64; 2], k: usize, out: &mut Vec<(f64, usize)>) {
+        out.clear();
+        if k == 0 || points.is_empty() {
+            return;
+        }
+        let fi = ((q[0] - self.lower[0]) / self.cell).floor();
+        let fj = ((q[1] - self.lower[1]) / self.cell).floor();
+        let (ci, cj) = (fi as i64, fj as i64);
+        let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
+        let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
+        let last = self.dims[0].max(self.dims[1]) + ci.abs().max(cj.abs()) + 1;
+        let key = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        for r in 0..=last {
+            for j in (cj - r)..=(cj + r) {
+                if j < 0 || j >= self.dims[1] {
+                    continue;
+                }
+                let edge_row = j == cj - r || j == cj + r;
+                let step = if edge_row { 1 } else { (2 * r).max(1) };
+                let mut i = ci - r;
+                while i <= ci + r {
+                    if i >= 0 && i < self.dims[0] {
+                        let c = (j * self.dims[0] + i) as usize;
+                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
+                            let p = points[idx as usize];
+                            out.push(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), idx as usize));
+                        }
+                    }
+                    i += step;
+                }
+            }
+            if out.len() >= k {
+                out.sort_unstable_by(key);
+                out.truncate(k);
+                // Strictly inside the next ring's reach: a tie on its border is still visited.
+                let reach = (r as f64 + margin) * self.cell;
+                if out[k - 1].0 < reach * reach {
+                    return;
+                }
+            }
+        }
+        out.sort_unstable_by(key);
+        out.truncate(k);
+    }
+}
+
+/// A target cloud prepared for repeated alignments: its bucket grid and normals.
+#[derive(Debug, Clone)]
+pub struct Target {
+    buckets: Buckets,
+    points: Vec<[f64; 2]>,
+    /// Unit normal per point; `[0, 0]` where the neighbourhood is not line-like.
+    normals: Vec<[f64; 2]>,
+}
+
+impl Target {
+    /// Buckets the points and estimates normals from `k` nearest neighbours (`k >= 2`).
+    pub fn new(points: &[[f64; 2]], k: usize) -> Result<Self> {
+        if k < 2 {
+            return Err(invalid!("normal neighbours must be >= 2, got {k}"));
+        }
+        if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+            return Err(invalid!("points[{i}] is not finite"));
+        }
+        let buckets = Buckets::new(points);
+        let mut nb = Vec::new();
+        let normals = points
+            .iter()
+            .map(|&p| {
+                buckets.nearest_k(points, p, k, &mut nb);
+                normal_of(points, &nb)
+            })
+            .collect();
+        Ok(Target {
+            buckets,
+            points: points.to_vec(),
+            normals,
+        })
+    }
+
+    /// Number of target points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// True when the target has no point.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// The target points (the frame they were given in).
+    pub fn points(&self) -> &[[f64; 2]] {
+        &self.points
+    }
+
+    /// The unit normals, `[0, 0]` where none could be estimated.
+    pub fn normals(&self) -> &[[f64; 2]] {
+        &self.normals
+    }
+}
+
+/// Normal of the line through the neighbours `nb`, or zero when they are not collinear
+/// enough (the smaller scatter eigenvalue above a quarter of the larger one) or too few.
+fn normal_of(points: &[[f64; 2]], nb: &[(f64, usize)]) -> [f64; 2] {
+    if nb.len() < 3 {
+        return [0.0, 0.0];
+    }
+    let m = nb.len() as f64;
+    let (mut mx, mut my) = (0.0, 0.0);
+    for &(_, i) in nb {
+        mx += points[i][0];
+        my += points[i][1];
+    }
+    mx /= m;
+    my /= m;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for &(_, i) in nb {
+        let (dx, dy) = (points[i][0] - mx, points[i][1] - my);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    // Closed-form eigen decomposition of the symmetric 2x2 scatter.
+    let tr = sxx + syy;
+    let disc = ((sxx - syy).powi(2) + 4.0 * sxy * sxy).sqrt();
+    let (l_big, l_small) = (0.5 * (tr + disc), 0.5 * (tr - disc));
+    if l_big <= 0.0 || l_small > 0.25 * l_big {
+        return [0.0, 0.0];
+    }
+    // The normal is the eigenvector of the smaller eigenvalue.
+    let (nx, ny) = if sxy.abs() > 1e-300 {
+        (sxy, l_small - sxx)
+    } else if sxx < syy {
+        (1.0, 0.0)
+    } else {
+        (0.0, 1.0)
+    };
+    let n = (nx * nx + ny * ny).sqrt();
+    [nx / n, ny / n]
+}
+
+fn wrap(a: f64) -> f64 {
+    let w = (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    if w.is_finite() {
+        w
+    } else {
+        0.0
+    }
+}
+
+fn weight(kernel: Kernel, c: f64, r: f64) -> f64 {
+    match kernel {
+        Kernel::None => 1.0,
+        Kernel::Huber => {
+            let a = r.abs();
+            if a <= c {
+                1.0
+            } else {
+                c / a
+            }
+        }
+        Kernel::Cauchy => 1.0 / (1.0 + (r / c).powi(2)),
+    }
+}
+
+/// Linear system of one linearisation: Hessian, gradient, statistics.
+struct System {
+    h: Matrix3<f64>,
+    g: Vector3<f64>,
+    sq: f64,
+    weighted_sq: f64,
+    rows: usize,
+    inliers: usize,
+}
+
+fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config) -> System {
+    let (c, s) = (pose[2].cos(), pose[2].sin());
+    let mut sys = System {
+        h: Matrix3::zeros(),
+        g: Vector3::zeros(),
+        sq: 0.0,
+        weighted_sq: 0.0,
+        rows: 0,
+        inliers: 0,
+    };
+    let add_row = |sys: &mut System, j: Vector3<f64>, r: f64| {
+        let w = weight(cfg.kernel, cfg.kernel_width, r);
+        sys.h += j * j.transpose() * w;
+        sys.g += j * (w * r);
+        sys.sq += r * r;
+        sys.weighted_sq += w * r * r;
+        sys.rows += 1;
+    };
+    for p in source {
+        // Rotated source point and the transformed point.
+        let (rx, ry) = (c * p[0] - s * p[1], s * p[0] + c * p[1]);
+        let q = [rx + pose[0], ry + pose[1]];
+        let Some((_, idx)) = target.buckets.nearest(&target.points, q, cfg.max_correspondence_distance) else {
+            continue;
+        };
+        sys.inliers += 1;
+        let t = target.points[idx];
+        let (ex, ey) = (q[0] - t[0], q[1] - t[1]);
+        let n = target.normals[idx];
+        if cfg.method == Method::PointToLine {
+            // Without a normal a point-to-point row would tie the point to one discrete
+            // sample and bias the line fit; such points are left out.
+            if n[0] != 0.0 || n[1] != 0.0 {
+                let r = n[0] * ex + n[1] * ey;
+                let j = Vector3::new(n[0], n[1], n[0] * -ry + n[1] * rx);
+                add_row(&mut sys, j, r);
+            }
+        } else {
+            add_row(&mut sys, Vector3::new(1.0, 0.0, -ry), ex);
+            add_row(&mut sys, Vector3::new(0.0, 1.0, rx), ey);
+        }
+    }
+    sys
+}
+
+/// Smallest Hessian eigenvalue kept, relative to the largest: below it a direction is
+/// treated as unconstrained.
+const EIGEN_FLOOR: f64 = 1e-6;
+
+/// Inverse of a symmetric positive semi-definite 3x3 matrix with floored eigenvalues.
+fn floored_inverse(h: &Matrix3<f64>) -> Matrix3<f64> {
+    let eig = h.symmetric_eigen();
+    let top = eig.eigenvalues.max().max(1e-12);
+    let mut inv = Matrix3::zeros();
+    for k in 0..3 {
+        let l = eig.eigenvalues[k].max(EIGEN_FLOOR * top);
+        let v = eig.eigenvectors.column(k);
+        inv += v * v.transpose() / l;
+    }
+    inv
+}
+
+/// Aligns `source` (points in their own frame) to `target`, starting from `initial` (the
+/// guessed pose of the source frame in the target frame).
+///
+/// Errors on non-finite input. An empty source or target, or no pair within the gate, gives
+/// an `Alignment` at `initial` with zero inliers, infinite rmse and `converged = false`.
+pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Config) -> Result<Alignment> {
+    cfg.validate()?;
+    if initial.iter().any(|v| !v.is_finite()) {
+        return Err(invalid!("initial must be finite, got {initial:?}"));
+    }
+    if let Some(i) = source.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        return Err(invalid!("source[{i}] is not finite"));
+    }
+    let mut pose = [initial[0], initial[1], wrap(initial[2])];
+    let mut iterations = 0;
+    let mut converged = false;
+    let mut sys = linearise(source, target, pose, cfg);
+    while iterations < cfg.max_iterations && sys.rows >= 3 {
+        // Levenberg-style damping keeps unconstrained directions where they are.
+        let damping = 1e-9 * sys.h.trace().max(1e-12);
+        let a = sys.h + Matrix3::identity() * damping;
+        let Some(chol) = a.cholesky() else {
+            break;
+        };
+        let dx = chol.solve(&(-sys.g));
+        if dx.iter().any(|v| !v.is_finite()) {
+            break;
+        }
+        // The residuals were linearised in (x, y, theta) directly: the update is additive.
+        pose = [pose[0] + dx[0], pose[1] + dx[1], wrap(pose[2] + dx[2])];
+        iterations += 1;
+        sys = linearise(source, target, pose, cfg);
+        if dx[0].hypot(dx[1]) < cfg.tolerance && dx[2].abs() < cfg.tolerance {
+            converged = true;
+            break;
+        }
+    }
+    let (rmse, covariance) = if sys.inliers == 0 || sys.rows == 0 {
+        (f64::INFINITY, [f64::INFINITY, 0.0, 0.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0, f64::INFINITY])
+    } else {
+        let dof = sys.rows.saturating_sub(3).max(1) as f64;
+        let var = (sys.weighted_sq / dof).max(1e-12);
+        let cov = floored_inverse(&sys.h) * var;
+        let mut out = [0.0; 9];
+        for r in 0..3 {
+            for c in 0..3 {
+                out[3 * r + c] = cov[(r, c)];
+            }
+        }
+        ((sys.sq / sys.rows as f64).sqrt(), out)
+    };
+    Ok(Alignment {
+        pose,
+        covariance,
+        rmse,
+        inliers: sys.inliers,
+        iterations,
+        converged,
+    })
+}
+
+/// One-shot [`align`] that builds the target first.
+pub fn icp(source: &[[f64; 2]], target: &[[f64; 2]], initial: [f64; 3], cfg: &Config) -> Result<Alignment> {
+    let t = Target::new(target, NORMAL_NEIGHBORS)?;
+    align(source, &t, initial, cfg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A closed room with a few boxes, sampled densely: well conditioned in x, y and theta.
+    fn room() -> Vec<[f64; 2]> {
+        let mut pts = Vec::new();
+        let n = 200;
+        for i in 0..n {
+            let t = i as f64 / n as f64;
+            pts.push([-4.0 + 8.0 * t, -3.0]);
+            pts.push([-4.0 + 8.0 * t, 3.0]);
+            pts.push([-4.0, -3.0 + 6.0 * t]);
+            pts.push([4.0, -3.0 + 6.0 * t]);
+            pts.push([1.0 + 0.5 * t, 1.0]);
+            pts.push([1.0, 1.0 + 0.5 * t]);
+        }
+        pts
+    }
+
+    fn transform(pose: [f64; 3], pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
+        let (c, s) = (pose[2].cos(), pose[2].sin());
+        pts.iter()
+            .map(|p| [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]])
+            .collect()
+    }
+
+    fn inverse(p: [f64; 3]) -> [f64; 3] {
+        let (c, s) = (p[2].cos(), p[2].sin());
+        [-(c * p[0] + s * p[1]), s * p[0] - c * p[1], -p[2]]
+    }
+
+    #[test]
+    fn recovers_known_transform_both_methods() {
+        let target = room();
+        // Point-to-point has local minima one sample spacing (4 cm) apart, so it starts closer.
+        for (method, truth) in [
+            (Method::PointToLine, [0.12, -0.08, 0.05]),
+            (Method::PointToPoint, [0.01, -0.008, 0.004]),
+        ] {
+            // Source points in the source frame: target points seen from `truth`.
+            let source = transform(inverse(truth), &target);
+            let cfg = Config {
+                method,
+                max_iterations: 100,
+                ..Config::default()
+            };
+            let a = icp(&source, &target, [0.0, 0.0, 0.0], &cfg).unwrap();
+            for (got, want) in a.pose.iter().zip(truth) {
+                assert!((got - want).abs() < 1e-6, "{method:?} {a:?}");
+            }
+            assert!(a.converged);
+            assert_eq!(a.inliers, source.len());
+        }
+    }
+
+    #[test]
+    fn one_wall_gives_large_variance_along_it() {
+        let wall: Vec<[f64; 2]> = (0..300).map(|i| [i as f64 * 0.02, 1.0]).collect();
+        let source = transform([-0.1, -0.02, 0.0], &wall);
+        let a = icp(&source, &wall, [0.0, 0.0, 0.0], &Config::default()).unwrap();
+        assert!(a.pose.iter().all(|v| v.is_finite()));
+        assert!((a.pose[1] - 0.02).abs() < 1e-6);
+        // Along the wall (x) the variance dwarfs the one across it (y).
+        assert!(a.covariance[0] > 1e3 * a.covariance[4]);
+    }
+
+    #[test]
+    fn buckets_find_the_same_nearest_point_as_the_tree() {
+        let pts = room();
+        let tree = KdTree::new(&pts).unwrap();
+        let b = Buckets::new(&pts);
+        let mut s = 1u64;
+        for _ in 0..2000 {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let x = (s >> 11) as f64 / (1u64 << 53) as f64 * 12.0 - 6.0;
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let y = (s >> 11) as f64 / (1u64 << 53) as f64 * 10.0 - 5.0;
+            let want = tree.nearest_one([x, y]).filter(|c| c.0 <= 0.25);
+            assert_eq!(b.nearest(&pts, [x, y], 0.5), want, "{x} {y}");
+        }
+    }
+
+    #[test]
+    fn bucket_knn_equals_the_tree() {
+        let mut pts = room();
+        pts.extend([[0.0, 0.0], [0.0, 0.0], [30.0, -20.0]]);
+        let tree = KdTree::new(&pts).unwrap();
+        let b = Buckets::new(&pts);
+        let mut out = Vec::new();
+        for (n, &q) in pts.iter().enumerate().step_by(7) {
+            for k in [1, 5, 12] {
+                b.nearest_k(&pts, q, k, &mut out);
+                assert_eq!(out, tree.nearest(q, k), "point {n}, k {k}");
+            }
+        }
+        b.nearest_k(&pts, [500.0, 500.0], 3, &mut out);
+        assert_eq!(out, tree.nearest([500.0, 500.0], 3));
+    }
+
+    #[test]
+    fn empty_and_bad_input() {
+        let t = Target::new(&[], NORMAL_NEIGHBORS).unwrap();
+        let a = align(&[[1.0, 1.0]], &t, [0.0, 0.0, 0.0], &Config::default()).unwrap();
+        assert_eq!(a.inliers, 0);
+        assert!(!a.converged);
+        assert!(icp(&[[f64::NAN, 0.0]], &room(), [0.0; 3], &Config::default()).is_err());
+        assert!(icp(&room(), &room(), [f64::INFINITY, 0.0, 0.0], &Config::default()).is_err());
+    }
+}
