@@ -1,0 +1,40 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from lidar2d._atomic import staged_directory, write_text
+from lidar2d.errors import InvalidInputError
+
+
+def test_staged_directory_appears_only_on_success(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError):
+        with staged_directory(out) as stage:
+            (stage / "half.txt").write_text("partial")
+            raise RuntimeError("interrupted")
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == []
+    with staged_directory(out) as stage:
+        write_text(stage / "a.txt", "done")
+    assert (out / "a.txt").read_text() == "done"
+
+
+def test_existing_directory_needs_force(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "old.txt").write_text("keep me")
+    with pytest.raises(InvalidInputError, match="--force"):
+        with staged_directory(out):
+            pass
+    assert (out / "old.txt").read_text() == "keep me"
+    with staged_directory(out, force=True) as stage:
+        write_text(stage / "new.txt", "x")
+    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_write_text_leaves_no_temporary(tmp_path: Path) -> None:
+    write_text(tmp_path / "f.txt", "hello")
+    assert [p.name for p in tmp_path.iterdir()] == ["f.txt"]
