@@ -1,0 +1,59 @@
+"""``lidar2d mission``: the paper's experiment end to end, with its figures and report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``mission`` subcommand."""
+    p = subparsers.add_parser(
+        "mission",
+        help="simulate a scenario, run SLAM, detection and tracking, write figures, Table 2 and a report",
+        description=(
+            "Run the paper's experiment (or a scenario file) end to end and write Figures 4-8, an "
+            "animation, Table 2 (Euclidean vs K-NN timing), the map, trajectories, detections, "
+            "tracks, metrics.json and report.md into DIR."
+        ),
+    )
+    p.add_argument("--scenario", default="paper", help="'paper' (built in) or a scenario TOML file")
+    p.add_argument("--clustering", choices=("euclidean", "knn"), default="euclidean")
+    p.add_argument("--k", type=int, default=100, help="neighbours of the K-NN clustering (default 100)")
+    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--out", default="out/mission", help="output directory (default out/mission)")
+    p.add_argument("--force", action="store_true", help="replace a non-empty output directory")
+    p.add_argument("--no-table2", action="store_true", help="skip the K-NN timing runs of Table 2")
+    p.add_argument("--no-animation", action="store_true", help="skip the GIF")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .run import run_mission
+
+    result = run_mission(
+        args.scenario,
+        clustering=args.clustering,
+        k=args.k,
+        seed=args.seed,
+        table2=not args.no_table2,
+        progress=not args.quiet,
+        out=args.out,
+        force=args.force,
+        animation=not args.no_animation,
+    )
+    m = result.metrics
+    summary = {
+        "out": str(result.out),
+        "timings_s": m["timings_s"],
+        "slam_ate_rmse_m": m["slam"]["ate_rmse_m"],
+        "odometry_ate_rmse_m": m["slam"]["odometry_ate_rmse_m"],
+        "class_accuracy": m["perception"]["fit"].get("class_accuracy"),
+        "mota": m["perception"]["fit"].get("mota"),
+    }
+    if "table2" in m:
+        summary["table2_s"] = m["table2"]["seconds"]
+    print(json.dumps(summary, indent=2))
+    return 0

@@ -1,0 +1,226 @@
+"""The paper's Figures 4-8 and an animation of the whole run, drawn with matplotlib (Agg).
+
+Every function takes the :class:`~lidar2d.mission.run.MissionResult` and a path, and writes
+the file atomically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._atomic import atomic_write
+from ..perception.classify import Detection
+from ..perception.clustering import euclidean_clusters, knn_clusters
+from ..scan import transform_points
+from ..sim.world import World
+
+if TYPE_CHECKING:
+    from .run import MissionResult
+
+KIND_COLORS = {"wall": "tab:gray", "square": "tab:orange", "circle": "tab:green", "empty": "k"}
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: Path) -> None:
+    plt = _pyplot()
+    atomic_write(path, lambda tmp: fig.savefig(tmp, format=path.suffix[1:], bbox_inches="tight"))
+    plt.close(fig)
+
+
+def draw_world(ax: Any, world: World, alpha: float = 1.0) -> None:
+    """Walls, boxes and static circles of ``world`` (world frame, m)."""
+    from matplotlib.patches import Circle, Polygon
+
+    for (x0, y0), (x1, y1) in world.walls:
+        ax.plot([x0, x1], [y0, y1], color="k", lw=2, alpha=alpha)
+    for cx, cy, bw, bh, a in world.boxes:
+        c, s = np.cos(a), np.sin(a)
+        corners = np.array([[-bw, -bh], [bw, -bh], [bw, bh], [-bw, bh]]) / 2
+        ax.add_patch(Polygon(corners @ np.array([[c, s], [-s, c]]) + [cx, cy], fc="0.85", ec="k", alpha=alpha))
+    roles = world.roles[len(world.walls) + len(world.boxes) :]
+    for (cx, cy, r), role in zip(world.circles, roles):
+        ax.add_patch(Circle((cx, cy), r, fc="gold" if role == "target" else "0.85", ec="k", alpha=alpha))
+
+
+def _robot_marker(ax: Any, pose: np.ndarray, color: str = "tab:blue") -> None:
+    ax.plot(pose[0], pose[1], "o", color=color, ms=6)
+    ax.arrow(pose[0], pose[1], 0.4 * np.cos(pose[2]), 0.4 * np.sin(pose[2]), width=0.03, color=color)
+
+
+def _detection_artists(ax: Any, det: Detection, pose: np.ndarray, moving: bool | None) -> None:
+    """One detection (robot frame) drawn in the world frame at the robot pose ``pose``."""
+    from matplotlib.patches import Circle, Polygon
+
+    color = KIND_COLORS[det.kind]
+    center = transform_points(pose, np.asarray(det.center, dtype=float).reshape(1, 2))[0]
+    if det.kind == "circle":
+        ax.add_patch(Circle(center, det.size[0], fill=False, ec=color, lw=2))
+        label = f"circle r={det.size[0]:.2f} m"
+    elif det.kind == "square":
+        w, h, a = det.size
+        a = a + pose[2]
+        c, s = np.cos(a), np.sin(a)
+        corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
+        ax.add_patch(Polygon(corners @ np.array([[c, s], [-s, c]]) + center, fill=False, ec=color, lw=2))
+        label = f"square {w:.2f} x {h:.2f} m"
+    elif det.kind == "wall":
+        a = det.angle + pose[2]
+        d = 0.5 * det.size[0] * np.array([np.cos(a), np.sin(a)])
+        ax.plot(*np.stack([center - d, center + d]).T, color=color, lw=3, alpha=0.6)
+        return
+    else:
+        return
+    if moving is not None:
+        label += ", moving" if moving else ", static"
+    ax.annotate(label, center, xytext=(6, 6), textcoords="offset points", fontsize=7, color=color)
+
+
+def _moving_labels(result: MissionResult, frame: int) -> dict[int, bool]:
+    """Detection index -> moving/static label of the confirmed track it updated."""
+    return {t.detection: t.moving for t in result.perception[frame].tracks if t.confirmed and t.detection >= 0}
+
+
+def _draw_detections(ax: Any, result: MissionResult, frame: int) -> None:
+    pose = result.online_poses[frame]
+    moving = _moving_labels(result, frame)
+    for j, det in enumerate(result.perception[frame].detections):
+        _detection_artists(ax, det, pose, moving.get(j) if det.kind != "wall" else None)
+
+
+def fig4_pose_graph(result: MissionResult, path: Path, scans: int = 10) -> None:
+    """Fig. 4: the pose graph and map of the first ``scans`` scans."""
+    from ..slam.slam import Slam
+    from .run import PAPER_SLAM
+
+    plt = _pyplot()
+    log = result.log
+    slam = Slam(**PAPER_SLAM, movement_threshold=(0.0, 0.0))
+    for i in range(min(scans, len(log))):
+        slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
+    fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
+    grid = slam.occupancy_grid()
+    ax.imshow(grid.image(), cmap="gray", origin="lower", extent=grid.extent())
+    poses = slam.poses()
+    ax.plot(*poses[:, :2].T, "-", color="tab:blue", lw=1)
+    ax.plot(*poses[:, :2].T, "o", color="tab:blue", ms=5, label=f"pose-graph nodes ({len(poses)})")
+    ax.set_title(f"Fig. 4: pose graph of the first {scans} scans")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_aspect("equal")
+    _save(fig, path)
+
+
+def fig5_map(result: MissionResult, path: Path) -> None:
+    """Fig. 5: the final map with the true, odometry and SLAM trajectories and loop closures."""
+    plt = _pyplot()
+    log = result.log
+    grid = result.slam.occupancy_grid()
+    fig, ax = plt.subplots(figsize=(8, 6.5), dpi=110)
+    ax.imshow(grid.image(), cmap="gray", origin="lower", extent=grid.extent())
+    ax.plot(*log.true_poses[:, :2].T, color="tab:green", lw=2, label="true")
+    ax.plot(*log.odometry_poses[:, :2].T, color="tab:red", lw=1, ls="--", label="odometry")
+    ax.plot(*result.trajectory[:, :2].T, color="tab:blue", lw=1, label="SLAM")
+    kf = result.slam.poses()
+    for lc in result.slam.loop_closures():
+        a, b = kf[lc.reference], kf[lc.current]
+        ax.plot([a[0], b[0]], [a[1], b[1]], color="magenta", lw=1)
+    ax.plot([], [], color="magenta", lw=1, label=f"loop closures ({len(result.slam.loop_closures())})")
+    m = result.metrics.get("slam", {})
+    if m:
+        ax.set_title(
+            f"Fig. 5: map and trajectories (ATE: SLAM {100 * m['ate_rmse_m']:.1f} cm, "
+            f"odometry {100 * m['odometry_ate_rmse_m']:.1f} cm)"
+        )
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_aspect("equal")
+    _save(fig, path)
+
+
+def fig_detections(result: MissionResult, frame: int, path: Path, title: str) -> None:
+    """Figs. 6 and 7: the scan of ``frame`` and its detections (shape, size, moving/static)."""
+    plt = _pyplot()
+    log = result.log
+    pose = result.online_poses[frame]
+    pf = result.perception[frame]
+    scan = log.scans[frame]
+    fig, ax = plt.subplots(figsize=(8, 6.5), dpi=110)
+    draw_world(ax, log.world, alpha=0.25)
+    pts = transform_points(pose, scan.points("robot"))
+    labels = pf.labels[scan.valid]
+    ax.scatter(*pts[labels < 0].T, s=2, color="0.6")
+    ax.scatter(*pts[labels >= 0].T, s=3, c=labels[labels >= 0] % 10, cmap="tab10")
+    _draw_detections(ax, result, frame)
+    _robot_marker(ax, pose)
+    ax.set_title(f"{title}: frame {frame}, t = {log.times[frame]:.1f} s")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal")
+    _save(fig, path)
+
+
+def fig8_clustering(result: MissionResult, frame: int, path: Path, tolerance: float = 0.15, k: int = 100) -> None:
+    """Fig. 8: K-NN clustering (a) beside Euclidean clustering (b) on the same frame."""
+    plt = _pyplot()
+    scan = result.log.scans[frame]
+    pts = scan.points("robot")
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.5), dpi=110, sharex=True, sharey=True)
+    for ax, (name, labels) in zip(
+        axes,
+        [
+            (f"(a) K-NN clustering, K = {k}", knn_clusters(pts, k, tolerance, 3)),
+            ("(b) Euclidean clustering", euclidean_clusters(pts, tolerance, 3)),
+        ],
+    ):
+        ax.scatter(*pts[labels < 0].T, s=2, color="0.7")
+        ax.scatter(*pts[labels >= 0].T, s=3, c=labels[labels >= 0] % 10, cmap="tab10")
+        ax.set_title(f"{name}: {int(labels.max()) + 1 if labels.size else 0} clusters")
+        ax.set_xlabel("x (m, robot frame)")
+        ax.set_aspect("equal")
+    axes[0].set_ylabel("y (m, robot frame)")
+    fig.suptitle(f"Fig. 8: clustering methods on frame {frame} (tolerance {tolerance} m)")
+    _save(fig, path)
+
+
+def animation(result: MissionResult, path: Path, every: int = 10, fps: int = 15, progress: bool = False) -> None:
+    """A GIF of the run: world, robot, scan and detections every ``every`` frames."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+    from tqdm.auto import tqdm
+
+    plt = _pyplot()
+    log = result.log
+    frames = list(range(0, len(log), every))
+    fig, ax = plt.subplots(figsize=(6.4, 5.2), dpi=80)
+    bar = tqdm(total=len(frames), desc="animation", unit="frame", disable=not progress, leave=False)
+
+    def draw(i: int) -> None:
+        ax.clear()
+        draw_world(ax, log.world, alpha=0.3)
+        pose = result.online_poses[i]
+        ax.plot(*log.true_poses[: i + 1, :2].T, color="tab:green", lw=1)
+        ax.plot(*result.online_poses[: i + 1, :2].T, color="tab:blue", lw=1)
+        pts = transform_points(pose, log.scans[i].points("robot"))
+        ax.scatter(*pts.T, s=1, color="tab:purple")
+        _draw_detections(ax, result, i)
+        _robot_marker(ax, pose)
+        ax.set_title(f"frame {i}  t = {log.times[i]:.1f} s")
+        ax.set_aspect("equal")
+        bar.update()
+
+    anim = FuncAnimation(fig, draw, frames=frames)
+    atomic_write(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps), savefig_kwargs={"format": "gif"}))
+    bar.close()
+    plt.close(fig)

@@ -1,0 +1,207 @@
+"""Everything a mission writes into its output directory, and its report.
+
+Files (all written into a staging directory renamed into place at the end):
+
+- ``fig4_pose_graph.png`` .. ``fig8_clustering.png``, ``mission.gif``: the paper's figures;
+- ``map.png``, ``map.pgm`` + ``map.yaml`` (ROS map_server), ``graph.g2o``;
+- ``trajectory_slam.tum``, ``trajectory_online.tum``, ``trajectory_true.tum``,
+  ``trajectory_odometry.tum`` (TUM: ``t x y z qx qy qz qw``);
+- ``detections.jsonl`` and ``tracks.jsonl``: one JSON object per frame;
+- ``metrics.json`` and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .._atomic import atomic_write, staged_directory, write_text
+from ..io.tum import write_tum
+from . import figures
+
+if TYPE_CHECKING:
+    from .run import MissionResult
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON values; NaN and inf become null (JSON has neither)."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "tolist"):
+        return _jsonable(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _jsonl_rows(result: MissionResult) -> tuple[str, str]:
+    det_lines, track_lines = [], []
+    times = result.log.times
+    for i, pf in enumerate(result.perception):
+        dets = [
+            {
+                "kind": d.kind,
+                "frame": d.frame,
+                "center": d.center,
+                "size": d.size,
+                "angle": d.angle,
+                "n_points": d.n_points,
+                "residual": d.residual,
+            }
+            for d in pf.detections
+        ]
+        tracks = [
+            {
+                "id": t.id,
+                "kind": t.kind,
+                "position": t.position,
+                "velocity": t.velocity,
+                "size": t.size,
+                "confirmed": t.confirmed,
+                "moving": t.moving,
+            }
+            for t in pf.tracks
+        ]
+        det_lines.append(json.dumps(_jsonable({"frame": i, "time": float(times[i]), "detections": dets})))
+        track_lines.append(json.dumps(_jsonable({"frame": i, "time": float(times[i]), "tracks": tracks})))
+    return "\n".join(det_lines) + "\n", "\n".join(track_lines) + "\n"
+
+
+def write_outputs(
+    result: MissionResult, out: Path, *, force: bool = False, animation: bool = True, progress: bool = False
+) -> Path:
+    """Write every output of ``result`` into ``out`` (see the module docstring)."""
+    log = result.log
+    with staged_directory(out, force=force) as stage:
+        figures.fig4_pose_graph(result, stage / "fig4_pose_graph.png")
+        figures.fig5_map(result, stage / "fig5_map.png")
+        for n, frame in ((6, 230), (7, 700)):
+            if frame < len(log):
+                figures.fig_detections(result, frame, stage / f"fig{n}_frame{frame}.png", f"Fig. {n}")
+        figures.fig8_clustering(result, min(230, len(log) - 1), stage / "fig8_clustering.png")
+        if animation:
+            figures.animation(result, stage / "mission.gif", progress=progress)
+        grid = result.slam.occupancy_grid()
+        grid.save_png(stage / "map.png")
+        grid.save_map_server(stage / "map")
+        atomic_write(stage / "graph.g2o", result.slam.pose_graph().write_g2o)
+        for name, poses in (
+            ("slam", result.trajectory),
+            ("online", result.online_poses),
+            ("true", log.true_poses),
+            ("odometry", log.odometry_poses),
+        ):
+            atomic_write(stage / f"trajectory_{name}.tum", lambda tmp, p=poses: write_tum(tmp, log.times, p))
+        dets, tracks = _jsonl_rows(result)
+        write_text(stage / "detections.jsonl", dets)
+        write_text(stage / "tracks.jsonl", tracks)
+        write_text(stage / "metrics.json", json.dumps(_jsonable(result.metrics), indent=2) + "\n")
+        write_text(stage / "report.md", report(result))
+    return out
+
+
+def _pct(x: Any) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{100 * x:.1f} %"
+
+
+def _m(x: Any, unit: str = "m", scale: float = 1.0, digits: int = 3) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{scale * x:.{digits}f} {unit}"
+
+
+def report(result: MissionResult) -> str:
+    """The mission report (Markdown), setting every result beside the paper's numbers."""
+    m = result.metrics
+    s = m["slam"]
+    t = m["timings_s"]
+    fit, paper = m["perception"]["fit"], m["perception"]["paper"]
+    lines = [
+        f"# Mission report: {m['scenario']}",
+        "",
+        f"{m['frames']} frames; the paper's experiment (robot 0.10 m/s, two pedestrians 0.30 m/s, "
+        "two squares, a static target) re-run with lidar2d.",
+        "",
+        "## Time per stage (figures aside)",
+        "",
+        "| stage | seconds |",
+        "|---|---|",
+        *[f"| {k} | {v:.3f} |" for k, v in t.items()],
+        "",
+    ]
+    if "table2" in m:
+        t2 = m["table2"]
+        lines += [
+            "## Table 2: the whole mission with each clustering method",
+            "",
+            "| method | paper (s) | paper ratio | lidar2d (s) | lidar2d ratio | clustering only (s) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name, label in (("euclidean", "Euclidean"), ("knn_100", "K-NN, K = 100"), ("knn_200", "K-NN, K = 200")):
+            lines.append(
+                f"| {label} | {t2['paper_seconds'][name]:.1f} | {t2['paper_ratio_to_euclidean'][name]:.1f} | "
+                f"{t2['seconds'][name]:.3f} | {t2['ratio_to_euclidean'][name]:.2f} | "
+                f"{t2['clustering_seconds'][name]:.3f} |"
+            )
+        lines.append("")
+    lines += [
+        "## SLAM (paper parameters: max range 18 m, 20 cells/m, loop closure threshold 320, radius 8 m)",
+        "",
+        "| | value |",
+        "|---|---|",
+        f"| ATE RMSE, SLAM (final) | {_m(s['ate_rmse_m'], 'cm', 100, 2)} |",
+        f"| ATE RMSE, SLAM (online) | {_m(s['ate_rmse_online_m'], 'cm', 100, 2)} |",
+        f"| ATE RMSE, odometry alone | {_m(s['odometry_ate_rmse_m'], 'cm', 100, 2)} |",
+        f"| keyframes | {s['keyframes']} |",
+        f"| loop closures | {s['loop_closures']} |",
+        f"| scans that fell back on odometry | {s['fallbacks']} |",
+        "",
+        "![map](fig5_map.png)",
+        "",
+        "## Detection, classification and tracking (objects with >= 5 hits)",
+        "",
+        "| metric | fitted classifier | paper's Algorithm 1 |",
+        "|---|---|---|",
+    ]
+    rows = [
+        ("class accuracy", "class_accuracy", _pct),
+        ("class accuracy (boxes, circles, pedestrians)", "class_accuracy_objects", _pct),
+        ("detection precision", "precision", _pct),
+        ("detection recall", "recall", _pct),
+        ("circle radius error", "circle_radius_error", lambda v: _m(v, "cm", 100, 2)),
+        ("box side error", "box_side_error", lambda v: _m(v, "cm", 100, 2)),
+        ("wall length error", "wall_length_error", lambda v: _m(v, "m", 1, 2)),
+        ("moving/static accuracy", "moving_accuracy", _pct),
+        ("MOTA", "mota", lambda v: "n/a" if v is None else f"{v:.3f}"),
+        ("MOTP", "motp", lambda v: _m(v, "cm", 100, 2)),
+        ("ID switches", "id_switches", lambda v: str(v)),
+        ("clustering purity", "purity", _pct),
+    ]
+    for label, key, fmt in rows:
+        lines.append(f"| {label} | {fmt(fit.get(key))} | {fmt(paper.get(key))} |")
+    lines += ["", "## The paper's frames 230 and 700", ""]
+    for frame, cmp in m["paper_frames"].items():
+        circles = sorted(d["size"][0] for d in cmp["detected"] if d["kind"] == "circle")
+        squares = sorted(max(d["size"][:2]) for d in cmp["detected"] if d["kind"] == "square")
+        true_c = sorted(o["size"][0] for o in cmp["truth"] if o["kind"] in ("circle", "pedestrian"))
+        true_s = sorted(max(o["size"]) for o in cmp["truth"] if o["kind"] == "box")
+        fmt = lambda xs: ", ".join(f"{x:.3f}" for x in xs) or "none"  # noqa: E731
+        lines += [
+            f"**Frame {frame}.** Paper: radii {fmt(cmp['paper']['circle_radii'])}, squares "
+            f"{fmt(cmp['paper']['square_sizes'])} (no ground truth). lidar2d: radii {fmt(circles)}, "
+            f"squares (longer side) {fmt(squares)}; truth: radii {fmt(true_c)}, squares {fmt(true_s)}.",
+            "",
+            f"![frame {frame}](fig{6 if frame == '230' else 7}_frame{frame}.png)",
+            "",
+        ]
+    lines += [
+        "## Figures",
+        "",
+        "![Fig. 4](fig4_pose_graph.png)",
+        "",
+        "![Fig. 8](fig8_clustering.png)",
+        "",
+    ]
+    return "\n".join(lines)
