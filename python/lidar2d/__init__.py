@@ -8,7 +8,11 @@ from __future__ import annotations
 
 from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
+from .perception.classify import Detection, classify
+from .perception.clustering import euclidean_clusters, jump_segments, knn_clusters
+from .perception.evaluation import evaluate_perception, run_perception
 from .perception.neighbors import knn
+from .perception.tracking import Track, Tracker
 from .scan import Scan
 from .sim.lidar import Lidar
 from .sim.pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
@@ -20,10 +24,19 @@ from .sim.world import World
 __all__ = [
     "__version__",
     "DegenerateError",
+    "Detection",
     "InvalidInputError",
     "Lidar2dError",
     "Scan",
+    "Track",
+    "Tracker",
+    "classify",
+    "euclidean_clusters",
+    "evaluate_perception",
+    "jump_segments",
     "knn",
+    "knn_clusters",
+    "run_perception",
     "Behavior",
     "Crowd",
     "DiffDriveRobot",
