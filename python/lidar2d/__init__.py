@@ -20,6 +20,9 @@ from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
 from .sim.scenario import Scenario
 from .sim.simulation import Frame, ObjectState, Simulation, SimulationLog
 from .sim.world import World
+from .slam import Alignment, CorrelativeMatcher, OccupancyGrid, Slam, icp, match_scan
+from .slam.pose_graph import PoseGraph
+from . import eval, io  # noqa: E402  (subpackages: lidar2d.io.read_carmen, lidar2d.eval...)
 
 __all__ = [
     "__version__",
@@ -27,6 +30,10 @@ __all__ = [
     "Detection",
     "InvalidInputError",
     "Lidar2dError",
+    "Alignment",
+    "CorrelativeMatcher",
+    "OccupancyGrid",
+    "PoseGraph",
     "Scan",
     "Track",
     "Tracker",
@@ -53,4 +60,7 @@ __all__ = [
     "Waypoints",
     "WheelOdometry",
     "World",
+    "Slam",
+    "icp",
+    "match_scan",
 ]

@@ -26,7 +26,6 @@ def knn_clusters(
     tolerance: float,
     min_size: int = 1,
     max_size: int | None = None,
-) -> NDArray[np.int64]:
     """The paper's K-NN clustering: ``(N,)`` labels."""
 
 def jump_segments(
@@ -35,13 +34,9 @@ def jump_segments(
     lambda_: float,
     sigma: float,
     wrap: bool,
-    min_size: int = 1,
-    max_size: int | None = None,
-) -> NDArray[np.int64]:
     """Adaptive-breakpoint segmentation of an ordered scan: ``(N,)`` labels per beam."""
 
 def fit_shapes(
-    points_: NDArray[np.float64],
     labels: NDArray[np.int64],
     origin: tuple[float, float],
     beam_step: float,
@@ -56,3 +51,35 @@ def shape_columns() -> list[str]:
 
 def linear_assignment(cost: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Minimum-cost assignment ``(rows, cols)`` sorted by row; ``inf`` entries forbidden."""
+class PoseGraph:
+    """SE(2) pose graph; see ``lidar2d.PoseGraph`` for the documented API."""
+
+    def __init__(self) -> None: ...
+    def __len__(self) -> int: ...
+    @property
+    def num_edges(self) -> int: ...
+    def add_node(self, pose: list[float]) -> int: ...
+    def set_pose(self, i: int, pose: list[float]) -> None: ...
+    def fix(self, i: int) -> None: ...
+    def add_edge(
+        self, i: int, j: int, measurement: list[float], information: list[list[float]], kind: str
+    ) -> int: ...
+    def remove_edge(self, e: int) -> None: ...
+    def optimize(
+        self,
+        max_iterations: int,
+        robust_kernel: str | None,
+        kernel_width: float,
+        relative_tolerance: float,
+    ) -> tuple[float, float, float, float, int, bool]:
+        """``(initial_error, final_error, initial_cost, final_cost, iterations, converged)``."""
+    def poses(self) -> NDArray[np.float64]: ...
+    def fixed(self) -> NDArray[np.bool_]: ...
+    def edge_errors(self) -> NDArray[np.float64]: ...
+    def edges(
+    ) -> tuple[
+        NDArray[np.int64],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+    ]:
+        """Active edges: ``(ids, ends (M, 2), measurements (M, 3), information (M, 3, 3), loop)``."""

@@ -14,7 +14,12 @@ from collections.abc import Sequence
 from . import __version__
 from .errors import Lidar2dError
 
-_COMMAND_MODULES: tuple[str, ...] = ("lidar2d.sim.commands",)
+_COMMAND_MODULES: tuple[str, ...] = (
+    "lidar2d.sim.commands",
+    "lidar2d.slam.commands",
+    "lidar2d.eval.commands",
+    "lidar2d.mission.commands",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -10,5 +10,9 @@ pub mod cluster;
 pub mod knn;
 pub mod shapes;
 pub mod world;
+pub mod graph;
+pub mod grid;
+pub mod icp;
+pub mod matcher;
 
 pub use error::{Error, Result};

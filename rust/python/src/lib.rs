@@ -4,9 +4,13 @@
 mod assign;
 mod cluster;
 mod convert;
+mod graph;
+mod grid;
+mod icp;
 mod knn;
 mod shapes;
 mod world;
+mod matcher;
 
 use pyo3::prelude::*;
 
@@ -24,6 +28,14 @@ mod _core {
     use super::shapes::{fit_shapes, shape_columns};
     #[pymodule_export]
     use super::world::World;
+    #[pymodule_export]
+    use super::graph::PyPoseGraph;
+    #[pymodule_export]
+    use super::icp::IcpTarget;
+    #[pymodule_export]
+    use super::grid::OccupancyGridCore;
+    #[pymodule_export]
+    use super::matcher::SubmapCore;
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
