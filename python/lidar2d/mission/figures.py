@@ -110,7 +110,7 @@ def fig4_pose_graph(result: MissionResult, path: Path, scans: int = 10) -> None:
         slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
     fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
     grid = slam.occupancy_grid()
-    ax.imshow(grid.image(), cmap="gray", origin="lower", extent=grid.extent())
+    ax.imshow(grid.image(), cmap="gray", origin="upper", extent=grid.extent, vmin=0, vmax=255)
     poses = slam.poses()
     ax.plot(*poses[:, :2].T, "-", color="tab:blue", lw=1)
     ax.plot(*poses[:, :2].T, "o", color="tab:blue", ms=5, label=f"pose-graph nodes ({len(poses)})")
@@ -128,7 +128,7 @@ def fig5_map(result: MissionResult, path: Path) -> None:
     log = result.log
     grid = result.slam.occupancy_grid()
     fig, ax = plt.subplots(figsize=(8, 6.5), dpi=110)
-    ax.imshow(grid.image(), cmap="gray", origin="lower", extent=grid.extent())
+    ax.imshow(grid.image(), cmap="gray", origin="upper", extent=grid.extent, vmin=0, vmax=255)
     ax.plot(*log.true_poses[:, :2].T, color="tab:green", lw=2, label="true")
     ax.plot(*log.odometry_poses[:, :2].T, color="tab:red", lw=1, ls="--", label="odometry")
     ax.plot(*result.trajectory[:, :2].T, color="tab:blue", lw=1, label="SLAM")
@@ -221,6 +221,6 @@ def animation(result: MissionResult, path: Path, every: int = 10, fps: int = 15,
         bar.update()
 
     anim = FuncAnimation(fig, draw, frames=frames)
-    atomic_write(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps), savefig_kwargs={"format": "gif"}))
+    atomic_write(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
     bar.close()
     plt.close(fig)

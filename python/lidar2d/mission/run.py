@@ -88,7 +88,7 @@ def _slam_pass(log: SimulationLog, slam: Slam, progress: bool) -> FloatArray:
     frames = tqdm(range(len(log)), desc="slam", unit="frame", disable=not progress, leave=False)
     for i in frames:
         slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
-        online[i] = slam.current_pose
+        online[i] = slam.trajectory()[-1]
     return online
 
 
@@ -112,15 +112,14 @@ def _pipeline(
     log = _timed(timings, "simulation", lambda: Simulation(scenario, seed=seed).run(progress=progress))
     slam = Slam(**PAPER_SLAM)
     online = _timed(timings, "slam", lambda: _slam_pass(log, slam, progress))
-    frames = run_perception(
+    frames = _timed(timings, "clustering", lambda: run_perception(
         log,
         method="fit",
         poses=online,
         clustering=clustering,
         k=k,
         range_noise=scenario.lidar.range_noise,
-        timings=timings,
-    )
+    ))
     timings["total"] = time.perf_counter() - t0
     return log, slam, online, frames, timings
 

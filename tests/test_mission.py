@@ -1,0 +1,85 @@
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lidar2d
+from lidar2d.mission import run_mission
+from lidar2d.mission.run import STAGES
+
+
+@pytest.fixture(scope="module")
+def short_paper() -> lidar2d.Scenario:
+    """The paper scenario cut to 240 frames: it still holds the paper's frame 230."""
+    return dataclasses.replace(lidar2d.Scenario.paper(), frames=240)
+
+
+@pytest.fixture(scope="module")
+def mission_dir(tmp_path_factory: pytest.TempPathFactory, short_paper: lidar2d.Scenario) -> Path:
+    out = tmp_path_factory.mktemp("mission") / "run"
+    result = run_mission(short_paper, out=out, progress=False, animation=True)
+    assert result.out == out
+    return out
+
+
+def test_mission_writes_every_output(mission_dir: Path) -> None:
+    names = {p.name for p in mission_dir.iterdir()}
+    expected = {
+        "fig4_pose_graph.png",
+        "fig5_map.png",
+        "fig6_frame230.png",
+        "fig8_clustering.png",
+        "mission.gif",
+        "map.png",
+        "map.pgm",
+        "map.yaml",
+        "graph.g2o",
+        "trajectory_slam.tum",
+        "trajectory_true.tum",
+        "trajectory_odometry.tum",
+        "detections.jsonl",
+        "tracks.jsonl",
+        "metrics.json",
+        "report.md",
+    }
+    assert expected <= names
+    assert not [n for n in names if ".tmp" in n or n.endswith(".partial")]
+    for png in (n for n in names if n.endswith(".png")):
+        assert (mission_dir / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (mission_dir / "mission.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+
+
+def test_mission_records_are_consistent(mission_dir: Path) -> None:
+    metrics = json.loads((mission_dir / "metrics.json").read_text())
+    assert metrics["frames"] == 240
+    assert set(STAGES) <= set(metrics["timings_s"])
+    lines = (mission_dir / "detections.jsonl").read_text().splitlines()
+    assert [json.loads(line)["frame"] for line in lines] == list(range(240))
+    tum = np.loadtxt(mission_dir / "trajectory_slam.tum")
+    assert tum.shape == (240, 8)
+    graph = lidar2d.PoseGraph.read_g2o(mission_dir / "graph.g2o")
+    assert len(graph) == metrics["slam"]["keyframes"]
+    assert "Table 2" not in (mission_dir / "report.md").read_text()
+
+
+def test_slam_beats_odometry_on_the_short_mission(mission_dir: Path) -> None:
+    s = json.loads((mission_dir / "metrics.json").read_text())["slam"]
+    assert s["ate_rmse_m"] < s["odometry_ate_rmse_m"]
+
+
+def test_existing_output_is_kept_without_force(mission_dir: Path, short_paper: lidar2d.Scenario) -> None:
+    before = (mission_dir / "metrics.json").read_bytes()
+    with pytest.raises(lidar2d.InvalidInputError, match="--force"):
+        run_mission(short_paper, out=mission_dir, progress=False)
+    assert (mission_dir / "metrics.json").read_bytes() == before
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(lidar2d.InvalidInputError, match="clustering"):
+        run_mission("paper", clustering="dbscan")  # type: ignore[arg-type]
+    with pytest.raises(lidar2d.InvalidInputError, match="scenario"):
+        run_mission(42)  # type: ignore[arg-type]
