@@ -2,6 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.affinity import rotate
@@ -159,3 +161,45 @@ def test_bad_dynamic_circles() -> None:
         w.set_dynamic([1, 2], [[0.0, 0.0]], [0.1])
     with pytest.raises(lidar2d.InvalidInputError, match="radii must be > 0"):
         w.set_dynamic([1], [[0.0, 0.0]], [-0.1])
+    with pytest.raises(lidar2d.InvalidInputError, match="ids must be integers"):
+        w.set_dynamic([1.5], [[0.0, 0.0]], [0.1])
+    with pytest.raises(lidar2d.InvalidInputError, match="ids must be a 1-d integer array"):
+        w.set_dynamic(["a"], [[0.0, 0.0]], [0.1])
+    with pytest.raises(lidar2d.InvalidInputError, match="dynamic circles must be"):
+        w._inner.raycast(np.zeros((1, 2)), np.zeros(1), 1.0, np.array([1, 2]), np.zeros((1, 3)))
+
+
+def _outline_distance(box: tuple, x: float, y: float) -> float:
+    """Distance from (x, y) to the outline of a box (cx, cy, w, h, angle)."""
+    cx, cy, bw, bh, a = box
+    c, s = np.cos(a), np.sin(a)
+    u, v = c * (x - cx) + s * (y - cy), -s * (x - cx) + c * (y - cy)
+    du, dv = abs(u) - bw / 2, abs(v) - bh / 2
+    outside = np.hypot(max(du, 0.0), max(dv, 0.0))
+    return float(outside if outside > 0 else -max(du, dv))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(-4, 4), st.floats(-3, 3), st.floats(0.1, 1.0), st.floats(0.1, 1.0), st.floats(-3, 3)),
+             min_size=1, max_size=6),
+    st.floats(-np.pi, np.pi),
+)
+def test_scan_path_matches_per_ray_path_for_random_boxes(boxes: list, heading: float) -> None:
+    walls = [[[-5, -4], [5, -4]], [[5, -4], [5, 4]], [[5, 4], [-5, 4]], [[-5, 4], [-5, -4]]]
+    # A sensor lying on a box's outline sees grazing beams along that face, whose hit is
+    # ambiguous (0 or the far side) in any ray caster: keep the sensor off every outline.
+    assume(all(_outline_distance(b, 0.0, 0.0) > 1e-6 for b in boxes))
+    w = World(walls=walls, boxes=boxes)
+    lidar_angles = -np.pi + np.arange(360) * 2 * np.pi / 360
+    pose = np.array([[0.0, 0.0, heading]])
+    ranges, ids = w.scan_batch(pose, lidar_angles, 18.0, np.zeros(0, dtype=np.int64), np.zeros((1, 0, 3)))
+    r2, i2 = w.raycast(np.zeros((360, 2)), heading + lidar_angles, 18.0)
+    np.testing.assert_allclose(ranges[0], r2, atol=1e-9)
+    # Ids agree, except where two boxes are hit at the same distance (coincident faces), where
+    # rounding in the beam direction may pick either; then both ids must be hit at that range.
+    for j in np.flatnonzero(ids[0] != i2):
+        for shape_id in (ids[0][j], i2[j]):
+            alone = World(walls=[walls[shape_id]]) if shape_id < 4 else World(boxes=[boxes[shape_id - 4]])
+            r_alone, _ = alone.raycast([[0.0, 0.0]], [heading + lidar_angles[j]], 18.0)
+            assert r_alone[0] == pytest.approx(r2[j], abs=1e-9)

@@ -22,9 +22,13 @@ IntArray = NDArray[np.int64]
 _KIND_CODES = {"wall": 0, "box": 1, "circle": 2}
 
 
+def _is_empty(value: Any) -> bool:
+    return isinstance(value, (list, tuple, np.ndarray)) and len(value) == 0
+
+
 def _rows(value: Any, name: str, width: int) -> FloatArray:
-    arr = np.asarray(value) if not isinstance(value, np.ndarray) else value
-    if arr.size == 0:
+    """``value`` as a fresh ``(N, width)`` float64 array; an empty sequence gives ``(0, width)``."""
+    if _is_empty(value):
         return np.zeros((0, width))
     arr = as_float_array(value, name, 2)
     if arr.shape[1] != width:
@@ -66,8 +70,7 @@ class World:
         box_roles: Sequence[str] | None = None,
         circle_roles: Sequence[str] | None = None,
     ) -> None:
-        w = np.asarray(walls, dtype=object) if not isinstance(walls, np.ndarray) else walls
-        if w.size == 0:
+        if _is_empty(walls):
             segs = np.zeros((0, 4))
         else:
             segs = as_float_array(walls, "walls", 3)
@@ -156,7 +159,7 @@ class World:
             centers: ``(D, 2)`` centres (m, world frame).
             radii: ``(D,)`` radii (m), > 0.
         """
-        i = np.array(ids, dtype=np.int64, copy=True).reshape(-1)
+        i = _ids(ids)
         c = as_points(centers, "centers")
         r = as_float_array(radii, "radii", 1)
         if not (len(i) == len(c) == len(r)):
@@ -221,6 +224,18 @@ class World:
             np.ascontiguousarray(dyn_ids, dtype=np.int64),
             np.ascontiguousarray(dyn, dtype=np.float64),
         )
+
+
+def _ids(value: Any, name: str = "ids") -> IntArray:
+    """A fresh ``(D,)`` int64 array; floats are accepted only when integral."""
+    arr = np.asarray(value)
+    if arr.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if arr.ndim != 1 or arr.dtype.kind not in "iuf":
+        raise InvalidInputError(f"{name} must be a 1-d integer array, got {arr.dtype} of shape {arr.shape}")
+    if arr.dtype.kind == "f" and not (np.isfinite(arr).all() and (arr == np.round(arr)).all()):
+        raise InvalidInputError(f"{name} must be integers, got {arr.tolist()}")
+    return arr.astype(np.int64)
 
 
 def _max_range(max_range: Any) -> float:
