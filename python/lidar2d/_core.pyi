@@ -17,6 +17,38 @@ def knn(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Exact k nearest neighbours of each query: ``(distances (Q, k), indices (Q, k))``."""
 
+@final
+class World:
+    """Static shapes ray cast with parry2d. ``kinds``: 0 segment ``[x0, y0, x1, y1, _]``,
+    1 box ``[cx, cy, w, h, angle]``, 2 circle ``[cx, cy, r, _, _]`` (rows of ``params``)."""
+
+    def __new__(
+        cls, ids: NDArray[np.int64], kinds: NDArray[np.int64], params: NDArray[np.float64]
+    ) -> World: ...
+    def __len__(self) -> int: ...
+    def raycast(
+        self,
+        origins: NDArray[np.float64],
+        angles: NDArray[np.float64],
+        max_range: float,
+        dyn_ids: NDArray[np.int64],
+        dyn_circles: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """One ray per origin (world frame): ``(ranges (N,), ids (N,))``, ``+inf`` / -1 on a miss."""
+    def surface_distances(
+        self, points_: NDArray[np.float64], dyn_circles: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Signed distances ``(P, K + D)`` to every shape then circle, outward normals ``(P, K + D, 2)``."""
+    def scan_batch(
+        self,
+        poses: NDArray[np.float64],
+        angles: NDArray[np.float64],
+        max_range: float,
+        dyn_ids: NDArray[np.int64],
+        dyn_circles: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Scans from sensor poses ``(F, 3)`` with beam angles ``(B,)`` and circles ``(F, D, 3)``:
+        ``(ranges (F, B), ids (F, B))``."""
 def euclidean_clusters(
     points_: NDArray[np.float64], tolerance: float, min_size: int = 1, max_size: int | None = None
 ) -> NDArray[np.int64]:
@@ -28,6 +60,7 @@ def knn_clusters(
     tolerance: float,
     min_size: int = 1,
     max_size: int | None = None,
+) -> NDArray[np.int64]:
     """The paper's K-NN clustering: ``(N,)`` labels."""
 
 def jump_segments(
@@ -36,9 +69,13 @@ def jump_segments(
     lambda_: float,
     sigma: float,
     wrap: bool,
+    min_size: int = 1,
+    max_size: int | None = None,
+) -> NDArray[np.int64]:
     """Adaptive-breakpoint segmentation of an ordered scan: ``(N,)`` labels per beam."""
 
 def fit_shapes(
+    points_: NDArray[np.float64],
     labels: NDArray[np.int64],
     origin: tuple[float, float],
     beam_step: float,
@@ -79,32 +116,12 @@ class PoseGraph:
     def fixed(self) -> NDArray[np.bool_]: ...
     def edge_errors(self) -> NDArray[np.float64]: ...
     def edges(
+        self,
     ) -> tuple[
         NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.float64],
         NDArray[np.float64],
         NDArray[np.bool_],
     ]:
         """Active edges: ``(ids, ends (M, 2), measurements (M, 3), information (M, 3, 3), loop)``."""
-@final
-class World:
-    """Static shapes ray cast with parry2d. ``kinds``: 0 segment ``[x0, y0, x1, y1, _]``,
-    1 box ``[cx, cy, w, h, angle]``, 2 circle ``[cx, cy, r, _, _]`` (rows of ``params``)."""
-
-    def __new__(
-        cls, ids: NDArray[np.int64], kinds: NDArray[np.int64], params: NDArray[np.float64]
-    ) -> World: ...
-    def raycast(
-        origins: NDArray[np.float64],
-        max_range: float,
-        dyn_ids: NDArray[np.int64],
-        dyn_circles: NDArray[np.float64],
-    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-        """One ray per origin (world frame): ``(ranges (N,), ids (N,))``, ``+inf`` / -1 on a miss."""
-    def surface_distances(
-        self, points_: NDArray[np.float64], dyn_circles: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Signed distances ``(P, K + D)`` to every shape then circle, outward normals ``(P, K + D, 2)``."""
-    def scan_batch(
-        poses: NDArray[np.float64],
-        """Scans from sensor poses ``(F, 3)`` with beam angles ``(B,)`` and circles ``(F, D, 3)``:
-        ``(ranges (F, B), ids (F, B))``."""

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .._atomic import check_output_dir
 from ..errors import InvalidInputError
 from .scenario import Scenario
 from .simulation import Simulation
@@ -31,11 +32,7 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``lidar2d simulate``; returns the exit code."""
-    out: Path = args.out
-    if out.exists() and not out.is_dir():
-        raise InvalidInputError(f"--out {out} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not args.force:
-        raise InvalidInputError(f"--out {out} is not empty; pass --force to overwrite")
+    out = check_output_dir(args.out, args.force)
     if args.frames is not None and args.frames < 1:
         raise InvalidInputError(f"--frames must be >= 1, got {args.frames}")
     scenario = Scenario.load(args.scenario)

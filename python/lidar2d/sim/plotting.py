@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from .._atomic import atomic_write
 from .simulation import SimulationLog
 
 
@@ -48,15 +48,10 @@ def plot_log(log: SimulationLog, path: str | Path, frame: int | None = None) -> 
     ax.set_title(f"{log.name}: {len(log)} frames, dt = {log.dt} s")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    target = Path(path)
-    tmp = target.with_name(f".{target.name}.tmp.png")
-    kwargs: dict[str, Any] = {"bbox_inches": "tight"}
     try:
-        fig.savefig(tmp, **kwargs)
-        tmp.replace(target)
+        atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", bbox_inches="tight"))
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
 
 
 __all__ = ["plot_log"]

@@ -5,8 +5,6 @@ the motion. The result is a :class:`SimulationLog`.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .._atomic import atomic_write
 from .._validate import FloatArray, integer
 from ..errors import InvalidInputError
 from ..scan import IntArray, Scan
@@ -204,19 +203,13 @@ class SimulationLog:
             "world_circles": w.circles,
             "world_roles": np.array(w.roles, dtype=str),
         }
-        target = Path(path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                (np.savez_compressed if compress else np.savez)(fh, **arrays)
-            # mkstemp creates 0600; give the file the permissions a plain open() would.
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        save = np.savez_compressed if compress else np.savez
+
+        def write(tmp: Path) -> None:
+            with tmp.open("wb") as fh:  # a file object: savez would append ".npz" to a name
+                save(fh, **arrays)
+
+        atomic_write(path, write)
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationLog:
