@@ -17,6 +17,51 @@ def knn(
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """Exact k nearest neighbours of each query: ``(distances (Q, k), indices (Q, k))``."""
 
+def euclidean_clusters(
+    points_: NDArray[np.float64], tolerance: float, min_size: int = 1, max_size: int | None = None
+) -> NDArray[np.int64]:
+    """Grid Euclidean clustering: ``(N,)`` labels, -1 for unclustered points."""
+
+def knn_clusters(
+    points_: NDArray[np.float64],
+    k: int,
+    tolerance: float,
+    min_size: int = 1,
+    max_size: int | None = None,
+) -> NDArray[np.int64]:
+    """The paper's K-NN clustering: ``(N,)`` labels."""
+
+def jump_segments(
+    ranges: NDArray[np.float64],
+    angles: NDArray[np.float64],
+    lambda_: float,
+    sigma: float,
+    wrap: bool,
+    min_size: int = 1,
+    max_size: int | None = None,
+) -> NDArray[np.int64]:
+    """Adaptive-breakpoint segmentation of an ordered scan: ``(N,)`` labels per beam."""
+
+def free_ends(ranges: NDArray[np.float64], labels: NDArray[np.int64], margin: float) -> NDArray[np.int64]:
+    """Free ends (0, 1 or 2) of each cluster of an ordered scan: ``(C,)``."""
+
+def classify_shapes(
+    points_: NDArray[np.float64],
+    labels: NDArray[np.int64],
+    origin: tuple[float, float],
+    beam_step: float,
+    max_box_side: float,
+    max_radius: float,
+    square: bool,
+    tol: float,
+    min_box_side: float,
+    free_ends: NDArray[np.int64] | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
+    """Fits and class decision per cluster: ``(choice (C,), rows (C, 8), n_size (C,))``; rows
+    hold centre x, y, three size values, residual, angle and the rectangle's faces."""
+
+def linear_assignment(cost: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Minimum-cost assignment ``(rows, cols)`` sorted by row; ``inf`` entries forbidden."""
 @final
 class World:
     """Static shapes ray cast with parry2d. ``kinds``: 0 segment ``[x0, y0, x1, y1, _]``,
@@ -49,47 +94,6 @@ class World:
     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Scans from sensor poses ``(F, 3)`` with beam angles ``(B,)`` and circles ``(F, D, 3)``:
         ``(ranges (F, B), ids (F, B))``."""
-def euclidean_clusters(
-    points_: NDArray[np.float64], tolerance: float, min_size: int = 1, max_size: int | None = None
-) -> NDArray[np.int64]:
-    """Grid Euclidean clustering: ``(N,)`` labels, -1 for unclustered points."""
-
-def knn_clusters(
-    points_: NDArray[np.float64],
-    k: int,
-    tolerance: float,
-    min_size: int = 1,
-    max_size: int | None = None,
-) -> NDArray[np.int64]:
-    """The paper's K-NN clustering: ``(N,)`` labels."""
-
-def jump_segments(
-    ranges: NDArray[np.float64],
-    angles: NDArray[np.float64],
-    lambda_: float,
-    sigma: float,
-    wrap: bool,
-    min_size: int = 1,
-    max_size: int | None = None,
-) -> NDArray[np.int64]:
-    """Adaptive-breakpoint segmentation of an ordered scan: ``(N,)`` labels per beam."""
-
-def fit_shapes(
-    points_: NDArray[np.float64],
-    labels: NDArray[np.int64],
-    origin: tuple[float, float],
-    beam_step: float,
-    max_box_side: float,
-    max_radius: float,
-    square: bool,
-) -> NDArray[np.float64]:
-    """Line, rectangle and circle fits per cluster: ``(C, len(shape_columns()))``."""
-
-def shape_columns() -> list[str]:
-    """Column names of :func:`fit_shapes`."""
-
-def linear_assignment(cost: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Minimum-cost assignment ``(rows, cols)`` sorted by row; ``inf`` entries forbidden."""
 class PoseGraph:
     """SE(2) pose graph; see ``lidar2d.PoseGraph`` for the documented API."""
 
@@ -127,3 +131,40 @@ class PoseGraph:
         NDArray[np.bool_],
     ]:
         """Active edges: ``(ids, ends (M, 2), measurements (M, 3), information (M, 3, 3), loop)``."""
+
+class TrackerCore:
+    """The tracking engine of :class:`lidar2d.Tracker` (see ``lidar2d-core`` ``track``)."""
+
+    def __init__(
+        self,
+        gate: float,
+        measurement_noise: float,
+        acceleration_noise: float,
+        initial_speed_std: float,
+        confirm_hits: int,
+        max_misses: int,
+        moving_speed: float,
+        static_speed: float,
+        min_age_moving: int,
+        kind_mismatch_cost: float,
+        occluded_noise: float,
+    ) -> None: ...
+    def update(
+        self,
+        z: NDArray[np.float64],
+        kinds: NDArray[np.int64],
+        sizes: NDArray[np.float64],
+        occluded: NDArray[np.bool_],
+        time: float,
+    ) -> tuple[
+        NDArray[np.int64],
+        NDArray[np.float64],
+        NDArray[np.float64],
+        NDArray[np.int64],
+        NDArray[np.bool_],
+        NDArray[np.float64],
+        NDArray[np.int64],
+    ]:
+        """One frame; returns ids, states (T, 4), covariances (T, 16), (hits, misses, age,
+        kind) (T, 4), (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
+    def __len__(self) -> int: ...

@@ -8,7 +8,7 @@ the faces of a box that face it and at most half of a circle.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -21,7 +21,8 @@ from ..errors import InvalidInputError
 Kind = Literal["wall", "square", "circle", "empty"]
 KINDS: tuple[Kind, ...] = ("wall", "square", "circle", "empty")
 
-_COLUMNS = {name: i for i, name in enumerate(_core.shape_columns())}
+# Class of each decision code of the fitted classifier (lidar2d-core shapes::Choice).
+_CHOICE_KIND: tuple[Kind, ...] = ("empty", "wall", "square", "circle", "circle")
 
 
 @dataclass(frozen=True)
@@ -102,7 +103,7 @@ def paper_features(points: Any, labels: Any) -> tuple[FloatArray, NDArray[np.int
     same = g_lab[1:] == g_lab[:-1]
     dots = np.clip(np.sum(nrm[1:] * nrm[:-1], axis=1), -1.0, 1.0)
     a = np.arccos(dots[same])  # eq. 20
-    total = np.bincount(g_lab[1:][same], weights=a, minlength=c)  # eq. 21
+    total = np.bincount(g_lab[1:][same], weights=a, minlength=c).astype(np.float64)  # eq. 21
     return total, count
 
 
@@ -111,34 +112,35 @@ def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list
     p, gl, c = _grouped(pts, lab)
     if c == 0:
         return []
-    has = count > 0
     safe = np.maximum(count, 1)
     mean = np.stack([np.bincount(gl, p[:, k], c) / safe for k in range(2)], axis=1)
-    lo = np.full((c, 2), np.inf)
-    hi = np.full((c, 2), -np.inf)
-    np.minimum.at(lo, gl, p)
-    np.maximum.at(hi, gl, p)
-    ext = np.where(has[:, None], hi - lo, 0.0)
+    ext = np.zeros((c, 2))
+    has = count > 0
+    if p.shape[0]:
+        starts = np.r_[0, np.cumsum(count)[:-1]][has]
+        ext[has] = np.maximum.reduceat(p, starts, axis=0) - np.minimum.reduceat(p, starts, axis=0)
     dist = np.hypot(*(p - mean[gl]).T)
-    mean_radius = np.bincount(gl, dist, c) / safe
+    mean_radius = (np.bincount(gl, dist, c) / safe).tolist()
+    wall = (np.abs(total - np.pi / 2) < 0.1) | (count >= 10)
+    diag = np.hypot(ext[:, 0], ext[:, 1]).tolist()
+    diag_angle = np.arctan2(ext[:, 1], ext[:, 0]).tolist()
+    ext_l, count_l, wall_l, total_l = ext.tolist(), count.tolist(), wall.tolist(), total.tolist()
     out = []
     for i in range(c):
-        n = int(count[i])
-        centre = mean[i].copy()
+        n = count_l[i]
+        centre = mean[i]
+        size: tuple[float, ...]
+        kind: Kind
         if n > 1:
-            if abs(total[i] - np.pi / 2) < 0.1 or n >= 10:
-                size: tuple[float, ...] = (float(np.hypot(ext[i, 0], ext[i, 1])),)
-                kind: Kind = "wall"
-                angle = float(np.arctan2(ext[i, 1], ext[i, 0]))
+            if wall_l[i]:
+                size, kind, angle = (diag[i],), "wall", diag_angle[i]
             else:
-                size, kind, angle = (float(ext[i, 0]), float(ext[i, 1]), 0.0), "square", 0.0
+                size, kind, angle = (ext_l[i][0], ext_l[i][1], 0.0), "square", 0.0
         elif n == 1:
-            size, kind, angle = (float(mean_radius[i]),), "circle", float("nan")
+            size, kind, angle = (mean_radius[i],), "circle", float("nan")
         else:
             size, kind, angle, centre = (), "empty", float("nan"), np.full(2, np.nan)
-        out.append(
-            Detection(kind, centre, size, n, 0.0, frame, i, angle, extra={"total_angle": float(total[i])})
-        )
+        out.append(Detection(kind, centre, size, n, 0.0, frame, i, angle, extra={"total_angle": total_l[i]}))
     return out
 
 
@@ -155,63 +157,21 @@ def _classify_fit(
     square: bool,
     ends: NDArray[np.int64] | None,
 ) -> list[Detection]:
-    t = _core.fit_shapes(
-        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square
+    # Fits and the decision in one Rust call (the rules are given in classify's docstring).
+    choice, rows, n_size = _core.classify_shapes(
+        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square,
+        2.0 * noise + 0.005, min_box_side, ends,
     )
-    col = {k: t[:, i] for k, i in _COLUMNS.items()}
-    n = col["n"].astype(np.int64)
-    tol = 2.0 * noise + 0.005
-    side = np.fmax(col["rect_width"], col["rect_height"])
-    # A box is at least min_box_side wide, and some end of its outline is free.
-    boxy = (side >= min_box_side) & (side <= max_box_side * 1.15)
-    if ends is not None:
-        boxy &= ends[: len(n)] > 0
-    rect_ok = (col["rect_rms"] <= tol) & boxy
-    circ_ok = (col["circle_rms"] <= tol) & (col["circle_radius"] <= max_radius)
-    circle_better = col["circle_rms"] < col["rect_rms"]
-    small = col["line_length"] < min_box_side
+    counts = np.bincount(lab[lab >= 0], minlength=len(choice)).tolist()
+    occluded = (ends[: len(choice)] < 2).tolist() if ends is not None else [False] * len(choice)
+    centers = rows[:, :2]
+    vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
     out = []
-    for i in range(t.shape[0]):
-        ni = int(n[i])
-        if ni == 0:
-            out.append(Detection("empty", np.full(2, np.nan), (), 0, 0.0, frame, i))
-            continue
-        line_c = np.array([col["line_x"][i], col["line_y"][i]])
-        half = 0.5 * float(col["line_length"][i])
-        if circ_ok[i]:
-            circle = Detection(
-                "circle", np.array([col["circle_x"][i], col["circle_y"][i]]),
-                (float(col["circle_radius"][i]),), ni, float(col["circle_rms"][i]), frame, i,
-            )
-        else:
-            # No circle fit (too few points, or no centre beyond the arc): a circle through
-            # the ends, behind the segment as seen from the sensor.
-            away = line_c - origin
-            away = away / max(float(np.hypot(*away)), 1e-12)
-            circle = Detection("circle", line_c + half * away, (half,), ni, float(col["line_rms"][i]), frame, i)
-        wall = Detection(
-            "wall", line_c, (float(col["line_length"][i]),), ni, float(col["line_rms"][i]),
-            frame, i, float(col["line_angle"][i]),
-        )
-        square = Detection(
-            "square", np.array([col["rect_x"][i], col["rect_y"][i]]),
-            (float(col["rect_width"][i]), float(col["rect_height"][i]), float(col["rect_angle"][i])),
-            ni, float(col["rect_rms"][i]), frame, i, float(col["rect_angle"][i]),
-            extra={"faces": float(col["rect_faces"][i])},
-        )
-        if ni < 3 or (small[i] and not rect_ok[i]):
-            # Too small for a box: a circle, unless it is a piece of wall between occluders.
-            out.append(wall if ends is not None and ends[i] == 0 else circle)
-        elif rect_ok[i] and circ_ok[i]:
-            out.append(circle if circle_better[i] else square)
-        elif rect_ok[i]:
-            out.append(square)
-        elif circ_ok[i]:
-            out.append(circle)
-        else:
-            out.append(wall)
-    if ends is not None:
-        out = [replace(d, occluded=True) if ends[i] < 2 else d for i, d in enumerate(out)]
+    for i, k in enumerate(ch):
+        r = vals[i]
+        size = tuple(r[2 : 2 + ns[i]])
+        extra = {"faces": r[7]} if k == 2 else {}
+        out.append(Detection(_CHOICE_KIND[k], centers[i], size, counts[i], r[5], frame, i, r[6], occluded[i], extra))
     return out
 
 
@@ -256,11 +216,17 @@ def classify(
     points so that range noise does not inflate the sides) and a circle (Kasa's algebraic
     fit refined by Gauss-Newton on the geometric distance, with the centre required to lie
     beyond the points as seen from ``sensor_origin``). With ``tol = 2 * range_noise + 5 mm``
-    it chooses: a straight cluster (line RMS <= tol) is a wall when longer than
-    ``max_box_side`` and else one face of a box; otherwise the rectangle or the circle with
-    RMS <= tol (and sides <= ``max_box_side``, radius <= ``max_radius``), the smaller RMS
-    when both qualify; anything else (corners of a room, polylines) is a wall. A box seen by
-    one face only is taken as square, its centre half a side behind the face. Clusters of 1-2 points are small circles around their mean.
+    it chooses, per cluster:
+
+    - 1-2 points, or shorter than ``min_box_side`` without a box fit: a circle (the fitted
+      one if any, else one through the segment's ends, behind it), unless ``free_ends``
+      says the cluster has no free end (then it is a piece of wall between occluders);
+    - a box when the rectangle has RMS <= tol, sides in ``[min_box_side, 1.15 *
+      max_box_side]`` and (with ``free_ends``) a free end; a circle when the circle has RMS
+      <= tol and radius <= ``max_radius``; the smaller RMS when both qualify;
+    - anything else is a wall: long straight runs, room corners, polylines.
+
+    A box seen by one face only is taken as square, its centre half a side behind the face.
 
     Args:
         points: ``(N, 2)`` float64 points (m) in ``frame``, in beam order within clusters.
@@ -275,6 +241,8 @@ def classify(
             return and the next beam).
         max_box_side: largest box side (m) the classifier expects.
         max_radius: largest circle radius (m) the classifier expects.
+        min_box_side: smallest box side (m) the classifier expects; smaller straight or
+            L-shaped pieces are circles seen by few beams, or bits of wall.
         free_ends: ``(C,)`` free ends per cluster from :func:`~lidar2d.perception.clustering.free_ends`
             (``"fit"`` only): a box needs a free end (a straight piece between occluders is
             a wall), and a cluster with fewer than 2 is marked ``occluded``.

@@ -81,6 +81,11 @@ def run_perception(
 ) -> list[PerceptionFrame]:
     """Cluster, classify and track every frame of ``log``.
 
+    Per frame: the scan's valid returns in the robot frame are clustered; for ``"fit"``,
+    each cluster's free ends (:func:`~lidar2d.perception.clustering.free_ends`) tell boxes
+    from wall pieces between occluders and mark partial outlines; the detections go to the
+    tracker with the frame's pose.
+
     Args:
         log: a simulation log (any log with ``scans``, ``times``, ``true_poses``).
         method: the classifier, ``"fit"`` or ``"paper"`` (see :func:`~lidar2d.classify`).
@@ -162,7 +167,9 @@ def evaluate_perception(
 
     Returns:
         A dict of plain floats, ints and lists:
-        ``frames``; clustering ``purity``, ``over_segmentation`` (fraction of scored
+        ``frames``; clustering ``purity`` (share of clustered beams that belong to their
+        cluster's majority object; the room's walls meet at corners, so wall clusters
+        holding two walls count as impure), ``over_segmentation`` (fraction of scored
         non-wall object-frames whose hits span several clusters), ``under_segmentation``
         (fraction of clusters holding >= 2 points of each of two objects that are not both
         walls); detection ``precision``, ``recall``; ``class_accuracy`` and
@@ -174,7 +181,9 @@ def evaluate_perception(
         shortens), each over correctly classified object-frames, with ``*_count``;
         ``moving_accuracy`` over confirmed track-frames matched to an object and its
         ``moving_count``; CLEAR-MOT ``mota``, ``motp`` (m), ``id_switches``,
-        ``false_positives``, ``misses``, ``ground_truth``.
+        ``false_positives``, ``misses``, ``ground_truth``. Detections and tracks that match
+        an object seen by fewer than ``min_hits`` beams (or by none, for a track coasting
+        over an occluded object) are "don't care": neither hits nor false positives.
     """
     mh = integer(min_hits, "min_hits", minimum=1)
     g = finite(gate, "gate", positive=True)
@@ -258,47 +267,58 @@ def evaluate_perception(
                 side_err.extend(np.abs(np.sort(d.size[:2]) - np.sort(sizes[j, :2])).tolist())
             elif t == 0 and len(d.size) >= 1:
                 wall_err.append(abs(d.size[0] - sizes[j, 0]))
-        # Detection: square/circle detections vs scored non-wall objects, robot frame.
+        # Detection: square/circle detections vs non-wall objects, robot frame. Objects with
+        # fewer than min_hits hits are "don't care": matching one is neither a hit nor a
+        # false positive.
+        seen = np.flatnonzero((hits_per_obj > 0) & ~is_wall)
         objs = np.flatnonzero(scored & ~is_wall)
         dets = [d for d in pf.detections if d.kind in ("square", "circle")]
         n_det += len(dets)
         n_gt_det += len(objs)
-        if dets and objs.size:
-            truth_xy = _to_robot(pose, np.asarray(log.object_poses[fi])[objs, :2])
+        if dets and seen.size:
+            truth_xy = _to_robot(pose, np.asarray(log.object_poses[fi])[seen, :2])
             det_xy = np.array([d.center for d in dets])
             cost = np.linalg.norm(det_xy[:, None, :] - truth_xy[None, :, :], axis=2)
-            tp += len(_match(cost, g))
-        # Tracking: confirmed tracks vs scored non-wall objects, world frame.
+            for _, b in _match(cost, g):
+                if scored[seen[b]]:
+                    tp += 1
+                else:
+                    n_det -= 1
+        # Tracking: confirmed tracks vs every non-wall object (a track may coast over an
+        # occluded one), world frame; only scored objects count as ground truth.
         conf = [t for t in pf.tracks if t.confirmed]
-        truth_w = np.asarray(log.object_poses[fi])[objs, :2]
+        cand = np.flatnonzero(~is_wall)
+        truth_w = np.asarray(log.object_poses[fi])[cand, :2]
         mot_gt += len(objs)
         pairs: dict[int, int] = {}
-        if conf and objs.size:
+        if conf and cand.size:
             tr_xy = np.array([t.position for t in conf])
             cost = np.linalg.norm(truth_w[:, None, :] - tr_xy[None, :, :], axis=2)
             tid = [t.id for t in conf]
             # CLEAR-MOT: keep last frame's correspondences that are still within the gate.
-            for a, j in enumerate(objs):
-                prev = last_match.get(int(j))
+            for a, cj in enumerate(cand):
+                prev = last_match.get(int(cj))
                 if prev is not None and prev in tid:
                     b = tid.index(prev)
                     if cost[a, b] <= g and b not in pairs.values():
                         pairs[a] = b
-            rest_a = [a for a in range(len(objs)) if a not in pairs]
+            rest_a = [a for a in range(len(cand)) if a not in pairs]
             rest_b = [b for b in range(len(conf)) if b not in pairs.values()]
-            sub = cost[np.ix_(rest_a, rest_b)]
-            for ra, rb in _match(sub, g):
+            for ra, rb in _match(cost[np.ix_(rest_a, rest_b)], g):
                 pairs[rest_a[ra]] = rest_b[rb]
-            for a, b in pairs.items():
-                j = int(objs[a])
-                if j in last_match and last_match[j] != tid[b]:
+        matched_scored = 0
+        for a, b in pairs.items():
+            obj = int(cand[a])
+            if scored[obj]:
+                matched_scored += 1
+                if obj in last_match and last_match[obj] != tid[b]:
                     mot_sw += 1
-                last_match[j] = tid[b]
                 mot_dist.append(float(cost[a, b]))
                 moving_n += 1
-                moving_ok += int(conf[b].moving == (kinds[j] == "pedestrian"))
+                moving_ok += int(conf[b].moving == (kinds[obj] == "pedestrian"))
+            last_match[obj] = tid[b]
         mot_fp += len(conf) - len(pairs)
-        mot_miss += len(objs) - len(pairs)
+        mot_miss += len(objs) - matched_scored
 
     def ratio(a: float, b: float) -> float:
         return float(a) / float(b) if b else float("nan")

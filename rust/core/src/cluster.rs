@@ -121,32 +121,283 @@ fn relabel(roots: &[u32], limits: SizeLimits) -> Vec<i64> {
         .collect()
 }
 
+/// `t.floor() as i64` without the libm call (the x86-64 baseline has no rounding
+/// instruction): exact for every finite `t`, saturating beyond the i64 range like `as`.
+#[inline]
+fn floor_i64(t: f64) -> i64 {
+    let i = t as i64;
+    if (i as f64) > t {
+        i - 1
+    } else {
+        i
+    }
+}
+
 fn finite(p: &[f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
 }
 
 fn check_tolerance(tolerance: f64) -> Result<()> {
     if !(tolerance.is_finite() && tolerance > 0.0) {
-        return Err(invalid!("tolerance must be finite and > 0, got {tolerance}"));
+        return Err(invalid!(
+            "tolerance must be finite and > 0, got {tolerance}"
+        ));
     }
     Ok(())
 }
 
 fn check_len(n: usize) -> Result<()> {
     if n >= u32::MAX as usize {
-        return Err(invalid!("at most {} points are supported, got {n}", u32::MAX - 1));
+        return Err(invalid!(
+            "at most {} points are supported, got {n}",
+            u32::MAX - 1
+        ));
     }
     Ok(())
+}
+
+/// An occupied grid cell: its coordinates `(cx, cy)` and the range `start..end` of its
+/// points in the sorted order.
+type Cell = (i64, i64, usize, usize);
+
+/// Points of `points` binned in square cells of side `cell`, sorted by cell: returns the
+/// sorted point indices and the occupied cells in (cx, cy) order. Non-finite points are
+/// left out.
+fn bin_points(points: &[[f64; 2]], cell: f64) -> (Vec<u32>, Vec<Cell>) {
+    let mut keyed: Vec<(i64, i64, u32)> = points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| finite(p))
+        .map(|(i, p)| (floor_i64(p[0] / cell), floor_i64(p[1] / cell), i as u32))
+        .collect();
+    if keyed.is_empty() {
+        return (Vec::new(), Vec::new());
+    }
+    let (mut x0, mut x1, mut y0, mut y1) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
+    for k in &keyed {
+        x0 = x0.min(k.0);
+        x1 = x1.max(k.0);
+        y0 = y0.min(k.1);
+        y1 = y1.max(k.1);
+    }
+    let bits = |span: u64| 64 - span.leading_zeros();
+    let (bx, by) = (
+        bits(x1.wrapping_sub(x0) as u64),
+        bits(y1.wrapping_sub(y0) as u64),
+    );
+    let bi = bits(points.len() as u64);
+    if bx + by + bi <= 64 {
+        // One u64 per point (cell x, cell y, index): sorting plain integers is several times
+        // faster than sorting tuples.
+        let mut packed: Vec<u64> = keyed
+            .iter()
+            .map(|k| {
+                ((k.0.wrapping_sub(x0) as u64) << (by + bi))
+                    | ((k.1.wrapping_sub(y0) as u64) << bi)
+                    | k.2 as u64
+            })
+            .collect();
+        packed.sort_unstable();
+        let (imask, ymask) = (
+            (1u64 << bi) - 1,
+            1u64.checked_shl(by).map_or(u64::MAX, |m| m - 1),
+        );
+        for (k, v) in keyed.iter_mut().zip(&packed) {
+            let cx = x0.wrapping_add(v.checked_shr(by + bi).unwrap_or(0) as i64);
+            let cy = y0.wrapping_add(((v >> bi) & ymask) as i64);
+            *k = (cx, cy, (v & imask) as u32);
+        }
+    } else {
+        keyed.sort_unstable();
+    }
+    let mut cells: Vec<Cell> = Vec::new();
+    for (j, k) in keyed.iter().enumerate() {
+        match cells.last_mut() {
+            Some(c) if c.0 == k.0 && c.1 == k.1 => c.3 = j + 1,
+            _ => cells.push((k.0, k.1, j, j + 1)),
+        }
+    }
+    (keyed.into_iter().map(|k| k.2).collect(), cells)
+}
+
+/// Forward half of the 5 x 5 cell neighbourhood: each unordered pair of cells is visited once.
+const FORWARD_5X5: [(i64, i64); 12] = [
+    (0, 1),
+    (0, 2),
+    (1, -2),
+    (1, -1),
+    (1, 0),
+    (1, 1),
+    (1, 2),
+    (2, -2),
+    (2, -1),
+    (2, 0),
+    (2, 1),
+    (2, 2),
+];
+/// Forward half of the 3 x 3 cell neighbourhood.
+const FORWARD_3X3: [(i64, i64); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
+
+/// Single linkage on a dense grid, when the bounding box of the points holds few enough cells:
+/// a counting sort puts the points in cell order and neighbours are found by index. Returns
+/// for each point its cluster key (the smallest original index of its cluster), `u32::MAX`
+/// for non-finite points; `None` when the grid would be too large.
+///
+/// Sparse data (under two points per tolerance square) uses cells a little larger than the
+/// tolerance, so that linked points are at most one cell apart (3 x 3 neighbourhood, with
+/// tests inside a cell too); denser data uses cells of `small_cell` (see
+/// [`euclidean_clusters`]), whose points are all linked, and a 5 x 5 neighbourhood.
+fn dense_roots(points: &[[f64; 2]], tolerance: f64, small_cell: f64) -> Option<Vec<u32>> {
+    let tol2 = tolerance * tolerance;
+    let (mut fx0, mut fx1, mut fy0, mut fy1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    let mut n_finite = 0usize;
+    for p in points.iter().filter(|p| finite(p)) {
+        fx0 = fx0.min(p[0]);
+        fx1 = fx1.max(p[0]);
+        fy0 = fy0.min(p[1]);
+        fy1 = fy1.max(p[1]);
+        n_finite += 1;
+    }
+    let area = ((fx1 - fx0).max(tolerance) * (fy1 - fy0).max(tolerance)).max(tol2);
+    let sparse = n_finite as f64 * tol2 / area < 2.0;
+    let (cell, forward, in_cell_linked): (f64, &[(i64, i64)], bool) = if sparse {
+        (tolerance * (1.0 + 1e-9), &FORWARD_3X3, false)
+    } else {
+        (small_cell, &FORWARD_5X5, true)
+    };
+    let mut roots = vec![u32::MAX; points.len()];
+    if n_finite == 0 {
+        return Some(roots);
+    }
+    let (x0, y0) = (floor_i64(fx0 / cell), floor_i64(fy0 / cell));
+    let nx = floor_i64(fx1 / cell).checked_sub(x0)?.checked_add(1)? as u64;
+    let ny = floor_i64(fy1 / cell).checked_sub(y0)?.checked_add(1)? as u64;
+    if nx.checked_mul(ny)? > (4 * points.len()).max(1024) as u64 {
+        return None;
+    }
+    let (nx, ny) = (nx as usize, ny as usize);
+    // Cell index per point (u32::MAX: not finite), clamped against rounding at the edges.
+    let cell_ids: Vec<u32> = points
+        .iter()
+        .map(|p| {
+            if finite(p) {
+                let gx = ((floor_i64(p[0] / cell) - x0) as usize).min(nx - 1);
+                let gy = ((floor_i64(p[1] / cell) - y0) as usize).min(ny - 1);
+                (gx * ny + gy) as u32
+            } else {
+                u32::MAX
+            }
+        })
+        .collect();
+    // Counting sort by cell; within a cell, points keep their input order.
+    let mut start = vec![0u32; nx * ny + 1];
+    for &k in &cell_ids {
+        if k != u32::MAX {
+            start[k as usize + 1] += 1;
+        }
+    }
+    for i in 0..nx * ny {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let m = n_finite;
+    let mut order = vec![0u32; m];
+    let mut pts = vec![[0.0; 2]; m];
+    for (i, &k) in cell_ids.iter().enumerate() {
+        if k != u32::MAX {
+            let j = fill[k as usize] as usize;
+            fill[k as usize] += 1;
+            order[j] = i as u32;
+            pts[j] = points[i];
+        }
+    }
+    // Union-find over sorted positions.
+    let mut uf = UnionFind::new(m);
+    for k in 0..nx * ny {
+        let (s, e) = (start[k] as usize, start[k + 1] as usize);
+        if in_cell_linked {
+            for j in s..e {
+                uf.parent[j] = s as u32;
+            }
+        } else {
+            for a in s..e {
+                for b in a + 1..e {
+                    let (dx, dy) = (pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]);
+                    if dx * dx + dy * dy <= tol2 {
+                        uf.union(a as u32, b as u32);
+                    }
+                }
+            }
+        }
+    }
+    for gx in 0..nx {
+        for gy in 0..ny {
+            let k = gx * ny + gy;
+            let (s, e) = (start[k] as usize, start[k + 1] as usize);
+            if s == e {
+                continue;
+            }
+            for &(dx, dy) in forward {
+                let (hx, hy) = (gx as i64 + dx, gy as i64 + dy);
+                if hx >= nx as i64 || hy < 0 || hy >= ny as i64 {
+                    continue;
+                }
+                let kn = hx as usize * ny + hy as usize;
+                let (ns, ne) = (start[kn] as usize, start[kn + 1] as usize);
+                if ns == ne {
+                    continue;
+                }
+                if in_cell_linked {
+                    // One set per cell: skip cells already in one cluster, else look for any
+                    // linked pair.
+                    let (ra, rb) = (uf.find(s as u32), uf.find(ns as u32));
+                    if ra != rb
+                        && pts[s..e].iter().any(|p| {
+                            pts[ns..ne].iter().any(|q| {
+                                let (ddx, ddy) = (p[0] - q[0], p[1] - q[1]);
+                                ddx * ddx + ddy * ddy <= tol2
+                            })
+                        })
+                    {
+                        uf.union(ra, rb);
+                    }
+                } else {
+                    for a in s..e {
+                        for b in ns..ne {
+                            let (ddx, ddy) = (pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]);
+                            if ddx * ddx + ddy * ddy <= tol2 {
+                                uf.union(a as u32, b as u32);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut min_index = vec![u32::MAX; m];
+    for (j, &i) in order.iter().enumerate() {
+        let r = uf.find(j as u32) as usize;
+        min_index[r] = min_index[r].min(i);
+    }
+    for (j, &i) in order.iter().enumerate() {
+        roots[i as usize] = min_index[uf.find(j as u32) as usize];
+    }
+    Some(roots)
 }
 
 /// Euclidean clustering: single linkage at `tolerance` (m). Two points are linked when
 /// `dx*dx + dy*dy <= tolerance*tolerance`, the test of scikit-learn's tree-based
 /// `DBSCAN(eps=tolerance, min_samples=1)`, so pairs at exactly the tolerance are linked.
 ///
-/// Points are binned in square cells slightly larger than the tolerance (by a relative 1e-9,
-/// so that rounding in `x / cell` can never separate two linked points by two cells); each
-/// cell is compared with itself and four of its neighbours, and linked pairs are merged with
-/// union-find. Non-finite points get -1.
+/// Points are binned in square cells of side a little under `tolerance / sqrt(2)` (by a
+/// relative 1e-9), so that any two points of one cell are linked without a test; cells are
+/// merged with union-find, comparing each cell with the cells up to two columns and rows
+/// away and skipping pairs of cells already in one cluster, with an early exit at the first
+/// linked pair. Dense data thus costs about one test per cell pair. When the points' bounding
+/// box holds at most `max(4 N, 1024)` cells the grid is a dense array filled by a counting
+/// sort (O(N)); otherwise occupied cells are found by sorting their keys (O(N log N)). The in-cell guarantee relies on `x / cell` being
+/// exact to 1e-9 relative, i.e. on coordinates within about 1e6 tolerances of the origin.
+/// Non-finite points get -1.
 pub fn euclidean_clusters(
     points: &[[f64; 2]],
     tolerance: f64,
@@ -155,82 +406,92 @@ pub fn euclidean_clusters(
     check_tolerance(tolerance)?;
     limits.check()?;
     check_len(points.len())?;
-    let cell = tolerance * (1.0 + 1e-9);
+    let cell = tolerance / std::f64::consts::SQRT_2 * (1.0 - 1e-9);
     let tol2 = tolerance * tolerance;
-    // (cell x, cell y, point index), sorted so that a cell's points are contiguous and
-    // cells are in column-major order.
-    let mut keyed: Vec<(i64, i64, u32)> = points
+    if let Some(roots) = dense_roots(points, tolerance, cell) {
+        return Ok(relabel(&roots, limits));
+    }
+    let (order, cells) = bin_points(points, cell);
+    let pts: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
+    let mut uf = UnionFind::new(cells.len());
+    // Bounding box of each cell's points: cell pairs farther apart than the tolerance are
+    // rejected without testing their points.
+    let boxes: Vec<[f64; 4]> = cells
         .iter()
-        .enumerate()
-        .filter(|(_, p)| finite(p))
-        .map(|(i, p)| {
-            (
-                (p[0] / cell).floor() as i64,
-                (p[1] / cell).floor() as i64,
-                i as u32,
-            )
+        .map(|&(_, _, s, e)| {
+            pts[s..e]
+                .iter()
+                .fold([f64::MAX, f64::MIN, f64::MAX, f64::MIN], |b, p| {
+                    [
+                        b[0].min(p[0]),
+                        b[1].max(p[0]),
+                        b[2].min(p[1]),
+                        b[3].max(p[1]),
+                    ]
+                })
         })
         .collect();
-    keyed.sort_unstable();
-    let pts: Vec<[f64; 2]> = keyed.iter().map(|k| points[k.2 as usize]).collect();
-    // Cells as (cx, cy, start, end) into `keyed`.
-    let mut cells: Vec<(i64, i64, usize, usize)> = Vec::new();
-    for (j, k) in keyed.iter().enumerate() {
-        match cells.last_mut() {
-            Some(c) if c.0 == k.0 && c.1 == k.1 => c.3 = j + 1,
-            _ => cells.push((k.0, k.1, j, j + 1)),
+    let linked = |a: usize, b: usize| {
+        let (ba, bb) = (boxes[a], boxes[b]);
+        let gx = (bb[0] - ba[1]).max(ba[0] - bb[1]).max(0.0);
+        let gy = (bb[2] - ba[3]).max(ba[2] - bb[3]).max(0.0);
+        if gx * gx + gy * gy > tol2 {
+            return false;
         }
-    }
-    // Union-find over sorted positions; mapped back to point indices at the end.
-    let mut uf = UnionFind::new(pts.len());
-    let link = |uf: &mut UnionFind, a: usize, b: usize| {
-        let (p, q) = (pts[a], pts[b]);
-        let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
-        if dx * dx + dy * dy <= tol2 {
-            uf.union(a as u32, b as u32);
+        let ((sa, ea), (sb, eb)) = ((cells[a].2, cells[a].3), (cells[b].2, cells[b].3));
+        pts[sa..ea].iter().any(|p| {
+            pts[sb..eb].iter().any(|q| {
+                let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+                dx * dx + dy * dy <= tol2
+            })
+        })
+    };
+    let try_link = |uf: &mut UnionFind, a: usize, b: usize| {
+        let (ra, rb) = (uf.find(a as u32), uf.find(b as u32));
+        if ra != rb && linked(a, b) {
+            uf.union(ra, rb);
         }
     };
-    for (ci, &(cx, cy, s, e)) in cells.iter().enumerate() {
-        for a in s..e {
-            for b in a + 1..e {
-                link(&mut uf, a, b);
-            }
+    // Cells are visited in (cx, cy) order, so the first candidate cell of each of the next
+    // two columns only moves forward: one pointer per column offset, no search.
+    let mut first = [0usize; 2];
+    for ci in 0..cells.len() {
+        let (cx, cy) = (cells[ci].0, cells[ci].1);
+        // Same column: the next cells up to two rows above.
+        let mut j = ci + 1;
+        while j < cells.len() && cells[j].0 == cx && cells[j].1 <= cy.saturating_add(2) {
+            try_link(&mut uf, ci, j);
+            j += 1;
         }
-        // Neighbours: (cx, cy + 1), then (cx + 1, cy - 1 ..= cy + 1).
-        if let Some(&(nx, ny, ns, ne)) = cells.get(ci + 1) {
-            if nx == cx && ny == cy + 1 {
-                for a in s..e {
-                    for b in ns..ne {
-                        link(&mut uf, a, b);
-                    }
-                }
-            }
-        }
-        let Some(cx1) = cx.checked_add(1) else {
-            continue;
-        };
-        let lo = cells.partition_point(|c| (c.0, c.1) < (cx1, cy.saturating_sub(1)));
-        for &(nx, ny, ns, ne) in &cells[lo..] {
-            if nx != cx1 || ny > cy.saturating_add(1) {
+        // The next two columns, rows cy - 2 ..= cy + 2.
+        for (dx, j0) in (1i64..=2).zip(first.iter_mut()) {
+            let Some(nx) = cx.checked_add(dx) else {
                 break;
+            };
+            let lo = (nx, cy.saturating_sub(2));
+            while *j0 < cells.len() && (cells[*j0].0, cells[*j0].1) < lo {
+                *j0 += 1;
             }
-            for a in s..e {
-                for b in ns..ne {
-                    link(&mut uf, a, b);
-                }
+            let mut j = *j0;
+            while j < cells.len() && cells[j].0 == nx && cells[j].1 <= cy.saturating_add(2) {
+                try_link(&mut uf, ci, j);
+                j += 1;
             }
         }
     }
-    // Root of each original point, keyed by the smallest original index of its set.
-    let mut min_index = vec![u32::MAX; pts.len()];
-    for (j, k) in keyed.iter().enumerate() {
-        let r = uf.find(j as u32) as usize;
-        min_index[r] = min_index[r].min(k.2);
+    // Every point takes its cell's root, keyed by the smallest original index of the set.
+    let mut min_index = vec![u32::MAX; cells.len()];
+    for (c, &(_, _, s, e)) in cells.iter().enumerate() {
+        let r = uf.find(c as u32) as usize;
+        let m = order[s..e].iter().copied().min().unwrap_or(u32::MAX);
+        min_index[r] = min_index[r].min(m);
     }
     let mut roots = vec![u32::MAX; points.len()];
-    for (j, k) in keyed.iter().enumerate() {
-        let r = uf.find(j as u32) as usize;
-        roots[k.2 as usize] = min_index[r];
+    for (c, &(_, _, s, e)) in cells.iter().enumerate() {
+        let key = min_index[uf.find(c as u32) as usize];
+        for &i in &order[s..e] {
+            roots[i as usize] = key;
+        }
     }
     Ok(relabel(&roots, limits))
 }
@@ -260,7 +521,7 @@ pub fn knn_clusters(
     let tol2 = tolerance * tolerance;
     let mut uf = UnionFind::new(pts.len());
     let kk = (k + 1).min(pts.len());
-    let mut buf = Vec::with_capacity(kk);
+    let mut buf = Vec::with_capacity(2 * kk);
     for (a, &q) in pts.iter().enumerate() {
         tree.nearest_into(q, kk, &mut buf);
         for &(d2, b) in &buf {
@@ -317,7 +578,10 @@ pub fn jump_segments(
         return Err(invalid!("lambda must be in (0, pi), got {}", params.lambda));
     }
     if !(params.sigma.is_finite() && params.sigma >= 0.0) {
-        return Err(invalid!("sigma must be finite and >= 0, got {}", params.sigma));
+        return Err(invalid!(
+            "sigma must be finite and >= 0, got {}",
+            params.sigma
+        ));
     }
     if let Some(i) = angles.iter().position(|a| !a.is_finite()) {
         return Err(invalid!("angles[{i}] is not finite"));
@@ -365,6 +629,65 @@ pub fn jump_segments(
     Ok(relabel(&roots, limits))
 }
 
+/// How many ends (0, 1 or 2) of each cluster `0..=max(labels)` of an ordered scan are free.
+///
+/// A cluster's ends are its first and last beams around the circle, the largest cyclic gap
+/// between its beams being its outside. An end is free when the beam beyond it has no
+/// return (non-finite range) or returns more than `margin` (m) farther: the outline really
+/// ends there, rather than being hidden by something closer or continuing into another
+/// surface. `labels[i] < 0` marks beams in no cluster.
+pub fn free_ends(ranges: &[f64], labels: &[i64], margin: f64) -> Result<Vec<i64>> {
+    if ranges.len() != labels.len() {
+        return Err(invalid!(
+            "ranges and labels must have the same length, got {} and {}",
+            ranges.len(),
+            labels.len()
+        ));
+    }
+    if !(margin.is_finite() && margin > 0.0) {
+        return Err(invalid!("margin must be finite and > 0, got {margin}"));
+    }
+    let b = ranges.len();
+    let n_c = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0) as usize);
+    if n_c > b {
+        return Err(invalid!("labels must be < the number of beams"));
+    }
+    // Beams of each cluster in increasing order, by a counting sort.
+    let mut start = vec![0usize; n_c + 1];
+    for &l in labels.iter().filter(|&&l| l >= 0) {
+        start[l as usize + 1] += 1;
+    }
+    for c in 0..n_c {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut beams = vec![0usize; start[n_c]];
+    for (i, &l) in labels.iter().enumerate().filter(|(_, &l)| l >= 0) {
+        beams[fill[l as usize]] = i;
+        fill[l as usize] += 1;
+    }
+    let free = |end: usize, beyond: usize| {
+        let r = ranges[beyond];
+        !r.is_finite() || r > ranges[end] + margin
+    };
+    Ok((0..n_c)
+        .map(|c| {
+            let bs = &beams[start[c]..start[c + 1]];
+            let Some(&last) = bs.last() else {
+                return 0;
+            };
+            // Largest cyclic gap: after `hi` comes `lo`, the cluster's outside between them.
+            let (mut hi, mut lo, mut gap) = (last, bs[0], bs[0] + b - last);
+            for w in bs.windows(2) {
+                if w[1] - w[0] > gap {
+                    (hi, lo, gap) = (w[0], w[1], w[1] - w[0]);
+                }
+            }
+            i64::from(free(lo, (lo + b - 1) % b)) + i64::from(free(hi, (hi + 1) % b))
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -403,7 +726,11 @@ mod tests {
             let pts = lcg(300, seed, 10.0);
             for tol in [0.1, 0.37, 1.0] {
                 let got = euclidean_clusters(&pts, tol, SizeLimits::default()).unwrap();
-                assert_eq!(got, brute_single_linkage(&pts, tol), "seed {seed} tol {tol}");
+                assert_eq!(
+                    got,
+                    brute_single_linkage(&pts, tol),
+                    "seed {seed} tol {tol}"
+                );
             }
         }
     }
@@ -420,7 +747,14 @@ mod tests {
 
     #[test]
     fn labels_follow_first_points_and_sizes_filter() {
-        let pts = [[10.0, 0.0], [0.0, 0.0], [10.1, 0.0], [f64::NAN, 0.0], [0.05, 0.0], [10.2, 0.0]];
+        let pts = [
+            [10.0, 0.0],
+            [0.0, 0.0],
+            [10.1, 0.0],
+            [f64::NAN, 0.0],
+            [0.05, 0.0],
+            [10.2, 0.0],
+        ];
         let got = euclidean_clusters(&pts, 0.11, SizeLimits::default()).unwrap();
         assert_eq!(got, vec![0, 1, 0, -1, 1, 0]);
         let limits = SizeLimits {
@@ -465,9 +799,25 @@ mod tests {
         assert_eq!(got[120], 0);
         assert_eq!(got[200], -1);
         assert_eq!(got[n - 1], 0);
-        let no_wrap = JumpParams { wrap: false, ..params };
+        let no_wrap = JumpParams {
+            wrap: false,
+            ..params
+        };
         let got = jump_segments(&ranges, &angles, no_wrap, SizeLimits::default()).unwrap();
         assert_eq!((got[0], got[100], got[120], got[n - 1]), (0, 1, 2, 2));
+    }
+
+    #[test]
+    fn free_ends_of_occluded_and_free_clusters() {
+        let r = [5.0, 5.0, 5.0, 2.0, 2.0, 2.0, 5.0, 5.0, 1.0, 1.0, 5.0, 5.0];
+        let l = [0, 0, 0, 1, 1, 1, 0, 0, 2, 2, 0, 0];
+        assert_eq!(free_ends(&r, &l, 0.1).unwrap(), vec![0, 2, 2]);
+        // A cluster across the wrap-around, and one beam with no return beside it.
+        let r = [2.0, 2.0, 5.0, 5.0, f64::INFINITY, 5.0, 2.0, 2.0];
+        let l = [0, 0, 1, 1, -1, 1, 0, 0];
+        assert_eq!(free_ends(&r, &l, 0.1).unwrap(), vec![2, 0]);
+        assert!(free_ends(&r, &l[..3], 0.1).is_err());
+        assert!(free_ends(&r, &l, 0.0).is_err());
     }
 
     #[test]
@@ -482,6 +832,9 @@ mod tests {
         };
         assert!(euclidean_clusters(&[[0.0, 0.0]], 1.0, bad).is_err());
         assert!(euclidean_clusters(&[], 1.0, l).unwrap().is_empty());
-        assert_eq!(euclidean_clusters(&[[1.0, 1.0]; 4], 1.0, l).unwrap(), vec![0; 4]);
+        assert_eq!(
+            euclidean_clusters(&[[1.0, 1.0]; 4], 1.0, l).unwrap(),
+            vec![0; 4]
+        );
     }
 }

@@ -7,12 +7,13 @@
 pub mod error;
 pub mod assign;
 pub mod cluster;
-pub mod knn;
-pub mod shapes;
-pub mod world;
 pub mod graph;
 pub mod grid;
 pub mod icp;
+pub mod knn;
 pub mod matcher;
+pub mod shapes;
+pub mod track;
+pub mod world;
 
 pub use error::{Error, Result};

@@ -9,14 +9,6 @@
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
 
-/// Columns of one row of [`fit_shapes`], in order.
-pub const COLUMNS: [&str; 19] = [
-    "n", "mean_x", "mean_y", // cluster
-    "line_x", "line_y", "line_angle", "line_length", "line_rms", // line
-    "rect_x", "rect_y", "rect_width", "rect_height", "rect_angle", "rect_rms", "rect_faces",
-    "circle_x", "circle_y", "circle_radius", "circle_rms",
-];
-
 /// Parameters of [`fit_shapes`].
 #[derive(Debug, Clone, Copy)]
 pub struct ShapeParams {
@@ -67,33 +59,6 @@ pub struct ShapeFit {
     pub circle_rms: f64,
 }
 
-impl ShapeFit {
-    /// The row of [`COLUMNS`].
-    pub fn row(&self) -> [f64; 19] {
-        [
-            self.n as f64,
-            self.mean[0],
-            self.mean[1],
-            self.line_center[0],
-            self.line_center[1],
-            self.line_angle,
-            self.line_length,
-            self.line_rms,
-            self.rect_center[0],
-            self.rect_center[1],
-            self.rect_size[0],
-            self.rect_size[1],
-            self.rect_angle,
-            self.rect_rms,
-            self.rect_faces as f64,
-            self.circle_center[0],
-            self.circle_center[1],
-            self.circle_radius,
-            self.circle_rms,
-        ]
-    }
-}
-
 fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     [a[0] - b[0], a[1] - b[1]]
 }
@@ -112,7 +77,9 @@ fn norm(a: [f64; 2]) -> f64 {
 
 fn mean(pts: &[[f64; 2]]) -> [f64; 2] {
     let n = pts.len() as f64;
-    let s = pts.iter().fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
+    let s = pts
+        .iter()
+        .fold([0.0, 0.0], |s, p| [s[0] + p[0], s[1] + p[1]]);
     [s[0] / n, s[1] / n]
 }
 
@@ -153,8 +120,9 @@ fn end_extension(origin: [f64; 2], end: [f64; 2], u: [f64; 2], step: f64) -> f64
     }
     // origin + t d = end + s u; crossing with d eliminates t.
     let ext = cross(sub(origin, end), d) / -den;
-    // A grazing face would extrapolate far: never more than one beam spacing at that range.
-    ext.clamp(0.0, range * step)
+    // A face at grazing incidence would extrapolate far: at most the spacing of beams that
+    // meet a face at ~6 degrees (10 times the head-on spacing).
+    ext.clamp(0.0, 10.0 * range * step)
 }
 
 fn fit_line(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> ([f64; 2], f64, f64, f64) {
@@ -266,8 +234,16 @@ fn assign_faces(
     out.clear();
     for q in pts {
         let c = [dot(*q, e1), dot(*q, e2)];
-        let da = if b[0].is_nan() { f64::INFINITY } else { (c[0] - b[0]).abs() };
-        let db = if b[1].is_nan() { f64::INFINITY } else { (c[1] - b[1]).abs() };
+        let da = if b[0].is_nan() {
+            f64::INFINITY
+        } else {
+            (c[0] - b[0]).abs()
+        };
+        let db = if b[1].is_nan() {
+            f64::INFINITY
+        } else {
+            (c[1] - b[1]).abs()
+        };
         out.push(da < db);
     }
     Some((lo, hi))
@@ -282,14 +258,23 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
     let mut theta = (0..STEPS)
         .map(|i| i as f64 * FRAC_PI_2 / STEPS as f64)
         .map(|t| (closeness(&local, t), t))
-        .fold((f64::NEG_INFINITY, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        .fold(
+            (f64::NEG_INFINITY, 0.0),
+            |a, b| if b.0 > a.0 { b } else { a },
+        )
         .1;
     let mut face_a = Vec::with_capacity(pts.len());
     // Refine: the best pair of orthogonal lines through the current face assignment.
     for _ in 0..3 {
         assign_faces(&local, theta, origin, &mut face_a)?;
-        let pa: Vec<[f64; 2]> = (0..local.len()).filter(|&i| face_a[i]).map(|i| local[i]).collect();
-        let pb: Vec<[f64; 2]> = (0..local.len()).filter(|&i| !face_a[i]).map(|i| local[i]).collect();
+        let pa: Vec<[f64; 2]> = (0..local.len())
+            .filter(|&i| face_a[i])
+            .map(|i| local[i])
+            .collect();
+        let pb: Vec<[f64; 2]> = (0..local.len())
+            .filter(|&i| !face_a[i])
+            .map(|i| local[i])
+            .collect();
         let mut s = [0.0; 3];
         if pa.len() >= 2 {
             // Face A has normal e1: its scatter enters as is.
@@ -315,17 +300,32 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
     let nb = c.len() - na;
     // Face offsets as means (unbiased by the range noise, unlike min/max).
     let off = |face: bool, axis: usize| {
-        let v: Vec<f64> = (0..c.len()).filter(|&i| face_a[i] == face).map(|i| c[i][axis]).collect();
+        let v: Vec<f64> = (0..c.len())
+            .filter(|&i| face_a[i] == face)
+            .map(|i| c[i][axis])
+            .collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64
     };
     let mut ss = 0.0;
     let (ma, mb) = (off(true, 0), off(false, 1));
     for (i, q) in c.iter().enumerate() {
-        ss += if face_a[i] { (q[0] - ma).powi(2) } else { (q[1] - mb).powi(2) };
+        ss += if face_a[i] {
+            (q[0] - ma).powi(2)
+        } else {
+            (q[1] - mb).powi(2)
+        };
     }
     let rms = (ss / c.len() as f64).sqrt();
     // Interior direction along each axis: away from the sensor.
-    let into = |a: usize| if o[a] <= lo[a] { 1.0 } else if o[a] >= hi[a] { -1.0 } else { 0.0 };
+    let into = |a: usize| {
+        if o[a] <= lo[a] {
+            1.0
+        } else if o[a] >= hi[a] {
+            -1.0
+        } else {
+            0.0
+        }
+    };
     let (s1, s2) = (into(0), into(1));
     // Far ends of each face, measured from the other face, with the end-point correction.
     let far_end = |face: bool, axis: usize, dir: f64| -> Option<(f64, [f64; 2])> {
@@ -445,7 +445,11 @@ fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2
     }
     let toward = sub(m, p.origin);
     let dist = norm(toward);
-    let away = if dist > 0.0 { [toward[0] / dist, toward[1] / dist] } else { [1.0, 0.0] };
+    let away = if dist > 0.0 {
+        [toward[0] / dist, toward[1] / dist]
+    } else {
+        [1.0, 0.0]
+    };
     let mut starts = Vec::with_capacity(2);
     if let Some(s) = a.lu().solve(&b) {
         let (cx, cy) = (-s[0] / 2.0, -s[1] / 2.0);
@@ -480,7 +484,11 @@ fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2
 /// its last return and unseen from the next beam on, so its expected end is half a beam
 /// step beyond the last return. Rectangles are attempted only for clusters whose line
 /// length is at most `max_box_side * sqrt(2)` and circles for at most `2 * max_radius`.
-pub fn fit_shapes(points: &[[f64; 2]], labels: &[i64], params: ShapeParams) -> Result<Vec<ShapeFit>> {
+pub fn fit_shapes(
+    points: &[[f64; 2]],
+    labels: &[i64],
+    params: ShapeParams,
+) -> Result<Vec<ShapeFit>> {
     if points.len() != labels.len() {
         return Err(invalid!(
             "points and labels must have the same length, got {} and {}",
@@ -492,7 +500,10 @@ pub fn fit_shapes(points: &[[f64; 2]], labels: &[i64], params: ShapeParams) -> R
         return Err(invalid!("sensor origin must be finite"));
     }
     if !(params.beam_step.is_finite() && params.beam_step >= 0.0) {
-        return Err(invalid!("beam_step must be finite and >= 0, got {}", params.beam_step));
+        return Err(invalid!(
+            "beam_step must be finite and >= 0, got {}",
+            params.beam_step
+        ));
     }
     if !(params.max_box_side > 0.0 && params.max_radius > 0.0) {
         return Err(invalid!("max_box_side and max_radius must be > 0"));
@@ -536,7 +547,12 @@ pub fn fit_shapes(points: &[[f64; 2]], labels: &[i64], params: ShapeParams) -> R
             let m = mean(pts);
             fit.mean = m;
             let (lc, la, ll, lr) = fit_line(pts, m, &params);
-            (fit.line_center, fit.line_angle, fit.line_length, fit.line_rms) = (lc, la, ll, lr);
+            (
+                fit.line_center,
+                fit.line_angle,
+                fit.line_length,
+                fit.line_rms,
+            ) = (lc, la, ll, lr);
             if pts.len() >= 3 && ll <= params.max_box_side * std::f64::consts::SQRT_2 {
                 if let Some(r) = fit_rect(pts, m, &params) {
                     fit.rect_center = r.center;
@@ -554,6 +570,161 @@ pub fn fit_shapes(points: &[[f64; 2]], labels: &[i64], params: ShapeParams) -> R
                 }
             }
             fit
+        })
+        .collect())
+}
+
+/// Thresholds of [`decide`].
+#[derive(Debug, Clone, Copy)]
+pub struct DecideParams {
+    /// Largest RMS residual (m) of a fit that explains a cluster.
+    pub tol: f64,
+    /// Smallest box side (m).
+    pub min_box_side: f64,
+    /// Largest box side (m); sides up to 1.15 times it are accepted.
+    pub max_box_side: f64,
+    /// Largest circle radius (m).
+    pub max_radius: f64,
+}
+
+/// The class chosen for a cluster by [`decide`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Choice {
+    /// No points.
+    Empty = 0,
+    /// A wall: the line fit.
+    Wall = 1,
+    /// A box: the rectangle fit.
+    Square = 2,
+    /// A circle: the circle fit.
+    Circle = 3,
+    /// A circle through the ends of a short segment, behind it (no circle fit).
+    EndCircle = 4,
+}
+
+/// One decided cluster: class, centre, size (`n_size` values used), residual, angle.
+#[derive(Debug, Clone, Copy)]
+pub struct Decision {
+    /// The class.
+    pub choice: Choice,
+    /// Centre (m), NaN when empty.
+    pub center: [f64; 2],
+    /// Wall `(length)`, box `(width, height, angle)`, circle `(radius)`.
+    pub size: [f64; 3],
+    /// Entries of `size` in use.
+    pub n_size: usize,
+    /// RMS residual of the chosen shape (m).
+    pub residual: f64,
+    /// Direction of a wall or box (rad), NaN for circles.
+    pub angle: f64,
+}
+
+/// Chooses each cluster's class from its fits (the rules of `lidar2d.classify`,
+/// `method="fit"`): 1-2 points, or shorter than `min_box_side` without a box fit, make a
+/// circle (the fitted one if any, else one through the ends) unless `free_ends` is 0 (a piece
+/// of wall between occluders); a rectangle with RMS <= `tol`, sides in `[min_box_side,
+/// 1.15 max_box_side]` and a free end makes a box, a circle with RMS <= `tol` and radius <=
+/// `max_radius` a circle, the smaller RMS winning when both qualify; anything else is a wall.
+/// `free_ends` (one per fit) may be `None` (no occlusion information).
+pub fn decide(
+    fits: &[ShapeFit],
+    free_ends: Option<&[i64]>,
+    origin: [f64; 2],
+    p: DecideParams,
+) -> Result<Vec<Decision>> {
+    if let Some(e) = free_ends {
+        if e.len() < fits.len() {
+            return Err(invalid!(
+                "free_ends must have one entry per cluster ({}), got {}",
+                fits.len(),
+                e.len()
+            ));
+        }
+    }
+    Ok(fits
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let ends = free_ends.map(|e| e[i]);
+            let side = f.rect_size[0].max(f.rect_size[1]);
+            let boxy = side >= p.min_box_side
+                && side <= p.max_box_side * 1.15
+                && ends.is_none_or(|e| e > 0);
+            let rect_ok = f.rect_rms <= p.tol && boxy;
+            let circ_ok = f.circle_rms <= p.tol && f.circle_radius <= p.max_radius;
+            let tiny = f.n < 3 || (f.line_length < p.min_box_side && !rect_ok);
+            let choice = if f.n == 0 {
+                Choice::Empty
+            } else if tiny {
+                if ends == Some(0) {
+                    Choice::Wall
+                } else if circ_ok && f.n >= 3 {
+                    Choice::Circle
+                } else {
+                    Choice::EndCircle
+                }
+            } else if rect_ok {
+                if circ_ok && f.circle_rms < f.rect_rms {
+                    Choice::Circle
+                } else {
+                    Choice::Square
+                }
+            } else if circ_ok {
+                Choice::Circle
+            } else {
+                Choice::Wall
+            };
+            let nan = f64::NAN;
+            match choice {
+                Choice::Empty => Decision {
+                    choice,
+                    center: [nan; 2],
+                    size: [0.0; 3],
+                    n_size: 0,
+                    residual: 0.0,
+                    angle: nan,
+                },
+                Choice::Wall => Decision {
+                    choice,
+                    center: f.line_center,
+                    size: [f.line_length, 0.0, 0.0],
+                    n_size: 1,
+                    residual: f.line_rms,
+                    angle: f.line_angle,
+                },
+                Choice::Square => Decision {
+                    choice,
+                    center: f.rect_center,
+                    size: [f.rect_size[0], f.rect_size[1], f.rect_angle],
+                    n_size: 3,
+                    residual: f.rect_rms,
+                    angle: f.rect_angle,
+                },
+                Choice::Circle => Decision {
+                    choice,
+                    center: f.circle_center,
+                    size: [f.circle_radius, 0.0, 0.0],
+                    n_size: 1,
+                    residual: f.circle_rms,
+                    angle: nan,
+                },
+                Choice::EndCircle => {
+                    let half = 0.5 * f.line_length;
+                    let away = sub(f.line_center, origin);
+                    let d = norm(away).max(1e-12);
+                    Decision {
+                        choice,
+                        center: [
+                            f.line_center[0] + half * away[0] / d,
+                            f.line_center[1] + half * away[1] / d,
+                        ],
+                        size: [half, 0.0, 0.0],
+                        n_size: 1,
+                        residual: f.line_rms,
+                        angle: nan,
+                    }
+                }
+            }
         })
         .collect())
 }
@@ -599,7 +770,11 @@ mod tests {
         assert!(pts.len() > 5);
         let labels = vec![0; pts.len()];
         let fit = fit_shapes(&pts, &labels, params()).unwrap()[0];
-        assert!((fit.circle_radius - r).abs() < 1e-9, "{}", fit.circle_radius);
+        assert!(
+            (fit.circle_radius - r).abs() < 1e-9,
+            "{}",
+            fit.circle_radius
+        );
         assert!(norm(sub(fit.circle_center, c)) < 1e-9);
         assert!(fit.circle_rms < 1e-9);
     }
@@ -619,7 +794,10 @@ mod tests {
         // face the origin.
         let (c, w, h, th) = ([3.0, 2.0], 1.0, 0.6, 0.3_f64);
         let (e1, e2) = ([th.cos(), th.sin()], [-th.sin(), th.cos()]);
-        let corner = [c[0] - e1[0] * w / 2.0 - e2[0] * h / 2.0, c[1] - e1[1] * w / 2.0 - e2[1] * h / 2.0];
+        let corner = [
+            c[0] - e1[0] * w / 2.0 - e2[0] * h / 2.0,
+            c[1] - e1[1] * w / 2.0 - e2[1] * h / 2.0,
+        ];
         let mut pts = Vec::new();
         for i in 0..=20 {
             let t = h * (20 - i) as f64 / 20.0;
@@ -632,7 +810,11 @@ mod tests {
         let fit = fit_shapes(&pts, &vec![0; pts.len()], params()).unwrap()[0];
         assert_eq!(fit.rect_faces, 2);
         assert!(fit.rect_rms < 1e-9);
-        assert!(norm(sub(fit.rect_center, c)) < 1e-9, "{:?}", fit.rect_center);
+        assert!(
+            norm(sub(fit.rect_center, c)) < 1e-9,
+            "{:?}",
+            fit.rect_center
+        );
         assert!((fit.rect_angle - th).abs() < 1e-9);
         assert!((fit.rect_size[0] - w).abs() < 1e-9 && (fit.rect_size[1] - h).abs() < 1e-9);
     }

@@ -2,8 +2,21 @@
 
 use crate::convert::{points, IntoPyResult};
 use lidar2d_core::cluster::{self, JumpParams, SizeLimits};
+use numpy::PyUntypedArrayMethods;
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
+
+/// Copies `(N, 2)` points, straight from memory when the array is C-contiguous.
+pub(crate) fn points_fast(
+    py: Python<'_>,
+    name: &str,
+    arr: &PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<[f64; 2]>> {
+    match arr.as_slice() {
+        Ok(flat) if arr.shape()[1] == 2 => Ok(flat.chunks_exact(2).map(|c| [c[0], c[1]]).collect()),
+        _ => points(py, name, arr),
+    }
+}
 
 fn limits(min_size: usize, max_size: Option<usize>) -> SizeLimits {
     SizeLimits {
@@ -22,7 +35,7 @@ pub fn euclidean_clusters<'py>(
     min_size: usize,
     max_size: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-    let pts = points(py, "points", &points_)?;
+    let pts = points_fast(py, "points", &points_)?;
     let lim = limits(min_size, max_size);
     let labels = py
         .detach(|| cluster::euclidean_clusters(&pts, tolerance, lim))
@@ -41,7 +54,7 @@ pub fn knn_clusters<'py>(
     min_size: usize,
     max_size: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-    let pts = points(py, "points", &points_)?;
+    let pts = points_fast(py, "points", &points_)?;
     let lim = limits(min_size, max_size);
     let labels = py
         .detach(|| cluster::knn_clusters(&pts, k, tolerance, lim))
@@ -75,4 +88,18 @@ pub fn jump_segments<'py>(
         .detach(|| cluster::jump_segments(&r, &a, params, lim))
         .py(py)?;
     Ok(PyArray1::from_vec(py, labels))
+}
+
+/// Free ends (0, 1, 2) of each cluster of an ordered scan: `(C,)` int64.
+#[pyfunction]
+pub fn free_ends<'py>(
+    py: Python<'py>,
+    ranges: PyReadonlyArray1<'py, f64>,
+    labels: PyReadonlyArray1<'py, i64>,
+    margin: f64,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let r = ranges.as_array().to_vec();
+    let l = labels.as_array().to_vec();
+    let ends = py.detach(|| cluster::free_ends(&r, &l, margin)).py(py)?;
+    Ok(PyArray1::from_vec(py, ends))
 }

@@ -8,9 +8,10 @@ mod graph;
 mod grid;
 mod icp;
 mod knn;
-mod shapes;
-mod world;
 mod matcher;
+mod shapes;
+mod track;
+mod world;
 
 use pyo3::prelude::*;
 
@@ -21,21 +22,25 @@ mod _core {
     #[pymodule_export]
     use super::assign::linear_assignment;
     #[pymodule_export]
-    use super::cluster::{euclidean_clusters, jump_segments, knn_clusters};
+    use super::cluster::{euclidean_clusters, free_ends, jump_segments, knn_clusters};
     #[pymodule_export]
-    use super::knn::knn;
-    #[pymodule_export]
-    use super::shapes::{fit_shapes, shape_columns};
-    #[pymodule_export]
-    use super::world::World;
+    use super::cluster::{euclidean_clusters, free_ends, jump_segments, knn_clusters};
     #[pymodule_export]
     use super::graph::PyPoseGraph;
     #[pymodule_export]
-    use super::icp::IcpTarget;
-    #[pymodule_export]
     use super::grid::OccupancyGridCore;
     #[pymodule_export]
+    use super::icp::IcpTarget;
+    #[pymodule_export]
+    use super::knn::knn;
+    #[pymodule_export]
     use super::matcher::SubmapCore;
+    #[pymodule_export]
+    use super::shapes::classify_shapes;
+    #[pymodule_export]
+    use super::track::TrackerCore;
+    #[pymodule_export]
+    use super::world::World;
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
