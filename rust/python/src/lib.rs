@@ -24,8 +24,6 @@ mod _core {
     #[pymodule_export]
     use super::cluster::{euclidean_clusters, free_ends, jump_segments, knn_clusters};
     #[pymodule_export]
-    use super::cluster::{euclidean_clusters, free_ends, jump_segments, knn_clusters};
-    #[pymodule_export]
     use super::graph::PyPoseGraph;
     #[pymodule_export]
     use super::grid::OccupancyGridCore;
