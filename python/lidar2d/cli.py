@@ -18,6 +18,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "lidar2d.sim.commands",
     "lidar2d.slam.commands",
     "lidar2d.eval.commands",
+    "lidar2d.mission.commands",
 )
 
 
