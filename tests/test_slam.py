@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -172,3 +173,18 @@ def test_paper_mission_ate_within_two_centimetres() -> None:
     wheels = ate(log.odometry_poses, log.true_poses)
     assert ours.rmse <= 0.02
     assert ours.rmse < 0.2 * wheels.rmse
+
+
+def test_initial_pose_anchors_the_map_frame() -> None:
+    sc = dataclasses.replace(lidar2d.Scenario.paper(), frames=80)
+    log = lidar2d.Simulation(sc, seed=0).run(progress=False)
+    slam = lidar2d.Slam(initial_pose=log.odometry_poses[0])
+    assert slam.pose is None
+    for scan, odom in zip(log.scans, log.odometry_poses):
+        slam.add_scan(scan, odometry=odom)
+    traj = slam.trajectory()
+    np.testing.assert_allclose(traj[0], log.odometry_poses[0])
+    np.testing.assert_allclose(slam.pose, traj[-1])
+    # Odometry starts at the true pose, so the SLAM estimate is close to the truth without
+    # any alignment.
+    assert np.max(np.hypot(*(traj[:, :2] - log.true_poses[:, :2]).T)) < 0.05

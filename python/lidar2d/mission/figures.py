@@ -105,7 +105,7 @@ def fig4_pose_graph(result: MissionResult, path: Path, scans: int = 10) -> None:
 
     plt = _pyplot()
     log = result.log
-    slam = Slam(**PAPER_SLAM, movement_threshold=(0.0, 0.0))
+    slam = Slam(**PAPER_SLAM, movement_threshold=(0.0, 0.0), initial_pose=log.odometry_poses[0])
     for i in range(min(scans, len(log))):
         slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
     fig, ax = plt.subplots(figsize=(7, 6), dpi=110)

@@ -88,7 +88,7 @@ def _slam_pass(log: SimulationLog, slam: Slam, progress: bool) -> FloatArray:
     frames = tqdm(range(len(log)), desc="slam", unit="frame", disable=not progress, leave=False)
     for i in frames:
         slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
-        online[i] = slam.trajectory()[-1]
+        online[i] = slam.pose
     return online
 
 
@@ -110,7 +110,8 @@ def _pipeline(
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     log = _timed(timings, "simulation", lambda: Simulation(scenario, seed=seed).run(progress=progress))
-    slam = Slam(**PAPER_SLAM)
+    # The first odometry pose anchors the map, so SLAM, odometry and truth share one frame.
+    slam = Slam(**PAPER_SLAM, initial_pose=log.odometry_poses[0])
     online = _timed(timings, "slam", lambda: _slam_pass(log, slam, progress))
     frames = _timed(timings, "clustering", lambda: run_perception(
         log,

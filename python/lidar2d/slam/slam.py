@@ -90,6 +90,9 @@ class Slam:
         max_correction: ``(m, rad)``: a scan match farther than this from the motion
             prediction is distrusted (a false match in a corridor or in clutter).
         rollback_chi2: the residual chi-square of a loop edge counted as blown up.
+        initial_pose: world-frame pose ``(x, y, theta)`` given to the first scan, which
+            anchors the map frame (e.g. the first odometry pose, so that map and odom frames
+            coincide at the start).
 
     Each scan is matched (point-to-line ICP) against the voxelised points of the last
     ``local_map_keyframes`` keyframes, starting from the odometry increment, and from constant
@@ -128,6 +131,7 @@ class Slam:
         max_correction: tuple[float, float] = (0.3, math.radians(15.0)),
         loop_closure_interval: int = 5,
         rollback_chi2: float = 50.0,
+        initial_pose: Any = (0.0, 0.0, 0.0),
     ) -> None:
         self.max_lidar_range = finite(max_lidar_range, "max_lidar_range", positive=True)
         self.map_resolution = finite(map_resolution, "map_resolution", positive=True)
@@ -155,6 +159,7 @@ class Slam:
             finite(max_correction[1], "max_correction[1]", positive=True),
         )
         self.rollback_chi2 = finite(rollback_chi2, "rollback_chi2", positive=True)
+        self.initial_pose = as_pose(initial_pose, "initial_pose")
 
         self._graph = PoseGraph()
         self._kf_points: list[FloatArray] = []  # robot-frame points of each keyframe
@@ -245,7 +250,7 @@ class Slam:
         return guesses
 
     def _start(self, scan: Scan, points: FloatArray, odom: FloatArray | None) -> bool:
-        pose = np.zeros(3)
+        pose = self.initial_pose.copy()
         self.status = "first"
         self._advance(pose, odom)
         self._add_keyframe(scan, points, pose)
@@ -478,6 +483,12 @@ class Slam:
         return float(e @ _LOOP_INFORMATION @ e)
 
     # -- results -----------------------------------------------------------------------------
+
+    @property
+    def pose(self) -> FloatArray | None:
+        """The world-frame pose ``(x, y, theta)`` of the last scan added as estimated then
+        (before later loop closures), or ``None`` before the first scan."""
+        return None if self._last_pose is None else self._last_pose.copy()
 
     def poses(self) -> FloatArray:
         """``(K, 3)`` keyframe poses (world frame, m, rad), optimised."""
