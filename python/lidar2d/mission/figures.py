@@ -101,11 +101,11 @@ def _draw_detections(ax: Any, result: MissionResult, frame: int) -> None:
 def fig4_pose_graph(result: MissionResult, path: Path, scans: int = 10) -> None:
     """Fig. 4: the pose graph and map of the first ``scans`` scans."""
     from ..slam.slam import Slam
-    from .run import PAPER_SLAM
+    from .run import MISSION_SLAM
 
     plt = _pyplot()
     log = result.log
-    slam = Slam(**PAPER_SLAM, movement_threshold=(0.0, 0.0), initial_pose=log.odometry_poses[0])
+    slam = Slam(**MISSION_SLAM, movement_threshold=(0.0, 0.0), initial_pose=log.odometry_poses[0])
     for i in range(min(scans, len(log))):
         slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
     fig, ax = plt.subplots(figsize=(7, 6), dpi=110)

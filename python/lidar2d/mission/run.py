@@ -38,6 +38,11 @@ PAPER_SLAM = {
     "loop_closure_search_radius": 8.0,
 }
 
+#: The SLAM configuration of the mission: the paper's parameters, and loop-closure candidates
+#: once the robot has travelled 10 m past a keyframe (the paper's route is a 14 m lap; the
+#: default of 16 m suits long real logs).
+MISSION_SLAM = {**PAPER_SLAM, "loop_closure_min_travel": 10.0}
+
 STAGES = ("simulation", "slam", "clustering", "classification", "tracking")
 
 
@@ -111,7 +116,7 @@ def _pipeline(
     t0 = time.perf_counter()
     log = _timed(timings, "simulation", lambda: Simulation(scenario, seed=seed).run(progress=progress))
     # The first odometry pose anchors the map, so SLAM, odometry and truth share one frame.
-    slam = Slam(**PAPER_SLAM, initial_pose=log.odometry_poses[0])
+    slam = Slam(**MISSION_SLAM, initial_pose=log.odometry_poses[0])
     online = _timed(timings, "slam", lambda: _slam_pass(log, slam, progress))
     frames = _timed(timings, "clustering", lambda: run_perception(
         log,
@@ -237,7 +242,7 @@ def mission_metrics(result: MissionResult) -> dict[str, Any]:
             "keyframes": len(slam.poses()),
             "loop_closures": len(slam.loop_closures()),
             "fallbacks": int(slam.fallbacks),
-            "parameters": dict(PAPER_SLAM),
+            "parameters": dict(MISSION_SLAM),
         },
         "perception": {
             "fit": evaluate_perception(log, result.perception),
