@@ -53,6 +53,18 @@ def draw_world(ax: Any, world: World, alpha: float = 1.0) -> None:
         ax.add_patch(Circle((cx, cy), r, fc="gold" if role == "target" else "0.85", ec="k", alpha=alpha))
 
 
+def _show_map(ax: Any, grid: Any, margin: float = 0.5) -> None:
+    """The occupancy grid, with the view cropped to the cells that are known."""
+    img = grid.image()
+    ax.imshow(img, cmap="gray", origin="upper", extent=grid.extent, vmin=0, vmax=255)
+    rows, cols = np.nonzero(img != 205)
+    if rows.size:
+        x0, _, _, y1 = grid.extent
+        res = 1.0 / grid.resolution
+        ax.set_xlim(x0 + cols.min() * res - margin, x0 + (cols.max() + 1) * res + margin)
+        ax.set_ylim(y1 - (rows.max() + 1) * res - margin, y1 - rows.min() * res + margin)
+
+
 def _robot_marker(ax: Any, pose: np.ndarray, color: str = "tab:blue") -> None:
     ax.plot(pose[0], pose[1], "o", color=color, ms=6)
     ax.arrow(pose[0], pose[1], 0.4 * np.cos(pose[2]), 0.4 * np.sin(pose[2]), width=0.03, color=color)
@@ -75,6 +87,8 @@ def _detection_artists(ax: Any, det: Detection, pose: np.ndarray, moving: bool |
         ax.add_patch(Polygon(corners @ np.array([[c, s], [-s, c]]) + center, fill=False, ec=color, lw=2))
         label = f"square {w:.2f} x {h:.2f} m"
     elif det.kind == "wall":
+        if det.residual > 0.05:  # a cluster around a corner: its points show it better
+            return
         a = det.angle + pose[2]
         d = 0.5 * det.size[0] * np.array([np.cos(a), np.sin(a)])
         ax.plot(*np.stack([center - d, center + d]).T, color=color, lw=3, alpha=0.6)
@@ -109,8 +123,7 @@ def fig4_pose_graph(result: MissionResult, path: Path, scans: int = 10) -> None:
     for i in range(min(scans, len(log))):
         slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
     fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
-    grid = slam.occupancy_grid()
-    ax.imshow(grid.image(), cmap="gray", origin="upper", extent=grid.extent, vmin=0, vmax=255)
+    _show_map(ax, slam.occupancy_grid())
     poses = slam.poses()
     ax.plot(*poses[:, :2].T, "-", color="tab:blue", lw=1)
     ax.plot(*poses[:, :2].T, "o", color="tab:blue", ms=5, label=f"pose-graph nodes ({len(poses)})")
@@ -126,9 +139,8 @@ def fig5_map(result: MissionResult, path: Path) -> None:
     """Fig. 5: the final map with the true, odometry and SLAM trajectories and loop closures."""
     plt = _pyplot()
     log = result.log
-    grid = result.slam.occupancy_grid()
     fig, ax = plt.subplots(figsize=(8, 6.5), dpi=110)
-    ax.imshow(grid.image(), cmap="gray", origin="upper", extent=grid.extent, vmin=0, vmax=255)
+    _show_map(ax, result.slam.occupancy_grid())
     ax.plot(*log.true_poses[:, :2].T, color="tab:green", lw=2, label="true")
     ax.plot(*log.odometry_poses[:, :2].T, color="tab:red", lw=1, ls="--", label="odometry")
     ax.plot(*result.trajectory[:, :2].T, color="tab:blue", lw=1, label="SLAM")

@@ -201,12 +201,15 @@ def measure_table2(
     Each variant is a complete run (simulation, SLAM, clustering, classification, tracking),
     measured in this process one after the other; ``euclidean`` reuses a run already timed.
     """
+    from tqdm.auto import tqdm
+
+    variants = [("euclidean", "euclidean", 100), ("knn_100", "knn", 100), ("knn_200", "knn", 200)]
     rows: dict[str, dict[str, float]] = {}
-    for name, method, k in (("euclidean", "euclidean", 100), ("knn_100", "knn", 100), ("knn_200", "knn", 200)):
-        if name == "euclidean" and euclidean is not None:
-            rows[name] = dict(euclidean)
-            continue
-        rows[name] = _pipeline(scenario, seed, method, k, progress)[4]  # type: ignore[arg-type]
+    if euclidean is not None:
+        rows["euclidean"] = dict(euclidean)
+        variants = variants[1:]
+    for name, method, k in tqdm(variants, desc="table 2", unit="run", disable=not progress, leave=False):
+        rows[name] = _pipeline(scenario, seed, method, k, progress=False)[4]  # type: ignore[arg-type]
     base = rows["euclidean"]["total"]
     return {
         "seconds": {n: r["total"] for n, r in rows.items()},
