@@ -93,3 +93,16 @@ def test_bad_input(log: lidar2d.SimulationLog) -> None:
         run_perception(log, clustering="dbscan")  # type: ignore[arg-type]
     with pytest.raises(lidar2d.InvalidInputError, match="need frames=None"):
         evaluate_perception(log, oracle_frames(log), method="fit")
+
+
+def test_timings_are_accumulated_per_stage(log: lidar2d.SimulationLog) -> None:
+    timings = {"clustering": 1.0, "other": 2.0}
+    frames = run_perception(log, timings=timings)
+    assert set(timings) == {"clustering", "classification", "tracking", "other"}
+    assert timings["clustering"] > 1.0
+    assert timings["classification"] > 0.0 and timings["tracking"] > 0.0
+    assert timings["other"] == 2.0
+    plain = run_perception(log)
+    for a, b in zip(frames, plain, strict=True):
+        assert np.array_equal(a.labels, b.labels)
+        assert [(d.kind, d.size) for d in a.detections] == [(d.kind, d.size) for d in b.detections]

@@ -19,6 +19,7 @@ Only objects with at least ``min_hits`` beams in a frame are scored in that fram
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -78,6 +79,7 @@ def run_perception(
     min_size: int = 3,
     range_noise: float | None = None,
     tracker: Tracker | None = None,
+    timings: dict[str, float] | None = None,
 ) -> list[PerceptionFrame]:
     """Cluster, classify and track every frame of ``log``.
 
@@ -99,6 +101,9 @@ def run_perception(
         min_size: smallest cluster kept (points).
         range_noise: the LIDAR's range noise (m) for the classifier; by default 0.01.
         tracker: a configured :class:`~lidar2d.Tracker` (a default one otherwise).
+        timings: when given, wall seconds (``time.perf_counter``) spent in each stage are
+            added to its keys ``"clustering"`` (scan points, clustering and free ends),
+            ``"classification"`` and ``"tracking"``, created as needed.
 
     Returns:
         One :class:`PerceptionFrame` per frame.
@@ -113,7 +118,10 @@ def run_perception(
     ms = integer(min_size, "min_size", minimum=1)
     trk = Tracker() if tracker is None else tracker
     out = []
+    t_clu = t_cls = t_trk = 0.0
+    clock = time.perf_counter
     for i, scan in enumerate(log.scans):
+        t0 = clock()
         pts = scan.points("robot")
         labels_v = _cluster(scan, pts, clustering, tol, kk, ms, noise)
         angles = scan.angles
@@ -122,14 +130,24 @@ def run_perception(
         labels[scan.valid] = labels_v
         if method == "fit":
             ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
+            t1 = clock()
             det = classify(
                 pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], range_noise=noise,
                 beam_step=step, free_ends=ends,
             )
         else:
+            t1 = clock()
             det = classify(pts, labels_v, "paper", frame="robot")
+        t2 = clock()
         tracks = trk.update(det, est[i], float(log.times[i]))
+        t3 = clock()
+        t_clu += t1 - t0
+        t_cls += t2 - t1
+        t_trk += t3 - t2
         out.append(PerceptionFrame(labels, det, tracks))
+    if timings is not None:
+        for key, val in (("clustering", t_clu), ("classification", t_cls), ("tracking", t_trk)):
+            timings[key] = timings.get(key, 0.0) + val
     return out
 
 
