@@ -144,6 +144,58 @@ def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list
     return out
 
 
+_FIELDS = ("kind", "center", "size", "n_points", "residual", "frame", "label", "angle", "occluded", "extra")
+
+
+def _detection(*values: Any) -> Detection:
+    """A :class:`Detection` from trusted field values (in field order), without the frozen
+    dataclass ``__init__``: the same object, built several times faster."""
+    d = object.__new__(Detection)
+    d.__dict__.update(zip(_FIELDS, values))
+    return d
+
+
+def _fit_rows(
+    pts: FloatArray,
+    lab: NDArray[np.int64],
+    origin: FloatArray,
+    noise: float,
+    beam_step: float,
+    max_box_side: float,
+    max_radius: float,
+    min_box_side: float,
+    square: bool,
+    ends: NDArray[np.int64] | None,
+) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.int64]]:
+    """Fits and the decision in one Rust call (the rules are given in classify's docstring):
+    ``(choice (C,), rows (C, 8), n_size (C,))`` as ``_core.classify_shapes``."""
+    return _core.classify_shapes(  # type: ignore[no-any-return]
+        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square,
+        2.0 * noise + 0.005, min_box_side, ends,
+    )
+
+
+def _fit_detections(
+    lab: NDArray[np.int64],
+    frame: str,
+    ends: NDArray[np.int64] | None,
+    choice: NDArray[np.int64],
+    rows: FloatArray,
+    n_size: NDArray[np.int64],
+) -> list[Detection]:
+    n = len(choice)
+    counts = np.bincount(lab[lab >= 0], minlength=n).tolist()
+    occluded = (ends[:n] < 2).tolist() if ends is not None else [False] * n
+    centers = rows[:, :2]
+    vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
+    make, kinds = _detection, _CHOICE_KIND
+    return [
+        make(kinds[k], centers[i], tuple(r[2 : 2 + ns[i]]), counts[i], r[5], frame, i, r[6], occluded[i],
+             {"faces": r[7]} if k == 2 else {})
+        for i, (k, r) in enumerate(zip(ch, vals))
+    ]
+
+
 def _classify_fit(
     pts: FloatArray,
     lab: NDArray[np.int64],
@@ -157,22 +209,8 @@ def _classify_fit(
     square: bool,
     ends: NDArray[np.int64] | None,
 ) -> list[Detection]:
-    # Fits and the decision in one Rust call (the rules are given in classify's docstring).
-    choice, rows, n_size = _core.classify_shapes(
-        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square,
-        2.0 * noise + 0.005, min_box_side, ends,
-    )
-    counts = np.bincount(lab[lab >= 0], minlength=len(choice)).tolist()
-    occluded = (ends[: len(choice)] < 2).tolist() if ends is not None else [False] * len(choice)
-    centers = rows[:, :2]
-    vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
-    out = []
-    for i, k in enumerate(ch):
-        r = vals[i]
-        size = tuple(r[2 : 2 + ns[i]])
-        extra = {"faces": r[7]} if k == 2 else {}
-        out.append(Detection(_CHOICE_KIND[k], centers[i], size, counts[i], r[5], frame, i, r[6], occluded[i], extra))
-    return out
+    fit = _fit_rows(pts, lab, origin, noise, beam_step, max_box_side, max_radius, min_box_side, square, ends)
+    return _fit_detections(lab, frame, ends, *fit)
 
 
 def classify(

@@ -30,7 +30,8 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import FloatArray, finite, integer
 from ..errors import InvalidInputError
-from .classify import Detection, classify
+from ..scan import transform_points
+from .classify import Detection, _fit_detections, _fit_rows, classify
 from .clustering import euclidean_clusters, free_ends, jump_segments, knn_clusters
 from .tracking import Track, Tracker
 
@@ -66,6 +67,18 @@ def _cluster(
     if clustering == "jump":
         return jump_segments(scan, sigma=noise, min_size=min_size)[scan.valid]
     raise InvalidInputError(f"clustering must be 'euclidean', 'knn' or 'jump', got {clustering!r}")
+
+
+def _track_fit(trk: Tracker, fit: Any, ends: NDArray[np.int64], pose: FloatArray, t: float) -> list[Track]:
+    """``trk.update`` with the robot-frame detections of ``classify(..., "fit")`` given as
+    its arrays ``(choice, rows, n_size)``: squares (choice 2) and circles (3, 4) only."""
+    choice, rows, n_size = fit
+    keep = np.flatnonzero(choice >= 2)
+    zsize = rows[keep, 2:5].copy()
+    zsize[np.arange(3) >= n_size[keep, None]] = 0.0
+    zkind = (choice[keep] != 2).astype(np.int64)
+    zocc = ends[keep] < 2
+    return trk._update_arrays(rows[keep, :2], zkind, zsize, zocc, None, keep, pose, t)
 
 
 def run_perception(
@@ -120,26 +133,45 @@ def run_perception(
     out = []
     t_clu = t_cls = t_trk = 0.0
     clock = time.perf_counter
+    fast = method == "fit" and clustering == "euclidean"
     for i, scan in enumerate(log.scans):
         t0 = clock()
-        pts = scan.points("robot")
-        labels_v = _cluster(scan, pts, clustering, tol, kk, ms, noise)
-        angles = scan.angles
-        step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
-        labels = np.full(len(scan.ranges), -1, dtype=np.int64)
-        labels[scan.valid] = labels_v
-        if method == "fit":
-            ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
-            t1 = clock()
-            det = classify(
-                pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], range_noise=noise,
-                beam_step=step, free_ends=ends,
-            )
+        if not fast:
+            pts = scan.points("robot")
+            labels_v = _cluster(scan, pts, clustering, tol, kk, ms, noise)
+            angles = scan.angles
+            step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
+            labels = np.full(len(scan.ranges), -1, dtype=np.int64)
+            labels[scan.valid] = labels_v
+            if method == "fit":
+                ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
+                t1 = clock()
+                det = classify(
+                    pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], range_noise=noise,
+                    beam_step=step, free_ends=ends,
+                )
+            else:
+                t1 = clock()
+                det = classify(pts, labels_v, "paper", frame="robot")
+            t2 = clock()
+            tracks = trk.update(det, est[i], float(log.times[i]))
         else:
+            # The same steps on the scan's already validated arrays, without re-validation
+            # and with the tracker fed from the classifier's arrays.
+            ranges, angles, mount = scan.ranges, scan.angles, scan.mount
+            valid = np.isfinite(ranges) & (ranges >= scan.min_range) & (ranges <= scan.max_range)
+            r, a = ranges[valid], angles[valid]
+            pts = transform_points(mount, np.column_stack([r * np.cos(a), r * np.sin(a)]))
+            labels_v = _core.euclidean_clusters(pts, tol, ms, None)
+            step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
+            labels = np.full(len(ranges), -1, dtype=np.int64)
+            labels[valid] = labels_v
+            ends = _core.free_ends(np.where(valid, ranges, np.inf), labels, 0.1)
             t1 = clock()
-            det = classify(pts, labels_v, "paper", frame="robot")
-        t2 = clock()
-        tracks = trk.update(det, est[i], float(log.times[i]))
+            fit = _fit_rows(pts, labels_v, mount, noise, step, 1.5, 0.5, 0.4, True, ends)
+            det = _fit_detections(labels_v, "robot", ends, *fit)
+            t2 = clock()
+            tracks = _track_fit(trk, fit, ends, est[i], float(log.times[i]))
         t3 = clock()
         t_clu += t1 - t0
         t_cls += t2 - t1

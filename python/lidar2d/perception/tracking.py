@@ -142,8 +142,6 @@ class Tracker:
         """
         pose = as_pose(robot_pose, "robot_pose")
         t = finite(time, "time")
-        if self._time is not None and t < self._time:
-            raise InvalidInputError(f"time must not decrease: {t} after {self._time}")
         keep = [i for i, d in enumerate(detections) if d.kind in _TRACKED]
         m = len(keep)
         z = np.zeros((m, 2))
@@ -158,15 +156,34 @@ class Tracker:
             zsize[row, : len(d.size)] = d.size
             zocc[row] = d.occluded
             world[row] = d.frame == "world"
-        if not np.all(np.isfinite(z)):
+        return self._update_arrays(z, zkind, zsize, zocc, world, np.asarray(keep, dtype=np.int64), pose, t)
+
+    def _update_arrays(
+        self,
+        z: FloatArray,
+        zkind: NDArray[np.int64],
+        zsize: FloatArray,
+        zocc: NDArray[np.bool_],
+        world: NDArray[np.bool_] | None,
+        keep: NDArray[np.int64],
+        pose: FloatArray,
+        t: float,
+    ) -> list[Track]:
+        """:meth:`update` on the tracked detections given as arrays (centres ``z``, class
+        index into ``("square", "circle")``, sizes padded with zeros, occluded flags, frame
+        ``"world"`` flags or ``None`` for none, their indices ``keep`` in the frame's
+        detection list), with ``pose`` and ``t`` already validated."""
+        if self._time is not None and t < self._time:
+            raise InvalidInputError(f"time must not decrease: {t} after {self._time}")
+        m = len(keep)
+        if not np.isfinite(z).all():
             raise InvalidInputError("detections must have finite centres")
         c, s = np.cos(pose[2]), np.sin(pose[2])
         lifted = np.column_stack([pose[0] + c * z[:, 0] - s * z[:, 1], pose[1] + s * z[:, 0] + c * z[:, 1]])
-        z = np.where(world[:, None], z, lifted)
+        z = lifted if world is None else np.where(world[:, None], z, lifted)
         ids, x, p, ints, flags, size, det = self._core.update(z, zkind, np.nan_to_num(zsize), zocc, t)
         self._time = t
-        keep_arr = np.asarray(keep, dtype=np.int64)
-        det = np.where(det >= 0, keep_arr[np.maximum(det, 0)] if m else -1, -1)
+        det = np.where(det >= 0, keep[np.maximum(det, 0)] if m else -1, -1)
         return self._tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)
 
     def _tracks(
@@ -181,11 +198,17 @@ class Tracker:
     ) -> list[Track]:
         ids_l, ints_l, flags_l, size_l, det_l = ids.tolist(), ints.tolist(), flags.tolist(), size.tolist(), det.tolist()
         out = []
+        new = object.__new__
         for i in range(len(ids_l)):
             hits, misses, age, kind_i = ints_l[i]
             kind = _TRACKED[kind_i]
-            out.append(
-                Track(ids_l[i], kind, x[i, :2], x[i, 2:], p[i], tuple(size_l[i][: 3 if kind == "square" else 1]),
-                      hits, misses, age, flags_l[i][1], flags_l[i][0], det_l[i])
+            moving, confirmed = flags_l[i][0], flags_l[i][1]
+            tr = new(Track)
+            # Trusted values: fill the frozen dataclass without its (slow) __init__.
+            tr.__dict__.update(
+                id=ids_l[i], kind=kind, position=x[i, :2], velocity=x[i, 2:], covariance=p[i],
+                size=tuple(size_l[i][: 3 if kind == "square" else 1]), hits=hits, misses=misses, age=age,
+                confirmed=confirmed, moving=moving, detection=det_l[i],
             )
+            out.append(tr)
         return out
