@@ -235,109 +235,143 @@ const FORWARD_5X5: [(i64, i64); 12] = [
     (2, 1),
     (2, 2),
 ];
-/// Forward half of the 3 x 3 cell neighbourhood.
-const FORWARD_3X3: [(i64, i64); 4] = [(0, 1), (1, -1), (1, 0), (1, 1)];
-
 /// Single linkage on a dense grid, when the bounding box of the points holds few enough cells:
 /// a counting sort puts the points in cell order and neighbours are found by index. Returns
-/// for each point its cluster key (the smallest original index of its cluster), `u32::MAX`
-/// for non-finite points; `None` when the grid would be too large.
+/// the labels (as [`relabel`] numbers them); `None` when the grid would be too large.
 ///
 /// Sparse data (under two points per tolerance square) uses cells a little larger than the
-/// tolerance, so that linked points are at most one cell apart (3 x 3 neighbourhood, with
-/// tests inside a cell too); denser data uses cells of `small_cell` (see
-/// [`euclidean_clusters`]), whose points are all linked, and a 5 x 5 neighbourhood.
-fn dense_roots(points: &[[f64; 2]], tolerance: f64, small_cell: f64) -> Option<Vec<u32>> {
+/// tolerance, so that linked points are at most one cell apart: a cell's points are tested
+/// against the rest of its cell and the next cell of its column (one contiguous run of the
+/// sorted points), then against the three cells of the next column (another run). Denser
+/// data uses cells of `small_cell` (see [`euclidean_clusters`]), whose points are all
+/// linked, and the forward half of the 5 x 5 neighbourhood, skipping cell pairs already in
+/// one cluster and stopping at the first linked pair.
+fn dense_labels(
+    points: &[[f64; 2]],
+    tolerance: f64,
+    small_cell: f64,
+    limits: SizeLimits,
+) -> Option<Vec<i64>> {
     let tol2 = tolerance * tolerance;
     let (mut fx0, mut fx1, mut fy0, mut fy1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     let mut n_finite = 0usize;
     for p in points.iter().filter(|p| finite(p)) {
-        fx0 = fx0.min(p[0]);
-        fx1 = fx1.max(p[0]);
-        fy0 = fy0.min(p[1]);
-        fy1 = fy1.max(p[1]);
+        fx0 = if p[0] < fx0 { p[0] } else { fx0 };
+        fx1 = if p[0] > fx1 { p[0] } else { fx1 };
+        fy0 = if p[1] < fy0 { p[1] } else { fy0 };
+        fy1 = if p[1] > fy1 { p[1] } else { fy1 };
         n_finite += 1;
+    }
+    if n_finite == 0 {
+        return Some(vec![-1; points.len()]);
     }
     let area = ((fx1 - fx0).max(tolerance) * (fy1 - fy0).max(tolerance)).max(tol2);
     let sparse = n_finite as f64 * tol2 / area < 2.0;
-    let (cell, forward, in_cell_linked): (f64, &[(i64, i64)], bool) = if sparse {
-        (tolerance * (1.0 + 1e-9), &FORWARD_3X3, false)
+    let cell = if sparse {
+        tolerance * (1.0 + 1e-9)
     } else {
-        (small_cell, &FORWARD_5X5, true)
+        small_cell
     };
-    let mut roots = vec![u32::MAX; points.len()];
-    if n_finite == 0 {
-        return Some(roots);
-    }
-    let (x0, y0) = (floor_i64(fx0 / cell), floor_i64(fy0 / cell));
-    let nx = floor_i64(fx1 / cell).checked_sub(x0)?.checked_add(1)? as u64;
-    let ny = floor_i64(fy1 / cell).checked_sub(y0)?.checked_add(1)? as u64;
-    if nx.checked_mul(ny)? > (4 * points.len()).max(1024) as u64 {
+    // Multiplying by the inverse instead of dividing moves a coordinate by under 1e-15
+    // relative, far inside the cells' 1e-9 margin.
+    let inv = 1.0 / cell;
+    let (x0, y0) = (floor_i64(fx0 * inv), floor_i64(fy0 * inv));
+    let nx = floor_i64(fx1 * inv).checked_sub(x0)?.checked_add(1)? as u64;
+    let ny = floor_i64(fy1 * inv).checked_sub(y0)?.checked_add(1)? as u64;
+    if nx.checked_mul(ny)? > (8 * points.len()).max(4096) as u64 {
         return None;
     }
     let (nx, ny) = (nx as usize, ny as usize);
-    // Cell index per point (u32::MAX: not finite), clamped against rounding at the edges.
+    let n_cells = nx * ny;
+    // Cell index per point (u32::MAX: not finite); the clamp is only a guard.
     let cell_ids: Vec<u32> = points
         .iter()
         .map(|p| {
             if finite(p) {
-                let gx = ((floor_i64(p[0] / cell) - x0) as usize).min(nx - 1);
-                let gy = ((floor_i64(p[1] / cell) - y0) as usize).min(ny - 1);
+                let gx = (floor_i64(p[0] * inv) - x0).clamp(0, nx as i64 - 1) as usize;
+                let gy = (floor_i64(p[1] * inv) - y0).clamp(0, ny as i64 - 1) as usize;
                 (gx * ny + gy) as u32
             } else {
                 u32::MAX
             }
         })
         .collect();
-    // Counting sort by cell; within a cell, points keep their input order.
-    let mut start = vec![0u32; nx * ny + 1];
+    // Counting sort by cell, points keeping their input order within a cell. Counts go to
+    // start[k + 2] and the scatter bumps start[k + 1], which leaves start[k] at the first
+    // sorted position of cell k.
+    let mut start = vec![0u32; n_cells + 2];
     for &k in &cell_ids {
         if k != u32::MAX {
-            start[k as usize + 1] += 1;
+            start[k as usize + 2] += 1;
         }
     }
-    for i in 0..nx * ny {
-        start[i + 1] += start[i];
+    for k in 2..n_cells + 2 {
+        start[k] += start[k - 1];
     }
-    let mut fill = start.clone();
     let m = n_finite;
-    let mut order = vec![0u32; m];
+    let mut pos = vec![u32::MAX; points.len()];
     let mut pts = vec![[0.0; 2]; m];
+    let mut sorted_cell = vec![0u32; m];
     for (i, &k) in cell_ids.iter().enumerate() {
         if k != u32::MAX {
-            let j = fill[k as usize] as usize;
-            fill[k as usize] += 1;
-            order[j] = i as u32;
+            let slot = &mut start[k as usize + 1];
+            let j = *slot as usize;
+            *slot += 1;
+            pos[i] = j as u32;
             pts[j] = points[i];
+            sorted_cell[j] = k;
         }
     }
-    // Union-find over sorted positions.
+    let start = &start[..n_cells + 1];
     let mut uf = UnionFind::new(m);
-    for k in 0..nx * ny {
-        let (s, e) = (start[k] as usize, start[k + 1] as usize);
-        if in_cell_linked {
-            for j in s..e {
-                uf.parent[j] = s as u32;
-            }
-        } else {
-            for a in s..e {
-                for b in a + 1..e {
-                    let (dx, dy) = (pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]);
-                    if dx * dx + dy * dy <= tol2 {
-                        uf.union(a as u32, b as u32);
-                    }
+    // Links point `a` to every point of `run` within the tolerance, finding a's root once.
+    let link_run = |uf: &mut UnionFind, a: usize, run: std::ops::Range<usize>| {
+        let p = pts[a];
+        let mut ra = uf.find(a as u32);
+        for b in run {
+            let (dx, dy) = (p[0] - pts[b][0], p[1] - pts[b][1]);
+            if dx * dx + dy * dy <= tol2 {
+                let rb = uf.find(b as u32);
+                if rb != ra {
+                    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+                    uf.parent[hi as usize] = lo;
+                    ra = lo;
                 }
             }
         }
-    }
-    for gx in 0..nx {
-        for gy in 0..ny {
-            let k = gx * ny + gy;
-            let (s, e) = (start[k] as usize, start[k + 1] as usize);
-            if s == e {
-                continue;
+    };
+    let mut s = 0usize;
+    let (mut gx, mut col0) = (0usize, 0usize);
+    while s < m {
+        let k = sorted_cell[s] as usize;
+        let e = start[k + 1] as usize;
+        // Cells come in increasing index: advance the column instead of dividing.
+        while k >= col0 + ny {
+            col0 += ny;
+            gx += 1;
+        }
+        let gy = k - col0;
+        if sparse {
+            // This cell and the next one up: a cell's own pairs and the (0, 1) pairs.
+            let up_end = if gy + 1 < ny { start[k + 2] as usize } else { e };
+            for a in s..e {
+                link_run(&mut uf, a, a + 1..up_end);
             }
-            for &(dx, dy) in forward {
+            // The next column, rows gy - 1 ..= gy + 1: one run of sorted points.
+            if gx + 1 < nx {
+                let lo = start[k + ny - usize::from(gy > 0)] as usize;
+                let hi = start[k + ny + 1 + usize::from(gy + 1 < ny)] as usize;
+                if lo < hi {
+                    for a in s..e {
+                        link_run(&mut uf, a, lo..hi);
+                    }
+                }
+            }
+        } else {
+            for j in s + 1..e {
+                uf.parent[j] = s as u32;
+            }
+            for &(dx, dy) in &FORWARD_5X5 {
                 let (hx, hy) = (gx as i64 + dx, gy as i64 + dy);
                 if hx >= nx as i64 || hy < 0 || hy >= ny as i64 {
                     continue;
@@ -347,42 +381,53 @@ fn dense_roots(points: &[[f64; 2]], tolerance: f64, small_cell: f64) -> Option<V
                 if ns == ne {
                     continue;
                 }
-                if in_cell_linked {
-                    // One set per cell: skip cells already in one cluster, else look for any
-                    // linked pair.
-                    let (ra, rb) = (uf.find(s as u32), uf.find(ns as u32));
-                    if ra != rb
-                        && pts[s..e].iter().any(|p| {
-                            pts[ns..ne].iter().any(|q| {
-                                let (ddx, ddy) = (p[0] - q[0], p[1] - q[1]);
-                                ddx * ddx + ddy * ddy <= tol2
-                            })
+                // One set per cell: skip cells already in one cluster, else look for any
+                // linked pair.
+                let (ra, rb) = (uf.find(s as u32), uf.find(ns as u32));
+                if ra != rb
+                    && pts[s..e].iter().any(|p| {
+                        pts[ns..ne].iter().any(|q| {
+                            let (ddx, ddy) = (p[0] - q[0], p[1] - q[1]);
+                            ddx * ddx + ddy * ddy <= tol2
                         })
-                    {
-                        uf.union(ra, rb);
-                    }
-                } else {
-                    for a in s..e {
-                        for b in ns..ne {
-                            let (ddx, ddy) = (pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]);
-                            if ddx * ddx + ddy * ddy <= tol2 {
-                                uf.union(a as u32, b as u32);
-                            }
-                        }
-                    }
+                    })
+                {
+                    uf.union(ra, rb);
                 }
             }
         }
+        s = e;
     }
-    let mut min_index = vec![u32::MAX; m];
-    for (j, &i) in order.iter().enumerate() {
-        let r = uf.find(j as u32) as usize;
-        min_index[r] = min_index[r].min(i);
+    // Sizes per root, then labels in order of each cluster's first point.
+    let mut size = vec![0u32; m];
+    for j in 0..m {
+        let r = uf.find(j as u32);
+        uf.parent[j] = r;
+        size[r as usize] += 1;
     }
-    for (j, &i) in order.iter().enumerate() {
-        roots[i as usize] = min_index[uf.find(j as u32) as usize];
-    }
-    Some(roots)
+    const UNSET: i64 = -2;
+    let mut label = vec![UNSET; m];
+    let mut next = 0i64;
+    Some(
+        pos.iter()
+            .map(|&j| {
+                if j == u32::MAX {
+                    return -1;
+                }
+                let r = uf.parent[j as usize] as usize;
+                if label[r] == UNSET {
+                    let sz = size[r] as usize;
+                    label[r] = if sz >= limits.min_size && sz <= limits.max_size {
+                        next += 1;
+                        next - 1
+                    } else {
+                        -1
+                    };
+                }
+                label[r]
+            })
+            .collect(),
+    )
 }
 
 /// Euclidean clustering: single linkage at `tolerance` (m). Two points are linked when
@@ -394,7 +439,7 @@ fn dense_roots(points: &[[f64; 2]], tolerance: f64, small_cell: f64) -> Option<V
 /// merged with union-find, comparing each cell with the cells up to two columns and rows
 /// away and skipping pairs of cells already in one cluster, with an early exit at the first
 /// linked pair. Dense data thus costs about one test per cell pair. When the points' bounding
-/// box holds at most `max(4 N, 1024)` cells the grid is a dense array filled by a counting
+/// box holds at most `max(8 N, 4096)` cells the grid is a dense array filled by a counting
 /// sort (O(N)); otherwise occupied cells are found by sorting their keys (O(N log N)). The in-cell guarantee relies on `x / cell` being
 /// exact to 1e-9 relative, i.e. on coordinates within about 1e6 tolerances of the origin.
 /// Non-finite points get -1.
@@ -408,8 +453,8 @@ pub fn euclidean_clusters(
     check_len(points.len())?;
     let cell = tolerance / std::f64::consts::SQRT_2 * (1.0 - 1e-9);
     let tol2 = tolerance * tolerance;
-    if let Some(roots) = dense_roots(points, tolerance, cell) {
-        return Ok(relabel(&roots, limits));
+    if let Some(labels) = dense_labels(points, tolerance, cell, limits) {
+        return Ok(labels);
     }
     let (order, cells) = bin_points(points, cell);
     let pts: Vec<[f64; 2]> = order.iter().map(|&i| points[i as usize]).collect();
