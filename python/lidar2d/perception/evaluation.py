@@ -134,6 +134,8 @@ def run_perception(
     t_clu = t_cls = t_trk = 0.0
     clock = time.perf_counter
     fast = method == "fit" and clustering == "euclidean"
+    trig_of: Any = None
+    cos_a = sin_a = np.zeros(0)
     for i, scan in enumerate(log.scans):
         t0 = clock()
         if not fast:
@@ -159,9 +161,12 @@ def run_perception(
             # The same steps on the scan's already validated arrays, without re-validation
             # and with the tracker fed from the classifier's arrays.
             ranges, angles, mount = scan.ranges, scan.angles, scan.mount
+            if angles is not trig_of:
+                # Scans of one sensor share their angle array: its cosines and sines once.
+                trig_of, cos_a, sin_a = angles, np.cos(angles), np.sin(angles)
             valid = np.isfinite(ranges) & (ranges >= scan.min_range) & (ranges <= scan.max_range)
-            r, a = ranges[valid], angles[valid]
-            pts = transform_points(mount, np.column_stack([r * np.cos(a), r * np.sin(a)]))
+            r = ranges[valid]
+            pts = transform_points(mount, np.column_stack([r * cos_a[valid], r * sin_a[valid]]))
             labels_v = _core.euclidean_clusters(pts, tol, ms, None)
             step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
             labels = np.full(len(ranges), -1, dtype=np.int64)

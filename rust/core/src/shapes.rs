@@ -161,8 +161,10 @@ fn fit_line(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> ([f64; 2], f64, f
     (center, angle, hi - lo, (ss / pts.len() as f64).sqrt())
 }
 
-/// Closeness criterion of Zhang et al. (2017) for the rectangle axes at angle `theta`.
-fn closeness(pts: &[[f64; 2]], theta: f64) -> f64 {
+/// Closeness criterion of Zhang et al. (2017) for the rectangle axes at angle `theta`;
+/// `buf` is scratch space. The projections are computed once, the reciprocals in a loop of
+/// their own (which vectorises) and summed in point order.
+fn closeness(pts: &[[f64; 2]], theta: f64, buf: &mut Vec<f64>) -> f64 {
     let (c, s) = (theta.cos(), theta.sin());
     let (mut lo1, mut hi1, mut lo2, mut hi2) = (
         f64::INFINITY,
@@ -170,24 +172,26 @@ fn closeness(pts: &[[f64; 2]], theta: f64) -> f64 {
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
+    buf.clear();
+    // Points are finite, so plain comparisons equal f64::min/max here.
     for q in pts {
         let a = c * q[0] + s * q[1];
         let b = -s * q[0] + c * q[1];
-        lo1 = lo1.min(a);
-        hi1 = hi1.max(a);
-        lo2 = lo2.min(b);
-        hi2 = hi2.max(b);
+        lo1 = if a < lo1 { a } else { lo1 };
+        hi1 = if a > hi1 { a } else { hi1 };
+        lo2 = if b < lo2 { b } else { lo2 };
+        hi2 = if b > hi2 { b } else { hi2 };
+        buf.push(a);
+        buf.push(b);
     }
     const D0: f64 = 0.01;
-    pts.iter()
-        .map(|q| {
-            let a = c * q[0] + s * q[1];
-            let b = -s * q[0] + c * q[1];
-            let d1 = (hi1 - a).min(a - lo1);
-            let d2 = (hi2 - b).min(b - lo2);
-            1.0 / d1.min(d2).max(D0)
-        })
-        .sum()
+    for ab in buf.chunks_exact_mut(2) {
+        let (a, b) = (ab[0], ab[1]);
+        let d1 = (hi1 - a).min(a - lo1);
+        let d2 = (hi2 - b).min(b - lo2);
+        ab[0] = 1.0 / d1.min(d2).max(D0);
+    }
+    buf.chunks_exact(2).map(|ab| ab[0]).sum()
 }
 
 struct Rect {
@@ -255,9 +259,10 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
     let origin = sub(p.origin, m);
     // Coarse search of the closeness criterion over [0, pi/2).
     const STEPS: usize = 30;
+    let mut buf = Vec::with_capacity(2 * local.len());
     let mut theta = (0..STEPS)
         .map(|i| i as f64 * FRAC_PI_2 / STEPS as f64)
-        .map(|t| (closeness(&local, t), t))
+        .map(|t| (closeness(&local, t, &mut buf), t))
         .fold(
             (f64::NEG_INFINITY, 0.0),
             |a, b| if b.0 > a.0 { b } else { a },
