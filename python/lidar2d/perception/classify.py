@@ -176,15 +176,16 @@ def _fit_rows(
 
 
 def _fit_detections(
-    lab: NDArray[np.int64],
+    counts_arr: NDArray[np.int64],
     frame: str,
     ends: NDArray[np.int64] | None,
     choice: NDArray[np.int64],
     rows: FloatArray,
     n_size: NDArray[np.int64],
 ) -> list[Detection]:
+    """Detections from the arrays of ``_core.classify_shapes`` and the cluster sizes."""
     n = len(choice)
-    counts = np.bincount(lab[lab >= 0], minlength=n).tolist()
+    counts = counts_arr.tolist()
     occluded = (ends[:n] < 2).tolist() if ends is not None else [False] * n
     centers = rows[:, :2]
     vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
@@ -210,7 +211,8 @@ def _classify_fit(
     ends: NDArray[np.int64] | None,
 ) -> list[Detection]:
     fit = _fit_rows(pts, lab, origin, noise, beam_step, max_box_side, max_radius, min_box_side, square, ends)
-    return _fit_detections(lab, frame, ends, *fit)
+    counts = np.bincount(lab[lab >= 0], minlength=len(fit[0]))
+    return _fit_detections(counts, frame, ends, *fit)
 
 
 def classify(

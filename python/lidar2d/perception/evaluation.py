@@ -30,8 +30,7 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import FloatArray, finite, integer
 from ..errors import InvalidInputError
-from ..scan import transform_points
-from .classify import Detection, _fit_detections, _fit_rows, classify
+from .classify import Detection, _fit_detections, classify
 from .clustering import euclidean_clusters, free_ends, jump_segments, knn_clusters
 from .tracking import Track, Tracker
 
@@ -136,6 +135,8 @@ def run_perception(
     fast = method == "fit" and clustering == "euclidean"
     trig_of: Any = None
     cos_a = sin_a = np.zeros(0)
+    mount_of: Any = None
+    mount_cs = (0.0, 0.0, 1.0, 0.0)
     for i, scan in enumerate(log.scans):
         t0 = clock()
         if not fast:
@@ -158,23 +159,24 @@ def run_perception(
             t2 = clock()
             tracks = trk.update(det, est[i], float(log.times[i]))
         else:
-            # The same steps on the scan's already validated arrays, without re-validation
-            # and with the tracker fed from the classifier's arrays.
+            # The same steps in one Rust call on the scan's already validated arrays, the
+            # tracker fed from the classifier's arrays.
             ranges, angles, mount = scan.ranges, scan.angles, scan.mount
             if angles is not trig_of:
                 # Scans of one sensor share their angle array: its cosines and sines once.
                 trig_of, cos_a, sin_a = angles, np.cos(angles), np.sin(angles)
-            valid = np.isfinite(ranges) & (ranges >= scan.min_range) & (ranges <= scan.max_range)
-            r = ranges[valid]
-            pts = transform_points(mount, np.column_stack([r * cos_a[valid], r * sin_a[valid]]))
-            labels_v = _core.euclidean_clusters(pts, tol, ms, None)
+            if mount is not mount_of:
+                th = float(mount[2])
+                mount_of, mount_cs = mount, (float(mount[0]), float(mount[1]), float(np.cos(th)), float(np.sin(th)))
             step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
-            labels = np.full(len(ranges), -1, dtype=np.int64)
-            labels[valid] = labels_v
-            ends = _core.free_ends(np.where(valid, ranges, np.inf), labels, 0.1)
-            t1 = clock()
-            fit = _fit_rows(pts, labels_v, mount, noise, step, 1.5, 0.5, 0.4, True, ends)
-            det = _fit_detections(labels_v, "robot", ends, *fit)
+            labels, ends, counts, choice, rows, n_size, fit_s = _core.perceive_fit(
+                ranges, cos_a, sin_a, (scan.min_range, scan.max_range), mount_cs, tol, ms, 0.1, step,
+                1.5, 0.5, True, 2.0 * noise + 0.005, 0.4,
+            )
+            fit = (choice, rows, n_size)
+            # The Rust call's fitting time counts as classification.
+            t1 = clock() - fit_s
+            det = _fit_detections(counts, "robot", ends, *fit)
             t2 = clock()
             tracks = _track_fit(trk, fit, ends, est[i], float(log.times[i]))
         t3 = clock()

@@ -541,6 +541,40 @@ pub fn euclidean_clusters(
     Ok(relabel(&roots, limits))
 }
 
+/// Valid returns of an ordered scan as points in the robot frame, with the precomputed
+/// cosines and sines of the beam angles and of the sensor mount angle: returns the points
+/// (`x + c (r cos a) - s (r sin a)`, `y + s (r cos a) + c (r sin a)`, evaluated left to
+/// right) and the beam index of each. A return is valid when finite and within
+/// `[min_range, max_range]`.
+pub fn scan_points(
+    ranges: &[f64],
+    cos_a: &[f64],
+    sin_a: &[f64],
+    min_range: f64,
+    max_range: f64,
+    mount: [f64; 4],
+) -> Result<(Vec<[f64; 2]>, Vec<usize>)> {
+    if cos_a.len() != ranges.len() || sin_a.len() != ranges.len() {
+        return Err(invalid!(
+            "ranges, cosines and sines must have the same length, got {}, {} and {}",
+            ranges.len(),
+            cos_a.len(),
+            sin_a.len()
+        ));
+    }
+    let [x, y, c, s] = mount;
+    let mut pts = Vec::with_capacity(ranges.len());
+    let mut beams = Vec::with_capacity(ranges.len());
+    for (i, &r) in ranges.iter().enumerate() {
+        if r.is_finite() && r >= min_range && r <= max_range {
+            let (px, py) = (r * cos_a[i], r * sin_a[i]);
+            pts.push([x + c * px - s * py, y + s * px + c * py]);
+            beams.push(i);
+        }
+    }
+    Ok((pts, beams))
+}
+
 /// The paper's K-NN clustering baseline: each finite point is linked to those of its `k`
 /// nearest other points that lie within `tolerance` (inclusive, squared test as in
 /// [`euclidean_clusters`]); clusters are the connected components of these (undirected)

@@ -25,7 +25,7 @@ mod _core {
     #[pymodule_export]
     use super::knn::knn;
     #[pymodule_export]
-    use super::shapes::classify_shapes;
+    use super::shapes::{classify_shapes, perceive_fit};
     #[pymodule_export]
     use super::track::TrackerCore;
     #[pymodule_export]

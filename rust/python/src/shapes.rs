@@ -2,7 +2,8 @@
 
 use crate::cluster::points_fast;
 use crate::convert::{array2, IntoPyResult};
-use lidar2d_core::shapes::{self, DecideParams, ShapeParams};
+use lidar2d_core::cluster::{self, SizeLimits};
+use lidar2d_core::shapes::{self, DecideParams, ShapeFit, ShapeParams};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
@@ -47,12 +48,21 @@ pub fn classify_shapes<'py>(
             shapes::decide(&fits, ends.as_deref(), origin, decide).map(|d| (d, fits))
         })
         .py(py)?;
+    decided(py, &decisions, &fits)
+}
+
+/// The arrays of [`classify_shapes`] from the decisions and fits.
+fn decided<'py>(
+    py: Python<'py>,
+    decisions: &[shapes::Decision],
+    fits: &[ShapeFit],
+) -> PyResult<Decided<'py>> {
     let n = decisions.len();
     let choice: Vec<i64> = decisions.iter().map(|d| d.choice as i64).collect();
     let n_size: Vec<i64> = decisions.iter().map(|d| d.n_size as i64).collect();
     let rows: Vec<f64> = decisions
         .iter()
-        .zip(&fits)
+        .zip(fits)
         .flat_map(|(d, f)| {
             [
                 d.center[0],
@@ -78,4 +88,103 @@ type Decided<'py> = (
     Bound<'py, PyArray1<i64>>,
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray1<i64>>,
+);
+
+/// One frame of the perception pipeline with the fitted classifier, in one call: the valid
+/// returns in the robot frame ([`cluster::scan_points`]), Euclidean clusters, free ends,
+/// fits and decisions. Returns `(labels (B,) per beam, free_ends (C,), counts (C,),
+/// choice, rows, n_size, fit_seconds)`, choice, rows and n_size as [`classify_shapes`].
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+pub fn perceive_fit<'py>(
+    py: Python<'py>,
+    ranges: PyReadonlyArray1<'py, f64>,
+    cos_a: PyReadonlyArray1<'py, f64>,
+    sin_a: PyReadonlyArray1<'py, f64>,
+    range_limits: (f64, f64),
+    mount: (f64, f64, f64, f64),
+    tolerance: f64,
+    min_size: usize,
+    margin: f64,
+    beam_step: f64,
+    max_box_side: f64,
+    max_radius: f64,
+    square: bool,
+    tol: f64,
+    min_box_side: f64,
+) -> PyResult<Perceived<'py>> {
+    let r = ranges.as_array().to_vec();
+    let ca = cos_a.as_array().to_vec();
+    let sa = sin_a.as_array().to_vec();
+    let origin = [mount.0, mount.1];
+    let params = ShapeParams {
+        origin,
+        beam_step,
+        max_box_side,
+        max_radius,
+        square,
+    };
+    let decide = DecideParams {
+        tol,
+        min_box_side,
+        max_box_side,
+        max_radius,
+    };
+    let limits = SizeLimits {
+        min_size,
+        max_size: usize::MAX,
+    };
+    let (labels, ends, counts, decisions, fits, fit_seconds) = py
+        .detach(|| {
+            let (pts, beams) = cluster::scan_points(
+                &r,
+                &ca,
+                &sa,
+                range_limits.0,
+                range_limits.1,
+                [mount.0, mount.1, mount.2, mount.3],
+            )?;
+            let lab_v = cluster::euclidean_clusters(&pts, tolerance, limits)?;
+            let mut labels = vec![-1i64; r.len()];
+            let mut masked = vec![f64::INFINITY; r.len()];
+            for (&b, &l) in beams.iter().zip(&lab_v) {
+                labels[b] = l;
+                masked[b] = r[b];
+            }
+            let ends = cluster::free_ends(&masked, &labels, margin)?;
+            let t_fit = std::time::Instant::now();
+            let fits = shapes::fit_shapes(&pts, &lab_v, params)?;
+            let decisions = shapes::decide(&fits, Some(&ends), origin, decide)?;
+            let fit_seconds = t_fit.elapsed().as_secs_f64();
+            let mut counts = vec![0i64; decisions.len()];
+            for &l in &lab_v {
+                if l >= 0 {
+                    counts[l as usize] += 1;
+                }
+            }
+            Ok::<_, lidar2d_core::Error>((labels, ends, counts, decisions, fits, fit_seconds))
+        })
+        .py(py)?;
+    let (choice, rows, n_size) = decided(py, &decisions, &fits)?;
+    Ok((
+        PyArray1::from_vec(py, labels),
+        PyArray1::from_vec(py, ends),
+        PyArray1::from_vec(py, counts),
+        choice,
+        rows,
+        n_size,
+        fit_seconds,
+    ))
+}
+
+/// Beam labels, free ends, cluster sizes, the arrays of [`Decided`] and the wall seconds
+/// spent fitting and deciding.
+type Perceived<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<i64>>,
+    f64,
 );
