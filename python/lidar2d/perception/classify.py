@@ -144,17 +144,6 @@ def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list
     return out
 
 
-_FIELDS = ("kind", "center", "size", "n_points", "residual", "frame", "label", "angle", "occluded", "extra")
-
-
-def _detection(*values: Any) -> Detection:
-    """A :class:`Detection` from trusted field values (in field order), without the frozen
-    dataclass ``__init__``: the same object, built several times faster."""
-    d = object.__new__(Detection)
-    d.__dict__.update(zip(_FIELDS, values))
-    return d
-
-
 def _fit_rows(
     pts: FloatArray,
     lab: NDArray[np.int64],
@@ -189,12 +178,18 @@ def _fit_detections(
     occluded = (ends[:n] < 2).tolist() if ends is not None else [False] * n
     centers = rows[:, :2]
     vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
-    make, kinds = _detection, _CHOICE_KIND
-    return [
-        make(kinds[k], centers[i], tuple(r[2 : 2 + ns[i]]), counts[i], r[5], frame, i, r[6], occluded[i],
-             {"faces": r[7]} if k == 2 else {})
-        for i, (k, r) in enumerate(zip(ch, vals))
-    ]
+    # Trusted values: fill each frozen dataclass's __dict__ without its (slow) __init__.
+    new, set_dict, kinds = object.__new__, object.__setattr__, _CHOICE_KIND
+    out = []
+    for i, (k, r) in enumerate(zip(ch, vals)):
+        d = new(Detection)
+        set_dict(d, "__dict__", {
+            "kind": kinds[k], "center": centers[i], "size": tuple(r[2 : 2 + ns[i]]), "n_points": counts[i],
+            "residual": r[5], "frame": frame, "label": i, "angle": r[6], "occluded": occluded[i],
+            "extra": {"faces": r[7]} if k == 2 else {},
+        })
+        out.append(d)
+    return out
 
 
 def _classify_fit(

@@ -179,9 +179,13 @@ class Tracker:
         if not np.isfinite(z).all():
             raise InvalidInputError("detections must have finite centres")
         c, s = np.cos(pose[2]), np.sin(pose[2])
-        lifted = np.column_stack([pose[0] + c * z[:, 0] - s * z[:, 1], pose[1] + s * z[:, 0] + c * z[:, 1]])
+        lifted = np.empty((m, 2))
+        lifted[:, 0] = pose[0] + c * z[:, 0] - s * z[:, 1]
+        lifted[:, 1] = pose[1] + s * z[:, 0] + c * z[:, 1]
         z = lifted if world is None else np.where(world[:, None], z, lifted)
-        ids, x, p, ints, flags, size, det = self._core.update(z, zkind, np.nan_to_num(zsize), zocc, t)
+        if not np.isfinite(zsize).all():
+            zsize = np.nan_to_num(zsize)
+        ids, x, p, ints, flags, size, det = self._core.update(z, zkind, zsize, zocc, t)
         self._time = t
         det = np.where(det >= 0, keep[np.maximum(det, 0)] if m else -1, -1)
         return self._tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)
@@ -198,17 +202,17 @@ class Tracker:
     ) -> list[Track]:
         ids_l, ints_l, flags_l, size_l, det_l = ids.tolist(), ints.tolist(), flags.tolist(), size.tolist(), det.tolist()
         out = []
-        new = object.__new__
+        new, set_dict = object.__new__, object.__setattr__
         for i in range(len(ids_l)):
             hits, misses, age, kind_i = ints_l[i]
             kind = _TRACKED[kind_i]
             moving, confirmed = flags_l[i][0], flags_l[i][1]
             tr = new(Track)
-            # Trusted values: fill the frozen dataclass without its (slow) __init__.
-            tr.__dict__.update(
-                id=ids_l[i], kind=kind, position=x[i, :2], velocity=x[i, 2:], covariance=p[i],
-                size=tuple(size_l[i][: 3 if kind == "square" else 1]), hits=hits, misses=misses, age=age,
-                confirmed=confirmed, moving=moving, detection=det_l[i],
-            )
+            # Trusted values: fill the frozen dataclass's __dict__ without its (slow) __init__.
+            set_dict(tr, "__dict__", {
+                "id": ids_l[i], "kind": kind, "position": x[i, :2], "velocity": x[i, 2:], "covariance": p[i],
+                "size": tuple(size_l[i][: 3 if kind == "square" else 1]), "hits": hits, "misses": misses,
+                "age": age, "confirmed": confirmed, "moving": moving, "detection": det_l[i],
+            })
             out.append(tr)
         return out
