@@ -324,22 +324,27 @@ fn dense_labels(
     }
     let start = &start[..n_cells + 1];
     let mut uf = UnionFind::new(m);
-    // Links point `a` to every point of `run` within the tolerance, finding a's root once.
-    let link_run = |uf: &mut UnionFind, a: usize, run: std::ops::Range<usize>| {
-        let p = pts[a];
-        let mut ra = uf.find(a as u32);
-        for b in run {
-            let (dx, dy) = (p[0] - pts[b][0], p[1] - pts[b][1]);
-            if dx * dx + dy * dy <= tol2 {
-                let rb = uf.find(b as u32);
-                if rb != ra {
-                    let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-                    uf.parent[hi as usize] = lo;
-                    ra = lo;
+    // Links point `a` to every point of the runs `r1` and `r2` within the tolerance,
+    // finding a's root only once it has a linked neighbour.
+    let link_runs =
+        |uf: &mut UnionFind, a: usize, r1: std::ops::Range<usize>, r2: std::ops::Range<usize>| {
+            let p = pts[a];
+            let mut ra = u32::MAX;
+            for b in r1.chain(r2) {
+                let (dx, dy) = (p[0] - pts[b][0], p[1] - pts[b][1]);
+                if dx * dx + dy * dy <= tol2 {
+                    if ra == u32::MAX {
+                        ra = uf.find(a as u32);
+                    }
+                    let rb = uf.find(b as u32);
+                    if rb != ra {
+                        let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+                        uf.parent[hi as usize] = lo;
+                        ra = lo;
+                    }
                 }
             }
-        }
-    };
+        };
     let mut s = 0usize;
     let (mut gx, mut col0) = (0usize, 0usize);
     while s < m {
@@ -352,20 +357,23 @@ fn dense_labels(
         }
         let gy = k - col0;
         if sparse {
-            // This cell and the next one up: a cell's own pairs and the (0, 1) pairs.
-            let up_end = if gy + 1 < ny { start[k + 2] as usize } else { e };
+            // This cell and the next one up (a cell's own pairs and the (0, 1) pairs), then
+            // the next column, rows gy - 1 ..= gy + 1: two runs of sorted points.
+            let up_end = if gy + 1 < ny {
+                start[k + 2] as usize
+            } else {
+                e
+            };
+            let (lo, hi) = if gx + 1 < nx {
+                (
+                    start[k + ny - usize::from(gy > 0)] as usize,
+                    start[k + ny + 1 + usize::from(gy + 1 < ny)] as usize,
+                )
+            } else {
+                (0, 0)
+            };
             for a in s..e {
-                link_run(&mut uf, a, a + 1..up_end);
-            }
-            // The next column, rows gy - 1 ..= gy + 1: one run of sorted points.
-            if gx + 1 < nx {
-                let lo = start[k + ny - usize::from(gy > 0)] as usize;
-                let hi = start[k + ny + 1 + usize::from(gy + 1 < ny)] as usize;
-                if lo < hi {
-                    for a in s..e {
-                        link_run(&mut uf, a, lo..hi);
-                    }
-                }
+                link_runs(&mut uf, a, a + 1..up_end, lo..hi);
             }
         } else {
             for j in s + 1..e {
@@ -727,7 +735,11 @@ pub fn free_ends(ranges: &[f64], labels: &[i64], margin: f64) -> Result<Vec<i64>
         return Err(invalid!("margin must be finite and > 0, got {margin}"));
     }
     let b = ranges.len();
-    let n_c = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0) as usize);
+    let n_c = labels
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| (m + 1).max(0) as usize);
     if n_c > b {
         return Err(invalid!("labels must be < the number of beams"));
     }
