@@ -74,10 +74,16 @@ def main() -> None:
         print(f"{name:<10} total {fmt(tot)}  per frame {fmt(tot / len(scans))}  ratio {tot / base:6.1f}x")
 
     print("== per-frame cost of the perception pipeline (run_perception, fit classifier) ==")
-    t0 = time.perf_counter()
-    lidar2d.run_perception(log)
-    tot = time.perf_counter() - t0
-    print(f"run_perception over {len(scans)} frames: {fmt(tot)} ({fmt(tot / len(scans))} per frame)")
+    runs = []
+    for _ in range(5):
+        stages: dict[str, float] = {}
+        t0 = time.perf_counter()
+        lidar2d.run_perception(log, timings=stages)
+        runs.append((time.perf_counter() - t0, stages))
+    runs.sort(key=lambda r: r[0])
+    tot, stages = runs[len(runs) // 2]
+    print(f"run_perception over {len(scans)} frames, median of 5: {fmt(tot)} ({fmt(tot / len(scans))} per frame; "
+          f"best {fmt(runs[0][0])}); stages " + ", ".join(f"{k} {fmt(v)}" for k, v in stages.items()))
     labels = lidar2d.euclidean_clusters(p, TOL)
     cl = median_time(lambda: lidar2d.classify(p, labels, range_noise=0.01))
     print(f"classify (fit) on frame 230: {fmt(cl)}")

@@ -305,8 +305,12 @@ fn dense_labels(
             start[k as usize + 2] += 1;
         }
     }
-    for k in 2..n_cells + 2 {
-        start[k] += start[k - 1];
+    // Running sum in a register: `start[k] += start[k - 1]` would wait on a store-to-load
+    // round trip per cell.
+    let mut acc = 0u32;
+    for v in start.iter_mut() {
+        acc += *v;
+        *v = acc;
     }
     let m = n_finite;
     let mut pos = vec![u32::MAX; points.len()];
