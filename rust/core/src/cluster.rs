@@ -328,27 +328,25 @@ fn dense_labels(
     }
     let start = &start[..n_cells + 1];
     let mut uf = UnionFind::new(m);
-    // Links point `a` to every point of the runs `r1` and `r2` within the tolerance,
-    // finding a's root only once it has a linked neighbour.
-    let link_runs =
-        |uf: &mut UnionFind, a: usize, r1: std::ops::Range<usize>, r2: std::ops::Range<usize>| {
-            let p = pts[a];
-            let mut ra = u32::MAX;
-            for b in r1.chain(r2) {
-                let (dx, dy) = (p[0] - pts[b][0], p[1] - pts[b][1]);
-                if dx * dx + dy * dy <= tol2 {
-                    if ra == u32::MAX {
-                        ra = uf.find(a as u32);
-                    }
-                    let rb = uf.find(b as u32);
-                    if rb != ra {
-                        let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-                        uf.parent[hi as usize] = lo;
-                        ra = lo;
-                    }
+    // Links sorted point `a` to every point of the run `first..first + run.len()` within the
+    // tolerance; `ra` caches a's root (u32::MAX until a first link).
+    let link_run = |uf: &mut UnionFind, a: usize, ra: &mut u32, first: usize, run: &[[f64; 2]]| {
+        let p = pts[a];
+        for (off, q) in run.iter().enumerate() {
+            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+            if dx * dx + dy * dy <= tol2 {
+                if *ra == u32::MAX {
+                    *ra = uf.find(a as u32);
+                }
+                let rb = uf.find((first + off) as u32);
+                if rb != *ra {
+                    let (lo, hi) = if *ra < rb { (*ra, rb) } else { (rb, *ra) };
+                    uf.parent[hi as usize] = lo;
+                    *ra = lo;
                 }
             }
-        };
+        }
+    };
     let mut s = 0usize;
     let (mut gx, mut col0) = (0usize, 0usize);
     while s < m {
@@ -377,7 +375,9 @@ fn dense_labels(
                 (0, 0)
             };
             for a in s..e {
-                link_runs(&mut uf, a, a + 1..up_end, lo..hi);
+                let mut ra = u32::MAX;
+                link_run(&mut uf, a, &mut ra, a + 1, &pts[a + 1..up_end]);
+                link_run(&mut uf, a, &mut ra, lo, &pts[lo..hi]);
             }
         } else {
             for j in s + 1..e {
