@@ -106,3 +106,29 @@ def test_timings_are_accumulated_per_stage(log: lidar2d.SimulationLog) -> None:
     for a, b in zip(frames, plain, strict=True):
         assert np.array_equal(a.labels, b.labels)
         assert [(d.kind, d.size) for d in a.detections] == [(d.kind, d.size) for d in b.detections]
+
+
+def test_fast_pipeline_equals_the_public_steps(log: lidar2d.SimulationLog) -> None:
+    # run_perception's one-call-per-frame path against the documented steps done by hand.
+    frames = run_perception(log)
+    tracker = lidar2d.Tracker()
+    for i, (scan, pf) in enumerate(zip(log.scans, frames, strict=True)):
+        pts = scan.points("robot")
+        labels_v = lidar2d.euclidean_clusters(pts, 0.15, 3)
+        labels = np.full(len(scan), -1, dtype=np.int64)
+        labels[scan.valid] = labels_v
+        ends = lidar2d.perception.clustering.free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
+        step = float(abs(scan.angles[1] - scan.angles[0]))
+        det = lidar2d.classify(pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2],
+                               beam_step=step, free_ends=ends)
+        tracks = tracker.update(det, log.true_poses[i], float(log.times[i]))
+        assert np.array_equal(pf.labels, labels)
+        assert len(pf.detections) == len(det)
+        for a, b in zip(pf.detections, det, strict=True):
+            assert (a.kind, a.size, a.n_points, a.residual, a.label, a.occluded, a.extra) == (
+                b.kind, b.size, b.n_points, b.residual, b.label, b.occluded, b.extra)
+            assert np.array_equal(a.center, b.center) and np.array_equal([a.angle], [b.angle], equal_nan=True)
+        assert [(t.id, t.kind, t.size, t.hits, t.confirmed, t.moving, t.detection) for t in pf.tracks] == [
+            (t.id, t.kind, t.size, t.hits, t.confirmed, t.moving, t.detection) for t in tracks]
+        for a, b in zip(pf.tracks, tracks, strict=True):
+            assert np.array_equal(a.position, b.position) and np.array_equal(a.covariance, b.covariance)

@@ -60,6 +60,28 @@ def classify_shapes(
     """Fits and class decision per cluster: ``(choice (C,), rows (C, 8), n_size (C,))``; rows
     hold centre x, y, three size values, residual, angle and the rectangle's faces."""
 
+def perceive_fit(
+    ranges: NDArray[np.float64],
+    cos_a: NDArray[np.float64],
+    sin_a: NDArray[np.float64],
+    range_limits: tuple[float, float],
+    mount: tuple[float, float, float, float],
+    tolerance: float,
+    min_size: int,
+    margin: float,
+    beam_step: float,
+    max_box_side: float,
+    max_radius: float,
+    square: bool,
+    tol: float,
+    min_box_side: float,
+) -> tuple[
+    NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64],
+    NDArray[np.int64], float,
+]:
+    """One frame with the fitted classifier: ``(labels (B,) per beam, free_ends (C,),
+    counts (C,), choice, rows, n_size, fit_seconds)``; ``mount`` is ``(x, y, cos, sin)``."""
+
 def linear_assignment(cost: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Minimum-cost assignment ``(rows, cols)`` sorted by row; ``inf`` entries forbidden."""
 @final

@@ -916,6 +916,51 @@ mod tests {
     }
 
     #[test]
+    fn scan_points_keeps_valid_returns_in_the_robot_frame() {
+        let ranges = [1.0, f64::INFINITY, 0.05, 2.0, 11.0];
+        let angles = [0.0f64, 0.5, 1.0, std::f64::consts::FRAC_PI_2, 2.0];
+        let (cos_a, sin_a): (Vec<f64>, Vec<f64>) =
+            angles.iter().map(|a| (a.cos(), a.sin())).unzip();
+        // Sensor at (0.5, -0.25) turned by 90 degrees: (u, v) -> (0.5 - v, -0.25 + u).
+        let mount = [0.5, -0.25, 0.0, 1.0];
+        let (pts, beams) = scan_points(&ranges, &cos_a, &sin_a, 0.1, 10.0, mount).unwrap();
+        assert_eq!(beams, vec![0, 3]);
+        let want = [[0.5, 0.75], [-1.5, -0.25]];
+        for (p, w) in pts.iter().zip(want) {
+            assert!(
+                (p[0] - w[0]).abs() < 1e-12 && (p[1] - w[1]).abs() < 1e-12,
+                "{p:?} vs {w:?}"
+            );
+        }
+        assert!(scan_points(&ranges, &cos_a[..2], &sin_a, 0.1, 10.0, mount).is_err());
+    }
+
+    #[test]
+    fn dense_grid_runs_at_the_grid_edges_match_brute_force() {
+        // Points on a few grid lines of the tolerance (first and last rows and columns),
+        // sparse and dense, so neighbour runs are clipped at every edge.
+        for (n, side) in [(40usize, 1.0), (400, 1.0), (60, 3.0)] {
+            let mut pts = lcg(n, 7, side);
+            pts.extend([
+                [0.0, 0.0],
+                [side, side],
+                [0.0, side],
+                [side, 0.0],
+                [0.3, 0.0],
+                [0.0, 0.3],
+            ]);
+            for tol in [0.1, 0.3] {
+                let got = euclidean_clusters(&pts, tol, SizeLimits::default()).unwrap();
+                assert_eq!(
+                    got,
+                    brute_single_linkage(&pts, tol),
+                    "n {n} side {side} tol {tol}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn rejects_bad_input() {
         let l = SizeLimits::default();
         assert!(euclidean_clusters(&[[0.0, 0.0]], 0.0, l).is_err());
