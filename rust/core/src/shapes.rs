@@ -409,19 +409,31 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
 /// Gauss-Newton on the geometric circle residuals from `(a, b, r)`; `None` if singular.
 fn circle_gauss_newton(pts: &[[f64; 2]], mut x: Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
     for _ in 0..20 {
-        let mut jtj = Matrix3::zeros();
-        let mut jtr = Vector3::zeros();
+        // J^T J (upper triangle; J^T J is symmetric) and J^T r, each entry summed in point
+        // order, with the Jacobian row (-dx / d, -dy / d, -1).
+        let (mut a00, mut a01, mut a02, mut a11, mut a12, mut a22) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut b0, mut b1, mut b2) = (0.0, 0.0, 0.0);
+        let (cx, cy, cr) = (x[0], x[1], x[2]);
         for q in pts {
-            let (dx, dy) = (q[0] - x[0], q[1] - x[1]);
+            let (dx, dy) = (q[0] - cx, q[1] - cy);
             let d = dx.hypot(dy);
             if d == 0.0 {
                 return None;
             }
-            let j = Vector3::new(-dx / d, -dy / d, -1.0);
-            let r = d - x[2];
-            jtj += j * j.transpose();
-            jtr += j * r;
+            let (j0, j1, j2) = (-dx / d, -dy / d, -1.0f64);
+            let r = d - cr;
+            a00 += j0 * j0;
+            a01 += j0 * j1;
+            a02 += j0 * j2;
+            a11 += j1 * j1;
+            a12 += j1 * j2;
+            a22 += j2 * j2;
+            b0 += j0 * r;
+            b1 += j1 * r;
+            b2 += j2 * r;
         }
+        let jtj = Matrix3::new(a00, a01, a02, a01, a11, a12, a02, a12, a22);
+        let jtr = Vector3::new(b0, b1, b2);
         let step = jtj.lu().solve(&(-jtr))?;
         x += step;
         if step.norm() < 1e-12 {
