@@ -4,10 +4,10 @@
 //! scans are clustered and matched, and matched scans build the map.
 #![warn(missing_docs)]
 
-pub mod assign;
-pub mod cluster;
 pub mod error;
 pub mod graph;
+pub mod assign;
+pub mod cluster;
 pub mod knn;
 pub mod shapes;
 pub mod track;
