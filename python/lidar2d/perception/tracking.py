@@ -142,6 +142,8 @@ class Tracker:
         """
         pose = as_pose(robot_pose, "robot_pose")
         t = finite(time, "time")
+        if self._time is not None and t < self._time:
+            raise InvalidInputError(f"time must not decrease: {t} after {self._time}")
         keep = [i for i, d in enumerate(detections) if d.kind in _TRACKED]
         m = len(keep)
         z = np.zeros((m, 2))
