@@ -144,6 +144,54 @@ def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list
     return out
 
 
+def _fit_rows(
+    pts: FloatArray,
+    lab: NDArray[np.int64],
+    origin: FloatArray,
+    noise: float,
+    beam_step: float,
+    max_box_side: float,
+    max_radius: float,
+    min_box_side: float,
+    square: bool,
+    ends: NDArray[np.int64] | None,
+) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.int64]]:
+    """Fits and the decision in one Rust call (the rules are given in classify's docstring):
+    ``(choice (C,), rows (C, 8), n_size (C,))`` as ``_core.classify_shapes``."""
+    return _core.classify_shapes(  # type: ignore[no-any-return]
+        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square,
+        2.0 * noise + 0.005, min_box_side, ends,
+    )
+
+
+def _fit_detections(
+    counts_arr: NDArray[np.int64],
+    frame: str,
+    ends: NDArray[np.int64] | None,
+    choice: NDArray[np.int64],
+    rows: FloatArray,
+    n_size: NDArray[np.int64],
+) -> list[Detection]:
+    """Detections from the arrays of ``_core.classify_shapes`` and the cluster sizes."""
+    n = len(choice)
+    counts = counts_arr.tolist()
+    occluded = (ends[:n] < 2).tolist() if ends is not None else [False] * n
+    centers = rows[:, :2]
+    vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
+    # Trusted values: fill each frozen dataclass's __dict__ without its (slow) __init__.
+    new, set_dict, kinds = object.__new__, object.__setattr__, _CHOICE_KIND
+    out = []
+    for i, (k, r) in enumerate(zip(ch, vals)):
+        d = new(Detection)
+        set_dict(d, "__dict__", {
+            "kind": kinds[k], "center": centers[i], "size": tuple(r[2 : 2 + ns[i]]), "n_points": counts[i],
+            "residual": r[5], "frame": frame, "label": i, "angle": r[6], "occluded": occluded[i],
+            "extra": {"faces": r[7]} if k == 2 else {},
+        })
+        out.append(d)
+    return out
+
+
 def _classify_fit(
     pts: FloatArray,
     lab: NDArray[np.int64],
@@ -157,22 +205,9 @@ def _classify_fit(
     square: bool,
     ends: NDArray[np.int64] | None,
 ) -> list[Detection]:
-    # Fits and the decision in one Rust call (the rules are given in classify's docstring).
-    choice, rows, n_size = _core.classify_shapes(
-        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square,
-        2.0 * noise + 0.005, min_box_side, ends,
-    )
-    counts = np.bincount(lab[lab >= 0], minlength=len(choice)).tolist()
-    occluded = (ends[: len(choice)] < 2).tolist() if ends is not None else [False] * len(choice)
-    centers = rows[:, :2]
-    vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
-    out = []
-    for i, k in enumerate(ch):
-        r = vals[i]
-        size = tuple(r[2 : 2 + ns[i]])
-        extra = {"faces": r[7]} if k == 2 else {}
-        out.append(Detection(_CHOICE_KIND[k], centers[i], size, counts[i], r[5], frame, i, r[6], occluded[i], extra))
-    return out
+    fit = _fit_rows(pts, lab, origin, noise, beam_step, max_box_side, max_radius, min_box_side, square, ends)
+    counts = np.bincount(lab[lab >= 0], minlength=len(fit[0]))
+    return _fit_detections(counts, frame, ends, *fit)
 
 
 def classify(

@@ -19,6 +19,7 @@ Only objects with at least ``min_hits`` beams in a frame are scored in that fram
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
@@ -29,7 +30,7 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import FloatArray, finite, integer
 from ..errors import InvalidInputError
-from .classify import Detection, classify
+from .classify import Detection, _fit_detections, classify
 from .clustering import euclidean_clusters, free_ends, jump_segments, knn_clusters
 from .tracking import Track, Tracker
 
@@ -67,6 +68,18 @@ def _cluster(
     raise InvalidInputError(f"clustering must be 'euclidean', 'knn' or 'jump', got {clustering!r}")
 
 
+def _track_fit(trk: Tracker, fit: Any, ends: NDArray[np.int64], pose: FloatArray, t: float) -> list[Track]:
+    """``trk.update`` with the robot-frame detections of ``classify(..., "fit")`` given as
+    its arrays ``(choice, rows, n_size)``: squares (choice 2) and circles (3, 4) only."""
+    choice, rows, n_size = fit
+    keep = np.flatnonzero(choice >= 2)
+    zsize = rows[keep, 2:5].copy()
+    zsize[np.arange(3) >= n_size[keep, None]] = 0.0
+    zkind = (choice[keep] != 2).astype(np.int64)
+    zocc = ends[keep] < 2
+    return trk._update_arrays(rows[keep, :2], zkind, zsize, zocc, None, keep, pose, t)
+
+
 def run_perception(
     log: SimulationLog,
     *,
@@ -78,6 +91,7 @@ def run_perception(
     min_size: int = 3,
     range_noise: float | None = None,
     tracker: Tracker | None = None,
+    timings: dict[str, float] | None = None,
 ) -> list[PerceptionFrame]:
     """Cluster, classify and track every frame of ``log``.
 
@@ -99,6 +113,9 @@ def run_perception(
         min_size: smallest cluster kept (points).
         range_noise: the LIDAR's range noise (m) for the classifier; by default 0.01.
         tracker: a configured :class:`~lidar2d.Tracker` (a default one otherwise).
+        timings: when given, wall seconds (``time.perf_counter``) spent in each stage are
+            added to its keys ``"clustering"`` (scan points, clustering and free ends),
+            ``"classification"`` and ``"tracking"``, created as needed.
 
     Returns:
         One :class:`PerceptionFrame` per frame.
@@ -113,23 +130,63 @@ def run_perception(
     ms = integer(min_size, "min_size", minimum=1)
     trk = Tracker() if tracker is None else tracker
     out = []
+    t_clu = t_cls = t_trk = 0.0
+    clock = time.perf_counter
+    fast = method == "fit" and clustering == "euclidean"
+    trig_of: Any = None
+    cos_a = sin_a = np.zeros(0)
+    mount_of: Any = None
+    mount_cs = (0.0, 0.0, 1.0, 0.0)
     for i, scan in enumerate(log.scans):
-        pts = scan.points("robot")
-        labels_v = _cluster(scan, pts, clustering, tol, kk, ms, noise)
-        angles = scan.angles
-        step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
-        labels = np.full(len(scan.ranges), -1, dtype=np.int64)
-        labels[scan.valid] = labels_v
-        if method == "fit":
-            ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
-            det = classify(
-                pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], range_noise=noise,
-                beam_step=step, free_ends=ends,
-            )
+        t0 = clock()
+        if not fast:
+            pts = scan.points("robot")
+            labels_v = _cluster(scan, pts, clustering, tol, kk, ms, noise)
+            angles = scan.angles
+            step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
+            labels = np.full(len(scan.ranges), -1, dtype=np.int64)
+            labels[scan.valid] = labels_v
+            if method == "fit":
+                ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
+                t1 = clock()
+                det = classify(
+                    pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], range_noise=noise,
+                    beam_step=step, free_ends=ends,
+                )
+            else:
+                t1 = clock()
+                det = classify(pts, labels_v, "paper", frame="robot")
+            t2 = clock()
+            tracks = trk.update(det, est[i], float(log.times[i]))
         else:
-            det = classify(pts, labels_v, "paper", frame="robot")
-        tracks = trk.update(det, est[i], float(log.times[i]))
+            # The same steps in one Rust call on the scan's already validated arrays, the
+            # tracker fed from the classifier's arrays.
+            ranges, angles, mount = scan.ranges, scan.angles, scan.mount
+            if angles is not trig_of:
+                # Scans of one sensor share their angle array: its cosines and sines once.
+                trig_of, cos_a, sin_a = angles, np.cos(angles), np.sin(angles)
+            if mount is not mount_of:
+                th = float(mount[2])
+                mount_of, mount_cs = mount, (float(mount[0]), float(mount[1]), float(np.cos(th)), float(np.sin(th)))
+            step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
+            labels, ends, counts, choice, rows, n_size, fit_s = _core.perceive_fit(
+                ranges, cos_a, sin_a, (scan.min_range, scan.max_range), mount_cs, tol, ms, 0.1, step,
+                1.5, 0.5, True, 2.0 * noise + 0.005, 0.4,
+            )
+            fit = (choice, rows, n_size)
+            # The Rust call's fitting time counts as classification.
+            t1 = clock() - fit_s
+            det = _fit_detections(counts, "robot", ends, *fit)
+            t2 = clock()
+            tracks = _track_fit(trk, fit, ends, est[i], float(log.times[i]))
+        t3 = clock()
+        t_clu += t1 - t0
+        t_cls += t2 - t1
+        t_trk += t3 - t2
         out.append(PerceptionFrame(labels, det, tracks))
+    if timings is not None:
+        for key, val in (("clustering", t_clu), ("classification", t_cls), ("tracking", t_trk)):
+            timings[key] = timings.get(key, 0.0) + val
     return out
 
 
