@@ -118,14 +118,15 @@ def _pipeline(
     # The first odometry pose anchors the map, so SLAM, odometry and truth share one frame.
     slam = Slam(**MISSION_SLAM, initial_pose=log.odometry_poses[0])
     online = _timed(timings, "slam", lambda: _slam_pass(log, slam, progress))
-    frames = _timed(timings, "clustering", lambda: run_perception(
+    frames = run_perception(
         log,
         method="fit",
         poses=online,
         clustering=clustering,
         k=k,
         range_noise=scenario.lidar.range_noise,
-    ))
+        timings=timings,
+    )
     timings["total"] = time.perf_counter() - t0
     return log, slam, online, frames, timings
 
