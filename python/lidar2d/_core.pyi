@@ -11,6 +11,23 @@ import numpy as np
 from numpy.typing import NDArray
 
 __version__: str
+__all__ = [
+    "IcpTarget",
+    "OccupancyGridCore",
+    "PoseGraph",
+    "SubmapCore",
+    "TrackerCore",
+    "World",
+    "__version__",
+    "classify_shapes",
+    "euclidean_clusters",
+    "free_ends",
+    "jump_segments",
+    "knn",
+    "knn_clusters",
+    "linear_assignment",
+    "perceive_fit",
+]
 
 def knn(
     points_: NDArray[np.float64], queries: NDArray[np.float64], k: int
@@ -116,10 +133,11 @@ class World:
     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Scans from sensor poses ``(F, 3)`` with beam angles ``(B,)`` and circles ``(F, D, 3)``:
         ``(ranges (F, B), ids (F, B))``."""
+@final
 class PoseGraph:
     """SE(2) pose graph; see ``lidar2d.PoseGraph`` for the documented API."""
 
-    def __init__(self) -> None: ...
+    def __new__(cls) -> PoseGraph: ...
     def copy(self) -> PoseGraph:
         """An independent copy (poses, edges, fixed nodes and the cached structure)."""
     def __len__(self) -> int: ...
@@ -154,11 +172,12 @@ class PoseGraph:
     ]:
         """Active edges: ``(ids, ends (M, 2), measurements (M, 3), information (M, 3, 3), loop)``."""
 
+@final
 class TrackerCore:
     """The tracking engine of :class:`lidar2d.Tracker` (see ``lidar2d-core`` ``track``)."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         gate: float,
         measurement_noise: float,
         acceleration_noise: float,
@@ -170,7 +189,7 @@ class TrackerCore:
         min_age_moving: int,
         kind_mismatch_cost: float,
         occluded_noise: float,
-    ) -> None: ...
+    ) -> TrackerCore: ...
     def update(
         self,
         z: NDArray[np.float64],
