@@ -14,6 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .._validate import finite
 from ..errors import InvalidInputError
 
 if sys.version_info >= (3, 11):
@@ -27,14 +28,7 @@ Point = tuple[float, float]
 def _num(value: Any, key: str, *, positive: bool = False, nonnegative: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InvalidInputError(f"{key} must be a number, got {value!r}")
-    x = float(value)
-    if not math.isfinite(x):
-        raise InvalidInputError(f"{key} must be finite, got {x}")
-    if positive and x <= 0:
-        raise InvalidInputError(f"{key} must be > 0, got {x}")
-    if nonnegative and x < 0:
-        raise InvalidInputError(f"{key} must be >= 0, got {x}")
-    return x
+    return finite(value, key, positive=positive, nonnegative=nonnegative)
 
 
 def _int(value: Any, key: str, minimum: int) -> int:
