@@ -109,17 +109,21 @@ pub struct Alignment {
 pub const NORMAL_NEIGHBORS: usize = 5;
 
 /// Nearest-neighbour lookup for correspondences: the points bucketed in a uniform grid
-/// (compressed rows), searched ring by ring outwards from the query's cell. Within the ICP
-/// gate this visits a handful of points with no allocation, several times faster than a
-/// general k-NN query.
+/// (compressed rows) and stored in cell order, so that the cells of one grid row are one
+/// contiguous run of points. Searched ring by ring outwards from the query's cell; within
+/// the ICP gate this visits a handful of points with no allocation, several times faster
+/// than a general k-NN query.
 #[derive(Debug, Clone)]
 struct Buckets {
     lower: [f64; 2],
     cell: f64,
     dims: [i64; 2],
-    /// `start[c]..start[c + 1]` indexes `order` for cell `c`.
+    /// `start[c]..start[c + 1]` indexes `pts` and `ids` for cell `c`.
     start: Vec<u32>,
-    order: Vec<u32>,
+    /// The points in cell order.
+    pts: Vec<[f64; 2]>,
+    /// `ids[k]`: the index in the caller's array of `pts[k]`.
+    ids: Vec<u32>,
 }
 
 /// Bucket size (m); grown for very large targets so the grid stays below ~4M cells.
@@ -155,18 +159,31 @@ impl Buckets {
             start[c + 1] += start[c];
         }
         let mut fill = start.clone();
-        let mut order = vec![0u32; points.len()];
+        let mut ids = vec![0u32; points.len()];
+        let mut pts = vec![[0.0; 2]; points.len()];
         for (idx, p) in points.iter().enumerate() {
             let c = key(p);
-            order[fill[c] as usize] = idx as u32;
+            ids[fill[c] as usize] = idx as u32;
+            pts[fill[c] as usize] = *p;
             fill[c] += 1;
         }
-        Buckets { lower: lo, cell, dims, start, order }
+        Buckets { lower: lo, cell, dims, start, pts, ids }
     }
 
-    /// Nearest point within `gate` of `q` as (squared distance, index); ties go to the
-    /// smaller index.
-    fn nearest(&self, points: &[[f64; 2]], q: [f64; 2], gate: f64) -> Option<(f64, usize)> {
+    /// The points of cells `i0..=i1` of row `j` (clipped to the grid) as a range of `pts`.
+    #[inline]
+    fn row_span(&self, j: i64, i0: i64, i1: i64) -> std::ops::Range<usize> {
+        let (a, b) = (i0.max(0), i1.min(self.dims[0] - 1));
+        if j < 0 || j >= self.dims[1] || a > b {
+            return 0..0;
+        }
+        let row = j * self.dims[0];
+        self.start[(row + a) as usize] as usize..self.start[(row + b + 1) as usize] as usize
+    }
+
+    /// Nearest point within `gate` of `q` as (squared distance, position in `pts`); ties go
+    /// to the smaller caller index.
+    fn nearest(&self, q: [f64; 2], gate: f64) -> Option<(f64, usize)> {
         let fi = ((q[0] - self.lower[0]) / self.cell).floor();
         let fj = ((q[1] - self.lower[1]) / self.cell).floor();
         let rings = (gate / self.cell).ceil() as i64 + 1;
@@ -179,49 +196,46 @@ impl Buckets {
         let (ci, cj) = (fi as i64, fj as i64);
         let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
-        let mut best: Option<(f64, usize)> = None;
         let gate2 = gate * gate;
-        for r in 0..=rings {
-            for j in (cj - r)..=(cj + r) {
-                if j < 0 || j >= self.dims[1] {
-                    continue;
+        // Best squared distance (the gate until a point is found), its caller index and position.
+        let mut best = (gate2, u32::MAX, usize::MAX);
+        let scan = |best: &mut (f64, u32, usize), span: std::ops::Range<usize>| {
+            for k in span {
+                let p = self.pts[k];
+                let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+                let id = self.ids[k];
+                if d2 < best.0 || (d2 == best.0 && id < best.1) {
+                    *best = (d2, id, k);
                 }
-                let edge_row = j == cj - r || j == cj + r;
-                let step = if edge_row { 1 } else { (2 * r).max(1) };
-                let mut i = ci - r;
-                while i <= ci + r {
-                    if i >= 0 && i < self.dims[0] {
-                        let c = (j * self.dims[0] + i) as usize;
-                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
-                            let p = points[idx as usize];
-                            let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
-                            let better = match best {
-                                None => d2 <= gate2,
-                                Some((bd, bi)) => d2 < bd || (d2 == bd && (idx as usize) < bi),
-                            };
-                            if better {
-                                best = Some((d2, idx as usize));
-                            }
-                        }
-                    }
-                    i += step;
+            }
+        };
+        for r in 0..=rings {
+            // The ring's top and bottom rows are whole runs; the rows between contribute their
+            // two end cells.
+            scan(&mut best, self.row_span(cj - r, ci - r, ci + r));
+            if r > 0 {
+                scan(&mut best, self.row_span(cj + r, ci - r, ci + r));
+                for j in (cj - r + 1)..(cj + r) {
+                    scan(&mut best, self.row_span(j, ci - r, ci - r));
+                    scan(&mut best, self.row_span(j, ci + r, ci + r));
                 }
             }
             // Cells of ring r + 1 lie at least r cells plus the query's distance to the
             // nearest side of its own cell away.
             let reach = (r as f64 + margin) * self.cell;
-            if best.is_some_and(|(d2, _)| d2 <= reach * reach) {
+            if best.2 != usize::MAX && best.0 <= reach * reach {
                 break;
             }
         }
-        best
+        let (bd, _, bk) = best;
+        (bk != usize::MAX).then_some((bd, bk))
     }
 
-    /// The `k` nearest points of `q` as (squared distance, index), ordered by distance then
-    /// index: the same list as [`KdTree::nearest`].
-    fn nearest_k(&self, points: &[[f64; 2]], q: [f64; 2], k: usize, out: &mut Vec<(f64, usize)>) {
+    /// The `k` nearest points of `q` as (squared distance, caller index), ordered by distance
+    /// then index: the same list as [`KdTree::nearest`].
+    fn nearest_k(&self, q: [f64; 2], k: usize, out: &mut Vec<(f64, usize)>) {
         out.clear();
-        if k == 0 || points.is_empty() {
+        if k == 0 || self.pts.is_empty() {
             return;
         }
         let fi = ((q[0] - self.lower[0]) / self.cell).floor();
@@ -231,23 +245,19 @@ impl Buckets {
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let last = self.dims[0].max(self.dims[1]) + ci.abs().max(cj.abs()) + 1;
         let key = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        let push = |out: &mut Vec<(f64, usize)>, span: std::ops::Range<usize>| {
+            for i in span {
+                let p = self.pts[i];
+                out.push(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), self.ids[i] as usize));
+            }
+        };
         for r in 0..=last {
-            for j in (cj - r)..=(cj + r) {
-                if j < 0 || j >= self.dims[1] {
-                    continue;
-                }
-                let edge_row = j == cj - r || j == cj + r;
-                let step = if edge_row { 1 } else { (2 * r).max(1) };
-                let mut i = ci - r;
-                while i <= ci + r {
-                    if i >= 0 && i < self.dims[0] {
-                        let c = (j * self.dims[0] + i) as usize;
-                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
-                            let p = points[idx as usize];
-                            out.push(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), idx as usize));
-                        }
-                    }
-                    i += step;
+            push(out, self.row_span(cj - r, ci - r, ci + r));
+            if r > 0 {
+                push(out, self.row_span(cj + r, ci - r, ci + r));
+                for j in (cj - r + 1)..(cj + r) {
+                    push(out, self.row_span(j, ci - r, ci - r));
+                    push(out, self.row_span(j, ci + r, ci + r));
                 }
             }
             if out.len() >= k {
@@ -272,6 +282,8 @@ pub struct Target {
     points: Vec<[f64; 2]>,
     /// Unit normal per point; `[0, 0]` where the neighbourhood is not line-like.
     normals: Vec<[f64; 2]>,
+    /// `normals` in the buckets' point order.
+    cell_normals: Vec<[f64; 2]>,
 }
 
 impl Target {
@@ -288,14 +300,16 @@ impl Target {
         let normals = points
             .iter()
             .map(|&p| {
-                buckets.nearest_k(points, p, k, &mut nb);
+                buckets.nearest_k(p, k, &mut nb);
                 normal_of(points, &nb)
             })
-            .collect();
+            .collect::<Vec<_>>();
+        let cell_normals = buckets.ids.iter().map(|&i| normals[i as usize]).collect();
         Ok(Target {
             buckets,
             points: points.to_vec(),
             normals,
+            cell_normals,
         })
     }
 
@@ -416,13 +430,13 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
         // Rotated source point and the transformed point.
         let (rx, ry) = (c * p[0] - s * p[1], s * p[0] + c * p[1]);
         let q = [rx + pose[0], ry + pose[1]];
-        let Some((_, idx)) = target.buckets.nearest(&target.points, q, cfg.max_correspondence_distance) else {
+        let Some((_, k)) = target.buckets.nearest(q, cfg.max_correspondence_distance) else {
             continue;
         };
         sys.inliers += 1;
-        let t = target.points[idx];
+        let t = target.buckets.pts[k];
         let (ex, ey) = (q[0] - t[0], q[1] - t[1]);
-        let n = target.normals[idx];
+        let n = target.cell_normals[k];
         if cfg.method == Method::PointToLine {
             // Without a normal a point-to-point row would tie the point to one discrete
             // sample and bias the line fit; such points are left out.
@@ -602,7 +616,8 @@ mod tests {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             let y = (s >> 11) as f64 / (1u64 << 53) as f64 * 10.0 - 5.0;
             let want = tree.nearest_one([x, y]).filter(|c| c.0 <= 0.25);
-            assert_eq!(b.nearest(&pts, [x, y], 0.5), want, "{x} {y}");
+            let got = b.nearest([x, y], 0.5).map(|(d2, k)| (d2, b.ids[k] as usize));
+            assert_eq!(got, want, "{x} {y}");
         }
     }
 
@@ -615,11 +630,11 @@ mod tests {
         let mut out = Vec::new();
         for (n, &q) in pts.iter().enumerate().step_by(7) {
             for k in [1, 5, 12] {
-                b.nearest_k(&pts, q, k, &mut out);
+                b.nearest_k(q, k, &mut out);
                 assert_eq!(out, tree.nearest(q, k), "point {n}, k {k}");
             }
         }
-        b.nearest_k(&pts, [500.0, 500.0], 3, &mut out);
+        b.nearest_k([500.0, 500.0], 3, &mut out);
         assert_eq!(out, tree.nearest([500.0, 500.0], 3));
     }
 
