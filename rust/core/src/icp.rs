@@ -127,7 +127,7 @@ struct Buckets {
 }
 
 /// Bucket size (m); grown for very large targets so the grid stays below ~4M cells.
-const BUCKET: f64 = 0.1;
+const BUCKET: f64 = 0.05;
 
 impl Buckets {
     fn new(points: &[[f64; 2]]) -> Self {
@@ -401,6 +401,8 @@ fn weight(kernel: Kernel, c: f64, r: f64) -> f64 {
 /// Linear system of one linearisation: Hessian, gradient, statistics.
 struct System {
     h: Matrix3<f64>,
+    /// Upper triangle of `h` while accumulating: (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
+    hu: [f64; 6],
     g: Vector3<f64>,
     sq: f64,
     weighted_sq: f64,
@@ -412,6 +414,7 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
     let (c, s) = (pose[2].cos(), pose[2].sin());
     let mut sys = System {
         h: Matrix3::zeros(),
+        hu: [0.0; 6],
         g: Vector3::zeros(),
         sq: 0.0,
         weighted_sq: 0.0,
@@ -420,7 +423,14 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
     };
     let add_row = |sys: &mut System, j: Vector3<f64>, r: f64| {
         let w = weight(cfg.kernel, cfg.kernel_width, r);
-        sys.h += j * j.transpose() * w;
+        // The symmetric outer product j j^T w, one triangle.
+        let hu = &mut sys.hu;
+        hu[0] += j[0] * j[0] * w;
+        hu[1] += j[0] * j[1] * w;
+        hu[2] += j[0] * j[2] * w;
+        hu[3] += j[1] * j[1] * w;
+        hu[4] += j[1] * j[2] * w;
+        hu[5] += j[2] * j[2] * w;
         sys.g += j * (w * r);
         sys.sq += r * r;
         sys.weighted_sq += w * r * r;
@@ -450,6 +460,8 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
             add_row(&mut sys, Vector3::new(0.0, 1.0, rx), ey);
         }
     }
+    let u = sys.hu;
+    sys.h = Matrix3::new(u[0], u[1], u[2], u[1], u[3], u[4], u[2], u[4], u[5]);
     sys
 }
 
