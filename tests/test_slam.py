@@ -188,3 +188,25 @@ def test_initial_pose_anchors_the_map_frame() -> None:
     # Odometry starts at the true pose, so the SLAM estimate is close to the truth without
     # any alignment.
     assert np.max(np.hypot(*(traj[:, :2] - log.true_poses[:, :2]).T)) < 0.05
+
+
+def test_compose_of_single_poses_matches_homogeneous_matrices(rng: np.random.Generator) -> None:
+    """The scalar path for single poses (arrays, tuples, lists) against 3x3 matrix products,
+    and bit for bit against the (N, 3) path."""
+
+    def matrix(p: np.ndarray) -> np.ndarray:
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([[c, -s, p[0]], [s, c, p[1]], [0.0, 0.0, 1.0]])
+
+    a, b = rng.normal(0, 3, (200, 3)), rng.normal(0, 3, (200, 3))
+    batch = compose(a, b)
+    for p, q, want in zip(a, b, batch):
+        for got in (compose(p, q), compose(tuple(p), list(q)), compose(list(p), q)):
+            assert got.shape == (3,)
+            np.testing.assert_array_equal(got, want)
+        m = matrix(p) @ matrix(q)
+        np.testing.assert_allclose(want[:2], m[:2, 2], atol=1e-12)
+        assert abs(math.remainder(want[2] - math.atan2(m[1, 0], m[0, 0]), 2 * math.pi)) < 1e-12
+    np.testing.assert_array_equal(compose(np.array([1, 2, 0]), (1.0, 0.0, 0.5)), [2.0, 2.0, 0.5])
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(compose((0.0, 0.0, 0.0), (1.0, 0.0, math.inf))[2])
