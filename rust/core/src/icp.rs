@@ -126,8 +126,13 @@ struct Buckets {
     ids: Vec<u32>,
 }
 
-/// Bucket size (m); grown for very large targets so the grid stays below ~4M cells.
-const BUCKET: f64 = 0.05;
+/// Bucket size (m) of a compact target: a fine grid visits fewer points per query.
+const FINE_BUCKET: f64 = 0.05;
+/// Bucket size (m) of a sparse one (whose fine grid would be mostly empty cells, costly to
+/// build); grown for very large targets so the grid stays below ~4M cells.
+const BUCKET: f64 = 0.1;
+/// A target gets the fine grid while it has at most this many cells per point.
+const FINE_CELLS_PER_POINT: f64 = 32.0;
 
 impl Buckets {
     fn new(points: &[[f64; 2]]) -> Self {
@@ -143,7 +148,12 @@ impl Buckets {
             hi = [0.0; 2];
         }
         let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-        let cell = BUCKET.max(extent / 2048.0);
+        let fine_cells = ((hi[0] - lo[0]) / FINE_BUCKET + 1.0) * ((hi[1] - lo[1]) / FINE_BUCKET + 1.0);
+        let cell = if fine_cells <= FINE_CELLS_PER_POINT * points.len() as f64 {
+            FINE_BUCKET
+        } else {
+            BUCKET.max(extent / 2048.0)
+        };
         let dims = [((hi[0] - lo[0]) / cell) as i64 + 1, ((hi[1] - lo[1]) / cell) as i64 + 1];
         let n_cells = (dims[0] * dims[1]) as usize;
         let key = |p: &[f64; 2]| {
