@@ -210,3 +210,15 @@ def test_compose_of_single_poses_matches_homogeneous_matrices(rng: np.random.Gen
     np.testing.assert_array_equal(compose(np.array([1, 2, 0]), (1.0, 0.0, 0.5)), [2.0, 2.0, 0.5])
     with np.errstate(invalid="ignore"):
         assert np.isnan(compose((0.0, 0.0, 0.0), (1.0, 0.0, math.inf))[2])
+
+
+def test_voxel_mean_matches_a_numpy_oracle(rng: np.random.Generator) -> None:
+    from lidar2d.slam.slam import _voxel_mean
+
+    pts = np.concatenate([rng.normal(0, 0.3, (2000, 2)), rng.uniform(-30, 30, (2000, 2))])
+    cells = np.floor(pts / 0.05).astype(np.int64)
+    key = (cells[:, 0] << 32) + cells[:, 1]
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    want = np.column_stack([np.bincount(inverse, pts[:, 0]) / counts, np.bincount(inverse, pts[:, 1]) / counts])
+    np.testing.assert_array_equal(_voxel_mean(pts, 0.05), want)
+    assert _voxel_mean(np.zeros((0, 2)), 0.05).shape == (0, 2)

@@ -169,6 +169,9 @@ class TrackerCore:
         kind) (T, 4), (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
     def __len__(self) -> int: ...
 @final
+def voxel_mean(points_: NDArray[np.float64], size: float) -> NDArray[np.float64]:
+    """``(M, 2)`` one point per ``size`` m square cell, the mean of those in it (key order)."""
+
 class IcpTarget:
     """A target cloud prepared for repeated ICP: its bucket grid and normals."""
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _core
 from .._validate import FloatArray, as_pose, finite, integer
 from ..errors import InvalidInputError
 from ..scan import Scan, compose, transform_points
@@ -532,12 +533,7 @@ def _degenerate(evals: np.ndarray) -> bool:
 def _voxel_mean(points: FloatArray, size: float) -> FloatArray:
     """One point per ``size`` m square cell, the mean of those in it: overlapping keyframes
     would otherwise stack points so densely that neighbourhoods lose their line shape."""
-    cells = np.floor(points / size).astype(np.int64)
-    key = (cells[:, 0] << 32) + cells[:, 1]
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    return np.column_stack(
-        [np.bincount(inverse, points[:, 0]) / counts, np.bincount(inverse, points[:, 1]) / counts]
-    )
+    return _core.voxel_mean(np.ascontiguousarray(points, dtype=np.float64), size)
 
 
 _MIN_POINTS = 20

@@ -553,6 +553,42 @@ pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Conf
     })
 }
 
+/// One point per `size` m square cell, the mean of the points in it, cells in increasing
+/// order of the key `(floor(x / size) << 32) + floor(y / size)` (wrapping, as numpy's int64
+/// arithmetic), each mean summed in input order.
+///
+/// Errors on a non-positive or non-finite `size` or non-finite points.
+pub fn voxel_mean(points: &[[f64; 2]], size: f64) -> Result<Vec<[f64; 2]>> {
+    if !(size > 0.0 && size.is_finite()) {
+        return Err(invalid!("voxel size must be > 0, got {size}"));
+    }
+    if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        return Err(invalid!("points[{i}] is not finite"));
+    }
+    let key = |p: &[f64; 2]| {
+        let (cx, cy) = ((p[0] / size).floor() as i64, (p[1] / size).floor() as i64);
+        cx.wrapping_shl(32).wrapping_add(cy)
+    };
+    let mut keyed: Vec<(i64, u32)> = points.iter().enumerate().map(|(i, p)| (key(p), i as u32)).collect();
+    // Sorting by (key, index) keeps the input order within a cell.
+    keyed.sort_unstable();
+    let mut out = Vec::new();
+    let mut run = 0;
+    while run < keyed.len() {
+        let k = keyed[run].0;
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+        while run < keyed.len() && keyed[run].0 == k {
+            let p = points[keyed[run].1 as usize];
+            sx += p[0];
+            sy += p[1];
+            n += 1;
+            run += 1;
+        }
+        out.push([sx / n as f64, sy / n as f64]);
+    }
+    Ok(out)
+}
+
 /// One-shot [`align`] that builds the target first.
 pub fn icp(source: &[[f64; 2]], target: &[[f64; 2]], initial: [f64; 3], cfg: &Config) -> Result<Alignment> {
     let t = Target::new(target, NORMAL_NEIGHBORS)?;
@@ -658,6 +694,21 @@ mod tests {
         }
         b.nearest_k([500.0, 500.0], 3, &mut out);
         assert_eq!(out, tree.nearest([500.0, 500.0], 3));
+    }
+
+    #[test]
+    fn voxel_mean_averages_each_cell() {
+        let pts = [[0.01, 0.01], [-0.01, 0.02], [0.03, 0.04], [0.12, -0.07], [0.14, -0.09], [-0.01, 0.03]];
+        let got = voxel_mean(&pts, 0.1).unwrap();
+        // Cells (x, y): (-1, 0) holds two points, (0, 0) two, (1, -1) two; key order.
+        let want = [[-0.01, 0.025], [0.02, 0.025], [0.13, -0.08]];
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert!((g[0] - w[0]).abs() < 1e-15 && (g[1] - w[1]).abs() < 1e-15, "{got:?}");
+        }
+        assert!(voxel_mean(&[], 0.1).unwrap().is_empty());
+        assert!(voxel_mean(&pts, 0.0).is_err());
+        assert!(voxel_mean(&[[f64::NAN, 0.0]], 0.1).is_err());
     }
 
     #[test]

@@ -97,3 +97,12 @@ impl IcpTarget {
         to_tuple(py, a)
     }
 }
+
+/// `(M, 2)` one point per `size` m square cell, the mean of those in it (cells in key order).
+#[pyfunction]
+pub fn voxel_mean<'py>(py: Python<'py>, points_: PyReadonlyArray2<'py, f64>, size: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let pts = points(py, "points", &points_)?;
+    let out = py.detach(|| icp::voxel_mean(&pts, size)).py(py)?;
+    let n = out.len();
+    array2(py, out.into_iter().flatten().collect(), n, 2)
+}

@@ -28,7 +28,7 @@ mod _core {
     #[pymodule_export]
     use super::grid::OccupancyGridCore;
     #[pymodule_export]
-    use super::icp::IcpTarget;
+    use super::icp::{voxel_mean, IcpTarget};
     #[pymodule_export]
     use super::knn::knn;
     #[pymodule_export]
