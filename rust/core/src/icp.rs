@@ -254,11 +254,20 @@ impl Buckets {
         let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let last = self.dims[0].max(self.dims[1]) + ci.abs().max(cj.abs()) + 1;
-        let key = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        // `out` is kept as the k best candidates so far, ordered by (distance, index).
         let push = |out: &mut Vec<(f64, usize)>, span: std::ops::Range<usize>| {
             for i in span {
                 let p = self.pts[i];
-                out.push(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), self.ids[i] as usize));
+                let c = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), self.ids[i] as usize);
+                let before = |a: &(f64, usize)| a.0.total_cmp(&c.0).then(a.1.cmp(&c.1)).is_lt();
+                if out.len() == k && before(&out[k - 1]) {
+                    continue;
+                }
+                let at = out.partition_point(before);
+                if out.len() == k {
+                    out.pop();
+                }
+                out.insert(at, c);
             }
         };
         for r in 0..=last {
@@ -270,18 +279,12 @@ impl Buckets {
                     push(out, self.row_span(j, ci + r, ci + r));
                 }
             }
-            if out.len() >= k {
-                out.sort_unstable_by(key);
-                out.truncate(k);
-                // Strictly inside the next ring's reach: a tie on its border is still visited.
-                let reach = (r as f64 + margin) * self.cell;
-                if out[k - 1].0 < reach * reach {
-                    return;
-                }
+            // Strictly inside the next ring's reach: a tie on its border is still visited.
+            let reach = (r as f64 + margin) * self.cell;
+            if out.len() == k && out[k - 1].0 < reach * reach {
+                return;
             }
         }
-        out.sort_unstable_by(key);
-        out.truncate(k);
     }
 }
 
