@@ -93,15 +93,33 @@ class IcpTarget:
         init = as_pose(initial, "initial")
         if method not in ("point_to_line", "point_to_point"):
             raise InvalidInputError(f"method must be 'point_to_line' or 'point_to_point', got {method!r}")
-        pose, cov, rmse, inliers, iterations, converged = self._inner.align(
+        return self._align(
             src,
-            (float(init[0]), float(init[1]), float(init[2])),
+            init,
             method,
             _kernel(kernel),
             finite(kernel_width, "kernel_width", positive=True),
             finite(max_correspondence_distance, "max_correspondence_distance", positive=True),
             integer(max_iterations, "max_iterations", minimum=1),
             finite(tolerance, "tolerance", nonnegative=True),
+        )
+
+    def _align(
+        self,
+        source: FloatArray,
+        initial: FloatArray,
+        method: str,
+        kernel: str,
+        kernel_width: float,
+        max_correspondence_distance: float,
+        max_iterations: int,
+        tolerance: float,
+    ) -> Alignment:
+        """:meth:`align` without the Python-side checks, for callers whose ``(N, 2)`` float64
+        source and ``(3,)`` pose are already valid (SLAM); the core still rejects bad input."""
+        x, y, th = initial.tolist()
+        pose, cov, rmse, inliers, iterations, converged = self._inner.align(
+            source, (x, y, th), method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance
         )
         return Alignment(np.array(pose), cov, float(rmse), int(inliers), int(iterations), bool(converged))
 

@@ -175,6 +175,7 @@ class Slam:
         self._submaps: dict[int, tuple[CorrelativeMatcher, IcpTarget]] = {}
         self._world_cache: dict[int, FloatArray] = {}
         self._local: IcpTarget | None = None
+        self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, cos, sin
         self._grid: OccupancyGrid | None = None
         self._grid_dirty = False
         self._last_pose: FloatArray | None = None
@@ -233,8 +234,11 @@ class Slam:
     def _robot_points(self, scan: Scan) -> FloatArray:
         r = scan.ranges
         keep = np.isfinite(r) & (r >= scan.min_range) & (r <= min(scan.max_range, self.max_lidar_range))
-        rr, aa = r[keep], scan.angles[keep]
-        return transform_points(scan.mount, np.column_stack([rr * np.cos(aa), rr * np.sin(aa)]))
+        # Scans of one sensor share their beam angles: their cosines and sines are cached.
+        if self._beams is None or not np.array_equal(self._beams[0], scan.angles):
+            self._beams = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
+        rr = r[keep]
+        return transform_points(scan.mount, np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]]))
 
     def _predict(self, odom: FloatArray | None) -> list[FloatArray]:
         """Motion predictions, the most trusted first: the odometry increment, constant
@@ -278,19 +282,14 @@ class Slam:
             if compete or turn > math.radians(5.0):
                 # A fast turn moves far points beyond the gate: a coarse pass with a wide gate
                 # brings them in before the fine one.
-                coarse = self._local.align(
-                    points, guess, max_correspondence_distance=3 * self.icp_max_correspondence_distance,
-                    kernel_width=0.5, max_iterations=10, tolerance=1e-4,
+                coarse = self._local._align(
+                    points, guess, "point_to_line", "cauchy", 0.5, 3 * self.icp_max_correspondence_distance, 10, 1e-4
                 )
                 if coarse.inliers >= points.shape[0] // 2 and np.all(np.isfinite(coarse.pose)):
                     start = coarse.pose
-            a: Alignment = self._local.align(
-                points,
-                start,
-                max_correspondence_distance=self.icp_max_correspondence_distance,
-                kernel_width=0.2,
-                max_iterations=20,
-                tolerance=1e-5,
+            # Points and poses are valid by construction: the unchecked call (same result).
+            a: Alignment = self._local._align(
+                points, start, "point_to_line", "cauchy", 0.2, self.icp_max_correspondence_distance, 20, 1e-5
             )
             if a.inliers < max(_MIN_POINTS, points.shape[0] // 2) or not np.all(np.isfinite(a.pose)):
                 reason = f"{a.inliers} of {points.shape[0]} points matched"
