@@ -16,6 +16,8 @@
 use crate::knn::KdTree;
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// Residual model of the alignment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -556,6 +558,24 @@ pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Conf
     })
 }
 
+/// A multiplicative hash for cell keys (the default SipHash is several times slower).
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        }
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.0 = (v as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29);
+    }
+}
+
 /// One point per `size` m square cell, the mean of the points in it, cells in increasing
 /// order of the key `(floor(x / size) << 32) + floor(y / size)` (wrapping, as numpy's int64
 /// arithmetic), each mean summed in input order.
@@ -572,23 +592,23 @@ pub fn voxel_mean(points: &[[f64; 2]], size: f64) -> Result<Vec<[f64; 2]>> {
         let (cx, cy) = ((p[0] / size).floor() as i64, (p[1] / size).floor() as i64);
         cx.wrapping_shl(32).wrapping_add(cy)
     };
-    let mut keyed: Vec<(i64, u32)> = points.iter().enumerate().map(|(i, p)| (key(p), i as u32)).collect();
-    // Sorting by (key, index) keeps the input order within a cell.
-    keyed.sort_unstable();
-    let mut out = Vec::new();
-    let mut run = 0;
-    while run < keyed.len() {
-        let k = keyed[run].0;
-        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
-        while run < keyed.len() && keyed[run].0 == k {
-            let p = points[keyed[run].1 as usize];
-            sx += p[0];
-            sy += p[1];
-            n += 1;
-            run += 1;
-        }
-        out.push([sx / n as f64, sy / n as f64]);
+    // Cells in first-seen order with their sums accumulated in input order, then sorted by key.
+    let mut slot: HashMap<i64, usize, BuildHasherDefault<KeyHasher>> =
+        HashMap::with_capacity_and_hasher(points.len() / 2, Default::default());
+    let mut cells: Vec<(i64, f64, f64, usize)> = Vec::new();
+    for p in points {
+        let k = key(p);
+        let at = *slot.entry(k).or_insert_with(|| {
+            cells.push((k, 0.0, 0.0, 0));
+            cells.len() - 1
+        });
+        let c = &mut cells[at];
+        c.1 += p[0];
+        c.2 += p[1];
+        c.3 += 1;
     }
+    cells.sort_unstable_by_key(|c| c.0);
+    let out = cells.iter().map(|c| [c.1 / c.3 as f64, c.2 / c.3 as f64]).collect();
     Ok(out)
 }
 
