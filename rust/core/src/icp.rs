@@ -16,6 +16,8 @@
 use crate::knn::KdTree;
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// Residual model of the alignment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,21 +111,30 @@ pub struct Alignment {
 pub const NORMAL_NEIGHBORS: usize = 5;
 
 /// Nearest-neighbour lookup for correspondences: the points bucketed in a uniform grid
-/// (compressed rows), searched ring by ring outwards from the query's cell. Within the ICP
-/// gate this visits a handful of points with no allocation, several times faster than a
-/// general k-NN query.
+/// (compressed rows) and stored in cell order, so that the cells of one grid row are one
+/// contiguous run of points. Searched ring by ring outwards from the query's cell; within
+/// the ICP gate this visits a handful of points with no allocation, several times faster
+/// than a general k-NN query.
 #[derive(Debug, Clone)]
 struct Buckets {
     lower: [f64; 2],
     cell: f64,
     dims: [i64; 2],
-    /// `start[c]..start[c + 1]` indexes `order` for cell `c`.
+    /// `start[c]..start[c + 1]` indexes `pts` and `ids` for cell `c`.
     start: Vec<u32>,
-    order: Vec<u32>,
+    /// The points in cell order.
+    pts: Vec<[f64; 2]>,
+    /// `ids[k]`: the index in the caller's array of `pts[k]`.
+    ids: Vec<u32>,
 }
 
-/// Bucket size (m); grown for very large targets so the grid stays below ~4M cells.
+/// Bucket size (m) of a compact target: a fine grid visits fewer points per query.
+const FINE_BUCKET: f64 = 0.05;
+/// Bucket size (m) of a sparse one (whose fine grid would be mostly empty cells, costly to
+/// build); grown for very large targets so the grid stays below ~4M cells.
 const BUCKET: f64 = 0.1;
+/// A target gets the fine grid while it has at most this many cells per point.
+const FINE_CELLS_PER_POINT: f64 = 32.0;
 
 impl Buckets {
     fn new(points: &[[f64; 2]]) -> Self {
@@ -139,7 +150,12 @@ impl Buckets {
             hi = [0.0; 2];
         }
         let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-        let cell = BUCKET.max(extent / 2048.0);
+        let fine_cells = ((hi[0] - lo[0]) / FINE_BUCKET + 1.0) * ((hi[1] - lo[1]) / FINE_BUCKET + 1.0);
+        let cell = if fine_cells <= FINE_CELLS_PER_POINT * points.len() as f64 {
+            FINE_BUCKET
+        } else {
+            BUCKET.max(extent / 2048.0)
+        };
         let dims = [((hi[0] - lo[0]) / cell) as i64 + 1, ((hi[1] - lo[1]) / cell) as i64 + 1];
         let n_cells = (dims[0] * dims[1]) as usize;
         let key = |p: &[f64; 2]| {
@@ -155,18 +171,31 @@ impl Buckets {
             start[c + 1] += start[c];
         }
         let mut fill = start.clone();
-        let mut order = vec![0u32; points.len()];
+        let mut ids = vec![0u32; points.len()];
+        let mut pts = vec![[0.0; 2]; points.len()];
         for (idx, p) in points.iter().enumerate() {
             let c = key(p);
-            order[fill[c] as usize] = idx as u32;
+            ids[fill[c] as usize] = idx as u32;
+            pts[fill[c] as usize] = *p;
             fill[c] += 1;
         }
-        Buckets { lower: lo, cell, dims, start, order }
+        Buckets { lower: lo, cell, dims, start, pts, ids }
     }
 
-    /// Nearest point within `gate` of `q` as (squared distance, index); ties go to the
-    /// smaller index.
-    fn nearest(&self, points: &[[f64; 2]], q: [f64; 2], gate: f64) -> Option<(f64, usize)> {
+    /// The points of cells `i0..=i1` of row `j` (clipped to the grid) as a range of `pts`.
+    #[inline]
+    fn row_span(&self, j: i64, i0: i64, i1: i64) -> std::ops::Range<usize> {
+        let (a, b) = (i0.max(0), i1.min(self.dims[0] - 1));
+        if j < 0 || j >= self.dims[1] || a > b {
+            return 0..0;
+        }
+        let row = j * self.dims[0];
+        self.start[(row + a) as usize] as usize..self.start[(row + b + 1) as usize] as usize
+    }
+
+    /// Nearest point within `gate` of `q` as (squared distance, position in `pts`); ties go
+    /// to the smaller caller index.
+    fn nearest(&self, q: [f64; 2], gate: f64) -> Option<(f64, usize)> {
         let fi = ((q[0] - self.lower[0]) / self.cell).floor();
         let fj = ((q[1] - self.lower[1]) / self.cell).floor();
         let rings = (gate / self.cell).ceil() as i64 + 1;
@@ -179,49 +208,46 @@ impl Buckets {
         let (ci, cj) = (fi as i64, fj as i64);
         let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
-        let mut best: Option<(f64, usize)> = None;
         let gate2 = gate * gate;
-        for r in 0..=rings {
-            for j in (cj - r)..=(cj + r) {
-                if j < 0 || j >= self.dims[1] {
-                    continue;
+        // Best squared distance (the gate until a point is found), its caller index and position.
+        let mut best = (gate2, u32::MAX, usize::MAX);
+        let scan = |best: &mut (f64, u32, usize), span: std::ops::Range<usize>| {
+            for k in span {
+                let p = self.pts[k];
+                let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+                let id = self.ids[k];
+                if d2 < best.0 || (d2 == best.0 && id < best.1) {
+                    *best = (d2, id, k);
                 }
-                let edge_row = j == cj - r || j == cj + r;
-                let step = if edge_row { 1 } else { (2 * r).max(1) };
-                let mut i = ci - r;
-                while i <= ci + r {
-                    if i >= 0 && i < self.dims[0] {
-                        let c = (j * self.dims[0] + i) as usize;
-                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
-                            let p = points[idx as usize];
-                            let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
-                            let better = match best {
-                                None => d2 <= gate2,
-                                Some((bd, bi)) => d2 < bd || (d2 == bd && (idx as usize) < bi),
-                            };
-                            if better {
-                                best = Some((d2, idx as usize));
-                            }
-                        }
-                    }
-                    i += step;
+            }
+        };
+        for r in 0..=rings {
+            // The ring's top and bottom rows are whole runs; the rows between contribute their
+            // two end cells.
+            scan(&mut best, self.row_span(cj - r, ci - r, ci + r));
+            if r > 0 {
+                scan(&mut best, self.row_span(cj + r, ci - r, ci + r));
+                for j in (cj - r + 1)..(cj + r) {
+                    scan(&mut best, self.row_span(j, ci - r, ci - r));
+                    scan(&mut best, self.row_span(j, ci + r, ci + r));
                 }
             }
             // Cells of ring r + 1 lie at least r cells plus the query's distance to the
             // nearest side of its own cell away.
             let reach = (r as f64 + margin) * self.cell;
-            if best.is_some_and(|(d2, _)| d2 <= reach * reach) {
+            if best.2 != usize::MAX && best.0 <= reach * reach {
                 break;
             }
         }
-        best
+        let (bd, _, bk) = best;
+        (bk != usize::MAX).then_some((bd, bk))
     }
 
-    /// The `k` nearest points of `q` as (squared distance, index), ordered by distance then
-    /// index: the same list as [`KdTree::nearest`].
-    fn nearest_k(&self, points: &[[f64; 2]], q: [f64; 2], k: usize, out: &mut Vec<(f64, usize)>) {
+    /// The `k` nearest points of `q` as (squared distance, caller index), ordered by distance
+    /// then index: the same list as [`KdTree::nearest`].
+    fn nearest_k(&self, q: [f64; 2], k: usize, out: &mut Vec<(f64, usize)>) {
         out.clear();
-        if k == 0 || points.is_empty() {
+        if k == 0 || self.pts.is_empty() {
             return;
         }
         let fi = ((q[0] - self.lower[0]) / self.cell).floor();
@@ -230,38 +256,37 @@ impl Buckets {
         let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let last = self.dims[0].max(self.dims[1]) + ci.abs().max(cj.abs()) + 1;
-        let key = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-        for r in 0..=last {
-            for j in (cj - r)..=(cj + r) {
-                if j < 0 || j >= self.dims[1] {
+        // `out` is kept as the k best candidates so far, ordered by (distance, index).
+        let push = |out: &mut Vec<(f64, usize)>, span: std::ops::Range<usize>| {
+            for i in span {
+                let p = self.pts[i];
+                let c = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), self.ids[i] as usize);
+                let before = |a: &(f64, usize)| a.0.total_cmp(&c.0).then(a.1.cmp(&c.1)).is_lt();
+                if out.len() == k && before(&out[k - 1]) {
                     continue;
                 }
-                let edge_row = j == cj - r || j == cj + r;
-                let step = if edge_row { 1 } else { (2 * r).max(1) };
-                let mut i = ci - r;
-                while i <= ci + r {
-                    if i >= 0 && i < self.dims[0] {
-                        let c = (j * self.dims[0] + i) as usize;
-                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
-                            let p = points[idx as usize];
-                            out.push(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), idx as usize));
-                        }
-                    }
-                    i += step;
+                let at = out.partition_point(before);
+                if out.len() == k {
+                    out.pop();
+                }
+                out.insert(at, c);
+            }
+        };
+        for r in 0..=last {
+            push(out, self.row_span(cj - r, ci - r, ci + r));
+            if r > 0 {
+                push(out, self.row_span(cj + r, ci - r, ci + r));
+                for j in (cj - r + 1)..(cj + r) {
+                    push(out, self.row_span(j, ci - r, ci - r));
+                    push(out, self.row_span(j, ci + r, ci + r));
                 }
             }
-            if out.len() >= k {
-                out.sort_unstable_by(key);
-                out.truncate(k);
-                // Strictly inside the next ring's reach: a tie on its border is still visited.
-                let reach = (r as f64 + margin) * self.cell;
-                if out[k - 1].0 < reach * reach {
-                    return;
-                }
+            // Strictly inside the next ring's reach: a tie on its border is still visited.
+            let reach = (r as f64 + margin) * self.cell;
+            if out.len() == k && out[k - 1].0 < reach * reach {
+                return;
             }
         }
-        out.sort_unstable_by(key);
-        out.truncate(k);
     }
 }
 
@@ -272,6 +297,8 @@ pub struct Target {
     points: Vec<[f64; 2]>,
     /// Unit normal per point; `[0, 0]` where the neighbourhood is not line-like.
     normals: Vec<[f64; 2]>,
+    /// `normals` in the buckets' point order.
+    cell_normals: Vec<[f64; 2]>,
 }
 
 impl Target {
@@ -288,14 +315,16 @@ impl Target {
         let normals = points
             .iter()
             .map(|&p| {
-                buckets.nearest_k(points, p, k, &mut nb);
+                buckets.nearest_k(p, k, &mut nb);
                 normal_of(points, &nb)
             })
-            .collect();
+            .collect::<Vec<_>>();
+        let cell_normals = buckets.ids.iter().map(|&i| normals[i as usize]).collect();
         Ok(Target {
             buckets,
             points: points.to_vec(),
             normals,
+            cell_normals,
         })
     }
 
@@ -387,6 +416,8 @@ fn weight(kernel: Kernel, c: f64, r: f64) -> f64 {
 /// Linear system of one linearisation: Hessian, gradient, statistics.
 struct System {
     h: Matrix3<f64>,
+    /// Upper triangle of `h` while accumulating: (0,0) (0,1) (0,2) (1,1) (1,2) (2,2).
+    hu: [f64; 6],
     g: Vector3<f64>,
     sq: f64,
     weighted_sq: f64,
@@ -398,6 +429,7 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
     let (c, s) = (pose[2].cos(), pose[2].sin());
     let mut sys = System {
         h: Matrix3::zeros(),
+        hu: [0.0; 6],
         g: Vector3::zeros(),
         sq: 0.0,
         weighted_sq: 0.0,
@@ -406,7 +438,14 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
     };
     let add_row = |sys: &mut System, j: Vector3<f64>, r: f64| {
         let w = weight(cfg.kernel, cfg.kernel_width, r);
-        sys.h += j * j.transpose() * w;
+        // The symmetric outer product j j^T w, one triangle.
+        let hu = &mut sys.hu;
+        hu[0] += j[0] * j[0] * w;
+        hu[1] += j[0] * j[1] * w;
+        hu[2] += j[0] * j[2] * w;
+        hu[3] += j[1] * j[1] * w;
+        hu[4] += j[1] * j[2] * w;
+        hu[5] += j[2] * j[2] * w;
         sys.g += j * (w * r);
         sys.sq += r * r;
         sys.weighted_sq += w * r * r;
@@ -416,13 +455,13 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
         // Rotated source point and the transformed point.
         let (rx, ry) = (c * p[0] - s * p[1], s * p[0] + c * p[1]);
         let q = [rx + pose[0], ry + pose[1]];
-        let Some((_, idx)) = target.buckets.nearest(&target.points, q, cfg.max_correspondence_distance) else {
+        let Some((_, k)) = target.buckets.nearest(q, cfg.max_correspondence_distance) else {
             continue;
         };
         sys.inliers += 1;
-        let t = target.points[idx];
+        let t = target.buckets.pts[k];
         let (ex, ey) = (q[0] - t[0], q[1] - t[1]);
-        let n = target.normals[idx];
+        let n = target.cell_normals[k];
         if cfg.method == Method::PointToLine {
             // Without a normal a point-to-point row would tie the point to one discrete
             // sample and bias the line fit; such points are left out.
@@ -436,6 +475,8 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
             add_row(&mut sys, Vector3::new(0.0, 1.0, rx), ey);
         }
     }
+    let u = sys.hu;
+    sys.h = Matrix3::new(u[0], u[1], u[2], u[1], u[3], u[4], u[2], u[4], u[5]);
     sys
 }
 
@@ -515,6 +556,60 @@ pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Conf
         iterations,
         converged,
     })
+}
+
+/// A multiplicative hash for cell keys (the default SipHash is several times slower).
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        }
+    }
+    fn write_i64(&mut self, v: i64) {
+        self.0 = (v as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29);
+    }
+}
+
+/// One point per `size` m square cell, the mean of the points in it, cells in increasing
+/// order of the key `(floor(x / size) << 32) + floor(y / size)` (wrapping, as numpy's int64
+/// arithmetic), each mean summed in input order.
+///
+/// Errors on a non-positive or non-finite `size` or non-finite points.
+pub fn voxel_mean(points: &[[f64; 2]], size: f64) -> Result<Vec<[f64; 2]>> {
+    if !(size > 0.0 && size.is_finite()) {
+        return Err(invalid!("voxel size must be > 0, got {size}"));
+    }
+    if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        return Err(invalid!("points[{i}] is not finite"));
+    }
+    let key = |p: &[f64; 2]| {
+        let (cx, cy) = ((p[0] / size).floor() as i64, (p[1] / size).floor() as i64);
+        cx.wrapping_shl(32).wrapping_add(cy)
+    };
+    // Cells in first-seen order with their sums accumulated in input order, then sorted by key.
+    let mut slot: HashMap<i64, usize, BuildHasherDefault<KeyHasher>> =
+        HashMap::with_capacity_and_hasher(points.len() / 2, Default::default());
+    let mut cells: Vec<(i64, f64, f64, usize)> = Vec::new();
+    for p in points {
+        let k = key(p);
+        let at = *slot.entry(k).or_insert_with(|| {
+            cells.push((k, 0.0, 0.0, 0));
+            cells.len() - 1
+        });
+        let c = &mut cells[at];
+        c.1 += p[0];
+        c.2 += p[1];
+        c.3 += 1;
+    }
+    cells.sort_unstable_by_key(|c| c.0);
+    let out = cells.iter().map(|c| [c.1 / c.3 as f64, c.2 / c.3 as f64]).collect();
+    Ok(out)
 }
 
 /// One-shot [`align`] that builds the target first.
@@ -602,7 +697,8 @@ mod tests {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             let y = (s >> 11) as f64 / (1u64 << 53) as f64 * 10.0 - 5.0;
             let want = tree.nearest_one([x, y]).filter(|c| c.0 <= 0.25);
-            assert_eq!(b.nearest(&pts, [x, y], 0.5), want, "{x} {y}");
+            let got = b.nearest([x, y], 0.5).map(|(d2, k)| (d2, b.ids[k] as usize));
+            assert_eq!(got, want, "{x} {y}");
         }
     }
 
@@ -615,12 +711,27 @@ mod tests {
         let mut out = Vec::new();
         for (n, &q) in pts.iter().enumerate().step_by(7) {
             for k in [1, 5, 12] {
-                b.nearest_k(&pts, q, k, &mut out);
+                b.nearest_k(q, k, &mut out);
                 assert_eq!(out, tree.nearest(q, k), "point {n}, k {k}");
             }
         }
-        b.nearest_k(&pts, [500.0, 500.0], 3, &mut out);
+        b.nearest_k([500.0, 500.0], 3, &mut out);
         assert_eq!(out, tree.nearest([500.0, 500.0], 3));
+    }
+
+    #[test]
+    fn voxel_mean_averages_each_cell() {
+        let pts = [[0.01, 0.01], [-0.01, 0.02], [0.03, 0.04], [0.12, -0.07], [0.14, -0.09], [-0.01, 0.03]];
+        let got = voxel_mean(&pts, 0.1).unwrap();
+        // Cells (x, y): (-1, 0) holds two points, (0, 0) two, (1, -1) two; key order.
+        let want = [[-0.01, 0.025], [0.02, 0.025], [0.13, -0.08]];
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(want) {
+            assert!((g[0] - w[0]).abs() < 1e-15 && (g[1] - w[1]).abs() < 1e-15, "{got:?}");
+        }
+        assert!(voxel_mean(&[], 0.1).unwrap().is_empty());
+        assert!(voxel_mean(&pts, 0.0).is_err());
+        assert!(voxel_mean(&[[f64::NAN, 0.0]], 0.1).is_err());
     }
 
     #[test]
