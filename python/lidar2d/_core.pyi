@@ -27,6 +27,7 @@ __all__ = [
     "knn_clusters",
     "linear_assignment",
     "perceive_fit",
+    "voxel_mean",
 ]
 
 def knn(
@@ -209,10 +210,11 @@ class TrackerCore:
         """One frame; returns ids, states (T, 4), covariances (T, 16), (hits, misses, age,
         kind) (T, 4), (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
     def __len__(self) -> int: ...
-@final
+
 def voxel_mean(points_: NDArray[np.float64], size: float) -> NDArray[np.float64]:
     """``(M, 2)`` one point per ``size`` m square cell, the mean of those in it (key order)."""
 
+@final
 class IcpTarget:
     """A target cloud prepared for repeated ICP: its bucket grid and normals."""
 
