@@ -83,3 +83,22 @@ def test_bad_arguments() -> None:
         run_mission("paper", clustering="dbscan")  # type: ignore[arg-type]
     with pytest.raises(lidar2d.InvalidInputError, match="scenario"):
         run_mission(42)  # type: ignore[arg-type]
+
+
+def test_cli_mission_on_a_scenario_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from importlib import resources
+
+    from lidar2d.cli import main
+
+    text = resources.files("lidar2d.sim").joinpath("scenarios/paper.toml").read_text("utf-8")
+    toml = tmp_path / "short.toml"
+    toml.write_text(text.replace("frames = 1485", "frames = 60"), encoding="utf-8")
+    out = tmp_path / "out"
+    argv = ["mission", "--scenario", str(toml), "--out", str(out), "--no-table2", "--no-animation", "--quiet"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["out"] == str(out)
+    assert json.loads((out / "metrics.json").read_text())["frames"] == 60
+    assert main(argv) == 1  # the output exists: refused without --force
+    assert "--force" in capsys.readouterr().err
+    assert main([*argv, "--force"]) == 0
