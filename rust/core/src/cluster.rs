@@ -235,6 +235,59 @@ const FORWARD_5X5: [(i64, i64); 12] = [
     (2, 1),
     (2, 2),
 ];
+/// Working arrays of [`dense_labels`], kept per thread between calls: reusing them saves
+/// the page faults of fresh allocations (a tenth of the time on 100k points). They hold about
+/// 60 bytes per point of the largest input seen by the thread.
+#[derive(Default)]
+struct Scratch {
+    start: Vec<u32>,
+    cell_ids: Vec<u32>,
+    pos: Vec<u32>,
+    pts: Vec<[f64; 2]>,
+    sorted_cell: Vec<u32>,
+    parent: Vec<u32>,
+    pairs: Vec<[u32; 2]>,
+    size: Vec<u32>,
+    label: Vec<i64>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::Cell<Scratch> = std::cell::Cell::new(Scratch::default());
+}
+
+/// `v` emptied and refilled with `n` copies of `x`, keeping its allocation.
+fn reuse<T: Copy>(mut v: Vec<T>, n: usize, x: T) -> Vec<T> {
+    v.clear();
+    v.resize(n, x);
+    v
+}
+
+/// Pairs of sorted point indices, `buf[..len]`; the rest of `buf` is scratch.
+struct Pairs {
+    buf: Vec<[u32; 2]>,
+    len: usize,
+}
+
+impl Pairs {
+    /// Appends `(a, first + off)` for every point `run[off]` within `sqrt(tol2)` of `p`.
+    #[inline]
+    fn push_run(&mut self, p: [f64; 2], tol2: f64, a: usize, first: usize, run: &[[f64; 2]]) {
+        if self.len + run.len() > self.buf.len() {
+            let grown = (2 * self.buf.len()).max(self.len + run.len());
+            self.buf.resize(grown, [0; 2]);
+        }
+        let out = &mut self.buf[self.len..self.len + run.len()];
+        // Every candidate is written at the next free slot; only linked ones advance it.
+        let mut n = 0;
+        for (off, q) in run.iter().enumerate() {
+            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+            out[n] = [a as u32, (first + off) as u32];
+            n += usize::from(dx * dx + dy * dy <= tol2);
+        }
+        self.len += n;
+    }
+}
+
 /// Single linkage on a dense grid, when the bounding box of the points holds few enough cells:
 /// a counting sort puts the points in cell order and neighbours are found by index. Returns
 /// the labels (as [`relabel`] numbers them); `None` when the grid would be too large.
@@ -283,28 +336,24 @@ fn dense_labels(
     }
     let (nx, ny) = (nx as usize, ny as usize);
     let n_cells = nx * ny;
-    // Cell index per point (u32::MAX: not finite); the clamp is only a guard.
-    let cell_ids: Vec<u32> = points
-        .iter()
-        .map(|p| {
-            if finite(p) {
-                let gx = (floor_i64(p[0] * inv) - x0).clamp(0, nx as i64 - 1) as usize;
-                let gy = (floor_i64(p[1] * inv) - y0).clamp(0, ny as i64 - 1) as usize;
-                (gx * ny + gy) as u32
-            } else {
-                u32::MAX
-            }
-        })
-        .collect();
-    // Counting sort by cell, points keeping their input order within a cell. Counts go to
-    // start[k + 2] and the scatter bumps start[k + 1], which leaves start[k] at the first
-    // sorted position of cell k.
-    let mut start = vec![0u32; n_cells + 2];
-    for &k in &cell_ids {
-        if k != u32::MAX {
-            start[k as usize + 2] += 1;
+    // Cell index per point (u32::MAX: not finite; the clamp is only a guard), counted at
+    // start[k + 2]; the scatter below bumps start[k + 1], which leaves start[k] at the first
+    // sorted position of cell k. Points keep their input order within a cell.
+    let mut sc = SCRATCH.take();
+    let mut start = reuse(std::mem::take(&mut sc.start), n_cells + 2, 0u32);
+    let mut cell_ids = std::mem::take(&mut sc.cell_ids);
+    cell_ids.clear();
+    cell_ids.extend(points.iter().map(|p| {
+        if finite(p) {
+            let gx = (floor_i64(p[0] * inv) - x0).clamp(0, nx as i64 - 1) as usize;
+            let gy = (floor_i64(p[1] * inv) - y0).clamp(0, ny as i64 - 1) as usize;
+            let k = gx * ny + gy;
+            start[k + 2] += 1;
+            k as u32
+        } else {
+            u32::MAX
         }
-    }
+    }));
     // Running sum in a register: `start[k] += start[k - 1]` would wait on a store-to-load
     // round trip per cell.
     let mut acc = 0u32;
@@ -313,9 +362,16 @@ fn dense_labels(
         *v = acc;
     }
     let m = n_finite;
-    let mut pos = vec![u32::MAX; points.len()];
-    let mut pts = vec![[0.0; 2]; m];
-    let mut sorted_cell = vec![0u32; m];
+    let mut pos = reuse(std::mem::take(&mut sc.pos), points.len(), u32::MAX);
+    let mut pts = reuse(std::mem::take(&mut sc.pts), m, [0.0; 2]);
+    // Sparse grids with few empty cells are walked cell by cell; the others through the
+    // sorted points, which need each one's cell.
+    let walk_cells = sparse && n_cells <= 2 * m;
+    let mut sorted_cell = reuse(
+        std::mem::take(&mut sc.sorted_cell),
+        if walk_cells { 0 } else { m },
+        0u32,
+    );
     for (i, &k) in cell_ids.iter().enumerate() {
         if k != u32::MAX {
             let slot = &mut start[k as usize + 1];
@@ -323,31 +379,61 @@ fn dense_labels(
             *slot += 1;
             pos[i] = j as u32;
             pts[j] = points[i];
-            sorted_cell[j] = k;
+            if !walk_cells {
+                sorted_cell[j] = k;
+            }
         }
     }
-    let start = &start[..n_cells + 1];
-    let mut uf = UnionFind::new(m);
-    // Links sorted point `a` to every point of the run `first..first + run.len()` within the
-    // tolerance; `ra` caches a's root (u32::MAX until a first link).
-    let link_run = |uf: &mut UnionFind, a: usize, ra: &mut u32, first: usize, run: &[[f64; 2]]| {
-        let p = pts[a];
-        for (off, q) in run.iter().enumerate() {
-            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
-            if dx * dx + dy * dy <= tol2 {
-                if *ra == u32::MAX {
-                    *ra = uf.find(a as u32);
-                }
-                let rb = uf.find((first + off) as u32);
-                if rb != *ra {
-                    let (lo, hi) = if *ra < rb { (*ra, rb) } else { (rb, *ra) };
-                    uf.parent[hi as usize] = lo;
-                    *ra = lo;
+    let start_all = start;
+    let start = &start_all[..n_cells + 1];
+    let mut parent = std::mem::take(&mut sc.parent);
+    parent.clear();
+    parent.extend(0..m as u32);
+    let mut uf = UnionFind { parent };
+    // Linked pairs of the sparse grid, collected without a branch per test and joined after
+    // the walk: a mispredicted branch per tested pair cost more than the tests themselves.
+    let mut pairs = Pairs {
+        buf: reuse(
+            std::mem::take(&mut sc.pairs),
+            if sparse { 2 * m + 64 } else { 0 },
+            [0; 2],
+        ),
+        len: 0,
+    };
+    // A cell of the sparse grid: this cell and the next one up (a cell's own pairs and the
+    // (0, 1) pairs), then the next column, rows gy - 1 ..= gy + 1: two runs of sorted points.
+    let sparse_cell = |pairs: &mut Pairs, gx: usize, gy: usize, k: usize, s: usize, e: usize| {
+        let up_end = if gy + 1 < ny {
+            start[k + 2] as usize
+        } else {
+            e
+        };
+        let (lo, hi) = if gx + 1 < nx {
+            (
+                start[k + ny - usize::from(gy > 0)] as usize,
+                start[k + ny + 1 + usize::from(gy + 1 < ny)] as usize,
+            )
+        } else {
+            (0, 0)
+        };
+        for a in s..e {
+            pairs.push_run(pts[a], tol2, a, a + 1, &pts[a + 1..up_end]);
+            pairs.push_run(pts[a], tol2, a, lo, &pts[lo..hi]);
+        }
+    };
+    if walk_cells {
+        for gx in 0..nx {
+            let col0 = gx * ny;
+            for gy in 0..ny {
+                let k = col0 + gy;
+                let (s, e) = (start[k] as usize, start[k + 1] as usize);
+                if s < e {
+                    sparse_cell(&mut pairs, gx, gy, k, s, e);
                 }
             }
         }
-    };
-    let mut s = 0usize;
+    }
+    let mut s = if walk_cells { m } else { 0 };
     let (mut gx, mut col0) = (0usize, 0usize);
     while s < m {
         let k = sorted_cell[s] as usize;
@@ -359,26 +445,7 @@ fn dense_labels(
         }
         let gy = k - col0;
         if sparse {
-            // This cell and the next one up (a cell's own pairs and the (0, 1) pairs), then
-            // the next column, rows gy - 1 ..= gy + 1: two runs of sorted points.
-            let up_end = if gy + 1 < ny {
-                start[k + 2] as usize
-            } else {
-                e
-            };
-            let (lo, hi) = if gx + 1 < nx {
-                (
-                    start[k + ny - usize::from(gy > 0)] as usize,
-                    start[k + ny + 1 + usize::from(gy + 1 < ny)] as usize,
-                )
-            } else {
-                (0, 0)
-            };
-            for a in s..e {
-                let mut ra = u32::MAX;
-                link_run(&mut uf, a, &mut ra, a + 1, &pts[a + 1..up_end]);
-                link_run(&mut uf, a, &mut ra, lo, &pts[lo..hi]);
-            }
+            sparse_cell(&mut pairs, gx, gy, k, s, e);
         } else {
             for j in s + 1..e {
                 uf.parent[j] = s as u32;
@@ -410,36 +477,60 @@ fn dense_labels(
         }
         s = e;
     }
+    // Pairs come grouped by their first point: its root is found once per group.
+    let (mut last, mut ra) = (u32::MAX, 0);
+    for &[a, b] in &pairs.buf[..pairs.len] {
+        if a != last {
+            (last, ra) = (a, uf.find(a));
+        }
+        let rb = uf.find(b);
+        if rb != ra {
+            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+            uf.parent[hi as usize] = lo;
+            ra = lo;
+        }
+    }
     // Sizes per root, then labels in order of each cluster's first point.
-    let mut size = vec![0u32; m];
+    let mut size = reuse(std::mem::take(&mut sc.size), m, 0u32);
     for j in 0..m {
         let r = uf.find(j as u32);
         uf.parent[j] = r;
         size[r as usize] += 1;
     }
     const UNSET: i64 = -2;
-    let mut label = vec![UNSET; m];
+    let mut label = reuse(std::mem::take(&mut sc.label), m, UNSET);
     let mut next = 0i64;
-    Some(
-        pos.iter()
-            .map(|&j| {
-                if j == u32::MAX {
-                    return -1;
-                }
-                let r = uf.parent[j as usize] as usize;
-                if label[r] == UNSET {
-                    let sz = size[r] as usize;
-                    label[r] = if sz >= limits.min_size && sz <= limits.max_size {
-                        next += 1;
-                        next - 1
-                    } else {
-                        -1
-                    };
-                }
-                label[r]
-            })
-            .collect(),
-    )
+    let labels = pos
+        .iter()
+        .map(|&j| {
+            if j == u32::MAX {
+                return -1;
+            }
+            let r = uf.parent[j as usize] as usize;
+            if label[r] == UNSET {
+                let sz = size[r] as usize;
+                label[r] = if sz >= limits.min_size && sz <= limits.max_size {
+                    next += 1;
+                    next - 1
+                } else {
+                    -1
+                };
+            }
+            label[r]
+        })
+        .collect();
+    SCRATCH.set(Scratch {
+        start: start_all,
+        cell_ids,
+        pos,
+        pts,
+        sorted_cell,
+        parent: uf.parent,
+        pairs: pairs.buf,
+        size,
+        label,
+    });
+    Some(labels)
 }
 
 /// Euclidean clustering: single linkage at `tolerance` (m). Two points are linked when
