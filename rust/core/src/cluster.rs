@@ -395,14 +395,16 @@ fn dense_labels(
     let mut pairs = Pairs {
         buf: reuse(
             std::mem::take(&mut sc.pairs),
-            if sparse { 2 * m + 64 } else { 0 },
+            if walk_cells { 2 * m + 64 } else { 0 },
             [0; 2],
         ),
         len: 0,
     };
     // A cell of the sparse grid: this cell and the next one up (a cell's own pairs and the
     // (0, 1) pairs), then the next column, rows gy - 1 ..= gy + 1: two runs of sorted points.
-    let sparse_cell = |pairs: &mut Pairs, gx: usize, gy: usize, k: usize, s: usize, e: usize| {
+    // The two runs of a sparse cell: this cell and the next one up (a cell's own pairs and
+    // the (0, 1) pairs) end at `up_end`; the next column, rows gy - 1 ..= gy + 1, is `lo..hi`.
+    let runs = |gx: usize, gy: usize, k: usize, e: usize| {
         let up_end = if gy + 1 < ny {
             start[k + 2] as usize
         } else {
@@ -416,10 +418,7 @@ fn dense_labels(
         } else {
             (0, 0)
         };
-        for a in s..e {
-            pairs.push_run(pts[a], tol2, a, a + 1, &pts[a + 1..up_end]);
-            pairs.push_run(pts[a], tol2, a, lo, &pts[lo..hi]);
-        }
+        (up_end, lo, hi)
     };
     if walk_cells {
         for gx in 0..nx {
@@ -428,7 +427,11 @@ fn dense_labels(
                 let k = col0 + gy;
                 let (s, e) = (start[k] as usize, start[k + 1] as usize);
                 if s < e {
-                    sparse_cell(&mut pairs, gx, gy, k, s, e);
+                    let (up_end, lo, hi) = runs(gx, gy, k, e);
+                    for a in s..e {
+                        pairs.push_run(pts[a], tol2, a, a + 1, &pts[a + 1..up_end]);
+                        pairs.push_run(pts[a], tol2, a, lo, &pts[lo..hi]);
+                    }
                 }
             }
         }
@@ -445,7 +448,28 @@ fn dense_labels(
         }
         let gy = k - col0;
         if sparse {
-            sparse_cell(&mut pairs, gx, gy, k, s, e);
+            // Few, mostly clustered points (a scan): testing and linking at once, with a's
+            // root cached, is faster here than collecting pairs.
+            let (up_end, lo, hi) = runs(gx, gy, k, e);
+            for a in s..e {
+                let mut ra = u32::MAX;
+                for (first, run) in [(a + 1, &pts[a + 1..up_end]), (lo, &pts[lo..hi])] {
+                    for (off, q) in run.iter().enumerate() {
+                        let (dx, dy) = (pts[a][0] - q[0], pts[a][1] - q[1]);
+                        if dx * dx + dy * dy <= tol2 {
+                            if ra == u32::MAX {
+                                ra = uf.find(a as u32);
+                            }
+                            let rb = uf.find((first + off) as u32);
+                            if rb != ra {
+                                let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
+                                uf.parent[hi as usize] = lo;
+                                ra = lo;
+                            }
+                        }
+                    }
+                }
+            }
         } else {
             for j in s + 1..e {
                 uf.parent[j] = s as u32;
@@ -492,8 +516,10 @@ fn dense_labels(
     }
     // Sizes per root, then labels in order of each cluster's first point.
     let mut size = reuse(std::mem::take(&mut sc.size), m, 0u32);
+    // A parent never has a larger index than its child (roots are the smallest members and
+    // path halving only moves pointers down), so one forward pass flattens every path.
     for j in 0..m {
-        let r = uf.find(j as u32);
+        let r = uf.parent[uf.parent[j] as usize];
         uf.parent[j] = r;
         size[r as usize] += 1;
     }

@@ -70,7 +70,10 @@ impl Default for Config {
 impl Config {
     fn validate(&self) -> Result<()> {
         if !(self.kernel_width > 0.0 && self.kernel_width.is_finite()) {
-            return Err(invalid!("kernel_width must be > 0, got {}", self.kernel_width));
+            return Err(invalid!(
+                "kernel_width must be > 0, got {}",
+                self.kernel_width
+            ));
         }
         if self.max_correspondence_distance.is_nan() || self.max_correspondence_distance <= 0.0 {
             return Err(invalid!(
@@ -140,7 +143,10 @@ impl Buckets {
         }
         let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
         let cell = BUCKET.max(extent / 2048.0);
-        let dims = [((hi[0] - lo[0]) / cell) as i64 + 1, ((hi[1] - lo[1]) / cell) as i64 + 1];
+        let dims = [
+            ((hi[0] - lo[0]) / cell) as i64 + 1,
+            ((hi[1] - lo[1]) / cell) as i64 + 1,
+        ];
         let n_cells = (dims[0] * dims[1]) as usize;
         let key = |p: &[f64; 2]| {
             let i = (((p[0] - lo[0]) / cell) as i64).clamp(0, dims[0] - 1);
@@ -161,7 +167,13 @@ impl Buckets {
             order[fill[c] as usize] = idx as u32;
             fill[c] += 1;
         }
-        Buckets { lower: lo, cell, dims, start, order }
+        Buckets {
+            lower: lo,
+            cell,
+            dims,
+            start,
+            order,
+        }
     }
 
     /// Nearest point within `gate` of `q` as (squared distance, index); ties go to the
@@ -173,11 +185,18 @@ impl Buckets {
         // A query farther than the gate outside the grid has no neighbour (and this keeps
         // the cell arithmetic far from overflow).
         let r = rings as f64;
-        if !(fi >= -r - 1.0 && fj >= -r - 1.0 && fi <= self.dims[0] as f64 + r && fj <= self.dims[1] as f64 + r) {
+        if !(fi >= -r - 1.0
+            && fj >= -r - 1.0
+            && fi <= self.dims[0] as f64 + r
+            && fj <= self.dims[1] as f64 + r)
+        {
             return None;
         }
         let (ci, cj) = (fi as i64, fj as i64);
-        let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
+        let (ui, uj) = (
+            (q[0] - self.lower[0]) / self.cell - fi,
+            (q[1] - self.lower[1]) / self.cell - fj,
+        );
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let mut best: Option<(f64, usize)> = None;
         let gate2 = gate * gate;
@@ -192,7 +211,8 @@ impl Buckets {
                 while i <= ci + r {
                     if i >= 0 && i < self.dims[0] {
                         let c = (j * self.dims[0] + i) as usize;
-                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
+                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize]
+                        {
                             let p = points[idx as usize];
                             let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
                             let better = match best {
@@ -227,7 +247,10 @@ impl Buckets {
         let fi = ((q[0] - self.lower[0]) / self.cell).floor();
         let fj = ((q[1] - self.lower[1]) / self.cell).floor();
         let (ci, cj) = (fi as i64, fj as i64);
-        let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
+        let (ui, uj) = (
+            (q[0] - self.lower[0]) / self.cell - fi,
+            (q[1] - self.lower[1]) / self.cell - fj,
+        );
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let last = self.dims[0].max(self.dims[1]) + ci.abs().max(cj.abs()) + 1;
         let key = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
@@ -242,7 +265,8 @@ impl Buckets {
                 while i <= ci + r {
                     if i >= 0 && i < self.dims[0] {
                         let c = (j * self.dims[0] + i) as usize;
-                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize] {
+                        for &idx in &self.order[self.start[c] as usize..self.start[c + 1] as usize]
+                        {
                             let p = points[idx as usize];
                             out.push(((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), idx as usize));
                         }
@@ -280,7 +304,10 @@ impl Target {
         if k < 2 {
             return Err(invalid!("normal neighbours must be >= 2, got {k}"));
         }
-        if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        if let Some(i) = points
+            .iter()
+            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+        {
             return Err(invalid!("points[{i}] is not finite"));
         }
         let buckets = Buckets::new(points);
@@ -361,7 +388,8 @@ fn normal_of(points: &[[f64; 2]], nb: &[(f64, usize)]) -> [f64; 2] {
 }
 
 fn wrap(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    let w =
+        (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
     if w.is_finite() {
         w
     } else {
@@ -416,7 +444,11 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
         // Rotated source point and the transformed point.
         let (rx, ry) = (c * p[0] - s * p[1], s * p[0] + c * p[1]);
         let q = [rx + pose[0], ry + pose[1]];
-        let Some((_, idx)) = target.buckets.nearest(&target.points, q, cfg.max_correspondence_distance) else {
+        let Some((_, idx)) =
+            target
+                .buckets
+                .nearest(&target.points, q, cfg.max_correspondence_distance)
+        else {
             continue;
         };
         sys.inliers += 1;
@@ -461,12 +493,20 @@ fn floored_inverse(h: &Matrix3<f64>) -> Matrix3<f64> {
 ///
 /// Errors on non-finite input. An empty source or target, or no pair within the gate, gives
 /// an `Alignment` at `initial` with zero inliers, infinite rmse and `converged = false`.
-pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Config) -> Result<Alignment> {
+pub fn align(
+    source: &[[f64; 2]],
+    target: &Target,
+    initial: [f64; 3],
+    cfg: &Config,
+) -> Result<Alignment> {
     cfg.validate()?;
     if initial.iter().any(|v| !v.is_finite()) {
         return Err(invalid!("initial must be finite, got {initial:?}"));
     }
-    if let Some(i) = source.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+    if let Some(i) = source
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
         return Err(invalid!("source[{i}] is not finite"));
     }
     let mut pose = [initial[0], initial[1], wrap(initial[2])];
@@ -494,7 +534,20 @@ pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Conf
         }
     }
     let (rmse, covariance) = if sys.inliers == 0 || sys.rows == 0 {
-        (f64::INFINITY, [f64::INFINITY, 0.0, 0.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0, f64::INFINITY])
+        (
+            f64::INFINITY,
+            [
+                f64::INFINITY,
+                0.0,
+                0.0,
+                0.0,
+                f64::INFINITY,
+                0.0,
+                0.0,
+                0.0,
+                f64::INFINITY,
+            ],
+        )
     } else {
         let dof = sys.rows.saturating_sub(3).max(1) as f64;
         let var = (sys.weighted_sq / dof).max(1e-12);
@@ -518,7 +571,12 @@ pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Conf
 }
 
 /// One-shot [`align`] that builds the target first.
-pub fn icp(source: &[[f64; 2]], target: &[[f64; 2]], initial: [f64; 3], cfg: &Config) -> Result<Alignment> {
+pub fn icp(
+    source: &[[f64; 2]],
+    target: &[[f64; 2]],
+    initial: [f64; 3],
+    cfg: &Config,
+) -> Result<Alignment> {
     let t = Target::new(target, NORMAL_NEIGHBORS)?;
     align(source, &t, initial, cfg)
 }
@@ -597,9 +655,13 @@ mod tests {
         let b = Buckets::new(&pts);
         let mut s = 1u64;
         for _ in 0..2000 {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let x = (s >> 11) as f64 / (1u64 << 53) as f64 * 12.0 - 6.0;
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let y = (s >> 11) as f64 / (1u64 << 53) as f64 * 10.0 - 5.0;
             let want = tree.nearest_one([x, y]).filter(|c| c.0 <= 0.25);
             assert_eq!(b.nearest(&pts, [x, y], 0.5), want, "{x} {y}");
@@ -630,6 +692,12 @@ mod tests {
         assert_eq!(a.inliers, 0);
         assert!(!a.converged);
         assert!(icp(&[[f64::NAN, 0.0]], &room(), [0.0; 3], &Config::default()).is_err());
-        assert!(icp(&room(), &room(), [f64::INFINITY, 0.0, 0.0], &Config::default()).is_err());
+        assert!(icp(
+            &room(),
+            &room(),
+            [f64::INFINITY, 0.0, 0.0],
+            &Config::default()
+        )
+        .is_err());
     }
 }
