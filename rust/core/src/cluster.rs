@@ -255,6 +255,12 @@ thread_local! {
     static SCRATCH: std::cell::Cell<Scratch> = std::cell::Cell::new(Scratch::default());
 }
 
+/// `v` with length `n`, keeping its allocation and old contents (new entries are `x`).
+fn resized<T: Copy>(mut v: Vec<T>, n: usize, x: T) -> Vec<T> {
+    v.resize(n, x);
+    v
+}
+
 /// `v` emptied and refilled with `n` copies of `x`, keeping its allocation.
 fn reuse<T: Copy>(mut v: Vec<T>, n: usize, x: T) -> Vec<T> {
     v.clear();
@@ -362,12 +368,13 @@ fn dense_labels(
         *v = acc;
     }
     let m = n_finite;
-    let mut pos = reuse(std::mem::take(&mut sc.pos), points.len(), u32::MAX);
-    let mut pts = reuse(std::mem::take(&mut sc.pts), m, [0.0; 2]);
+    // Every entry of `pos`, `pts` and `sorted_cell` is written below: stale contents are fine.
+    let mut pos = resized(std::mem::take(&mut sc.pos), points.len(), 0);
+    let mut pts = resized(std::mem::take(&mut sc.pts), m, [0.0; 2]);
     // Sparse grids with few empty cells are walked cell by cell; the others through the
     // sorted points, which need each one's cell.
     let walk_cells = sparse && n_cells <= 2 * m;
-    let mut sorted_cell = reuse(
+    let mut sorted_cell = resized(
         std::mem::take(&mut sc.sorted_cell),
         if walk_cells { 0 } else { m },
         0u32,
@@ -382,6 +389,8 @@ fn dense_labels(
             if !walk_cells {
                 sorted_cell[j] = k;
             }
+        } else {
+            pos[i] = u32::MAX;
         }
     }
     let start_all = start;
@@ -393,7 +402,7 @@ fn dense_labels(
     // Linked pairs of the sparse grid, collected without a branch per test and joined after
     // the walk: a mispredicted branch per tested pair cost more than the tests themselves.
     let mut pairs = Pairs {
-        buf: reuse(
+        buf: resized(
             std::mem::take(&mut sc.pairs),
             if walk_cells { 2 * m + 64 } else { 0 },
             [0; 2],
