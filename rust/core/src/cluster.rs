@@ -301,7 +301,10 @@ impl Pairs {
 /// Sparse data (under two points per tolerance square) uses cells a little larger than the
 /// tolerance, so that linked points are at most one cell apart: a cell's points are tested
 /// against the rest of its cell and the next cell of its column (one contiguous run of the
-/// sorted points), then against the three cells of the next column (another run). Denser
+/// sorted points), then against the three cells of the next column (another run). With at
+/// most two cells per point, all cells are walked and the linked pairs collected without a
+/// branch per test, then joined; otherwise (scans) the occupied cells are walked through the
+/// sorted points and each linked pair joined at once. Denser
 /// data uses cells of `small_cell` (see [`euclidean_clusters`]), whose points are all
 /// linked, and the forward half of the 5 x 5 neighbourhood, skipping cell pairs already in
 /// one cluster and stopping at the first linked pair.
