@@ -11,7 +11,10 @@ struct Rng(u64);
 
 impl Rng {
     fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
     fn normal(&mut self, sigma: f64) -> f64 {
@@ -22,7 +25,11 @@ impl Rng {
 
 fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     let (s, c) = a[2].sin_cos();
-    [a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]]
+    [
+        a[0] + c * b[0] - s * b[1],
+        a[1] + s * b[0] + c * b[1],
+        a[2] + b[2],
+    ]
 }
 
 fn between(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -45,7 +52,13 @@ fn manhattan(nodes: usize) -> PoseGraph {
     for k in 1..nodes {
         let prev = truth[k - 1];
         let r = rng.uniform();
-        let mut turn = if r < 0.6 { 0.0 } else if r < 0.8 { FRAC_PI_2 } else { -FRAC_PI_2 };
+        let mut turn = if r < 0.6 {
+            0.0
+        } else if r < 0.8 {
+            FRAC_PI_2
+        } else {
+            -FRAC_PI_2
+        };
         let mut next = compose(compose(prev, [0.0, 0.0, turn]), [1.0, 0.0, 0.0]);
         for alt in [FRAC_PI_2, -FRAC_PI_2, std::f64::consts::PI] {
             if next[0].abs() <= 10.5 && next[1].abs() <= 10.5 {
@@ -56,7 +69,11 @@ fn manhattan(nodes: usize) -> PoseGraph {
         }
         truth.push(next);
         let noisy = |rng: &mut Rng, z: [f64; 3]| {
-            [z[0] + rng.normal(sigma[0]), z[1] + rng.normal(sigma[1]), z[2] + rng.normal(sigma[2])]
+            [
+                z[0] + rng.normal(sigma[0]),
+                z[1] + rng.normal(sigma[1]),
+                z[2] + rng.normal(sigma[2]),
+            ]
         };
         let z = noisy(&mut rng, between(prev, next));
         odo.push(compose(odo[k - 1], z));
@@ -65,7 +82,12 @@ fn manhattan(nodes: usize) -> PoseGraph {
         let list = cells.entry(cell).or_default();
         if let Some(&i) = list.iter().find(|&&i| k - i >= 20) {
             if loops < 1000 {
-                edges.push((i, k, noisy(&mut rng, between(truth[i], next)), EdgeKind::Loop));
+                edges.push((
+                    i,
+                    k,
+                    noisy(&mut rng, between(truth[i], next)),
+                    EdgeKind::Loop,
+                ));
                 loops += 1;
             }
         }

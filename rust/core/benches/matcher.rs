@@ -33,7 +33,12 @@ fn bench(c: &mut Criterion) {
         b.iter(|| Submap::new(black_box(&map), 10.0, 0.15, 7).unwrap())
     });
     let sub = Submap::new(&map, 10.0, 0.15, 7).unwrap();
-    let w = Window { linear: 8.0, angular: 30f64.to_radians(), angular_step: 0.0, min_score: 320.0 / 720.0 };
+    let w = Window {
+        linear: 8.0,
+        angular: 30f64.to_radians(),
+        angular_step: 0.0,
+        min_score: 320.0 / 720.0,
+    };
     c.bench_function("branch and bound 150 points, 8 m / 30 deg", |b| {
         b.iter(|| match_scan(&sub, black_box(&scan), [0.0; 3], &w).unwrap())
     });

@@ -91,7 +91,11 @@ pub struct OptimizeOptions {
 
 impl Default for OptimizeOptions {
     fn default() -> Self {
-        Self { max_iterations: 100, kernel: RobustKernel::None, relative_tolerance: 1e-9 }
+        Self {
+            max_iterations: 100,
+            kernel: RobustKernel::None,
+            relative_tolerance: 1e-9,
+        }
     }
 }
 
@@ -169,14 +173,22 @@ fn finite3(v: &[f64; 3], name: &str) -> Result<()> {
 
 /// The edge error `e` and its Jacobians with respect to perturbations `delta` of the poses of
 /// `from` and `to` in their own frames, `X <- X · Exp(delta)`.
-fn linearize(xi: &[f64; 3], xj: &[f64; 3], z: &[f64; 3]) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
+fn linearize(
+    xi: &[f64; 3],
+    xj: &[f64; 3],
+    z: &[f64; 3],
+) -> (Vector3<f64>, Matrix3<f64>, Matrix3<f64>) {
     let (si, ci) = xi[2].sin_cos();
     let (sz, cz) = z[2].sin_cos();
     let (dx, dy) = (xj[0] - xi[0], xj[1] - xi[1]);
     let d0 = ci * dx + si * dy;
     let d1 = -si * dx + ci * dy;
     let (u0, u1) = (d0 - z[0], d1 - z[1]);
-    let e = Vector3::new(cz * u0 + sz * u1, -sz * u0 + cz * u1, wrap(xj[2] - xi[2] - z[2]));
+    let e = Vector3::new(
+        cz * u0 + sz * u1,
+        -sz * u0 + cz * u1,
+        wrap(xj[2] - xi[2] - z[2]),
+    );
     // A node's own-frame translation moves its world position by R_i: for i the translational
     // block is -R_z^T R_i^T R_i = -R_z^T, for j it is R_z^T R_i^T R_j = R(theta_j - theta_i - theta_z).
     // d(e_t)/d(theta_i) = R_z^T (d1, -d0); rotations do not move the node's position.
@@ -193,10 +205,18 @@ fn linearize(xi: &[f64; 3], xj: &[f64; 3], z: &[f64; 3]) -> (Vector3<f64>, Matri
 fn retract(x: &[f64; 3], delta: &[f64]) -> [f64; 3] {
     let (vx, vy, w) = (delta[0], delta[1], delta[2]);
     // V(w) = [[sin w / w, -(1 - cos w) / w], [(1 - cos w) / w, sin w / w]], by series near 0.
-    let (a, b) = if w.abs() < 1e-6 { (1.0 - w * w / 6.0, w / 2.0) } else { (w.sin() / w, (1.0 - w.cos()) / w) };
+    let (a, b) = if w.abs() < 1e-6 {
+        (1.0 - w * w / 6.0, w / 2.0)
+    } else {
+        (w.sin() / w, (1.0 - w.cos()) / w)
+    };
     let (tx, ty) = (a * vx - b * vy, b * vx + a * vy);
     let (s, c) = x[2].sin_cos();
-    [x[0] + c * tx - s * ty, x[1] + s * tx + c * ty, wrap(x[2] + w)]
+    [
+        x[0] + c * tx - s * ty,
+        x[1] + s * tx + c * ty,
+        wrap(x[2] + w),
+    ]
 }
 
 fn chi2(e: &Vector3<f64>, info: &Matrix3<f64>) -> f64 {
@@ -249,7 +269,10 @@ impl Structure {
     /// since appended in id order, while the graph has grown by at most 10 % since it was
     /// computed: the order only affects fill, not the solution, and appended chain nodes
     /// eliminated last add little. Returns the order used and the node count it was made for.
-    fn build(g: &PoseGraph, previous: Option<&(Vec<usize>, usize)>) -> (Structure, (Vec<usize>, usize)) {
+    fn build(
+        g: &PoseGraph,
+        previous: Option<&(Vec<usize>, usize)>,
+    ) -> (Structure, (Vec<usize>, usize)) {
         let nodes = g.poses.len();
         let mut local = vec![NONE; nodes];
         let mut nv = 0;
@@ -259,8 +282,13 @@ impl Structure {
                 nv += 1;
             }
         }
-        let edge_ids: Vec<usize> =
-            g.edges.iter().enumerate().filter(|(_, e)| e.is_some()).map(|(k, _)| k).collect();
+        let edge_ids: Vec<usize> = g
+            .edges
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.is_some())
+            .map(|(k, _)| k)
+            .collect();
         let ends = |k: usize| {
             let e = g.edges[k].as_ref().expect("active edge");
             (e.from, e.to)
@@ -290,7 +318,10 @@ impl Structure {
                     l.dedup();
                 }
                 let free: Vec<usize> = (0..nodes).filter(|&i| !g.fixed[i]).collect();
-                (minimum_degree(adj).into_iter().map(|l| free[l]).collect(), nodes)
+                (
+                    minimum_degree(adj).into_iter().map(|l| free[l]).collect(),
+                    nodes,
+                )
             }
         };
         let mut var = vec![NONE; nodes];
@@ -329,7 +360,11 @@ impl Structure {
                 let (a, b) = (var[i], var[j]);
                 let ii = if a != NONE { diag_slot[a] } else { NONE };
                 let jj = if b != NONE { diag_slot[b] } else { NONE };
-                let ij = if a != NONE && b != NONE { slot(a.min(b), a.max(b)) } else { NONE };
+                let ij = if a != NONE && b != NONE {
+                    slot(a.min(b), a.max(b))
+                } else {
+                    NONE
+                };
                 [ii, ij, jj]
             })
             .collect();
@@ -356,7 +391,17 @@ impl Structure {
         for k in 0..nv {
             l_ptr[k + 1] = l_ptr[k] + lnz[k];
         }
-        let s = Structure { var, nb: nv, col_ptr, row_idx, edge_ids, edge_slots, diag_slot, parent, l_ptr };
+        let s = Structure {
+            var,
+            nb: nv,
+            col_ptr,
+            row_idx,
+            edge_ids,
+            edge_slots,
+            diag_slot,
+            parent,
+            l_ptr,
+        };
         (s, (order_nodes, ordered_at))
     }
 }
@@ -534,7 +579,10 @@ impl PoseGraph {
         if i < self.poses.len() {
             Ok(())
         } else {
-            Err(invalid!("{name} = {i} is not a node id (the graph has {} nodes)", self.poses.len()))
+            Err(invalid!(
+                "{name} = {i} is not a node id (the graph has {} nodes)",
+                self.poses.len()
+            ))
         }
     }
 
@@ -551,7 +599,9 @@ impl PoseGraph {
         self.check_node(from, "i")?;
         self.check_node(to, "j")?;
         if from == to {
-            return Err(invalid!("an edge needs two different nodes, got i = j = {from}"));
+            return Err(invalid!(
+                "an edge needs two different nodes, got i = j = {from}"
+            ));
         }
         finite3(&measurement, "measurement")?;
         let m = info_matrix(&information);
@@ -565,7 +615,13 @@ impl PoseGraph {
         if m.cholesky().is_none() {
             return Err(invalid!("information must be positive definite"));
         }
-        self.edges.push(Some(Edge { from, to, measurement, information, kind }));
+        self.edges.push(Some(Edge {
+            from,
+            to,
+            measurement,
+            information,
+            kind,
+        }));
         self.structure = None;
         Ok(self.edges.len() - 1)
     }
@@ -588,7 +644,8 @@ impl PoseGraph {
             .iter()
             .map(|e| match e {
                 Some(e) => {
-                    let (r, _, _) = linearize(&self.poses[e.from], &self.poses[e.to], &e.measurement);
+                    let (r, _, _) =
+                        linearize(&self.poses[e.from], &self.poses[e.to], &e.measurement);
                     chi2(&r, &info_matrix(&e.information))
                 }
                 None => f64::NAN,
@@ -638,7 +695,12 @@ impl PoseGraph {
         result.map(|_| report)
     }
 
-    fn levenberg_marquardt(&mut self, s: &Structure, opts: &OptimizeOptions, rep: &mut OptimizeReport) -> Result<()> {
+    fn levenberg_marquardt(
+        &mut self,
+        s: &Structure,
+        opts: &OptimizeOptions,
+        rep: &mut OptimizeReport,
+    ) -> Result<()> {
         let n = 3 * s.nb;
         if n == 0 || s.edge_ids.is_empty() {
             rep.converged = true;
@@ -659,7 +721,10 @@ impl PoseGraph {
             rep.iterations += 1;
             self.assemble(s, opts.kernel, &mut h, &mut g);
             if lambda < 0.0 {
-                let max_diag = s.diag_slot.iter().fold(0.0f64, |a, &k| a.max(h[k].diagonal().max()));
+                let max_diag = s
+                    .diag_slot
+                    .iter()
+                    .fold(0.0f64, |a, &k| a.max(h[k].diagonal().max()));
                 lambda = 1e-5 * max_diag.max(1e-12);
                 // Keeps every pivot positive, also for nodes no edge constrains.
                 lambda_min = 1e-14 * max_diag.max(1e-12);
@@ -683,7 +748,11 @@ impl PoseGraph {
                 factor.solve(s, &mut dx);
                 for (node, p) in self.poses.iter().enumerate() {
                     let v = s.var[node];
-                    trial[node] = if v == NONE { *p } else { retract(p, &dx[3 * v..3 * v + 3]) };
+                    trial[node] = if v == NONE {
+                        *p
+                    } else {
+                        retract(p, &dx[3 * v..3 * v + 3])
+                    };
                 }
                 let (_, new_cost) = self.costs(&trial, opts.kernel);
                 let predicted: f64 = dx.iter().zip(&g).map(|(d, gi)| d * (lambda * d - gi)).sum();
@@ -701,7 +770,10 @@ impl PoseGraph {
                     // chi2 is dimensionless, so an absolute floor is meaningful; steps below
                     // 1e-12 (m or rad) change nothing a caller can see.
                     let step = dx.iter().fold(0.0f64, |a, d| a.max(d.abs()));
-                    if decrease <= opts.relative_tolerance * (cost + decrease) || cost < 1e-20 || step < 1e-12 {
+                    if decrease <= opts.relative_tolerance * (cost + decrease)
+                        || cost < 1e-20
+                        || step < 1e-12
+                    {
                         rep.converged = true;
                     }
                     break;
@@ -772,7 +844,11 @@ mod tests {
 
     fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
         let (s, c) = a[2].sin_cos();
-        [a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], wrap(a[2] + b[2])]
+        [
+            a[0] + c * b[0] - s * b[1],
+            a[1] + s * b[0] + c * b[1],
+            wrap(a[2] + b[2]),
+        ]
     }
 
     #[test]
@@ -800,9 +876,14 @@ mod tests {
         // Exp(v, 0, w) ends at (v sin w / w, v (1 - cos w) / w, w).
         let x = [1.0, 2.0, 0.5];
         let r = retract(&x, &[0.0, 0.0, 0.3]);
-        assert!((r[0] - 1.0).abs() < 1e-15 && (r[1] - 2.0).abs() < 1e-15 && (r[2] - 0.8).abs() < 1e-15);
+        assert!(
+            (r[0] - 1.0).abs() < 1e-15 && (r[1] - 2.0).abs() < 1e-15 && (r[2] - 0.8).abs() < 1e-15
+        );
         let a = retract(&[0.0; 3], &[2.0, 0.0, 1.0]);
-        assert!((a[0] - 2.0 * 1f64.sin()).abs() < 1e-12 && (a[1] - 2.0 * (1.0 - 1f64.cos())).abs() < 1e-12);
+        assert!(
+            (a[0] - 2.0 * 1f64.sin()).abs() < 1e-12
+                && (a[1] - 2.0 * (1.0 - 1f64.cos())).abs() < 1e-12
+        );
         let tiny = retract(&[0.0; 3], &[1.0, 0.0, 1e-8]);
         assert!((tiny[0] - 1.0).abs() < 1e-12 && (tiny[1] - 0.5e-8).abs() < 1e-15);
     }
@@ -835,8 +916,10 @@ mod tests {
         g.add_node([5.0, 5.0, 1.0]).unwrap();
         let w1 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         let w2 = [[3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 3.0]];
-        g.add_edge(0, 1, [1.0, 0.0, 0.1], w1, EdgeKind::Odometry).unwrap();
-        g.add_edge(0, 1, [2.0, 1.0, 0.2], w2, EdgeKind::Loop).unwrap();
+        g.add_edge(0, 1, [1.0, 0.0, 0.1], w1, EdgeKind::Odometry)
+            .unwrap();
+        g.add_edge(0, 1, [2.0, 1.0, 0.2], w2, EdgeKind::Loop)
+            .unwrap();
         g.optimize(&OptimizeOptions::default()).unwrap();
         let p = g.poses()[1];
         assert!((p[2] - 0.175).abs() < 1e-9, "{p:?}");
@@ -852,21 +935,26 @@ mod tests {
         // dense one built from the same assembled upper triangle.
         let mut seed = 7u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         let mut g = PoseGraph::new();
         for _ in 0..40 {
-            g.add_node([10.0 * rnd(), 10.0 * rnd(), 6.0 * rnd() - 3.0]).unwrap();
+            g.add_node([10.0 * rnd(), 10.0 * rnd(), 6.0 * rnd() - 3.0])
+                .unwrap();
         }
         for i in 1..40 {
-            g.add_edge(i - 1, i, [1.0, 0.1, 0.2], EYE, EdgeKind::Odometry).unwrap();
+            g.add_edge(i - 1, i, [1.0, 0.1, 0.2], EYE, EdgeKind::Odometry)
+                .unwrap();
         }
         for _ in 0..40 {
             let (i, j) = ((rnd() * 40.0) as usize, (rnd() * 40.0) as usize);
             if i != j {
                 let info = [[2.0, 0.3, 0.1], [0.3, 3.0, 0.2], [0.1, 0.2, 4.0]];
-                g.add_edge(i, j, [rnd(), rnd(), rnd()], info, EdgeKind::Loop).unwrap();
+                g.add_edge(i, j, [rnd(), rnd(), rnd()], info, EdgeKind::Loop)
+                    .unwrap();
             }
         }
         let (s, _) = Structure::build(&g, None);
@@ -888,9 +976,17 @@ mod tests {
         assert!(f.factor(&s, &h));
         let mut x = grad.clone();
         f.solve(&s, &mut x);
-        let expect = dense.lu().solve(&nalgebra::DVector::from_vec(grad)).unwrap();
+        let expect = dense
+            .lu()
+            .solve(&nalgebra::DVector::from_vec(grad))
+            .unwrap();
         for k in 0..n {
-            assert!((x[k] - expect[k]).abs() < 1e-8 * (1.0 + expect[k].abs()), "{k}: {} vs {}", x[k], expect[k]);
+            assert!(
+                (x[k] - expect[k]).abs() < 1e-8 * (1.0 + expect[k].abs()),
+                "{k}: {} vs {}",
+                x[k],
+                expect[k]
+            );
         }
     }
 
@@ -905,7 +1001,8 @@ mod tests {
         for k in 1..60 {
             pose = compose(pose, [1.05, 0.02, step[2] * 1.01]);
             inc.add_node(pose).unwrap();
-            inc.add_edge(k - 1, k, step, EYE, EdgeKind::Odometry).unwrap();
+            inc.add_edge(k - 1, k, step, EYE, EdgeKind::Odometry)
+                .unwrap();
             if k % 7 == 0 && k > 14 {
                 inc.add_edge(k - 14, k, [0.0; 3], EYE, EdgeKind::Loop).ok();
                 inc.remove_edge(inc.edges().len() - 1).unwrap();
@@ -918,7 +1015,9 @@ mod tests {
             fresh.add_node(*p).unwrap();
         }
         for e in inc.edges().iter().flatten() {
-            fresh.add_edge(e.from, e.to, e.measurement, e.information, e.kind).unwrap();
+            fresh
+                .add_edge(e.from, e.to, e.measurement, e.information, e.kind)
+                .unwrap();
         }
         let a = inc.optimize(&OptimizeOptions::default()).unwrap();
         let b = fresh.optimize(&OptimizeOptions::default()).unwrap();
@@ -951,12 +1050,19 @@ mod tests {
         let neg = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]];
         assert!(g.add_edge(0, 1, [0.0; 3], neg, EdgeKind::Odometry).is_err());
         let asym = [[1.0, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-        assert!(g.add_edge(0, 1, [0.0; 3], asym, EdgeKind::Odometry).is_err());
-        let e = g.add_edge(0, 1, [1.0, 0.0, 0.0], EYE, EdgeKind::Odometry).unwrap();
+        assert!(g
+            .add_edge(0, 1, [0.0; 3], asym, EdgeKind::Odometry)
+            .is_err());
+        let e = g
+            .add_edge(0, 1, [1.0, 0.0, 0.0], EYE, EdgeKind::Odometry)
+            .unwrap();
         g.remove_edge(e).unwrap();
         assert!(g.remove_edge(e).is_err());
         assert_eq!(g.num_edges(), 0);
-        let opts = OptimizeOptions { kernel: RobustKernel::Cauchy(0.0), ..Default::default() };
+        let opts = OptimizeOptions {
+            kernel: RobustKernel::Cauchy(0.0),
+            ..Default::default()
+        };
         assert!(g.optimize(&opts).is_err());
     }
 }

@@ -55,7 +55,9 @@ impl OccupancyGrid {
             return Err(invalid!("resolution must be > 0 cells/m, got {resolution}"));
         }
         if !(params.hit > 0.0 && params.miss < 0.0 && params.min < 0.0 && params.max > 0.0) {
-            return Err(invalid!("log-odds must satisfy hit > 0 > miss and min < 0 < max, got {params:?}"));
+            return Err(invalid!(
+                "log-odds must satisfy hit > 0 > miss and min < 0 < max, got {params:?}"
+            ));
         }
         Ok(OccupancyGrid {
             resolution,
@@ -79,7 +81,10 @@ impl OccupancyGrid {
 
     /// World coordinates (m) of the lower-left corner of the stored grid.
     pub fn origin(&self) -> [f64; 2] {
-        [self.lower[0] as f64 / self.resolution, self.lower[1] as f64 / self.resolution]
+        [
+            self.lower[0] as f64 / self.resolution,
+            self.lower[1] as f64 / self.resolution,
+        ]
     }
 
     /// Row-major log-odds, `height` rows of `width`, row 0 at the lowest y.
@@ -93,7 +98,10 @@ impl OccupancyGrid {
     }
 
     fn cell(&self, p: [f64; 2]) -> [i64; 2] {
-        [(p[0] * self.resolution).floor() as i64, (p[1] * self.resolution).floor() as i64]
+        [
+            (p[0] * self.resolution).floor() as i64,
+            (p[1] * self.resolution).floor() as i64,
+        ]
     }
 
     /// Grows the grid so that cells `lo..=hi` are stored.
@@ -121,9 +129,15 @@ impl OccupancyGrid {
                 nhi[k] = hi[k] + MARGIN;
             }
         }
-        let (nw, nh) = ((nhi[0] - nlo[0] + 1) as usize, (nhi[1] - nlo[1] + 1) as usize);
+        let (nw, nh) = (
+            (nhi[0] - nlo[0] + 1) as usize,
+            (nhi[1] - nlo[1] + 1) as usize,
+        );
         let mut data = vec![0.0f32; nw * nh];
-        let (dx, dy) = ((self.lower[0] - nlo[0]) as usize, (self.lower[1] - nlo[1]) as usize);
+        let (dx, dy) = (
+            (self.lower[0] - nlo[0]) as usize,
+            (self.lower[1] - nlo[1]) as usize,
+        );
         for row in 0..self.height {
             let src = &self.logodds[row * self.width..(row + 1) * self.width];
             let start = (row + dy) * nw + dx;
@@ -145,14 +159,26 @@ impl OccupancyGrid {
     /// Integrates one scan: beams from `origin` (the sensor position, world frame, m) to each
     /// of `ends` (world frame, m). `hits[i]` says whether beam `i` ended on an obstacle; a
     /// beam without a return (ended at the maximum range) only clears cells.
-    pub fn insert_scan(&mut self, origin: [f64; 2], ends: &[[f64; 2]], hits: &[bool]) -> Result<()> {
+    pub fn insert_scan(
+        &mut self,
+        origin: [f64; 2],
+        ends: &[[f64; 2]],
+        hits: &[bool],
+    ) -> Result<()> {
         if ends.len() != hits.len() {
-            return Err(invalid!("ends and hits must have the same length, got {} and {}", ends.len(), hits.len()));
+            return Err(invalid!(
+                "ends and hits must have the same length, got {} and {}",
+                ends.len(),
+                hits.len()
+            ));
         }
         if !(origin[0].is_finite() && origin[1].is_finite()) {
             return Err(invalid!("origin must be finite, got {origin:?}"));
         }
-        if let Some(i) = ends.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        if let Some(i) = ends
+            .iter()
+            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+        {
             return Err(invalid!("ends[{i}] is not finite"));
         }
         let o = self.cell(origin);
@@ -165,7 +191,9 @@ impl OccupancyGrid {
         // Cells are addressed with i64 and stored with usize: refuse absurd extents.
         let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
         if span > 100_000 {
-            return Err(invalid!("the scan spans {span} cells; the grid is limited to 100000 per axis"));
+            return Err(invalid!(
+                "the scan spans {span} cells; the grid is limited to 100000 per axis"
+            ));
         }
         self.reserve(lo, hi);
         let start = [origin[0] * self.resolution, origin[1] * self.resolution];
@@ -177,7 +205,14 @@ impl OccupancyGrid {
                     self.add(c, self.params.miss);
                 }
             });
-            self.add(target, if hit { self.params.hit } else { self.params.miss });
+            self.add(
+                target,
+                if hit {
+                    self.params.hit
+                } else {
+                    self.params.miss
+                },
+            );
         }
         Ok(())
     }
@@ -228,12 +263,19 @@ mod tests {
 
     #[test]
     fn traversal_is_connected_and_ends_at_target() {
-        let cases = [([0.5, 0.5], [7.3, 2.9]), ([3.2, -1.7], [-4.6, 5.5]), ([1.0, 1.0], [1.0, 9.0])];
+        let cases = [
+            ([0.5, 0.5], [7.3, 2.9]),
+            ([3.2, -1.7], [-4.6, 5.5]),
+            ([1.0, 1.0], [1.0, 9.0]),
+        ];
         for (a, b) in cases {
             let mut cells = Vec::new();
             traverse(a, b, |c| cells.push(c));
             assert_eq!(cells[0], [a[0].floor() as i64, a[1].floor() as i64]);
-            assert_eq!(*cells.last().unwrap(), [b[0].floor() as i64, b[1].floor() as i64]);
+            assert_eq!(
+                *cells.last().unwrap(),
+                [b[0].floor() as i64, b[1].floor() as i64]
+            );
             for w in cells.windows(2) {
                 assert_eq!((w[0][0] - w[1][0]).abs() + (w[0][1] - w[1][1]).abs(), 1);
             }
@@ -243,9 +285,11 @@ mod tests {
     #[test]
     fn beam_clears_path_and_marks_hit_and_grows() {
         let mut g = OccupancyGrid::new(10.0, Params::default()).unwrap();
-        g.insert_scan([0.05, 0.05], &[[2.05, 0.05]], &[true]).unwrap();
+        g.insert_scan([0.05, 0.05], &[[2.05, 0.05]], &[true])
+            .unwrap();
         let (w0, _) = g.shape();
-        g.insert_scan([0.05, 0.05], &[[-30.05, 0.05]], &[false]).unwrap();
+        g.insert_scan([0.05, 0.05], &[[-30.05, 0.05]], &[false])
+            .unwrap();
         assert!(g.shape().0 > w0);
         let (w, _) = g.shape();
         let o = g.origin();

@@ -72,7 +72,10 @@ impl Default for Config {
 impl Config {
     fn validate(&self) -> Result<()> {
         if !(self.kernel_width > 0.0 && self.kernel_width.is_finite()) {
-            return Err(invalid!("kernel_width must be > 0, got {}", self.kernel_width));
+            return Err(invalid!(
+                "kernel_width must be > 0, got {}",
+                self.kernel_width
+            ));
         }
         if self.max_correspondence_distance.is_nan() || self.max_correspondence_distance <= 0.0 {
             return Err(invalid!(
@@ -150,13 +153,17 @@ impl Buckets {
             hi = [0.0; 2];
         }
         let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-        let fine_cells = ((hi[0] - lo[0]) / FINE_BUCKET + 1.0) * ((hi[1] - lo[1]) / FINE_BUCKET + 1.0);
+        let fine_cells =
+            ((hi[0] - lo[0]) / FINE_BUCKET + 1.0) * ((hi[1] - lo[1]) / FINE_BUCKET + 1.0);
         let cell = if fine_cells <= FINE_CELLS_PER_POINT * points.len() as f64 {
             FINE_BUCKET
         } else {
             BUCKET.max(extent / 2048.0)
         };
-        let dims = [((hi[0] - lo[0]) / cell) as i64 + 1, ((hi[1] - lo[1]) / cell) as i64 + 1];
+        let dims = [
+            ((hi[0] - lo[0]) / cell) as i64 + 1,
+            ((hi[1] - lo[1]) / cell) as i64 + 1,
+        ];
         let n_cells = (dims[0] * dims[1]) as usize;
         let key = |p: &[f64; 2]| {
             let i = (((p[0] - lo[0]) / cell) as i64).clamp(0, dims[0] - 1);
@@ -179,7 +186,14 @@ impl Buckets {
             pts[fill[c] as usize] = *p;
             fill[c] += 1;
         }
-        Buckets { lower: lo, cell, dims, start, pts, ids }
+        Buckets {
+            lower: lo,
+            cell,
+            dims,
+            start,
+            pts,
+            ids,
+        }
     }
 
     /// The points of cells `i0..=i1` of row `j` (clipped to the grid) as a range of `pts`.
@@ -202,11 +216,18 @@ impl Buckets {
         // A query farther than the gate outside the grid has no neighbour (and this keeps
         // the cell arithmetic far from overflow).
         let r = rings as f64;
-        if !(fi >= -r - 1.0 && fj >= -r - 1.0 && fi <= self.dims[0] as f64 + r && fj <= self.dims[1] as f64 + r) {
+        if !(fi >= -r - 1.0
+            && fj >= -r - 1.0
+            && fi <= self.dims[0] as f64 + r
+            && fj <= self.dims[1] as f64 + r)
+        {
             return None;
         }
         let (ci, cj) = (fi as i64, fj as i64);
-        let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
+        let (ui, uj) = (
+            (q[0] - self.lower[0]) / self.cell - fi,
+            (q[1] - self.lower[1]) / self.cell - fj,
+        );
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let gate2 = gate * gate;
         // Best squared distance (the gate until a point is found), its caller index and position.
@@ -253,14 +274,20 @@ impl Buckets {
         let fi = ((q[0] - self.lower[0]) / self.cell).floor();
         let fj = ((q[1] - self.lower[1]) / self.cell).floor();
         let (ci, cj) = (fi as i64, fj as i64);
-        let (ui, uj) = ((q[0] - self.lower[0]) / self.cell - fi, (q[1] - self.lower[1]) / self.cell - fj);
+        let (ui, uj) = (
+            (q[0] - self.lower[0]) / self.cell - fi,
+            (q[1] - self.lower[1]) / self.cell - fj,
+        );
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let last = self.dims[0].max(self.dims[1]) + ci.abs().max(cj.abs()) + 1;
         // `out` is kept as the k best candidates so far, ordered by (distance, index).
         let push = |out: &mut Vec<(f64, usize)>, span: std::ops::Range<usize>| {
             for i in span {
                 let p = self.pts[i];
-                let c = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2), self.ids[i] as usize);
+                let c = (
+                    (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2),
+                    self.ids[i] as usize,
+                );
                 let before = |a: &(f64, usize)| a.0.total_cmp(&c.0).then(a.1.cmp(&c.1)).is_lt();
                 if out.len() == k && before(&out[k - 1]) {
                     continue;
@@ -307,7 +334,10 @@ impl Target {
         if k < 2 {
             return Err(invalid!("normal neighbours must be >= 2, got {k}"));
         }
-        if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        if let Some(i) = points
+            .iter()
+            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+        {
             return Err(invalid!("points[{i}] is not finite"));
         }
         let buckets = Buckets::new(points);
@@ -390,7 +420,8 @@ fn normal_of(points: &[[f64; 2]], nb: &[(f64, usize)]) -> [f64; 2] {
 }
 
 fn wrap(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+    let w =
+        (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
     if w.is_finite() {
         w
     } else {
@@ -502,12 +533,20 @@ fn floored_inverse(h: &Matrix3<f64>) -> Matrix3<f64> {
 ///
 /// Errors on non-finite input. An empty source or target, or no pair within the gate, gives
 /// an `Alignment` at `initial` with zero inliers, infinite rmse and `converged = false`.
-pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Config) -> Result<Alignment> {
+pub fn align(
+    source: &[[f64; 2]],
+    target: &Target,
+    initial: [f64; 3],
+    cfg: &Config,
+) -> Result<Alignment> {
     cfg.validate()?;
     if initial.iter().any(|v| !v.is_finite()) {
         return Err(invalid!("initial must be finite, got {initial:?}"));
     }
-    if let Some(i) = source.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+    if let Some(i) = source
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
         return Err(invalid!("source[{i}] is not finite"));
     }
     let mut pose = [initial[0], initial[1], wrap(initial[2])];
@@ -535,7 +574,20 @@ pub fn align(source: &[[f64; 2]], target: &Target, initial: [f64; 3], cfg: &Conf
         }
     }
     let (rmse, covariance) = if sys.inliers == 0 || sys.rows == 0 {
-        (f64::INFINITY, [f64::INFINITY, 0.0, 0.0, 0.0, f64::INFINITY, 0.0, 0.0, 0.0, f64::INFINITY])
+        (
+            f64::INFINITY,
+            [
+                f64::INFINITY,
+                0.0,
+                0.0,
+                0.0,
+                f64::INFINITY,
+                0.0,
+                0.0,
+                0.0,
+                f64::INFINITY,
+            ],
+        )
     } else {
         let dof = sys.rows.saturating_sub(3).max(1) as f64;
         let var = (sys.weighted_sq / dof).max(1e-12);
@@ -572,7 +624,9 @@ impl Hasher for KeyHasher {
         }
     }
     fn write_i64(&mut self, v: i64) {
-        self.0 = (v as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15).rotate_left(29);
+        self.0 = (v as u64)
+            .wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            .rotate_left(29);
     }
 }
 
@@ -585,7 +639,10 @@ pub fn voxel_mean(points: &[[f64; 2]], size: f64) -> Result<Vec<[f64; 2]>> {
     if !(size > 0.0 && size.is_finite()) {
         return Err(invalid!("voxel size must be > 0, got {size}"));
     }
-    if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+    if let Some(i) = points
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
         return Err(invalid!("points[{i}] is not finite"));
     }
     let key = |p: &[f64; 2]| {
@@ -608,12 +665,20 @@ pub fn voxel_mean(points: &[[f64; 2]], size: f64) -> Result<Vec<[f64; 2]>> {
         c.3 += 1;
     }
     cells.sort_unstable_by_key(|c| c.0);
-    let out = cells.iter().map(|c| [c.1 / c.3 as f64, c.2 / c.3 as f64]).collect();
+    let out = cells
+        .iter()
+        .map(|c| [c.1 / c.3 as f64, c.2 / c.3 as f64])
+        .collect();
     Ok(out)
 }
 
 /// One-shot [`align`] that builds the target first.
-pub fn icp(source: &[[f64; 2]], target: &[[f64; 2]], initial: [f64; 3], cfg: &Config) -> Result<Alignment> {
+pub fn icp(
+    source: &[[f64; 2]],
+    target: &[[f64; 2]],
+    initial: [f64; 3],
+    cfg: &Config,
+) -> Result<Alignment> {
     let t = Target::new(target, NORMAL_NEIGHBORS)?;
     align(source, &t, initial, cfg)
 }
@@ -692,12 +757,18 @@ mod tests {
         let b = Buckets::new(&pts);
         let mut s = 1u64;
         for _ in 0..2000 {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let x = (s >> 11) as f64 / (1u64 << 53) as f64 * 12.0 - 6.0;
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let y = (s >> 11) as f64 / (1u64 << 53) as f64 * 10.0 - 5.0;
             let want = tree.nearest_one([x, y]).filter(|c| c.0 <= 0.25);
-            let got = b.nearest([x, y], 0.5).map(|(d2, k)| (d2, b.ids[k] as usize));
+            let got = b
+                .nearest([x, y], 0.5)
+                .map(|(d2, k)| (d2, b.ids[k] as usize));
             assert_eq!(got, want, "{x} {y}");
         }
     }
@@ -721,13 +792,23 @@ mod tests {
 
     #[test]
     fn voxel_mean_averages_each_cell() {
-        let pts = [[0.01, 0.01], [-0.01, 0.02], [0.03, 0.04], [0.12, -0.07], [0.14, -0.09], [-0.01, 0.03]];
+        let pts = [
+            [0.01, 0.01],
+            [-0.01, 0.02],
+            [0.03, 0.04],
+            [0.12, -0.07],
+            [0.14, -0.09],
+            [-0.01, 0.03],
+        ];
         let got = voxel_mean(&pts, 0.1).unwrap();
         // Cells (x, y): (-1, 0) holds two points, (0, 0) two, (1, -1) two; key order.
         let want = [[-0.01, 0.025], [0.02, 0.025], [0.13, -0.08]];
         assert_eq!(got.len(), want.len());
         for (g, w) in got.iter().zip(want) {
-            assert!((g[0] - w[0]).abs() < 1e-15 && (g[1] - w[1]).abs() < 1e-15, "{got:?}");
+            assert!(
+                (g[0] - w[0]).abs() < 1e-15 && (g[1] - w[1]).abs() < 1e-15,
+                "{got:?}"
+            );
         }
         assert!(voxel_mean(&[], 0.1).unwrap().is_empty());
         assert!(voxel_mean(&pts, 0.0).is_err());
@@ -741,6 +822,12 @@ mod tests {
         assert_eq!(a.inliers, 0);
         assert!(!a.converged);
         assert!(icp(&[[f64::NAN, 0.0]], &room(), [0.0; 3], &Config::default()).is_err());
-        assert!(icp(&room(), &room(), [f64::INFINITY, 0.0, 0.0], &Config::default()).is_err());
+        assert!(icp(
+            &room(),
+            &room(),
+            [f64::INFINITY, 0.0, 0.0],
+            &Config::default()
+        )
+        .is_err());
     }
 }

@@ -4,9 +4,9 @@
 //! scans are clustered and matched, and matched scans build the map.
 #![warn(missing_docs)]
 
-pub mod error;
 pub mod assign;
 pub mod cluster;
+pub mod error;
 pub mod graph;
 pub mod grid;
 pub mod icp;

@@ -43,7 +43,10 @@ impl Submap {
         if points.is_empty() {
             return Err(invalid!("the submap needs at least one point"));
         }
-        if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        if let Some(i) = points
+            .iter()
+            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+        {
             return Err(invalid!("points[{i}] is not finite"));
         }
         let reach = (3.0 * sigma * resolution).ceil() as i64;
@@ -51,7 +54,10 @@ impl Submap {
         // cover points, so that side is padded; above it reads outside the table are zero,
         // which is also the pooled value there.
         let pad = (1i64 << depth) + reach;
-        let cells: Vec<[f64; 2]> = points.iter().map(|p| [p[0] * resolution, p[1] * resolution]).collect();
+        let cells: Vec<[f64; 2]> = points
+            .iter()
+            .map(|p| [p[0] * resolution, p[1] * resolution])
+            .collect();
         let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
         for c in &cells {
             for k in 0..2 {
@@ -69,14 +75,20 @@ impl Submap {
         // sharing a cell are one: no exp per point and cell).
         let mut occupied = vec![false; width * height];
         for c in &cells {
-            let (ci, cj) = (c[0].floor() as i64 - lower[0], c[1].floor() as i64 - lower[1]);
+            let (ci, cj) = (
+                c[0].floor() as i64 - lower[0],
+                c[1].floor() as i64 - lower[1],
+            );
             occupied[cj as usize * width + ci as usize] = true;
         }
         let s2 = 2.0 * (sigma * resolution).powi(2);
         let side = (2 * reach + 1) as usize;
         let kernel: Vec<f32> = (0..side * side)
             .map(|k| {
-                let (dx, dy) = ((k % side) as f64 - reach as f64, (k / side) as f64 - reach as f64);
+                let (dx, dy) = (
+                    (k % side) as f64 - reach as f64,
+                    (k / side) as f64 - reach as f64,
+                );
                 (-(dx * dx + dy * dy) / s2).exp() as f32
             })
             .collect();
@@ -130,7 +142,10 @@ impl Submap {
     /// The base lookup table, row-major `(height, width)`, row 0 at the lowest y, and the
     /// world coordinates (m) of its lower-left corner.
     pub fn table(&self) -> (&[f32], usize, usize, [f64; 2]) {
-        let o = [self.lower[0] as f64 / self.resolution, self.lower[1] as f64 / self.resolution];
+        let o = [
+            self.lower[0] as f64 / self.resolution,
+            self.lower[1] as f64 / self.resolution,
+        ];
         (&self.levels[0], self.width, self.height, o)
     }
 
@@ -185,7 +200,12 @@ impl Rotated {
             }
         }
         let flat = cells.iter().map(|c| c[1] * width as i64 + c[0]).collect();
-        Rotated { cells, flat, lo, hi }
+        Rotated {
+            cells,
+            flat,
+            lo,
+            hi,
+        }
     }
 }
 
@@ -220,40 +240,68 @@ struct Candidate {
 
 /// Finds the best pose of `points` (robot frame, m) in `submap` within `window` around
 /// `initial` (world frame). Returns `None` when nothing scores above `window.min_score`.
-pub fn match_scan(submap: &Submap, points: &[[f64; 2]], initial: [f64; 3], window: &Window) -> Result<Option<Match>> {
+pub fn match_scan(
+    submap: &Submap,
+    points: &[[f64; 2]],
+    initial: [f64; 3],
+    window: &Window,
+) -> Result<Option<Match>> {
     if initial.iter().any(|v| !v.is_finite()) {
         return Err(invalid!("initial must be finite, got {initial:?}"));
     }
     if !(window.linear >= 0.0 && window.linear.is_finite()) {
-        return Err(invalid!("linear window must be >= 0 m, got {}", window.linear));
+        return Err(invalid!(
+            "linear window must be >= 0 m, got {}",
+            window.linear
+        ));
     }
     if !(window.angular >= 0.0 && window.angular <= std::f64::consts::PI) {
-        return Err(invalid!("angular window must be in [0, pi], got {}", window.angular));
+        return Err(invalid!(
+            "angular window must be in [0, pi], got {}",
+            window.angular
+        ));
     }
     if !(window.angular_step >= 0.0 && window.angular_step.is_finite()) {
-        return Err(invalid!("angular step must be >= 0, got {}", window.angular_step));
+        return Err(invalid!(
+            "angular step must be >= 0, got {}",
+            window.angular_step
+        ));
     }
-    if let Some(i) = points.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+    if let Some(i) = points
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
         return Err(invalid!("points[{i}] is not finite"));
     }
     if points.is_empty() {
         return Ok(None);
     }
     let res = submap.resolution;
-    let reach = points.iter().map(|p| p[0].hypot(p[1])).fold(0.0, f64::max).max(1.0 / res);
+    let reach = points
+        .iter()
+        .map(|p| p[0].hypot(p[1]))
+        .fold(0.0, f64::max)
+        .max(1.0 / res);
     let step = if window.angular_step > 0.0 {
         window.angular_step
     } else {
         // The rotation that moves a point at `reach` by one cell (law of cosines).
-        (1.0 - 0.5 / (reach * res).powi(2)).clamp(-1.0, 1.0).acos().max(1e-4)
+        (1.0 - 0.5 / (reach * res).powi(2))
+            .clamp(-1.0, 1.0)
+            .acos()
+            .max(1e-4)
     };
     let n_rot = (window.angular / step).ceil() as i64;
     let win = (window.linear * res).ceil() as i64;
     if (2 * n_rot + 1) * (2 * win + 1) > 2_000_000_000 {
-        return Err(invalid!("the search window is too large for this resolution"));
+        return Err(invalid!(
+            "the search window is too large for this resolution"
+        ));
     }
     // Discretised points of every rotation, as stored-grid cell indices at zero offset.
-    let thetas: Vec<f64> = (-n_rot..=n_rot).map(|k| initial[2] + k as f64 * step).collect();
+    let thetas: Vec<f64> = (-n_rot..=n_rot)
+        .map(|k| initial[2] + k as f64 * step)
+        .collect();
     let rotated: Vec<Rotated> = thetas
         .iter()
         .map(|&th| {
@@ -263,7 +311,10 @@ pub fn match_scan(submap: &Submap, points: &[[f64; 2]], initial: [f64; 3], windo
                 .map(|p| {
                     let x = (initial[0] + c * p[0] - s * p[1]) * res;
                     let y = (initial[1] + s * p[0] + c * p[1]) * res;
-                    [x.floor() as i64 - submap.lower[0], y.floor() as i64 - submap.lower[1]]
+                    [
+                        x.floor() as i64 - submap.lower[0],
+                        y.floor() as i64 - submap.lower[1],
+                    ]
                 })
                 .collect();
             Rotated::new(cells, submap.width)
@@ -283,7 +334,11 @@ pub fn match_scan(submap: &Submap, points: &[[f64; 2]], initial: [f64; 3], windo
             while iy <= win {
                 let off = [ix, iy];
                 let score = submap.score(top, cells, off);
-                roots.push(Candidate { rotation: r, off, score });
+                roots.push(Candidate {
+                    rotation: r,
+                    off,
+                    score,
+                });
                 iy += block;
             }
             ix += block;
@@ -337,7 +392,11 @@ fn branch(
                     continue;
                 }
                 let score = submap.score(level - 1, &rotated[c.rotation], off);
-                children.push(Candidate { rotation: c.rotation, off, score });
+                children.push(Candidate {
+                    rotation: c.rotation,
+                    off,
+                    score,
+                });
             }
         }
         sort_desc(&mut children);
@@ -389,7 +448,9 @@ mod tests {
             angular_step: 0.02,
             min_score: 0.0,
         };
-        let m = match_scan(&sub, &scan, [0.0, 0.0, 0.0], &w).unwrap().unwrap();
+        let m = match_scan(&sub, &scan, [0.0, 0.0, 0.0], &w)
+            .unwrap()
+            .unwrap();
         assert!((m.pose[0] - truth[0]).abs() < 0.1 + 1e-9);
         assert!((m.pose[1] - truth[1]).abs() < 0.1 + 1e-9);
         assert!((m.pose[2] - truth[2]).abs() < 0.02 + 1e-9);
@@ -402,8 +463,10 @@ mod tests {
             let cells: Vec<[i64; 2]> = scan
                 .iter()
                 .map(|p| {
-                    [((c * p[0] - s * p[1]) * res).floor() as i64 - sub.lower[0],
-                     ((s * p[0] + c * p[1]) * res).floor() as i64 - sub.lower[1]]
+                    [
+                        ((c * p[0] - s * p[1]) * res).floor() as i64 - sub.lower[0],
+                        ((s * p[0] + c * p[1]) * res).floor() as i64 - sub.lower[1],
+                    ]
                 })
                 .collect();
             for ix in -15..=15 {
@@ -419,7 +482,12 @@ mod tests {
     fn threshold_prunes_everything() {
         let sub = Submap::new(&room(), 10.0, 0.1, 6).unwrap();
         let far: Vec<[f64; 2]> = (0..50).map(|i| [100.0 + i as f64, 100.0]).collect();
-        let w = Window { linear: 1.0, angular: 0.1, angular_step: 0.0, min_score: 0.3 };
+        let w = Window {
+            linear: 1.0,
+            angular: 0.1,
+            angular_step: 0.0,
+            min_score: 0.3,
+        };
         assert!(match_scan(&sub, &far, [0.0; 3], &w).unwrap().is_none());
         assert!(Submap::new(&[], 10.0, 0.1, 3).is_err());
         assert!(match_scan(&sub, &[[f64::NAN, 0.0]], [0.0; 3], &w).is_err());

@@ -13,11 +13,11 @@ pub fn to_pyerr(py: Python<'_>, err: Error) -> PyErr {
         Error::InvalidInput(m) => ("InvalidInputError", m.clone()),
         Error::Degenerate(m) => ("DegenerateError", m.clone()),
     };
-    match py
-        .import("lidar2d.errors")
-        .and_then(|m| m.getattr(class))
-    {
-        Ok(cls) => PyErr::from_value(cls.call1((msg,)).unwrap_or_else(|e| e.into_value(py).into_bound(py).into_any())),
+    match py.import("lidar2d.errors").and_then(|m| m.getattr(class)) {
+        Ok(cls) => PyErr::from_value(
+            cls.call1((msg,))
+                .unwrap_or_else(|e| e.into_value(py).into_bound(py).into_any()),
+        ),
         Err(e) => e,
     }
 }
@@ -39,10 +39,17 @@ fn value_error(py: Python<'_>, msg: String) -> PyErr {
 }
 
 /// Copies an `(N, 2)` float64 array into owned points.
-pub fn points(py: Python<'_>, name: &str, arr: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<[f64; 2]>> {
+pub fn points(
+    py: Python<'_>,
+    name: &str,
+    arr: &PyReadonlyArray2<'_, f64>,
+) -> PyResult<Vec<[f64; 2]>> {
     let shape = arr.shape();
     if shape[1] != 2 {
-        return Err(value_error(py, format!("{name} must have shape (N, 2), got {shape:?}")));
+        return Err(value_error(
+            py,
+            format!("{name} must have shape (N, 2), got {shape:?}"),
+        ));
     }
     let view = arr.as_array();
     Ok(view.outer_iter().map(|r| [r[0], r[1]]).collect())

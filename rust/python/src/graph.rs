@@ -10,7 +10,9 @@ fn kind_of(kind: &str) -> lidar2d_core::Result<EdgeKind> {
     match kind {
         "odometry" => Ok(EdgeKind::Odometry),
         "loop" => Ok(EdgeKind::Loop),
-        other => Err(Error::InvalidInput(format!("kind must be 'odometry' or 'loop', got {other:?}"))),
+        other => Err(Error::InvalidInput(format!(
+            "kind must be 'odometry' or 'loop', got {other:?}"
+        ))),
     }
 }
 
@@ -30,7 +32,9 @@ impl PyPoseGraph {
 
     /// An independent copy (poses, edges, fixed nodes and the cached structure).
     fn copy(&self) -> Self {
-        Self { inner: self.inner.clone() }
+        Self {
+            inner: self.inner.clone(),
+        }
     }
 
     fn __len__(&self) -> usize {
@@ -64,7 +68,9 @@ impl PyPoseGraph {
         kind: &str,
     ) -> PyResult<usize> {
         let k = kind_of(kind).py(py)?;
-        self.inner.add_edge(i, j, measurement, information, k).py(py)
+        self.inner
+            .add_edge(i, j, measurement, information, k)
+            .py(py)
     }
 
     fn remove_edge(&mut self, py: Python<'_>, e: usize) -> PyResult<()> {
@@ -91,10 +97,21 @@ impl PyPoseGraph {
                 .py(py)
             }
         };
-        let opts = OptimizeOptions { max_iterations, kernel, relative_tolerance };
+        let opts = OptimizeOptions {
+            max_iterations,
+            kernel,
+            relative_tolerance,
+        };
         let inner = &mut self.inner;
         let r = py.detach(|| inner.optimize(&opts)).py(py)?;
-        Ok((r.initial_error, r.final_error, r.initial_cost, r.final_cost, r.iterations, r.converged))
+        Ok((
+            r.initial_error,
+            r.final_error,
+            r.initial_cost,
+            r.final_cost,
+            r.iterations,
+            r.converged,
+        ))
     }
 
     fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -103,7 +120,12 @@ impl PyPoseGraph {
     }
 
     fn fixed<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        PyArray1::from_vec(py, (0..self.inner.len()).map(|i| self.inner.is_fixed(i)).collect())
+        PyArray1::from_vec(
+            py,
+            (0..self.inner.len())
+                .map(|i| self.inner.is_fixed(i))
+                .collect(),
+        )
     }
 
     fn edge_errors<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -122,7 +144,8 @@ impl PyPoseGraph {
         Bound<'py, PyArray3<f64>>,
         Bound<'py, PyArray1<bool>>,
     )> {
-        let (mut ids, mut ends, mut meas, mut info, mut loops) = (vec![], vec![], vec![], vec![], vec![]);
+        let (mut ids, mut ends, mut meas, mut info, mut loops) =
+            (vec![], vec![], vec![], vec![], vec![]);
         for (k, e) in self.inner.edges().iter().enumerate() {
             if let Some(e) = e {
                 ids.push(k as i64);

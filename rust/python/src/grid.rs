@@ -14,8 +14,24 @@ pub struct OccupancyGridCore {
 #[pymethods]
 impl OccupancyGridCore {
     #[new]
-    fn new(py: Python<'_>, resolution: f64, hit: f32, miss: f32, min: f32, max: f32) -> PyResult<Self> {
-        let inner = grid::OccupancyGrid::new(resolution, Params { hit, miss, min, max }).py(py)?;
+    fn new(
+        py: Python<'_>,
+        resolution: f64,
+        hit: f32,
+        miss: f32,
+        min: f32,
+        max: f32,
+    ) -> PyResult<Self> {
+        let inner = grid::OccupancyGrid::new(
+            resolution,
+            Params {
+                hit,
+                miss,
+                min,
+                max,
+            },
+        )
+        .py(py)?;
         Ok(OccupancyGridCore { inner })
     }
 
@@ -29,7 +45,8 @@ impl OccupancyGridCore {
         let e = points(py, "ends", &ends)?;
         let h: Vec<bool> = hits.as_array().to_vec();
         let inner = &mut self.inner;
-        py.detach(|| inner.insert_scan([origin.0, origin.1], &e, &h)).py(py)
+        py.detach(|| inner.insert_scan([origin.0, origin.1], &e, &h))
+            .py(py)
     }
 
     fn clear(&mut self) {

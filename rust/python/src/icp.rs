@@ -7,7 +7,14 @@ use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 /// `(pose (x, y, theta), covariance (3, 3), rmse, inliers, iterations, converged)`.
-pub type AlignmentTuple<'py> = ((f64, f64, f64), Bound<'py, PyArray2<f64>>, f64, usize, usize, bool);
+pub type AlignmentTuple<'py> = (
+    (f64, f64, f64),
+    Bound<'py, PyArray2<f64>>,
+    f64,
+    usize,
+    usize,
+    bool,
+);
 
 #[allow(clippy::too_many_arguments)]
 fn config(
@@ -21,13 +28,21 @@ fn config(
     let method = match method {
         "point_to_line" => Method::PointToLine,
         "point_to_point" => Method::PointToPoint,
-        m => return Err(Error::InvalidInput(format!("method must be 'point_to_line' or 'point_to_point', got {m:?}"))),
+        m => {
+            return Err(Error::InvalidInput(format!(
+                "method must be 'point_to_line' or 'point_to_point', got {m:?}"
+            )))
+        }
     };
     let kernel = match kernel {
         "none" => Kernel::None,
         "huber" => Kernel::Huber,
         "cauchy" => Kernel::Cauchy,
-        k => return Err(Error::InvalidInput(format!("kernel must be 'cauchy', 'huber' or None, got {k:?}"))),
+        k => {
+            return Err(Error::InvalidInput(format!(
+                "kernel must be 'cauchy', 'huber' or None, got {k:?}"
+            )))
+        }
     };
     Ok(Config {
         method,
@@ -62,7 +77,9 @@ impl IcpTarget {
     #[new]
     fn new(py: Python<'_>, points_: PyReadonlyArray2<'_, f64>) -> PyResult<Self> {
         let pts = points(py, "target", &points_)?;
-        let inner = py.detach(|| Target::new(&pts, icp::NORMAL_NEIGHBORS)).py(py)?;
+        let inner = py
+            .detach(|| Target::new(&pts, icp::NORMAL_NEIGHBORS))
+            .py(py)?;
         Ok(IcpTarget { inner })
     }
 
@@ -91,16 +108,30 @@ impl IcpTarget {
         tolerance: f64,
     ) -> PyResult<AlignmentTuple<'py>> {
         let src = points(py, "source", &source)?;
-        let cfg = config(method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance).py(py)?;
+        let cfg = config(
+            method,
+            kernel,
+            kernel_width,
+            max_correspondence_distance,
+            max_iterations,
+            tolerance,
+        )
+        .py(py)?;
         let init = [initial.0, initial.1, initial.2];
-        let a = py.detach(|| icp::align(&src, &self.inner, init, &cfg)).py(py)?;
+        let a = py
+            .detach(|| icp::align(&src, &self.inner, init, &cfg))
+            .py(py)?;
         to_tuple(py, a)
     }
 }
 
 /// `(M, 2)` one point per `size` m square cell, the mean of those in it (cells in key order).
 #[pyfunction]
-pub fn voxel_mean<'py>(py: Python<'py>, points_: PyReadonlyArray2<'py, f64>, size: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+pub fn voxel_mean<'py>(
+    py: Python<'py>,
+    points_: PyReadonlyArray2<'py, f64>,
+    size: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let pts = points(py, "points", &points_)?;
     let out = py.detach(|| icp::voxel_mean(&pts, size)).py(py)?;
     let n = out.len();

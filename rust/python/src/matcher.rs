@@ -19,9 +19,17 @@ pub struct SubmapCore {
 #[pymethods]
 impl SubmapCore {
     #[new]
-    fn new(py: Python<'_>, points_: PyReadonlyArray2<'_, f64>, resolution: f64, sigma: f64, depth: usize) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        points_: PyReadonlyArray2<'_, f64>,
+        resolution: f64,
+        sigma: f64,
+        depth: usize,
+    ) -> PyResult<Self> {
         let pts = points(py, "points", &points_)?;
-        let inner = py.detach(|| matcher::Submap::new(&pts, resolution, sigma, depth)).py(py)?;
+        let inner = py
+            .detach(|| matcher::Submap::new(&pts, resolution, sigma, depth))
+            .py(py)?;
         Ok(SubmapCore { inner })
     }
 
@@ -44,9 +52,16 @@ impl SubmapCore {
         min_score: f64,
     ) -> PyResult<Found> {
         let pts = points(py, "points", &points_)?;
-        let w = Window { linear, angular, angular_step, min_score };
+        let w = Window {
+            linear,
+            angular,
+            angular_step,
+            min_score,
+        };
         let init = [initial.0, initial.1, initial.2];
-        let m = py.detach(|| matcher::match_scan(&self.inner, &pts, init, &w)).py(py)?;
+        let m = py
+            .detach(|| matcher::match_scan(&self.inner, &pts, init, &w))
+            .py(py)?;
         Ok(m.map(|m| ((m.pose[0], m.pose[1], m.pose[2]), m.score)))
     }
 }
