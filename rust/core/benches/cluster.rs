@@ -6,6 +6,9 @@ use lidar2d_core::cluster::{euclidean_clusters, knn_clusters, SizeLimits};
 use std::f64::consts::PI;
 use std::hint::black_box;
 
+mod common;
+use common::uniform;
+
 fn room_scan() -> Vec<[f64; 2]> {
     // Ranges to the walls of a 10 x 8 room seen from (-1, -1), with circles in front.
     let circles = [([1.0, 1.0], 0.2), ([-2.0, 1.5], 0.16), ([2.7, -1.5], 0.5)];
@@ -38,17 +41,6 @@ fn room_scan() -> Vec<[f64; 2]> {
         .collect()
 }
 
-fn uniform(n: usize, side: f64) -> Vec<[f64; 2]> {
-    let mut s = 42u64;
-    let mut next = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64 * side
-    };
-    (0..n).map(|_| [next(), next()]).collect()
-}
-
 fn bench(c: &mut Criterion) {
     let scan = room_scan();
     let lim = SizeLimits::default();
@@ -60,7 +52,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| knn_clusters(black_box(&scan), k, 0.15, lim).unwrap())
         });
     }
-    let pts = uniform(100_000, 100.0);
+    let pts = uniform(100_000, 100.0, 42);
     c.bench_function("euclidean_uniform100k", |b| {
         b.iter(|| euclidean_clusters(black_box(&pts), 0.3, lim).unwrap())
     });
