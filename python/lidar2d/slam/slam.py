@@ -300,12 +300,13 @@ class Slam:
                 continue
             # A direction with a large variance is not constrained (a corridor, one wall): keep
             # the prediction there and the match across it.
-            evals, evecs = np.linalg.eigh(a.covariance[:2, :2])
+            small, big, (wx, wy) = _eig2(a.covariance)
             pose, note = a.pose, None
-            if _degenerate(evals):
-                weak = evecs[:, -1]
+            if _degenerate((small, big)):
                 pose = a.pose.copy()
-                pose[:2] -= weak * float(weak @ (a.pose[:2] - guess[:2]))
+                along = wx * (pose[0] - guess[0]) + wy * (pose[1] - guess[1])
+                pose[0] -= wx * along
+                pose[1] -= wy * along
                 note = "degenerate geometry (kept the prediction along the unconstrained direction)"
             # A clean match ends the search; a mediocre one competes with the other guesses.
             if a.inliers >= 0.9 * points.shape[0] and not compete:
@@ -419,7 +420,7 @@ class Slam:
         if a.inliers < 0.5 * points.shape[0] or a.rmse > 0.05:
             return
         # A corridor matches anywhere along itself: refuse closures the geometry cannot pin.
-        if _degenerate(np.linalg.eigvalsh(a.covariance[:2, :2])):
+        if _degenerate(_eig2(a.covariance)[:2]):
             return
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return
@@ -523,10 +524,30 @@ class Slam:
         return self._grid
 
 
-def _degenerate(evals: np.ndarray) -> bool:
-    """A translational covariance (ascending eigenvalues) far longer than wide: the scan
+def _degenerate(evals: tuple[float, float]) -> bool:
+    """A translational covariance (eigenvalues small, big) far longer than wide: the scan
     pins one direction only (a corridor, one wall)."""
-    return bool(evals[-1] > 100.0 * max(evals[0], 1e-12))
+    return evals[1] > 100.0 * max(evals[0], 1e-12)
+
+
+def _eig2(cov: FloatArray) -> tuple[float, float, tuple[float, float]]:
+    """Eigenvalues (small, big) of the symmetric 2x2 block ``cov[:2, :2]`` and the unit
+    eigenvector of the big one, in closed form (LAPACK costs more than the ICP's Python
+    around it for a 2x2)."""
+    a, b, c = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    half = 0.5 * (a - c)
+    root = math.hypot(half, b)
+    big = 0.5 * (a + c) + root
+    # The small one from the determinant: no cancellation when the two differ a lot.
+    small = (a * c - b * b) / big if big > 0.0 else 0.5 * (a + c) - root
+    if b == 0.0:
+        vec = (1.0, 0.0) if a >= c else (0.0, 1.0)
+    else:
+        # Of the two equivalent forms, the one whose components do not cancel.
+        x, y = (big - c, b) if a >= c else (b, big - a)
+        n = math.hypot(x, y)
+        vec = (x / n, y / n)
+    return small, big, vec
 
 
 def _voxel_mean(points: FloatArray, size: float) -> FloatArray:

@@ -284,10 +284,12 @@ impl Buckets {
         let push = |out: &mut Vec<(f64, usize)>, span: std::ops::Range<usize>| {
             for i in span {
                 let p = self.pts[i];
-                let c = (
-                    (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2),
-                    self.ids[i] as usize,
-                );
+                let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2);
+                // Farther than the k-th best: out (a tie needs the index comparison below).
+                if out.len() == k && d2 > out[k - 1].0 {
+                    continue;
+                }
+                let c = (d2, self.ids[i] as usize);
                 let before = |a: &(f64, usize)| a.0.total_cmp(&c.0).then(a.1.cmp(&c.1)).is_lt();
                 if out.len() == k && before(&out[k - 1]) {
                     continue;
