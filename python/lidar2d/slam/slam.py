@@ -394,8 +394,10 @@ class Slam:
         cached until the next optimisation moves the keyframes."""
         if ref not in self._submaps:
             pts = self._submap_points(ref)
+            # A 5-level pyramid (32-cell blocks): the search finds the same best pose as with
+            # deeper ones, and the table (padded by a block) is much smaller to build.
             self._submaps[ref] = (
-                CorrelativeMatcher(pts, resolution=10.0),
+                CorrelativeMatcher(pts, resolution=10.0, depth=5),
                 IcpTarget(_voxel_mean(pts, self.local_map_voxel)),
             )
         return self._submaps[ref]
