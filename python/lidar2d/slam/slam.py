@@ -174,6 +174,7 @@ class Slam:
         self._candidate: tuple[LoopClosure, FloatArray] | None = None
         self._submaps: dict[int, tuple[CorrelativeMatcher, IcpTarget]] = {}
         self._world_cache: dict[int, FloatArray] = {}
+        self._path: FloatArray | None = None  # see _path_length
         self._local: IcpTarget | None = None
         self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, cos, sin
         self._grid: OccupancyGrid | None = None
@@ -285,13 +286,13 @@ class Slam:
                 coarse = self._local._align(
                     points, guess, "point_to_line", "cauchy", 0.5, 3 * self.icp_max_correspondence_distance, 10, 1e-4
                 )
-                if coarse.inliers >= points.shape[0] // 2 and np.all(np.isfinite(coarse.pose)):
+                if coarse.inliers >= points.shape[0] // 2 and _finite_pose(coarse.pose):
                     start = coarse.pose
             # Points and poses are valid by construction: the unchecked call (same result).
             a: Alignment = self._local._align(
                 points, start, "point_to_line", "cauchy", 0.2, self.icp_max_correspondence_distance, 20, 1e-5
             )
-            if a.inliers < max(_MIN_POINTS, points.shape[0] // 2) or not np.all(np.isfinite(a.pose)):
+            if a.inliers < max(_MIN_POINTS, points.shape[0] // 2) or not _finite_pose(a.pose):
                 reason = f"{a.inliers} of {points.shape[0]} points matched"
                 continue
             jump = _between(guess, a.pose)
@@ -379,8 +380,19 @@ class Slam:
             self._try_closure(int(ref), k, points, pose)
 
     def _path_length(self) -> FloatArray:
-        steps = np.diff(np.array(self._kf_poses)[:, :2], axis=0)
-        return np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
+        """Path length (m) along the keyframes up to each one; extended for new keyframes,
+        recomputed after an optimisation moves them (the same sums either way)."""
+        n, path = len(self._kf_poses), self._path
+        start = 0 if path is None else path.shape[0] - 1
+        if start < n - 1:
+            steps = np.diff(np.array(self._kf_poses[start:])[:, :2], axis=0)
+            head = [0.0] if path is None else path[-1:]
+            tail = np.cumsum(np.concatenate([head, np.hypot(steps[:, 0], steps[:, 1])]))
+            path = tail if path is None else np.concatenate([path, tail[1:]])
+        elif path is None:
+            path = np.zeros(n)
+        self._path = path
+        return path
 
     def _submap_points(self, ref: int) -> FloatArray:
         """World-frame points of the keyframes around ``ref``, within the closure reach."""
@@ -469,6 +481,7 @@ class Slam:
         self._pending_closures = 0
         self._kf_poses = [p.copy() for p in np.asarray(self._graph.poses())]
         self._world_cache.clear()
+        self._path = None
         # The last pose follows its keyframe, keeping its velocity; the local map and the grid
         # follow the graph.
         last = self._last_pose if self._last_pose is not None else np.zeros(3)
@@ -530,6 +543,12 @@ def _degenerate(evals: tuple[float, float]) -> bool:
     """A translational covariance (eigenvalues small, big) far longer than wide: the scan
     pins one direction only (a corridor, one wall)."""
     return evals[1] > 100.0 * max(evals[0], 1e-12)
+
+
+def _finite_pose(pose: FloatArray) -> bool:
+    """All three values of a ``(3,)`` pose are finite (numpy's reductions cost more here)."""
+    x, y, t = pose.tolist()
+    return math.isfinite(x) and math.isfinite(y) and math.isfinite(t)
 
 
 def _eig2(cov: FloatArray) -> tuple[float, float, tuple[float, float]]:

@@ -384,7 +384,9 @@ fn branch(
             return Some(*c);
         }
         let half = 1i64 << (level - 1);
-        let mut children = Vec::with_capacity(4);
+        // At most four children: on the stack (this runs for every expanded node).
+        let mut children = [*c; 4];
+        let mut n = 0;
         for dx in [0, half] {
             for dy in [0, half] {
                 let off = [c.off[0] + dx, c.off[1] + dy];
@@ -392,15 +394,17 @@ fn branch(
                     continue;
                 }
                 let score = submap.score(level - 1, &rotated[c.rotation], off);
-                children.push(Candidate {
+                children[n] = Candidate {
                     rotation: c.rotation,
                     off,
                     score,
-                });
+                };
+                n += 1;
             }
         }
-        sort_desc(&mut children);
-        if let Some(found) = branch(submap, rotated, &children, level - 1, win, bar) {
+        let children = &mut children[..n];
+        sort_desc(children);
+        if let Some(found) = branch(submap, rotated, children, level - 1, win, bar) {
             bar = found.score;
             best = Some(found);
         }
