@@ -612,6 +612,14 @@ pub fn align(
     })
 }
 
+/// `x.floor() as i64` (the same value, saturating alike, NaN to 0) without the libm call
+/// that `floor` is without SSE4.1.
+#[inline]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t.saturating_sub(((t as f64) > x) as i64)
+}
+
 /// A multiplicative hash for cell keys (the default SipHash is several times slower).
 #[derive(Default)]
 struct KeyHasher(u64);
@@ -648,7 +656,7 @@ pub fn voxel_mean(points: &[[f64; 2]], size: f64) -> Result<Vec<[f64; 2]>> {
         return Err(invalid!("points[{i}] is not finite"));
     }
     let key = |p: &[f64; 2]| {
-        let (cx, cy) = ((p[0] / size).floor() as i64, (p[1] / size).floor() as i64);
+        let (cx, cy) = (floor_i64(p[0] / size), floor_i64(p[1] / size));
         cx.wrapping_shl(32).wrapping_add(cy)
     };
     // Cells in first-seen order with their sums accumulated in input order, then sorted by key.
@@ -815,6 +823,31 @@ mod tests {
         assert!(voxel_mean(&[], 0.1).unwrap().is_empty());
         assert!(voxel_mean(&pts, 0.0).is_err());
         assert!(voxel_mean(&[[f64::NAN, 0.0]], 0.1).is_err());
+    }
+
+    #[test]
+    fn fast_floor_equals_floor_cast() {
+        let xs = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999_999,
+            -2.000_001,
+            1e15 + 0.5,
+            -1e15 - 0.5,
+            1e300,
+            -1e300,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+        ];
+        for x in xs {
+            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
+        }
     }
 
     #[test]

@@ -312,8 +312,8 @@ pub fn match_scan(
                     let x = (initial[0] + c * p[0] - s * p[1]) * res;
                     let y = (initial[1] + s * p[0] + c * p[1]) * res;
                     [
-                        x.floor() as i64 - submap.lower[0],
-                        y.floor() as i64 - submap.lower[1],
+                        floor_i64(x) - submap.lower[0],
+                        floor_i64(y) - submap.lower[1],
                     ]
                 })
                 .collect();
@@ -410,6 +410,14 @@ fn branch(
         }
     }
     best
+}
+
+/// `x.floor() as i64` (the same value, saturating alike, NaN to 0) without the libm call
+/// that `floor` is without SSE4.1.
+#[inline]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t.saturating_sub(((t as f64) > x) as i64)
 }
 
 #[cfg(test)]
