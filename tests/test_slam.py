@@ -222,3 +222,26 @@ def test_voxel_mean_matches_a_numpy_oracle(rng: np.random.Generator) -> None:
     want = np.column_stack([np.bincount(inverse, pts[:, 0]) / counts, np.bincount(inverse, pts[:, 1]) / counts])
     np.testing.assert_array_equal(_voxel_mean(pts, 0.05), want)
     assert _voxel_mean(np.zeros((0, 2)), 0.05).shape == (0, 2)
+
+
+def test_relative_pose_matches_homogeneous_matrices():
+    from lidar2d.slam.slam import _between, _eig2
+
+    def mat(p):
+        c, s = math.cos(p[2]), math.sin(p[2])
+        return np.array([[c, -s, p[0]], [s, c, p[1]], [0.0, 0.0, 1.0]])
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a, b = rng.normal(size=3) * [20, 20, 3], rng.normal(size=3) * [20, 20, 3]
+        m = np.linalg.inv(mat(a)) @ mat(b)
+        rel = _between(a, b)
+        np.testing.assert_allclose(rel[:2], m[:2, 2], atol=1e-9)
+        assert abs(math.remainder(rel[2] - math.atan2(m[1, 0], m[0, 0]), math.tau)) < 1e-12
+        # The closed-form 2x2 eigen decomposition against LAPACK.
+        q = rng.normal(size=(2, 2))
+        cov = q @ q.T * 10.0 ** rng.uniform(-6, 0)
+        small, big, vec = _eig2(cov)
+        evals, evecs = np.linalg.eigh(cov)
+        np.testing.assert_allclose([small, big], evals, rtol=1e-9, atol=1e-15 * evals[-1])
+        assert abs(abs(float(np.dot(vec, evecs[:, -1]))) - 1.0) < 1e-9

@@ -37,6 +37,16 @@ def _inverse(p: FloatArray) -> FloatArray:
 
 def _between(a: FloatArray, b: FloatArray) -> FloatArray:
     """``a^-1 b``: pose ``b`` expressed in the frame of pose ``a``."""
+    if type(a) is np.ndarray and type(b) is np.ndarray and a.shape == b.shape == (3,):
+        # ``compose(_inverse(a), b)`` in scalars, the same operations in the same order.
+        ax, ay, at = a.tolist()
+        bx, by, bt = b.tolist()
+        c, s = math.cos(at), math.sin(at)
+        ix, iy, it = -(c * ax + s * ay), s * ax - c * ay, -at
+        t = it + bt
+        if math.isfinite(t):
+            c, s = math.cos(it), math.sin(it)
+            return np.array([ix + c * bx - s * by, iy + s * bx + c * by, np.arctan2(math.sin(t), math.cos(t))])
     return compose(_inverse(a), b)
 
 
