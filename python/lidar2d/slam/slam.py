@@ -37,6 +37,16 @@ def _inverse(p: FloatArray) -> FloatArray:
 
 def _between(a: FloatArray, b: FloatArray) -> FloatArray:
     """``a^-1 b``: pose ``b`` expressed in the frame of pose ``a``."""
+    if type(a) is np.ndarray and type(b) is np.ndarray and a.shape == b.shape == (3,):
+        # ``compose(_inverse(a), b)`` in scalars, the same operations in the same order.
+        ax, ay, at = a.tolist()
+        bx, by, bt = b.tolist()
+        c, s = math.cos(at), math.sin(at)
+        ix, iy, it = -(c * ax + s * ay), s * ax - c * ay, -at
+        t = it + bt
+        if math.isfinite(t):
+            c, s = math.cos(it), math.sin(it)
+            return np.array([ix + c * bx - s * by, iy + s * bx + c * by, np.arctan2(math.sin(t), math.cos(t))])
     return compose(_inverse(a), b)
 
 
@@ -174,6 +184,7 @@ class Slam:
         self._candidate: tuple[LoopClosure, FloatArray] | None = None
         self._submaps: dict[int, tuple[CorrelativeMatcher, IcpTarget]] = {}
         self._world_cache: dict[int, FloatArray] = {}
+        self._path: FloatArray | None = None  # see _path_length
         self._local: IcpTarget | None = None
         self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, cos, sin
         self._grid: OccupancyGrid | None = None
@@ -285,13 +296,13 @@ class Slam:
                 coarse = self._local._align(
                     points, guess, "point_to_line", "cauchy", 0.5, 3 * self.icp_max_correspondence_distance, 10, 1e-4
                 )
-                if coarse.inliers >= points.shape[0] // 2 and np.all(np.isfinite(coarse.pose)):
+                if coarse.inliers >= points.shape[0] // 2 and _finite_pose(coarse.pose):
                     start = coarse.pose
             # Points and poses are valid by construction: the unchecked call (same result).
             a: Alignment = self._local._align(
                 points, start, "point_to_line", "cauchy", 0.2, self.icp_max_correspondence_distance, 20, 1e-5
             )
-            if a.inliers < max(_MIN_POINTS, points.shape[0] // 2) or not np.all(np.isfinite(a.pose)):
+            if a.inliers < max(_MIN_POINTS, points.shape[0] // 2) or not _finite_pose(a.pose):
                 reason = f"{a.inliers} of {points.shape[0]} points matched"
                 continue
             jump = _between(guess, a.pose)
@@ -300,12 +311,13 @@ class Slam:
                 continue
             # A direction with a large variance is not constrained (a corridor, one wall): keep
             # the prediction there and the match across it.
-            evals, evecs = np.linalg.eigh(a.covariance[:2, :2])
+            small, big, (wx, wy) = _eig2(a.covariance)
             pose, note = a.pose, None
-            if _degenerate(evals):
-                weak = evecs[:, -1]
+            if _degenerate((small, big)):
                 pose = a.pose.copy()
-                pose[:2] -= weak * float(weak @ (a.pose[:2] - guess[:2]))
+                along = wx * (pose[0] - guess[0]) + wy * (pose[1] - guess[1])
+                pose[0] -= wx * along
+                pose[1] -= wy * along
                 note = "degenerate geometry (kept the prediction along the unconstrained direction)"
             # A clean match ends the search; a mediocre one competes with the other guesses.
             if a.inliers >= 0.9 * points.shape[0] and not compete:
@@ -378,8 +390,19 @@ class Slam:
             self._try_closure(int(ref), k, points, pose)
 
     def _path_length(self) -> FloatArray:
-        steps = np.diff(np.array(self._kf_poses)[:, :2], axis=0)
-        return np.concatenate([[0.0], np.cumsum(np.hypot(steps[:, 0], steps[:, 1]))])
+        """Path length (m) along the keyframes up to each one; extended for new keyframes,
+        recomputed after an optimisation moves them (the same sums either way)."""
+        n, path = len(self._kf_poses), self._path
+        start = 0 if path is None else path.shape[0] - 1
+        if start < n - 1:
+            steps = np.diff(np.array(self._kf_poses[start:])[:, :2], axis=0)
+            head = [0.0] if path is None else path[-1:]
+            tail = np.cumsum(np.concatenate([head, np.hypot(steps[:, 0], steps[:, 1])]))
+            path = tail if path is None else np.concatenate([path, tail[1:]])
+        elif path is None:
+            path = np.zeros(n)
+        self._path = path
+        return path
 
     def _submap_points(self, ref: int) -> FloatArray:
         """World-frame points of the keyframes around ``ref``, within the closure reach."""
@@ -393,8 +416,10 @@ class Slam:
         cached until the next optimisation moves the keyframes."""
         if ref not in self._submaps:
             pts = self._submap_points(ref)
+            # A 5-level pyramid (32-cell blocks): the search finds the same best pose as with
+            # deeper ones, and the table (padded by a block) is much smaller to build.
             self._submaps[ref] = (
-                CorrelativeMatcher(pts, resolution=10.0),
+                CorrelativeMatcher(pts, resolution=10.0, depth=5),
                 IcpTarget(_voxel_mean(pts, self.local_map_voxel)),
             )
         return self._submaps[ref]
@@ -419,7 +444,7 @@ class Slam:
         if a.inliers < 0.5 * points.shape[0] or a.rmse > 0.05:
             return
         # A corridor matches anywhere along itself: refuse closures the geometry cannot pin.
-        if _degenerate(np.linalg.eigvalsh(a.covariance[:2, :2])):
+        if _degenerate(_eig2(a.covariance)[:2]):
             return
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return
@@ -466,6 +491,7 @@ class Slam:
         self._pending_closures = 0
         self._kf_poses = [p.copy() for p in np.asarray(self._graph.poses())]
         self._world_cache.clear()
+        self._path = None
         # The last pose follows its keyframe, keeping its velocity; the local map and the grid
         # follow the graph.
         last = self._last_pose if self._last_pose is not None else np.zeros(3)
@@ -523,10 +549,36 @@ class Slam:
         return self._grid
 
 
-def _degenerate(evals: np.ndarray) -> bool:
-    """A translational covariance (ascending eigenvalues) far longer than wide: the scan
+def _degenerate(evals: tuple[float, float]) -> bool:
+    """A translational covariance (eigenvalues small, big) far longer than wide: the scan
     pins one direction only (a corridor, one wall)."""
-    return bool(evals[-1] > 100.0 * max(evals[0], 1e-12))
+    return evals[1] > 100.0 * max(evals[0], 1e-12)
+
+
+def _finite_pose(pose: FloatArray) -> bool:
+    """All three values of a ``(3,)`` pose are finite (numpy's reductions cost more here)."""
+    x, y, t = pose.tolist()
+    return math.isfinite(x) and math.isfinite(y) and math.isfinite(t)
+
+
+def _eig2(cov: FloatArray) -> tuple[float, float, tuple[float, float]]:
+    """Eigenvalues (small, big) of the symmetric 2x2 block ``cov[:2, :2]`` and the unit
+    eigenvector of the big one, in closed form (LAPACK costs more than the ICP's Python
+    around it for a 2x2)."""
+    a, b, c = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    half = 0.5 * (a - c)
+    root = math.hypot(half, b)
+    big = 0.5 * (a + c) + root
+    # The small one from the determinant: no cancellation when the two differ a lot.
+    small = (a * c - b * b) / big if big > 0.0 else 0.5 * (a + c) - root
+    if b == 0.0:
+        vec = (1.0, 0.0) if a >= c else (0.0, 1.0)
+    else:
+        # Of the two equivalent forms, the one whose components do not cancel.
+        x, y = (big - c, b) if a >= c else (b, big - a)
+        n = math.hypot(x, y)
+        vec = (x / n, y / n)
+    return small, big, vec
 
 
 def _voxel_mean(points: FloatArray, size: float) -> FloatArray:

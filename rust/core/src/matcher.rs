@@ -312,8 +312,8 @@ pub fn match_scan(
                     let x = (initial[0] + c * p[0] - s * p[1]) * res;
                     let y = (initial[1] + s * p[0] + c * p[1]) * res;
                     [
-                        x.floor() as i64 - submap.lower[0],
-                        y.floor() as i64 - submap.lower[1],
+                        floor_i64(x) - submap.lower[0],
+                        floor_i64(y) - submap.lower[1],
                     ]
                 })
                 .collect();
@@ -384,7 +384,9 @@ fn branch(
             return Some(*c);
         }
         let half = 1i64 << (level - 1);
-        let mut children = Vec::with_capacity(4);
+        // At most four children: on the stack (this runs for every expanded node).
+        let mut children = [*c; 4];
+        let mut n = 0;
         for dx in [0, half] {
             for dy in [0, half] {
                 let off = [c.off[0] + dx, c.off[1] + dy];
@@ -392,20 +394,30 @@ fn branch(
                     continue;
                 }
                 let score = submap.score(level - 1, &rotated[c.rotation], off);
-                children.push(Candidate {
+                children[n] = Candidate {
                     rotation: c.rotation,
                     off,
                     score,
-                });
+                };
+                n += 1;
             }
         }
-        sort_desc(&mut children);
-        if let Some(found) = branch(submap, rotated, &children, level - 1, win, bar) {
+        let children = &mut children[..n];
+        sort_desc(children);
+        if let Some(found) = branch(submap, rotated, children, level - 1, win, bar) {
             bar = found.score;
             best = Some(found);
         }
     }
     best
+}
+
+/// `x.floor() as i64` (the same value, saturating alike, NaN to 0) without the libm call
+/// that `floor` is without SSE4.1.
+#[inline]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t.saturating_sub(((t as f64) > x) as i64)
 }
 
 #[cfg(test)]
