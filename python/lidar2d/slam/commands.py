@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidInputError
+from .._atomic import check_output_dir, staged_directory
 from ..io import LaserLog, read_breezyslam, read_carmen, read_dpslam, read_log, write_tum
 from .slam import Slam, SlamWarning
 
@@ -29,7 +29,7 @@ def register(sub: Any) -> None:
     p.add_argument("log", help="the log file (CARMEN .clf/.log[.gz], BreezySLAM .dat, DP-SLAM .log)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--format", choices=sorted(_READERS), help="log format (default: recognised from the first line)")
-    p.add_argument("--force", action="store_true", help="overwrite files in an existing --out")
+    p.add_argument("--force", action="store_true", help="replace a non-empty --out directory")
     p.add_argument("--no-odometry", action="store_true", help="ignore the log's odometry")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
@@ -82,21 +82,22 @@ def save_figure(slam: Slam, path: Path, title: str) -> None:
 def _run(args: argparse.Namespace) -> int:
     path = Path(args.log)
     out = Path(args.out)
-    names = ["map.png", "map.pgm", "map.yaml", "trajectory.tum", "graph.g2o", "slam.png"]
-    if out.exists() and not args.force and any((out / n).exists() for n in names):
-        raise InvalidInputError(f"{out} already holds SLAM output; pass --force to overwrite")
+    check_output_dir(out, args.force)  # fail before the work, not after it
     log = _READERS[args.format](path) if args.format else read_log(path)
     slam = Slam(max_lidar_range=min(18.0, log.max_range))
     t0 = time.perf_counter()
     fallbacks = run_log(log, slam, odometry=not args.no_odometry, progress=not args.no_progress)
     elapsed = time.perf_counter() - t0
-    out.mkdir(parents=True, exist_ok=True)
-    grid = slam.occupancy_grid()
-    grid.save_png(out / "map.png")
-    grid.save_map_server(out / "map")
-    write_tum(out / "trajectory.tum", log.times, slam.trajectory())
-    slam.pose_graph().write_g2o(out / "graph.g2o")
-    save_figure(slam, out / "slam.png", f"{log.name}: {len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures")
+    # Everything is written into a staging directory renamed into place at the end, so an
+    # interrupted run leaves no half-written file.
+    with staged_directory(out, force=args.force) as stage:
+        grid = slam.occupancy_grid()
+        grid.save_png(stage / "map.png")
+        grid.save_map_server(stage / "map")
+        write_tum(stage / "trajectory.tum", log.times, slam.trajectory())
+        slam.pose_graph().write_g2o(stage / "graph.g2o")
+        title = f"{log.name}: {len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
+        save_figure(slam, stage / "slam.png", title)
     rate = log.duration / elapsed if elapsed > 0 else float("inf")
     print(
         f"{log.name}: {len(log)} scans in {elapsed:.2f} s ({rate:.0f}x real time), "
