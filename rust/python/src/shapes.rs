@@ -29,6 +29,34 @@ pub fn classify_shapes<'py>(
     let lab = labels.as_array().to_vec();
     let ends: Option<Vec<i64>> = free_ends.map(|e| e.as_array().to_vec());
     let origin = [origin.0, origin.1];
+    let (params, decide) = fit_params(
+        origin,
+        beam_step,
+        max_box_side,
+        max_radius,
+        square,
+        tol,
+        min_box_side,
+    );
+    let (decisions, fits) = py
+        .detach(|| {
+            let fits = shapes::fit_shapes(&pts, &lab, params)?;
+            shapes::decide(&fits, ends.as_deref(), origin, decide).map(|d| (d, fits))
+        })
+        .py(py)?;
+    decided(py, &decisions, &fits)
+}
+
+/// The fit and decision parameters shared by both entry points.
+fn fit_params(
+    origin: [f64; 2],
+    beam_step: f64,
+    max_box_side: f64,
+    max_radius: f64,
+    square: bool,
+    tol: f64,
+    min_box_side: f64,
+) -> (ShapeParams, DecideParams) {
     let params = ShapeParams {
         origin,
         beam_step,
@@ -42,13 +70,7 @@ pub fn classify_shapes<'py>(
         max_box_side,
         max_radius,
     };
-    let (decisions, fits) = py
-        .detach(|| {
-            let fits = shapes::fit_shapes(&pts, &lab, params)?;
-            shapes::decide(&fits, ends.as_deref(), origin, decide).map(|d| (d, fits))
-        })
-        .py(py)?;
-    decided(py, &decisions, &fits)
+    (params, decide)
 }
 
 /// The arrays of [`classify_shapes`] from the decisions and fits.
@@ -117,19 +139,15 @@ pub fn perceive_fit<'py>(
     let ca = cos_a.as_array().to_vec();
     let sa = sin_a.as_array().to_vec();
     let origin = [mount.0, mount.1];
-    let params = ShapeParams {
+    let (params, decide) = fit_params(
         origin,
         beam_step,
         max_box_side,
         max_radius,
         square,
-    };
-    let decide = DecideParams {
         tol,
         min_box_side,
-        max_box_side,
-        max_radius,
-    };
+    );
     let limits = SizeLimits {
         min_size,
         max_size: usize::MAX,
