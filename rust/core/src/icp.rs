@@ -210,9 +210,14 @@ impl Buckets {
     /// Nearest point within `gate` of `q` as (squared distance, position in `pts`); ties go
     /// to the smaller caller index.
     fn nearest(&self, q: [f64; 2], gate: f64) -> Option<(f64, usize)> {
-        let fi = ((q[0] - self.lower[0]) / self.cell).floor();
-        let fj = ((q[1] - self.lower[1]) / self.cell).floor();
-        let rings = (gate / self.cell).ceil() as i64 + 1;
+        let (ui, uj) = (
+            (q[0] - self.lower[0]) / self.cell,
+            (q[1] - self.lower[1]) / self.cell,
+        );
+        // `floor` is a libm call without SSE4.1; a query outside the i64 range (where the
+        // saturated value differs from the float one) is rejected below either way.
+        let (fi, fj) = (floor_i64(ui) as f64, floor_i64(uj) as f64);
+        let rings = -floor_i64(-(gate / self.cell)) + 1;
         // A query farther than the gate outside the grid has no neighbour (and this keeps
         // the cell arithmetic far from overflow).
         let r = rings as f64;
@@ -224,10 +229,7 @@ impl Buckets {
             return None;
         }
         let (ci, cj) = (fi as i64, fj as i64);
-        let (ui, uj) = (
-            (q[0] - self.lower[0]) / self.cell - fi,
-            (q[1] - self.lower[1]) / self.cell - fj,
-        );
+        let (ui, uj) = (ui - fi, uj - fj);
         let margin = ui.min(1.0 - ui).min(uj).min(1.0 - uj).max(0.0);
         let gate2 = gate * gate;
         // Best squared distance (the gate until a point is found), its caller index and position.
@@ -319,7 +321,8 @@ impl Buckets {
     }
 }
 
-/// A target cloud prepared for repeated alignments: its bucket grid and normals.
+/// A target cloud prepared for repeated alignments: its bucket grid, normals and the
+/// neighbour lists of the warm-started nearest-point search.
 #[derive(Debug, Clone)]
 pub struct Target {
     buckets: Buckets,
@@ -328,6 +331,31 @@ pub struct Target {
     normals: Vec<[f64; 2]>,
     /// `normals` in the buckets' point order.
     cell_normals: Vec<[f64; 2]>,
+    /// Neighbours per point, in bucket order: `near[k * stride..][..stride]` are the positions
+    /// in `buckets.pts` of the `stride` nearest points of `buckets.pts[k]`.
+    near: Vec<u32>,
+    stride: usize,
+    /// `safe[k]`: a query closer than `sqrt(safe[k])` to `buckets.pts[k]` has its nearest
+    /// point among `k` and `near(k)` (a quarter of the squared distance to the farthest of
+    /// them, shrunk by 1e-9 against rounding; infinite when they are all the points).
+    safe: Vec<f64>,
+}
+
+/// Neighbours kept per target point for the warm-started search (more widen the region a
+/// query is certified in, but cost a distance each per step).
+const WARM_NEIGHBORS: usize = 5;
+/// Steps of the walk towards a query along the neighbour lists before the ring search.
+const WALK_STEPS: usize = 4;
+/// A walk starting farther than `sqrt(WALK_REACH)` times the certified radius is not tried:
+/// such a query (far from the target, or the first iterations) rarely ends certified, and
+/// the failed walk would only add to the ring search.
+const WALK_REACH: f64 = 9.0;
+/// No match (in the per-source-point match list).
+const NONE: u32 = u32::MAX;
+
+#[inline(always)]
+fn dist2(p: [f64; 2], q: [f64; 2]) -> f64 {
+    (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)
 }
 
 impl Target {
@@ -343,21 +371,94 @@ impl Target {
             return Err(invalid!("points[{i}] is not finite"));
         }
         let buckets = Buckets::new(points);
-        let mut nb = Vec::new();
-        let normals = points
-            .iter()
-            .map(|&p| {
-                buckets.nearest_k(p, k, &mut nb);
-                normal_of(points, &nb)
-            })
-            .collect::<Vec<_>>();
-        let cell_normals = buckets.ids.iter().map(|&i| normals[i as usize]).collect();
+        let n = points.len();
+        let mut pos_of = vec![0u32; n];
+        for (pos, &id) in buckets.ids.iter().enumerate() {
+            pos_of[id as usize] = pos as u32;
+        }
+        // One k-NN query per point serves both: its first `k` (the same list as a k-NN query,
+        // by the (distance, index) order) give the normal, all of them the warm-start list.
+        let stride = k.max(WARM_NEIGHBORS);
+        let mut nb = Vec::with_capacity(stride);
+        let mut normals = vec![[0.0; 2]; n];
+        let mut cell_normals = vec![[0.0; 2]; n];
+        let mut near = Vec::with_capacity(n * stride);
+        let mut safe = Vec::with_capacity(n);
+        for (pos, &p) in buckets.pts.iter().enumerate() {
+            buckets.nearest_k(p, stride, &mut nb);
+            let normal = normal_of(points, &nb[..k.min(nb.len())]);
+            normals[buckets.ids[pos] as usize] = normal;
+            cell_normals[pos] = normal;
+            near.extend(nb.iter().map(|&(_, i)| pos_of[i]));
+            // A target with fewer points than the stride: the list is all of them, padded
+            // with the point itself.
+            near.extend(std::iter::repeat_n(pos as u32, stride - nb.len()));
+            safe.push(if nb.len() < stride {
+                f64::INFINITY
+            } else {
+                0.25 * nb[stride - 1].0 * (1.0 - 1e-9)
+            });
+        }
         Ok(Target {
             buckets,
             points: points.to_vec(),
             normals,
             cell_normals,
+            near,
+            stride,
+            safe,
         })
+    }
+
+    /// The nearest target point of `q` (squared distance, position in `buckets.pts`) found by
+    /// walking from `start` to the closest of each point's neighbours, once the point reached
+    /// certifies it (see `safe`); `None` when the walk stops uncertified.
+    #[inline]
+    fn walk(&self, q: [f64; 2], start: usize) -> Option<(f64, usize)> {
+        let (pts, ids) = (&self.buckets.pts, &self.buckets.ids);
+        let mut k = start;
+        let mut d2 = dist2(pts[k], q);
+        if d2 > WALK_REACH * self.safe[k] {
+            return None;
+        }
+        for _ in 0..WALK_STEPS {
+            let (mut bd, mut bid, mut bk) = (d2, ids[k], k);
+            for &j in &self.near[k * self.stride..(k + 1) * self.stride] {
+                let j = j as usize;
+                let dj = dist2(pts[j], q);
+                let idj = ids[j];
+                if dj < bd || (dj == bd && idj < bid) {
+                    (bd, bid, bk) = (dj, idj, j);
+                }
+            }
+            // Every point outside k's list is at least 2 sqrt(safe[k]) from k, so farther
+            // from q than k is: the best of the list is the nearest.
+            if d2 < self.safe[k] {
+                return Some((bd, bk));
+            }
+            if bk == k {
+                return None;
+            }
+            (k, d2) = (bk, bd);
+        }
+        None
+    }
+
+    /// The nearest target point within `gate` of `q` as (squared distance, position in
+    /// `buckets.pts`), the same as `Buckets::nearest`. `hint` is a position to walk from
+    /// (`NONE` for none); it becomes the nearest point found (within the gate or not), a
+    /// good start for a nearby query.
+    #[inline]
+    fn nearest(&self, q: [f64; 2], gate: f64, hint: &mut u32) -> Option<(f64, usize)> {
+        if *hint != NONE {
+            if let Some((d2, k)) = self.walk(q, *hint as usize) {
+                *hint = k as u32;
+                return (d2 <= gate * gate).then_some((d2, k));
+            }
+        }
+        let found = self.buckets.nearest(q, gate);
+        *hint = found.map_or(NONE, |(_, k)| k as u32);
+        found
     }
 
     /// Number of target points.
@@ -458,7 +559,15 @@ struct System {
     inliers: usize,
 }
 
-fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config) -> System {
+/// `matches[i]`: where the nearest-point search for `source[i]` starts (its nearest target
+/// point at the previous pose, `NONE` at first), updated to the nearest one at `pose`.
+fn linearise(
+    source: &[[f64; 2]],
+    target: &Target,
+    pose: [f64; 3],
+    cfg: &Config,
+    matches: &mut [u32],
+) -> System {
     let (c, s) = (pose[2].cos(), pose[2].sin());
     let mut sys = System {
         h: Matrix3::zeros(),
@@ -484,11 +593,21 @@ fn linearise(source: &[[f64; 2]], target: &Target, pose: [f64; 3], cfg: &Config)
         sys.weighted_sq += w * r * r;
         sys.rows += 1;
     };
-    for p in source {
+    // The nearest point of the previous source point: a close start for a point without
+    // a match of its own yet (consecutive beams of a scan are close).
+    let mut last = NONE;
+    for (p, hint) in source.iter().zip(matches.iter_mut()) {
         // Rotated source point and the transformed point.
         let (rx, ry) = (c * p[0] - s * p[1], s * p[0] + c * p[1]);
         let q = [rx + pose[0], ry + pose[1]];
-        let Some((_, k)) = target.buckets.nearest(q, cfg.max_correspondence_distance) else {
+        if *hint == NONE {
+            *hint = last;
+        }
+        let found = target.nearest(q, cfg.max_correspondence_distance, hint);
+        if *hint != NONE {
+            last = *hint;
+        }
+        let Some((_, k)) = found else {
             continue;
         };
         sys.inliers += 1;
@@ -554,7 +673,8 @@ pub fn align(
     let mut pose = [initial[0], initial[1], wrap(initial[2])];
     let mut iterations = 0;
     let mut converged = false;
-    let mut sys = linearise(source, target, pose, cfg);
+    let mut matches = vec![NONE; source.len()];
+    let mut sys = linearise(source, target, pose, cfg, &mut matches);
     while iterations < cfg.max_iterations && sys.rows >= 3 {
         // Levenberg-style damping keeps unconstrained directions where they are.
         let damping = 1e-9 * sys.h.trace().max(1e-12);
@@ -569,7 +689,7 @@ pub fn align(
         // The residuals were linearised in (x, y, theta) directly: the update is additive.
         pose = [pose[0] + dx[0], pose[1] + dx[1], wrap(pose[2] + dx[2])];
         iterations += 1;
-        sys = linearise(source, target, pose, cfg);
+        sys = linearise(source, target, pose, cfg, &mut matches);
         if dx[0].hypot(dx[1]) < cfg.tolerance && dx[2].abs() < cfg.tolerance {
             converged = true;
             break;
@@ -780,6 +900,66 @@ mod tests {
                 .nearest([x, y], 0.5)
                 .map(|(d2, k)| (d2, b.ids[k] as usize));
             assert_eq!(got, want, "{x} {y}");
+        }
+    }
+
+    #[test]
+    fn warm_search_finds_the_ring_search_answer_from_any_start() {
+        // Noisy room points plus duplicates and an isolated point: certified walks must give
+        // exactly the ring search's answer, whatever the start.
+        let mut s = 7u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pts: Vec<[f64; 2]> = room()
+            .iter()
+            .map(|p| [p[0] + 0.01 * (rnd() - 0.5), p[1] + 0.01 * (rnd() - 0.5)])
+            .collect();
+        pts.extend([[0.0, 0.0]; 8]);
+        pts.push([30.0, -20.0]);
+        let t = Target::new(&pts, NORMAL_NEIGHBORS).unwrap();
+        let n = t.len();
+        let mut walked = 0;
+        for it in 0..20000 {
+            // Queries near the points (as in ICP) or anywhere.
+            let q = if it % 2 == 0 {
+                let p = pts[(rnd() * n as f64) as usize];
+                [p[0] + 0.06 * (rnd() - 0.5), p[1] + 0.06 * (rnd() - 0.5)]
+            } else {
+                [rnd() * 12.0 - 6.0, rnd() * 10.0 - 5.0]
+            };
+            // Starts: anywhere, or near the answer (as in late ICP iterations).
+            let want = t.buckets.nearest(q, 0.5);
+            let start = match want {
+                Some((_, k)) if rnd() < 0.5 => t.near[k * t.stride + (rnd() * 5.0) as usize],
+                _ => (rnd() * n as f64) as u32,
+            };
+            let mut hint = start;
+            let got = t.nearest(q, 0.5, &mut hint);
+            assert_eq!(got, want, "{q:?} from {start}");
+            walked += t.walk(q, start as usize).is_some() as usize;
+            if let Some((_, k)) = got {
+                assert_eq!(hint as usize, k);
+            }
+        }
+        // The test exercised the walk, not only the fallback.
+        assert!(walked > 2000, "{walked}");
+        // Every point with the duplicates (whose lists do not all hold themselves).
+        for (k, &p) in t.buckets.pts.iter().enumerate() {
+            let mut hint = ((k * 7919) % n) as u32;
+            assert_eq!(t.nearest(p, 0.5, &mut hint), t.buckets.nearest(p, 0.5));
+        }
+        // A tiny target: the lists hold every point.
+        let tiny = Target::new(&[[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]], NORMAL_NEIGHBORS).unwrap();
+        for q in [[0.4, 0.1], [5.0, 5.0], [0.0, 1.0]] {
+            let mut hint = 2;
+            assert_eq!(
+                tiny.nearest(q, 10.0, &mut hint),
+                tiny.buckets.nearest(q, 10.0)
+            );
         }
     }
 
