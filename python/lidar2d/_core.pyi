@@ -232,6 +232,7 @@ class IcpTarget:
         max_correspondence_distance: float,
         max_iterations: int,
         tolerance: float,
+        coarse_stride: int,
     ) -> tuple[tuple[float, float, float], NDArray[np.float64], float, int, int, bool]:
         """``(pose, covariance (3, 3), rmse, inliers, iterations, converged)``."""
 

@@ -20,6 +20,9 @@ from ..errors import InvalidInputError
 Method = Literal["point_to_line", "point_to_point"]
 KernelName = Literal["cauchy", "huber"]
 
+#: Default ``coarse_stride``: the coarse start iterates on every 6th source point.
+COARSE_STRIDE = 6
+
 
 @dataclass(frozen=True)
 class Alignment:
@@ -73,7 +76,7 @@ class IcpTarget:
     @property
     def normals(self) -> FloatArray:
         """``(N, 2)`` unit normals from each point's 5 nearest neighbours; zero rows where the
-        neighbourhood is not line-like (those points are matched point-to-point)."""
+        neighbourhood is not line-like (point-to-line leaves out source points matched to them)."""
         return self._inner.normals()
 
     def align(
@@ -87,13 +90,23 @@ class IcpTarget:
         max_correspondence_distance: float = 0.5,
         max_iterations: int = 30,
         tolerance: float = 1e-6,
+        coarse_stride: int = COARSE_STRIDE,
     ) -> Alignment:
         """Align ``source`` to this target; see :func:`icp` for the arguments."""
-        src = as_points(source, "source")
-        init = as_pose(initial, "initial")
+        # A float64 (N, 2) array goes to the core as is: it copies it and rejects non-finite
+        # points itself (naming `source`), which saves the checked copy here.
+        if type(source) is np.ndarray and source.dtype == np.float64 and source.ndim == 2 and source.shape[1] == 2:
+            src = source
+        else:
+            src = as_points(source, "source")
+        if type(initial) is tuple and len(initial) == 3 and all(type(v) is float for v in initial):
+            init: tuple[float, float, float] = initial  # finiteness: checked by the core
+        else:
+            x, y, th = as_pose(initial, "initial").tolist()
+            init = (x, y, th)
         if method not in ("point_to_line", "point_to_point"):
             raise InvalidInputError(f"method must be 'point_to_line' or 'point_to_point', got {method!r}")
-        return self._align(
+        return self._run(
             src,
             init,
             method,
@@ -102,6 +115,7 @@ class IcpTarget:
             finite(max_correspondence_distance, "max_correspondence_distance", positive=True),
             integer(max_iterations, "max_iterations", minimum=1),
             finite(tolerance, "tolerance", nonnegative=True),
+            integer(coarse_stride, "coarse_stride", minimum=1),
         )
 
     def _align(
@@ -114,12 +128,29 @@ class IcpTarget:
         max_correspondence_distance: float,
         max_iterations: int,
         tolerance: float,
+        coarse_stride: int = COARSE_STRIDE,
     ) -> Alignment:
         """:meth:`align` without the Python-side checks, for callers whose ``(N, 2)`` float64
         source and ``(3,)`` pose are already valid (SLAM); the core still rejects bad input."""
         x, y, th = initial.tolist()
+        return self._run(
+            source, (x, y, th), method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance, coarse_stride
+        )
+
+    def _run(
+        self,
+        source: FloatArray,
+        initial: tuple[float, float, float],
+        method: str,
+        kernel: str,
+        kernel_width: float,
+        max_correspondence_distance: float,
+        max_iterations: int,
+        tolerance: float,
+        coarse_stride: int,
+    ) -> Alignment:
         pose, cov, rmse, inliers, iterations, converged = self._inner.align(
-            source, (x, y, th), method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance
+            source, initial, method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance, coarse_stride
         )
         return Alignment(np.array(pose), cov, float(rmse), int(inliers), int(iterations), bool(converged))
 
@@ -135,6 +166,7 @@ def icp(
     max_correspondence_distance: float = 0.5,
     max_iterations: int = 30,
     tolerance: float = 1e-6,
+    coarse_stride: int = COARSE_STRIDE,
 ) -> Alignment:
     """Align ``source`` points to ``target`` points by iterative closest point.
 
@@ -144,14 +176,19 @@ def icp(
             :class:`IcpTarget` to reuse its grid and normals across calls.
         initial: the guessed pose ``(x, y, theta)`` of the source frame in the target frame.
         method: ``"point_to_line"`` (residual along the target's normal, estimated from its 5
-            nearest neighbours; points without a line-like neighbourhood fall back to
-            point-to-point) or ``"point_to_point"``.
+            nearest neighbours; source points whose nearest target point has no line-like
+            neighbourhood are left out) or ``"point_to_point"``.
         kernel: robust kernel ``"cauchy"``, ``"huber"`` or ``None`` (least squares).
         kernel_width: the kernel's scale (m).
         max_correspondence_distance: pairs farther apart (m) are outliers and ignored.
         max_iterations: Gauss-Newton iteration limit (nearest neighbours are re-associated
             every iteration).
         tolerance: converged once a step moves less than this in m and in rad.
+        coarse_stride: coarse start. With at least ``64 * coarse_stride`` source points and a
+            first step of 1 cm or 0.01 rad or more (a far start), the first iterations use
+            every ``coarse_stride``-th source point only, until a step is below 5 mm and
+            5 mrad; the full set then converges (those iterations count in ``iterations``).
+            A start closer than that takes the plain full-resolution path. ``1`` turns it off.
 
     Returns:
         An :class:`Alignment`. With no pair within the gate it stays at ``initial`` with
@@ -167,4 +204,5 @@ def icp(
         max_correspondence_distance=max_correspondence_distance,
         max_iterations=max_iterations,
         tolerance=tolerance,
+        coarse_stride=coarse_stride,
     )

@@ -19,6 +19,16 @@ use nalgebra::{Matrix3, Vector3};
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
+/// Default [`Config::coarse_stride`].
+pub const COARSE_STRIDE: usize = 6;
+/// The coarse subset needs this many points (so a 6 stride needs 384 source points).
+const COARSE_MIN_POINTS: usize = 64;
+/// The coarse start is kept only when its first step is at least this long (m or rad):
+/// from a close start the full-resolution path is cheap anyway.
+const COARSE_FIRST_STEP: f64 = 0.01;
+/// The coarse iterations stop once a step is below this (m and rad).
+const COARSE_UNTIL: f64 = 0.005;
+
 /// Residual model of the alignment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Method {
@@ -54,6 +64,9 @@ pub struct Config {
     pub max_iterations: usize,
     /// Converged when a step moves less than this (m) and less than this (rad).
     pub tolerance: f64,
+    /// Coarse start: while the steps are large, iterate on every `coarse_stride`-th source
+    /// point only (see [`align`]); 1 turns it off.
+    pub coarse_stride: usize,
 }
 
 impl Default for Config {
@@ -65,6 +78,7 @@ impl Default for Config {
             max_correspondence_distance: 0.5,
             max_iterations: 30,
             tolerance: 1e-6,
+            coarse_stride: COARSE_STRIDE,
         }
     }
 }
@@ -88,6 +102,9 @@ impl Config {
         }
         if self.tolerance.is_nan() || self.tolerance < 0.0 {
             return Err(invalid!("tolerance must be >= 0, got {}", self.tolerance));
+        }
+        if self.coarse_stride == 0 {
+            return Err(invalid!("coarse_stride must be >= 1"));
         }
         Ok(())
     }
@@ -649,6 +666,15 @@ fn floored_inverse(h: &Matrix3<f64>) -> Matrix3<f64> {
     inv
 }
 
+/// The damped Gauss-Newton step of `sys`; `None` when it cannot be solved.
+fn gauss_newton_step(sys: &System) -> Option<Vector3<f64>> {
+    // Levenberg-style damping keeps unconstrained directions where they are.
+    let damping = 1e-9 * sys.h.trace().max(1e-12);
+    let a = sys.h + Matrix3::identity() * damping;
+    let dx = a.cholesky()?.solve(&(-sys.g));
+    dx.iter().all(|v| v.is_finite()).then_some(dx)
+}
+
 /// Aligns `source` (points in their own frame) to `target`, starting from `initial` (the
 /// guessed pose of the source frame in the target frame).
 ///
@@ -674,26 +700,61 @@ pub fn align(
     let mut iterations = 0;
     let mut converged = false;
     let mut matches = vec![NONE; source.len()];
+    let stride = cfg.coarse_stride;
+    if stride > 1 && source.len() >= COARSE_MIN_POINTS * stride {
+        // Coarse start: far from the solution most points need a ring search and the steps
+        // only have to bring the pose close, so a subset does; the full set then converges.
+        let coarse: Vec<[f64; 2]> = source.iter().step_by(stride).copied().collect();
+        let mut cm = vec![NONE; coarse.len()];
+        let mut cs = linearise(&coarse, target, pose, cfg, &mut cm);
+        while iterations < cfg.max_iterations && cs.rows >= 3 {
+            let Some(dx) = gauss_newton_step(&cs) else {
+                break;
+            };
+            let (dt, dr) = (dx[0].hypot(dx[1]), dx[2].abs());
+            if iterations == 0 && dt < COARSE_FIRST_STEP && dr < COARSE_FIRST_STEP {
+                // A close start: the plain full-resolution path from `initial`.
+                break;
+            }
+            pose = [pose[0] + dx[0], pose[1] + dx[1], wrap(pose[2] + dx[2])];
+            iterations += 1;
+            if dt < COARSE_UNTIL && dr < COARSE_UNTIL {
+                break;
+            }
+            cs = linearise(&coarse, target, pose, cfg, &mut cm);
+        }
+        if iterations > 0 {
+            for (i, &m) in cm.iter().enumerate() {
+                matches[i * stride] = m;
+            }
+        }
+    }
     let mut sys = linearise(source, target, pose, cfg, &mut matches);
+    // The state before the current one: the iteration is a function of the pose alone (the
+    // search is exact), so a pose met two steps back means a 2-cycle to the limit.
+    let mut back: Option<([f64; 3], System)> = None;
     while iterations < cfg.max_iterations && sys.rows >= 3 {
-        // Levenberg-style damping keeps unconstrained directions where they are.
-        let damping = 1e-9 * sys.h.trace().max(1e-12);
-        let a = sys.h + Matrix3::identity() * damping;
-        let Some(chol) = a.cholesky() else {
+        let Some(dx) = gauss_newton_step(&sys) else {
             break;
         };
-        let dx = chol.solve(&(-sys.g));
-        if dx.iter().any(|v| !v.is_finite()) {
-            break;
-        }
         // The residuals were linearised in (x, y, theta) directly: the update is additive.
-        pose = [pose[0] + dx[0], pose[1] + dx[1], wrap(pose[2] + dx[2])];
+        let next = [pose[0] + dx[0], pose[1] + dx[1], wrap(pose[2] + dx[2])];
         iterations += 1;
-        sys = linearise(source, target, pose, cfg, &mut matches);
+        let next_sys = linearise(source, target, next, cfg, &mut matches);
         if dx[0].hypot(dx[1]) < cfg.tolerance && dx[2].abs() < cfg.tolerance {
-            converged = true;
+            (pose, sys, converged) = (next, next_sys, true);
             break;
         }
+        if back.as_ref().is_some_and(|b| b.0 == next) {
+            // Alternating between `pose` and `next` until the limit: where it would end.
+            if (cfg.max_iterations - iterations) % 2 == 0 {
+                (pose, sys) = (next, next_sys);
+            }
+            iterations = cfg.max_iterations;
+            break;
+        }
+        back = Some((pose, std::mem::replace(&mut sys, next_sys)));
+        pose = next;
     }
     let (rmse, covariance) = if sys.inliers == 0 || sys.rows == 0 {
         (

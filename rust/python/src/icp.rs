@@ -24,6 +24,7 @@ fn config(
     max_correspondence_distance: f64,
     max_iterations: usize,
     tolerance: f64,
+    coarse_stride: usize,
 ) -> lidar2d_core::Result<Config> {
     let method = match method {
         "point_to_line" => Method::PointToLine,
@@ -51,6 +52,7 @@ fn config(
         max_correspondence_distance,
         max_iterations,
         tolerance,
+        coarse_stride,
     })
 }
 
@@ -94,7 +96,7 @@ impl IcpTarget {
     }
 
     #[allow(clippy::too_many_arguments)]
-    #[pyo3(signature = (source, initial, method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance))]
+    #[pyo3(signature = (source, initial, method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance, coarse_stride))]
     fn align<'py>(
         &self,
         py: Python<'py>,
@@ -106,6 +108,7 @@ impl IcpTarget {
         max_correspondence_distance: f64,
         max_iterations: usize,
         tolerance: f64,
+        coarse_stride: usize,
     ) -> PyResult<AlignmentTuple<'py>> {
         let src = points(py, "source", &source)?;
         let cfg = config(
@@ -115,6 +118,7 @@ impl IcpTarget {
             max_correspondence_distance,
             max_iterations,
             tolerance,
+            coarse_stride,
         )
         .py(py)?;
         let init = [initial.0, initial.1, initial.2];
