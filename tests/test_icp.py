@@ -45,6 +45,24 @@ def test_point_to_line_recovers_known_transform(dx: float, dy: float, dth: float
     assert a.rmse < 1e-6
 
 
+def test_coarse_start_reaches_the_full_path_solution() -> None:
+    # 900 source points and a far start: the coarse start runs, and lands on the same
+    # (exact) solution as the full-resolution path; a close start or a sparse source skips it.
+    target = _room()
+    truth = np.array([0.15, -0.1, 0.06])
+    source = transform_points(_inverse(truth), target)
+    full = lidar2d.icp(source, target, coarse_stride=1, max_iterations=60)
+    for stride in (3, 6):
+        a = lidar2d.icp(source, target, coarse_stride=stride, max_iterations=60)
+        np.testing.assert_allclose(a.pose, truth, atol=1e-9)
+        np.testing.assert_allclose(a.pose, full.pose, atol=1e-9)
+    tgt = IcpTarget(target)
+    near = tgt.align(source, truth + [0.004, 0.0, 0.0])
+    assert near.pose.tolist() == tgt.align(source, truth + [0.004, 0.0, 0.0], coarse_stride=1).pose.tolist()
+    sparse = source[::3]  # 300 points < 64 * 6
+    assert tgt.align(sparse).pose.tolist() == tgt.align(sparse, coarse_stride=1).pose.tolist()
+
+
 def test_point_to_point_recovers_small_transform() -> None:
     target = _room()
     truth = np.array([0.01, -0.008, 0.004])
@@ -100,6 +118,10 @@ def test_target_reuse_and_input_not_modified() -> None:
     "kwargs,match",
     [
         (dict(source=[[np.nan, 0.0]]), "source"),
+        # A float64 array skips the Python-side copy: the core's check must name it too.
+        (dict(source=np.array([[0.0, 0.0], [np.inf, 1.0]])), "source"),
+        (dict(initial=(0.0, 0.0, float("nan"))), "initial"),
+        (dict(coarse_stride=0), "coarse_stride"),
         (dict(initial=(0, 0, np.inf)), "initial"),
         (dict(kernel="tukey"), "kernel"),
         (dict(method="plane"), "method"),

@@ -730,31 +730,18 @@ pub fn align(
         }
     }
     let mut sys = linearise(source, target, pose, cfg, &mut matches);
-    // The state before the current one: the iteration is a function of the pose alone (the
-    // search is exact), so a pose met two steps back means a 2-cycle to the limit.
-    let mut back: Option<([f64; 3], System)> = None;
     while iterations < cfg.max_iterations && sys.rows >= 3 {
         let Some(dx) = gauss_newton_step(&sys) else {
             break;
         };
         // The residuals were linearised in (x, y, theta) directly: the update is additive.
-        let next = [pose[0] + dx[0], pose[1] + dx[1], wrap(pose[2] + dx[2])];
+        pose = [pose[0] + dx[0], pose[1] + dx[1], wrap(pose[2] + dx[2])];
         iterations += 1;
-        let next_sys = linearise(source, target, next, cfg, &mut matches);
+        sys = linearise(source, target, pose, cfg, &mut matches);
         if dx[0].hypot(dx[1]) < cfg.tolerance && dx[2].abs() < cfg.tolerance {
-            (pose, sys, converged) = (next, next_sys, true);
+            converged = true;
             break;
         }
-        if back.as_ref().is_some_and(|b| b.0 == next) {
-            // Alternating between `pose` and `next` until the limit: where it would end.
-            if (cfg.max_iterations - iterations) % 2 == 0 {
-                (pose, sys) = (next, next_sys);
-            }
-            iterations = cfg.max_iterations;
-            break;
-        }
-        back = Some((pose, std::mem::replace(&mut sys, next_sys)));
-        pose = next;
     }
     let (rmse, covariance) = if sys.inliers == 0 || sys.rows == 0 {
         (
@@ -928,6 +915,30 @@ mod tests {
             assert!(a.converged);
             assert_eq!(a.inliers, source.len());
         }
+    }
+
+    #[test]
+    fn coarse_start_reaches_the_same_solution() {
+        let target = room();
+        let truth = [0.12, -0.08, 0.05];
+        let source = transform(inverse(truth), &target);
+        for stride in [1, 3, 6] {
+            let cfg = Config {
+                coarse_stride: stride,
+                max_iterations: 100,
+                ..Config::default()
+            };
+            let a = icp(&source, &target, [0.0; 3], &cfg).unwrap();
+            for (got, want) in a.pose.iter().zip(truth) {
+                assert!((got - want).abs() < 1e-9, "stride {stride}: {a:?}");
+            }
+            assert!(a.converged && a.inliers == source.len());
+        }
+        let bad = Config {
+            coarse_stride: 0,
+            ..Config::default()
+        };
+        assert!(icp(&source, &target, [0.0; 3], &bad).is_err());
     }
 
     #[test]
