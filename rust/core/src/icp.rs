@@ -309,15 +309,23 @@ impl Buckets {
                     continue;
                 }
                 let c = (d2, self.ids[i] as usize);
-                let before = |a: &(f64, usize)| a.0.total_cmp(&c.0).then(a.1.cmp(&c.1)).is_lt();
-                if out.len() == k && before(&out[k - 1]) {
-                    continue;
-                }
-                let at = out.partition_point(before);
+                // (distance, index) order; the distances are finite and >= 0.
+                let before =
+                    |a: &(f64, usize), b: &(f64, usize)| a.0 < b.0 || (a.0 == b.0 && a.1 < b.1);
                 if out.len() == k {
-                    out.pop();
+                    if !before(&c, &out[k - 1]) {
+                        continue;
+                    }
+                    out[k - 1] = c;
+                } else {
+                    out.push(c);
                 }
-                out.insert(at, c);
+                // Insertion into the short sorted list, from its end.
+                let mut at = out.len() - 1;
+                while at > 0 && before(&c, &out[at - 1]) {
+                    out.swap(at, at - 1);
+                    at -= 1;
+                }
             }
         };
         for r in 0..=last {
