@@ -1,11 +1,18 @@
 //! Iterative closest point in SE(2): point-to-line (default) or point-to-point.
 //!
-//! Each iteration associates every source point with its nearest target point (a bucket grid
-//! searched ring by ring, exact, ties to the smaller index like `knn::KdTree`), drops pairs
-//! farther apart than the gate, weights the rest with a robust kernel and takes
-//! one damped Gauss-Newton step on `(x, y, theta)`. Point-to-line uses the target's normals,
-//! estimated once per target from its `k` nearest neighbours (principal axis of their
-//! scatter); a point whose nearest target point has no line-like neighbourhood is left out.
+//! Each iteration associates every source point with its nearest target point (exact, ties
+//! to the smaller index like `knn::KdTree`), drops pairs farther apart than the gate, weights
+//! the rest with a robust kernel and takes one damped Gauss-Newton step on `(x, y, theta)`.
+//! Point-to-line uses the target's normals, estimated once per target from its `k` nearest
+//! neighbours (principal axis of their scatter); a point whose nearest target point has no
+//! line-like neighbourhood is left out.
+//!
+//! The nearest-point search starts from the point's match of the previous iteration (or the
+//! previous source point's) and walks along the target's k-NN lists; a query within half the
+//! list radius of the point reached is certified exactly (no other point can be closer), and
+//! only the rest fall back to a bucket grid searched ring by ring. Near convergence almost
+//! every query is certified in one step. From a far start, the first iterations use every
+//! `coarse_stride`-th source point only (see [`align`]).
 //!
 //! The covariance is the inverse Gauss-Newton Hessian scaled by the residual variance. The
 //! Hessian's eigenvalues are floored before inversion, so a direction the geometry does not
@@ -685,6 +692,11 @@ fn gauss_newton_step(sys: &System) -> Option<Vector3<f64>> {
 
 /// Aligns `source` (points in their own frame) to `target`, starting from `initial` (the
 /// guessed pose of the source frame in the target frame).
+///
+/// Coarse start: with at least `64 * coarse_stride` source points, the first step is taken on
+/// every `coarse_stride`-th point; if it moves 1 cm or 0.01 rad or more, such steps go on
+/// until one is below 5 mm and 5 mrad, then the full set iterates to the tolerance (all of
+/// them count as iterations). A closer start takes the full-resolution path from `initial`.
 ///
 /// Errors on non-finite input. An empty source or target, or no pair within the gate, gives
 /// an `Alignment` at `initial` with zero inliers, infinite rmse and `converged = false`.
