@@ -9,8 +9,9 @@ against the true transform. Prints the median time of 200 runs per method and th
 then the median errors over 60 noise draws of the same pair (one pair's error is partly
 luck: ICP has several fixed points a fraction of a millimetre apart).
 
-Peers run on one thread (small_gicp's ``num_threads=1``; open3d through OMP_NUM_THREADS=1,
-set below before it loads). open3d's point-to-plane gets lidar2d's 2D normals (its own
+Everything runs on one core: the process is pinned to one CPU before any import (open3d
+keeps a second worker thread busy even with OMP_NUM_THREADS=1, which halves its wall time on
+an idle second core), small_gicp gets ``num_threads=1``. open3d's point-to-plane gets lidar2d's 2D normals (its own
 ``estimate_normals`` gives the z axis on a flat cloud), computed outside its timing; its
 call includes the KD-tree of the target, as lidar2d's "incl. target build" rows do.
 """
@@ -22,7 +23,9 @@ import os
 import statistics
 import time
 
-# One thread for open3d (OpenMP) and BLAS; must precede their import.
+# One core for every method (threads inherit the affinity) and one OpenMP/BLAS thread;
+# must precede the imports.
+os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
