@@ -364,7 +364,7 @@ pub struct Target {
     /// `normals` in the buckets' point order.
     cell_normals: Vec<[f64; 2]>,
     /// Neighbours per point, in bucket order: `near[k * stride..][..stride]` are the positions
-    /// in `buckets.pts` of the `stride` nearest points of `buckets.pts[k]`.
+    /// in `buckets.pts` of the `stride` nearest other points of `buckets.pts[k]`.
     near: Vec<u32>,
     stride: usize,
     /// `safe[k]`: a query closer than `sqrt(safe[k])` to `buckets.pts[k]` has its nearest
@@ -410,25 +410,35 @@ impl Target {
         }
         // One k-NN query per point serves both: its first `k` (the same list as a k-NN query,
         // by the (distance, index) order) give the normal, all of them the warm-start list.
-        let stride = k.max(WARM_NEIGHBORS);
-        let mut nb = Vec::with_capacity(stride);
+        let query = k.max(WARM_NEIGHBORS);
+        // The lists leave the point itself out: the walk measures it anyway.
+        let stride = query - 1;
+        let mut nb = Vec::with_capacity(query);
         let mut normals = vec![[0.0; 2]; n];
         let mut cell_normals = vec![[0.0; 2]; n];
         let mut near = Vec::with_capacity(n * stride);
         let mut safe = Vec::with_capacity(n);
         for (pos, &p) in buckets.pts.iter().enumerate() {
-            buckets.nearest_k(p, stride, &mut nb);
+            buckets.nearest_k(p, query, &mut nb);
+            let me = buckets.ids[pos] as usize;
             let normal = normal_of(points, &nb[..k.min(nb.len())]);
-            normals[buckets.ids[pos] as usize] = normal;
+            normals[me] = normal;
             cell_normals[pos] = normal;
-            near.extend(nb.iter().map(|&(_, i)| pos_of[i]));
-            // A target with fewer points than the stride: the list is all of them, padded
+            // The first `stride` others (all of them unless duplicates pushed the point out
+            // of its own list); every point left out is at least as far as the last kept.
+            let mut last = 0.0;
+            let mut kept = 0;
+            for &(d2, i) in nb.iter().filter(|c| c.1 != me).take(stride) {
+                near.push(pos_of[i]);
+                (last, kept) = (d2, kept + 1);
+            }
+            // A target with fewer points than the query: the list is all of them, padded
             // with the point itself.
-            near.extend(std::iter::repeat_n(pos as u32, stride - nb.len()));
-            safe.push(if nb.len() < stride {
+            near.extend(std::iter::repeat_n(pos as u32, stride - kept));
+            safe.push(if nb.len() < query {
                 f64::INFINITY
             } else {
-                0.25 * nb[stride - 1].0 * (1.0 - 1e-9)
+                0.25 * last * (1.0 - 1e-9)
             });
         }
         Ok(Target {
@@ -458,9 +468,8 @@ impl Target {
             for &j in &self.near[k * self.stride..(k + 1) * self.stride] {
                 let j = j as usize;
                 let dj = dist2(pts[j], q);
-                let idj = ids[j];
-                if dj < bd || (dj == bd && idj < bid) {
-                    (bd, bid, bk) = (dj, idj, j);
+                if dj < bd || (dj == bd && ids[j] < bid) {
+                    (bd, bid, bk) = (dj, ids[j], j);
                 }
             }
             // Every point outside k's list is at least 2 sqrt(safe[k]) from k, so farther
@@ -1026,7 +1035,9 @@ mod tests {
             // Starts: anywhere, or near the answer (as in late ICP iterations).
             let want = t.buckets.nearest(q, 0.5);
             let start = match want {
-                Some((_, k)) if rnd() < 0.5 => t.near[k * t.stride + (rnd() * 5.0) as usize],
+                Some((_, k)) if rnd() < 0.5 => {
+                    t.near[k * t.stride + (rnd() * t.stride as f64) as usize]
+                }
                 _ => (rnd() * n as f64) as u32,
             };
             let mut hint = start;
