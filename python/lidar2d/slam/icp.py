@@ -57,7 +57,8 @@ def _kernel(kernel: str | None) -> str:
 
 
 class IcpTarget:
-    """A target cloud prepared once for many alignments (its bucket grid and normals).
+    """A target cloud prepared once for many alignments (its bucket grid, normals and the
+    neighbour lists of the nearest-point search).
 
     Args:
         points: ``(N, 2)`` float64 target points (m), reference frame; finite.
