@@ -12,6 +12,11 @@
 //! block. Candidates are expanded best first and a branch whose bound cannot beat the best
 //! complete match is dropped; the result equals the brute-force maximum over the
 //! discretised window.
+//!
+//! The bounds are summed in integers: every level is also kept as `u16` values rounded up
+//! (`ceil(65535 v)`), so a bound is an exact integer sum, never below the true one, and half
+//! the memory of `f32`. Only the poses of the base level that pass their bound are scored
+//! with the `f32` table itself (summed in `f64` in point order): the reported score.
 
 use crate::{invalid, Result};
 
@@ -23,9 +28,20 @@ pub struct Submap {
     lower: [i64; 2],
     width: usize,
     height: usize,
-    /// `levels[h]`: row-major max over the `2^h` block starting at each cell.
-    levels: Vec<Vec<f32>>,
+    /// The base table, row-major.
+    base: Vec<f32>,
+    /// `bounds[h]`: row-major max over the `2^h` block starting at each cell, as
+    /// `ceil(QUANTUM * v)`.
+    bounds: Vec<Vec<u16>>,
 }
+
+/// The integer value of 1 in the bound tables.
+const QUANTUM: f64 = 65535.0;
+/// Added to every bound (a mean, in [0, 1]) to cover the rounding of the scores it bounds,
+/// which are summed in `f64`.
+const MARGIN: f64 = 1e-9;
+/// Points summed between two checks of whether the rest can still lift a bound over the bar.
+const CHUNK: usize = 32;
 
 impl Submap {
     /// Rasterises `points` (world frame, m) at `resolution` cells/m with a Gaussian of
@@ -69,8 +85,10 @@ impl Submap {
             return Err(invalid!("the submap spans more than 20000 cells per axis"));
         }
         let lower = [lo[0] - pad, lo[1] - pad];
-        let width = (hi[0] - lo[0] + 1 + pad + reach) as usize;
-        let height = (hi[1] - lo[1] + 1 + pad + reach) as usize;
+        // One more zero column and row above the data: with the zero padding below, every
+        // border cell of every level is zero, so a read clamped into the table is exact.
+        let width = (hi[0] - lo[0] + 2 + pad + reach) as usize;
+        let height = (hi[1] - lo[1] + 2 + pad + reach) as usize;
         // Each occupied cell spreads a precomputed kernel of cell-centre distances (points
         // sharing a cell are one: no exp per point and cell).
         let mut occupied = vec![false; width * height];
@@ -103,40 +121,51 @@ impl Submap {
                 }
             }
         }
-        let mut levels = vec![base];
+        // Rounded up, so that every integer bound is at least the scores below it.
+        let quantised: Vec<u16> = base
+            .iter()
+            .map(|&v| (v as f64 * QUANTUM).ceil().min(QUANTUM) as u16)
+            .collect();
+        let mut bounds = vec![quantised];
         for h in 1..=depth {
-            let prev = &levels[h - 1];
+            let prev = &bounds[h - 1];
             let s = 1usize << (h - 1);
+            // Max over the 2^h block: the max of the four 2^(h-1) blocks starting at (i, j),
+            // (i + s, j), (i, j + s), (i + s, j + s); outside the table counts as zero.
             let mut next = prev.clone();
             for j in 0..height {
+                let row = &prev[j * width..(j + 1) * width];
+                let up = (j + s < height).then(|| &prev[(j + s) * width..(j + s + 1) * width]);
+                let out = &mut next[j * width..(j + 1) * width];
                 for i in 0..width {
-                    let mut m = prev[j * width + i];
-                    if i + s < width {
-                        m = m.max(prev[j * width + i + s]);
+                    let mut m = row[i];
+                    if let Some(up) = up {
+                        m = m.max(up[i]);
                     }
-                    if j + s < height {
-                        m = m.max(prev[(j + s) * width + i]);
-                        if i + s < width {
-                            m = m.max(prev[(j + s) * width + i + s]);
+                    if i + s < width {
+                        m = m.max(row[i + s]);
+                        if let Some(up) = up {
+                            m = m.max(up[i + s]);
                         }
                     }
-                    next[j * width + i] = m;
+                    out[i] = m;
                 }
             }
-            levels.push(next);
+            bounds.push(next);
         }
         Ok(Submap {
             resolution,
             lower,
             width,
             height,
-            levels,
+            base,
+            bounds,
         })
     }
 
     /// Pyramid depth (levels - 1).
     pub fn depth(&self) -> usize {
-        self.levels.len() - 1
+        self.bounds.len() - 1
     }
 
     /// The base lookup table, row-major `(height, width)`, row 0 at the lowest y, and the
@@ -146,28 +175,142 @@ impl Submap {
             self.lower[0] as f64 / self.resolution,
             self.lower[1] as f64 / self.resolution,
         ];
-        (&self.levels[0], self.width, self.height, o)
+        (&self.base, self.width, self.height, o)
     }
 
-    fn score(&self, level: usize, rot: &Rotated, off: [i64; 2]) -> f64 {
-        let t = &self.levels[level];
-        let (w, h) = (self.width as i64, self.height as i64);
-        let inside = rot.lo[0] + off[0] >= 0
+    /// True when every point of `rot` at every offset `off + (0..=span, 0..=span)` lands in
+    /// the table.
+    fn inside(&self, rot: &Rotated, off: [i64; 2], span: i64) -> bool {
+        rot.lo[0] + off[0] >= 0
             && rot.lo[1] + off[1] >= 0
-            && rot.hi[0] + off[0] < w
-            && rot.hi[1] + off[1] < h;
-        if inside {
-            // Every point lands in the table: flat indices, no per-point bounds logic.
-            let shift = off[1] * w + off[0];
-            let mut sum = 0.0f64;
+            && rot.hi[0] + off[0] + span < self.width as i64
+            && rot.hi[1] + off[1] + span < self.height as i64
+    }
+
+    /// The score of `rot` at `off`: the mean base-table value under its points, summed in
+    /// point order. A point outside the table reads the zero border (clamped), the same zero
+    /// as leaving it out.
+    fn score(&self, rot: &Rotated, off: [i64; 2]) -> f64 {
+        let t = &self.base;
+        let mut sum = 0.0f64;
+        if self.inside(rot, off, 0) {
+            let shift = off[1] * self.width as i64 + off[0];
             for &f in &rot.flat {
                 sum += t[(f + shift) as usize] as f64;
             }
-            return sum / rot.cells.len() as f64;
+        } else {
+            let (wm, hm, w) = (
+                self.width as i64 - 1,
+                self.height as i64 - 1,
+                self.width as i64,
+            );
+            for c in &rot.cells {
+                let i = (c[0] + off[0]).clamp(0, wm);
+                let j = (c[1] + off[1]).clamp(0, hm);
+                sum += t[(j * w + i) as usize] as f64;
+            }
         }
-        self.score_clipped(t, &rot.cells, off)
+        sum / rot.flat.len() as f64
     }
 
+    /// The integer bound sums at `level` of `rot` at the offsets `off + (0 | d, 0 | d)`, in
+    /// the order (0, 0), (0, d), (d, 0), (d, d), in one pass over the points; `None` once
+    /// none of them can exceed `limit` (the points left add at most [`QUANTUM`] each).
+    fn bounds4(
+        &self,
+        level: usize,
+        rot: &Rotated,
+        clamp: &Clamp,
+        off: [i64; 2],
+        d: i64,
+        limit: f64,
+    ) -> Option<[u64; 4]> {
+        let t = &self.bounds[level];
+        let w = self.width as i64;
+        let mut s = [0u64; 4];
+        let mut left = rot.flat.len();
+        if self.inside(rot, off, d) {
+            let shift = off[1] * w + off[0];
+            let (t0, t1, t2, t3) = (
+                t,
+                &t[(d * w) as usize..],
+                &t[d as usize..],
+                &t[(d * w + d) as usize..],
+            );
+            for chunk in rot.flat.chunks(CHUNK) {
+                for &f in chunk {
+                    let i = (f + shift) as usize;
+                    s[0] += t0[i] as u64;
+                    s[1] += t1[i] as u64;
+                    s[2] += t2[i] as u64;
+                    s[3] += t3[i] as u64;
+                }
+                left -= chunk.len();
+                if (s[0].max(s[1]).max(s[2]).max(s[3]) as f64) + left as f64 * QUANTUM <= limit {
+                    return None;
+                }
+            }
+        } else {
+            // Columns and rows from the clamp maps, at this offset and one step `d` on.
+            let (xo, yo) = ((off[0] + clamp.win) as usize, (off[1] + clamp.win) as usize);
+            let (c0, c1) = (&clamp.cols[xo..], &clamp.cols[xo + d as usize..]);
+            let (r0, r1) = (&clamp.rows[yo..], &clamp.rows[yo + d as usize..]);
+            for chunk in rot.rel.chunks(CHUNK) {
+                for c in chunk {
+                    let (i, j) = (c[0] as usize, c[1] as usize);
+                    let (i0, i1, j0, j1) = (c0[i], c1[i], r0[j], r1[j]);
+                    s[0] += t[j0 + i0] as u64;
+                    s[1] += t[j1 + i0] as u64;
+                    s[2] += t[j0 + i1] as u64;
+                    s[3] += t[j1 + i1] as u64;
+                }
+                left -= chunk.len();
+                if (s[0].max(s[1]).max(s[2]).max(s[3]) as f64) + left as f64 * QUANTUM <= limit {
+                    return None;
+                }
+            }
+        }
+        Some(s)
+    }
+
+    /// [`Submap::bounds4`] for the single offset `off`.
+    fn bound1(
+        &self,
+        level: usize,
+        rot: &Rotated,
+        clamp: &Clamp,
+        off: [i64; 2],
+        limit: f64,
+    ) -> Option<u64> {
+        let t = &self.bounds[level];
+        let w = self.width as i64;
+        let mut s = 0u64;
+        let mut left = rot.flat.len();
+        let inside = self.inside(rot, off, 0);
+        let (cols, rows) = (
+            &clamp.cols[(off[0] + clamp.win) as usize..],
+            &clamp.rows[(off[1] + clamp.win) as usize..],
+        );
+        for (flat, rel) in rot.flat.chunks(CHUNK).zip(rot.rel.chunks(CHUNK)) {
+            if inside {
+                let shift = off[1] * w + off[0];
+                for &f in flat {
+                    s += t[(f + shift) as usize] as u64;
+                }
+            } else {
+                for c in rel {
+                    s += t[rows[c[1] as usize] + cols[c[0] as usize]] as u64;
+                }
+            }
+            left -= flat.len();
+            if s as f64 + left as f64 * QUANTUM <= limit {
+                return None;
+            }
+        }
+        Some(s)
+    }
+
+    #[cfg(test)]
     fn score_clipped(&self, t: &[f32], cells: &[[i64; 2]], off: [i64; 2]) -> f64 {
         let mut sum = 0.0f64;
         for c in cells {
@@ -186,8 +329,52 @@ struct Rotated {
     cells: Vec<[i64; 2]>,
     /// `j * width + i` of each cell.
     flat: Vec<i64>,
+    /// Each cell relative to the lowest cell of all rotations (see [`Clamp`]).
+    rel: Vec<[u32; 2]>,
     lo: [i64; 2],
     hi: [i64; 2],
+}
+
+/// Table columns and rows clamped onto the zero border, for every column and row a search
+/// can read: with the cells of a rotation and an offset as indices, a clamped read costs
+/// two small lookups instead of two clamps and a multiplication.
+#[derive(Debug, Clone)]
+struct Clamp {
+    /// Half-width of the window (cells): a cell `rel` read at offset `off` is column
+    /// `cols[rel[0] + off[0] + win]` and row `rows[rel[1] + off[1] + win]`.
+    win: i64,
+    /// Clamped columns.
+    cols: Vec<usize>,
+    /// Clamped rows, premultiplied by the width.
+    rows: Vec<usize>,
+}
+
+impl Clamp {
+    /// For cells of `rotated` in `[lo, hi]` read at offsets in `[-win, win + extra]`.
+    fn new(submap: &Submap, rotated: &mut [Rotated], win: i64, extra: i64) -> Self {
+        let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+        for r in rotated.iter() {
+            for k in 0..2 {
+                lo[k] = lo[k].min(r.lo[k]);
+                hi[k] = hi[k].max(r.hi[k]);
+            }
+        }
+        let (w, h) = (submap.width as i64, submap.height as i64);
+        let cols = (lo[0] - win..=hi[0] + win + extra)
+            .map(|i| i.clamp(0, w - 1) as usize)
+            .collect();
+        let rows = (lo[1] - win..=hi[1] + win + extra)
+            .map(|j| (j.clamp(0, h - 1) * w) as usize)
+            .collect();
+        for r in rotated.iter_mut() {
+            r.rel = r
+                .cells
+                .iter()
+                .map(|c| [(c[0] - lo[0]) as u32, (c[1] - lo[1]) as u32])
+                .collect();
+        }
+        Clamp { win, cols, rows }
+    }
 }
 
 impl Rotated {
@@ -203,6 +390,7 @@ impl Rotated {
         Rotated {
             cells,
             flat,
+            rel: Vec::new(),
             lo,
             hi,
         }
@@ -302,7 +490,14 @@ pub fn match_scan(
     let thetas: Vec<f64> = (-n_rot..=n_rot)
         .map(|k| initial[2] + k as f64 * step)
         .collect();
-    let rotated: Vec<Rotated> = thetas
+    // Every read is at a total offset in [-win, win]: a cell farther outside the table than
+    // that reads zero everywhere, and is kept just beyond it so the clamp maps stay small.
+    let far = 2 * win + 2;
+    let (xs, ys) = (
+        (-far, submap.width as i64 + far),
+        (-far, submap.height as i64 + far),
+    );
+    let mut rotated: Vec<Rotated> = thetas
         .iter()
         .map(|&th| {
             let (c, s) = (th.cos(), th.sin());
@@ -312,8 +507,12 @@ pub fn match_scan(
                     let x = (initial[0] + c * p[0] - s * p[1]) * res;
                     let y = (initial[1] + s * p[0] + c * p[1]) * res;
                     [
-                        floor_i64(x) - submap.lower[0],
-                        floor_i64(y) - submap.lower[1],
+                        floor_i64(x)
+                            .saturating_sub(submap.lower[0])
+                            .clamp(xs.0, xs.1),
+                        floor_i64(y)
+                            .saturating_sub(submap.lower[1])
+                            .clamp(ys.0, ys.1),
                     ]
                 })
                 .collect();
@@ -326,26 +525,45 @@ pub fn match_scan(
         top -= 1;
     }
     let block = 1i64 << top;
-    let mut roots = Vec::new();
-    for (r, cells) in rotated.iter().enumerate() {
-        let mut ix = -win;
-        while ix <= win {
-            let mut iy = -win;
-            while iy <= win {
-                let off = [ix, iy];
-                let score = submap.score(top, cells, off);
-                roots.push(Candidate {
-                    rotation: r,
-                    off,
-                    score,
-                });
-                iy += block;
+    let clamp = Clamp::new(submap, &mut rotated, win, block);
+    // Root offsets along each axis; bounded four at a time (2 x 2 neighbours one block
+    // apart) and listed in the order of the axes, so the sort sees them in a fixed order.
+    let axis: Vec<i64> = (0..)
+        .map(|k| -win + k * block)
+        .take_while(|&o| o <= win)
+        .collect();
+    let m = axis.len();
+    let bar = window.min_score;
+    let mut grid: Vec<Option<Candidate>> = vec![None; m * m];
+    let mut roots = Vec::with_capacity(rotated.len() * m * m);
+    for (r, rot) in rotated.iter().enumerate() {
+        grid.iter_mut().for_each(|g| *g = None);
+        for a in (0..m).step_by(2) {
+            for b in (0..m).step_by(2) {
+                let off = [axis[a], axis[b]];
+                if a + 1 < m && b + 1 < m {
+                    let sums = submap.bounds4(top, rot, &clamp, off, block, prune_limit(bar, rot));
+                    for (k, (da, db)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
+                        let o = [axis[a + da], axis[b + db]];
+                        grid[(a + da) * m + b + db] =
+                            sums.and_then(|s| candidate(submap, &rotated, top, r, o, s[k], bar));
+                    }
+                } else {
+                    for (da, db) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                        if a + da < m && b + db < m {
+                            let o = [axis[a + da], axis[b + db]];
+                            grid[(a + da) * m + b + db] = submap
+                                .bound1(top, rot, &clamp, o, prune_limit(bar, rot))
+                                .and_then(|s| candidate(submap, &rotated, top, r, o, s, bar));
+                        }
+                    }
+                }
             }
-            ix += block;
         }
+        roots.extend(grid.iter().flatten());
     }
     sort_desc(&mut roots);
-    let best = branch(submap, &rotated, &roots, top, win, window.min_score);
+    let best = branch(submap, &rotated, &clamp, &roots, top, win, window.min_score);
     Ok(best.map(|c| Match {
         pose: [
             initial[0] + c.off[0] as f64 / res,
@@ -360,6 +578,38 @@ fn wrap(a: f64) -> f64 {
     (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
 }
 
+/// The largest integer bound sum at which `rot` cannot score above `bar`.
+fn prune_limit(bar: f64, rot: &Rotated) -> f64 {
+    (bar - MARGIN) * rot.flat.len() as f64 * QUANTUM
+}
+
+/// The candidate of rotation `r` at `off` on `level` from its bound sum, or `None` when it
+/// cannot beat `bar`. Its score is the bound above the base level, the exact score on it.
+fn candidate(
+    submap: &Submap,
+    rotated: &[Rotated],
+    level: usize,
+    r: usize,
+    off: [i64; 2],
+    sum: u64,
+    bar: f64,
+) -> Option<Candidate> {
+    let rot = &rotated[r];
+    if sum as f64 <= prune_limit(bar, rot) {
+        return None;
+    }
+    let score = if level == 0 {
+        submap.score(rot, off)
+    } else {
+        sum as f64 / (QUANTUM * rot.flat.len() as f64) + MARGIN
+    };
+    (score > bar).then_some(Candidate {
+        rotation: r,
+        off,
+        score,
+    })
+}
+
 fn sort_desc(c: &mut [Candidate]) {
     c.sort_unstable_by(|a, b| b.score.total_cmp(&a.score));
 }
@@ -368,6 +618,7 @@ fn sort_desc(c: &mut [Candidate]) {
 fn branch(
     submap: &Submap,
     rotated: &[Rotated],
+    clamp: &Clamp,
     candidates: &[Candidate],
     level: usize,
     win: i64,
@@ -384,27 +635,42 @@ fn branch(
             return Some(*c);
         }
         let half = 1i64 << (level - 1);
-        // At most four children: on the stack (this runs for every expanded node).
+        let (r, rot) = (c.rotation, &rotated[c.rotation]);
+        // At most four children, in the order (0, 0), (0, half), (half, 0), (half, half); on
+        // the stack (this runs for every expanded node). Those that cannot beat the bar are
+        // left out.
+        let deltas = [[0, 0], [0, half], [half, 0], [half, half]];
         let mut children = [*c; 4];
         let mut n = 0;
-        for dx in [0, half] {
-            for dy in [0, half] {
-                let off = [c.off[0] + dx, c.off[1] + dy];
+        let limit = prune_limit(bar, rot);
+        if c.off[0] + half <= win && c.off[1] + half <= win {
+            if let Some(s) = submap.bounds4(level - 1, rot, clamp, c.off, half, limit) {
+                for (k, d) in deltas.into_iter().enumerate() {
+                    let off = [c.off[0] + d[0], c.off[1] + d[1]];
+                    if let Some(child) = candidate(submap, rotated, level - 1, r, off, s[k], bar) {
+                        children[n] = child;
+                        n += 1;
+                    }
+                }
+            }
+        } else {
+            for d in deltas {
+                let off = [c.off[0] + d[0], c.off[1] + d[1]];
                 if off[0] > win || off[1] > win {
                     continue;
                 }
-                let score = submap.score(level - 1, &rotated[c.rotation], off);
-                children[n] = Candidate {
-                    rotation: c.rotation,
-                    off,
-                    score,
-                };
-                n += 1;
+                let child = submap
+                    .bound1(level - 1, rot, clamp, off, limit)
+                    .and_then(|s| candidate(submap, rotated, level - 1, r, off, s, bar));
+                if let Some(child) = child {
+                    children[n] = child;
+                    n += 1;
+                }
             }
         }
         let children = &mut children[..n];
         sort_desc(children);
-        if let Some(found) = branch(submap, rotated, children, level - 1, win, bar) {
+        if let Some(found) = branch(submap, rotated, clamp, children, level - 1, win, bar) {
             bar = found.score;
             best = Some(found);
         }
@@ -483,7 +749,7 @@ mod tests {
                 .collect();
             for ix in -15..=15 {
                 for iy in -15..=15 {
-                    best = best.max(sub.score_clipped(&sub.levels[0], &cells, [ix, iy]));
+                    best = best.max(sub.score_clipped(&sub.base, &cells, [ix, iy]));
                 }
             }
         }
@@ -503,5 +769,78 @@ mod tests {
         assert!(match_scan(&sub, &far, [0.0; 3], &w).unwrap().is_none());
         assert!(Submap::new(&[], 10.0, 0.1, 3).is_err());
         assert!(match_scan(&sub, &[[f64::NAN, 0.0]], [0.0; 3], &w).is_err());
+    }
+
+    /// Brute force over the discretisation of `match_scan` (same rotations, every offset).
+    fn brute_force(
+        sub: &Submap,
+        scan: &[[f64; 2]],
+        initial: [f64; 3],
+        step: f64,
+        n_rot: i64,
+        win: i64,
+    ) -> f64 {
+        let res = sub.resolution;
+        let mut best = 0.0f64;
+        for k in -n_rot..=n_rot {
+            let th = initial[2] + k as f64 * step;
+            let (c, s) = (th.cos(), th.sin());
+            let cells: Vec<[i64; 2]> = scan
+                .iter()
+                .map(|p| {
+                    let x = ((initial[0] + c * p[0] - s * p[1]) * res)
+                        .floor()
+                        .clamp(-1e12, 1e12);
+                    let y = ((initial[1] + s * p[0] + c * p[1]) * res)
+                        .floor()
+                        .clamp(-1e12, 1e12);
+                    [x as i64 - sub.lower[0], y as i64 - sub.lower[1]]
+                })
+                .collect();
+            for ix in -win..=win {
+                for iy in -win..=win {
+                    best = best.max(sub.score_clipped(&sub.base, &cells, [ix, iy]));
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn equals_brute_force_with_points_off_the_table() {
+        // A small submap and a window wider than it: most offsets put points outside the
+        // table (the clamped reads), and a few points lie absurdly far away.
+        let map: Vec<[f64; 2]> = room()
+            .into_iter()
+            .filter(|p| p[0] < -1.0 && p[1] < 0.5)
+            .collect();
+        let truth = [-0.3, 0.4, -0.05];
+        let mut scan: Vec<[f64; 2]> = to_robot(truth, &room()).into_iter().step_by(11).collect();
+        scan.push([1e7, -3e6]);
+        scan.push([-1e300, 1e300]);
+        for depth in [0, 2, 3, 5] {
+            let sub = Submap::new(&map, 10.0, 0.12, depth).unwrap();
+            for (initial, min_score) in [([0.0, 0.0, 0.0], 0.0), ([0.2, -0.1, 0.03], 0.05)] {
+                let w = Window {
+                    linear: 2.0,
+                    angular: 0.06,
+                    angular_step: 0.02,
+                    min_score,
+                };
+                let m = match_scan(&sub, &scan, initial, &w).unwrap().unwrap();
+                let best = brute_force(&sub, &scan, initial, 0.02, 3, 20);
+                assert!(
+                    (m.score - best).abs() < 1e-12,
+                    "depth {depth}: {} vs {best}",
+                    m.score
+                );
+                // A bar at the best score leaves nothing above it.
+                let w = Window {
+                    min_score: best,
+                    ..w
+                };
+                assert!(match_scan(&sub, &scan, initial, &w).unwrap().is_none());
+            }
+        }
     }
 }
