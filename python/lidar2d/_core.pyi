@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 __version__: str
 __all__ = [
     "IcpTarget",
+    "LocalMapCore",
     "OccupancyGridCore",
     "PoseGraph",
     "SubmapCore",
@@ -250,6 +251,20 @@ class OccupancyGridCore:
         """``(rows, cols)`` log-odds, row 0 at the lowest y."""
     def origin(self) -> tuple[float, float]: ...
     def resolution(self) -> float: ...
+
+@final
+class LocalMapCore:
+    """SLAM keyframes (robot-frame points, world poses) and their local maps."""
+
+    def __new__(cls, voxel: float) -> LocalMapCore: ...
+    def __len__(self) -> int: ...
+    def push(self, points_: NDArray[np.float64], pose: tuple[float, float, float]) -> None: ...
+    def set_poses(self, poses: NDArray[np.float64]) -> None: ...
+    def world(self, k: int) -> NDArray[np.float64]:
+        """Keyframe ``k``'s points in the world frame, ``(N, 2)``."""
+    def build(self, first: int, end: int) -> tuple[IcpTarget, NDArray[np.float64]] | None:
+        """The voxel-mean ICP target of keyframes ``first..end``: ``(target, points (M, 2))``,
+        None when empty."""
 
 @final
 class SubmapCore:

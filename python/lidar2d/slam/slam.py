@@ -185,6 +185,8 @@ class Slam:
         self._submaps: dict[int, tuple[CorrelativeMatcher, IcpTarget]] = {}
         self._world_cache: dict[int, FloatArray] = {}
         self._path: FloatArray | None = None  # see _path_length
+        # The keyframes' points and poses in Rust too: a local map is built there in one call.
+        self._localmap = _core.LocalMapCore(self.local_map_voxel)
         self._local: IcpTarget | None = None
         self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, cos, sin
         self._grid: OccupancyGrid | None = None
@@ -352,6 +354,7 @@ class Slam:
             meas = _between(self._kf_poses[-1], pose)
             self._graph.add_edge(k - 1, k, tuple(float(v) for v in meas), _odometry_information(meas), kind="odometry")
         self._kf_points.append(points)
+        self._localmap.push(points, (float(pose[0]), float(pose[1]), float(pose[2])))
         self._kf_scans.append(scan)
         self._kf_poses.append(pose.copy())
         self._scan_ref.append(k)
@@ -361,10 +364,11 @@ class Slam:
             self._grid.insert_scan(scan, pose)
 
     def _rebuild_local_map(self) -> None:
+        """The local map: the voxel means of the last ``local_map_keyframes`` keyframes'
+        world points as an ICP target (``None`` when empty)."""
         first = max(0, len(self._kf_poses) - self.local_map_keyframes)
-        clouds = [self._world_points(k) for k in range(first, len(self._kf_poses))]
-        pts = _voxel_mean(np.concatenate(clouds), self.local_map_voxel) if clouds else np.zeros((0, 2))
-        self._local = IcpTarget(pts) if pts.shape[0] else None
+        built = self._localmap.build(first, len(self._kf_poses))
+        self._local = None if built is None else _prepared_target(*built)
 
     def _world_points(self, k: int) -> FloatArray:
         """Keyframe ``k``'s points in the world frame, cached until an optimisation moves it."""
@@ -489,7 +493,9 @@ class Slam:
             elif bad:
                 self._graph.optimize(max_iterations=20, robust_kernel="cauchy", kernel_width=1.0)
         self._pending_closures = 0
-        self._kf_poses = [p.copy() for p in np.asarray(self._graph.poses())]
+        optimised = np.asarray(self._graph.poses())
+        self._kf_poses = [p.copy() for p in optimised]
+        self._localmap.set_poses(optimised)
         self._world_cache.clear()
         self._path = None
         # The last pose follows its keyframe, keeping its velocity; the local map and the grid
@@ -579,6 +585,16 @@ def _eig2(cov: FloatArray) -> tuple[float, float, tuple[float, float]]:
         n = math.hypot(x, y)
         vec = (x / n, y / n)
     return small, big, vec
+
+
+def _prepared_target(inner: _core.IcpTarget, points: FloatArray) -> IcpTarget:
+    """The :class:`IcpTarget` of ``points`` around the core target already built on them
+    (the local map's, built in Rust): what ``IcpTarget(points)`` would build again."""
+    target = IcpTarget.__new__(IcpTarget)
+    points.setflags(write=False)
+    target.points = points
+    target._inner = inner
+    return target
 
 
 def _voxel_mean(points: FloatArray, size: float) -> FloatArray:

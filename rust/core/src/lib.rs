@@ -11,6 +11,7 @@ pub mod graph;
 pub mod grid;
 pub mod icp;
 pub mod knn;
+pub mod localmap;
 pub mod matcher;
 pub mod shapes;
 pub mod track;

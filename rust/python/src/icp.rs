@@ -69,7 +69,7 @@ fn to_tuple<'py>(py: Python<'py>, a: icp::Alignment) -> PyResult<AlignmentTuple<
 /// A target cloud prepared for repeated ICP: its bucket grid and normals.
 #[pyclass(frozen, module = "lidar2d._core")]
 pub struct IcpTarget {
-    inner: Target,
+    pub(crate) inner: Target,
 }
 
 #[pymethods]

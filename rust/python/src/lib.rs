@@ -8,6 +8,7 @@ mod graph;
 mod grid;
 mod icp;
 mod knn;
+mod localmap;
 mod matcher;
 mod shapes;
 mod track;
@@ -31,6 +32,8 @@ mod _core {
     use super::icp::{voxel_mean, IcpTarget};
     #[pymodule_export]
     use super::knn::knn;
+    #[pymodule_export]
+    use super::localmap::LocalMapCore;
     #[pymodule_export]
     use super::matcher::SubmapCore;
     #[pymodule_export]

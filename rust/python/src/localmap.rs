@@ -1,0 +1,80 @@
+//! Bindings of `lidar2d_core::localmap`.
+
+use crate::convert::{array2, points, IntoPyResult};
+use crate::icp::IcpTarget;
+use lidar2d_core::localmap::{self, LocalMap};
+use lidar2d_core::Error;
+use numpy::{PyArray2, PyReadonlyArray2};
+use pyo3::prelude::*;
+
+/// `(target, points (M, 2))` of a local map, or None for an empty one.
+type Built<'py> = Option<(IcpTarget, Bound<'py, PyArray2<f64>>)>;
+
+/// The keyframes of a SLAM run.
+#[pyclass(module = "lidar2d._core")]
+pub struct LocalMapCore {
+    inner: LocalMap,
+}
+
+fn pose3(p: (f64, f64, f64)) -> [f64; 3] {
+    [p.0, p.1, p.2]
+}
+
+#[pymethods]
+impl LocalMapCore {
+    #[new]
+    fn new(py: Python<'_>, voxel: f64) -> PyResult<Self> {
+        Ok(LocalMapCore {
+            inner: LocalMap::new(voxel).py(py)?,
+        })
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    /// Appends a keyframe: robot-frame points `(N, 2)` and its world pose.
+    fn push(
+        &mut self,
+        py: Python<'_>,
+        points_: PyReadonlyArray2<'_, f64>,
+        pose: (f64, f64, f64),
+    ) -> PyResult<()> {
+        let pts = points(py, "points", &points_)?;
+        self.inner.push(pts, pose3(pose)).py(py)
+    }
+
+    /// Replaces every keyframe's pose, `(K, 3)` in keyframe order.
+    fn set_poses(&mut self, py: Python<'_>, poses: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        let view = poses.as_array();
+        if view.ncols() != 3 {
+            return Err(Error::InvalidInput(format!(
+                "poses must have shape (K, 3), got {:?}",
+                view.shape()
+            )))
+            .py(py);
+        }
+        let p: Vec<[f64; 3]> = view.outer_iter().map(|r| [r[0], r[1], r[2]]).collect();
+        self.inner.set_poses(&p).py(py)
+    }
+
+    /// Keyframe `k`'s points in the world frame, `(N, 2)`.
+    fn world<'py>(&mut self, py: Python<'py>, k: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let c = self.inner.world(k).py(py)?;
+        array2(py, c.iter().flatten().copied().collect(), c.len(), 2)
+    }
+
+    /// The local map of keyframes `first..end`: `(target, points (M, 2))`, the voxel means
+    /// of their world points as an ICP target, or None for an empty map.
+    fn build<'py>(&mut self, py: Python<'py>, first: usize, end: usize) -> PyResult<Built<'py>> {
+        let clouds = self.inner.clouds(first, end).py(py)?;
+        let voxel = self.inner.voxel();
+        let (means, target) = py.detach(|| localmap::build(&clouds, voxel)).py(py)?;
+        let Some(inner) = target else {
+            return Ok(None);
+        };
+        let n = means.len();
+        let pts = array2(py, means.into_iter().flatten().collect(), n, 2)?;
+        Ok(Some((IcpTarget { inner }, pts)))
+    }
+}
