@@ -262,6 +262,8 @@ class LocalMapCore:
     def set_poses(self, poses: NDArray[np.float64]) -> None: ...
     def world(self, k: int) -> NDArray[np.float64]:
         """Keyframe ``k``'s points in the world frame, ``(N, 2)``."""
+    def points(self, first: int, end: int) -> NDArray[np.float64]:
+        """The world-frame points of keyframes ``first..end`` together, ``(N, 2)``."""
     def build(self, first: int, end: int) -> tuple[IcpTarget, NDArray[np.float64]] | None:
         """The voxel-mean ICP target of keyframes ``first..end``: ``(target, points (M, 2))``,
         None when empty."""

@@ -183,11 +183,11 @@ class Slam:
         self._pending_closures = 0
         self._candidate: tuple[LoopClosure, FloatArray] | None = None
         self._submaps: dict[int, tuple[CorrelativeMatcher, IcpTarget]] = {}
-        self._world_cache: dict[int, FloatArray] = {}
         self._path: FloatArray | None = None  # see _path_length
         # The keyframes' points and poses in Rust too: a local map is built there in one call.
         self._localmap = _core.LocalMapCore(self.local_map_voxel)
         self._local: IcpTarget | None = None
+        self._local_stale = False  # built when next needed: an optimisation may move it first
         self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, cos, sin
         self._grid: OccupancyGrid | None = None
         self._grid_dirty = False
@@ -280,6 +280,8 @@ class Slam:
         predicted = guesses[0]
         if points.shape[0] < _MIN_POINTS:
             return predicted, f"only {points.shape[0]} valid returns; kept the motion prediction"
+        if self._local_stale:
+            self._build_local_map()
         if self._local is None or len(self._local) < _MIN_POINTS:
             return predicted, "empty local map; kept the motion prediction"
         reason = ""
@@ -349,10 +351,12 @@ class Slam:
             self._last_odom = odom
 
     def _add_keyframe(self, scan: Scan, points: FloatArray, pose: FloatArray) -> None:
-        k = self._graph.add_node(tuple(float(v) for v in pose))
+        # SLAM's poses and informations are valid by construction: the graph's unchecked
+        # calls (the core still rejects non-finite values).
+        k = self._graph._add_node(pose.tolist())
         if k > 0:
             meas = _between(self._kf_poses[-1], pose)
-            self._graph.add_edge(k - 1, k, tuple(float(v) for v in meas), _odometry_information(meas), kind="odometry")
+            self._graph._add_edge(k - 1, k, meas.tolist(), _odometry_information(meas).tolist(), "odometry")
         self._kf_points.append(points)
         self._localmap.push(points, (float(pose[0]), float(pose[1]), float(pose[2])))
         self._kf_scans.append(scan)
@@ -364,17 +368,16 @@ class Slam:
             self._grid.insert_scan(scan, pose)
 
     def _rebuild_local_map(self) -> None:
+        """The keyframes changed or moved: the local map is rebuilt when next needed."""
+        self._local, self._local_stale = None, True
+
+    def _build_local_map(self) -> None:
         """The local map: the voxel means of the last ``local_map_keyframes`` keyframes'
         world points as an ICP target (``None`` when empty)."""
         first = max(0, len(self._kf_poses) - self.local_map_keyframes)
         built = self._localmap.build(first, len(self._kf_poses))
         self._local = None if built is None else _prepared_target(*built)
-
-    def _world_points(self, k: int) -> FloatArray:
-        """Keyframe ``k``'s points in the world frame, cached until an optimisation moves it."""
-        if k not in self._world_cache:
-            self._world_cache[k] = transform_points(self._kf_poses[k], self._kf_points[k])
-        return self._world_cache[k]
+        self._local_stale = False
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
         k = len(self._kf_poses) - 1
@@ -411,7 +414,7 @@ class Slam:
     def _submap_points(self, ref: int) -> FloatArray:
         """World-frame points of the keyframes around ``ref``, within the closure reach."""
         lo, hi = max(0, ref - 5), min(len(self._kf_poses), ref + 6)
-        pts = np.concatenate([self._world_points(j) for j in range(lo, hi)])
+        pts = self._localmap.points(lo, hi)
         d = pts - self._kf_poses[ref][:2]
         return pts[np.einsum("ij,ij->i", d, d) <= _CLOSURE_REACH**2]
 
@@ -496,7 +499,6 @@ class Slam:
         optimised = np.asarray(self._graph.poses())
         self._kf_poses = [p.copy() for p in optimised]
         self._localmap.set_poses(optimised)
-        self._world_cache.clear()
         self._path = None
         # The last pose follows its keyframe, keeping its velocity; the local map and the grid
         # follow the graph.

@@ -122,10 +122,7 @@ impl Submap {
             }
         }
         // Rounded up, so that every integer bound is at least the scores below it.
-        let quantised: Vec<u16> = base
-            .iter()
-            .map(|&v| (v as f64 * QUANTUM).ceil().min(QUANTUM) as u16)
-            .collect();
+        let quantised: Vec<u16> = base.iter().map(|&v| quantise(v)).collect();
         let mut bounds = vec![quantised];
         for h in 1..=depth {
             let prev = &bounds[h - 1];
@@ -676,6 +673,15 @@ fn branch(
         }
     }
     best
+}
+
+/// `ceil(QUANTUM * v)` for `v` in [0, 1], without the libm call that `ceil` is without
+/// SSE4.1.
+#[inline]
+fn quantise(v: f32) -> u16 {
+    let x = (v as f64 * QUANTUM).clamp(0.0, QUANTUM);
+    let t = x as u16;
+    t + ((t as f64) < x) as u16
 }
 
 /// `x.floor() as i64` (the same value, saturating alike, NaN to 0) without the libm call

@@ -64,6 +64,22 @@ impl LocalMapCore {
         array2(py, c.iter().flatten().copied().collect(), c.len(), 2)
     }
 
+    /// The world-frame points of keyframes `first..end` together, `(N, 2)`, in order.
+    fn points<'py>(
+        &mut self,
+        py: Python<'py>,
+        first: usize,
+        end: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let clouds = self.inner.clouds(first, end).py(py)?;
+        let n = clouds.iter().map(|c| c.len()).sum();
+        let flat = clouds
+            .iter()
+            .flat_map(|c| c.iter().flatten().copied())
+            .collect();
+        array2(py, flat, n, 2)
+    }
+
     /// The local map of keyframes `first..end`: `(target, points (M, 2))`, the voxel means
     /// of their world points as an ICP target, or None for an empty map.
     fn build<'py>(&mut self, py: Python<'py>, first: usize, end: usize) -> PyResult<Built<'py>> {
