@@ -114,38 +114,35 @@ impl Submap {
         let r = reach as usize;
         for idx in (0..occupied.len()).filter(|&i| occupied[i]) {
             let (ci, cj) = (idx % width, idx / width);
-            for (k, &v) in kernel.iter().enumerate() {
-                let cell = &mut base[(cj + k / side - r) * width + ci + k % side - r];
-                if v > *cell {
-                    *cell = v;
+            for (ky, krow) in kernel.chunks_exact(side).enumerate() {
+                let start = (cj + ky - r) * width + ci - r;
+                for (cell, &v) in base[start..start + side].iter_mut().zip(krow) {
+                    *cell = cell.max(v);
                 }
             }
         }
         // Rounded up, so that every integer bound is at least the scores below it.
         let quantised: Vec<u16> = base.iter().map(|&v| quantise(v)).collect();
         let mut bounds = vec![quantised];
+        let mut across = vec![0u16; width * height];
         for h in 1..=depth {
             let prev = &bounds[h - 1];
             let s = 1usize << (h - 1);
             // Max over the 2^h block: the max of the four 2^(h-1) blocks starting at (i, j),
-            // (i + s, j), (i, j + s), (i + s, j + s); outside the table counts as zero.
-            let mut next = prev.clone();
-            for j in 0..height {
-                let row = &prev[j * width..(j + 1) * width];
-                let up = (j + s < height).then(|| &prev[(j + s) * width..(j + s + 1) * width]);
-                let out = &mut next[j * width..(j + 1) * width];
-                for i in 0..width {
-                    let mut m = row[i];
-                    if let Some(up) = up {
-                        m = m.max(up[i]);
-                    }
-                    if i + s < width {
-                        m = m.max(row[i + s]);
-                        if let Some(up) = up {
-                            m = m.max(up[i + s]);
-                        }
-                    }
-                    out[i] = m;
+            // (i + s, j), (i, j + s), (i + s, j + s), taken along rows and then along
+            // columns; outside the table counts as zero.
+            for (src, dst) in prev.chunks_exact(width).zip(across.chunks_exact_mut(width)) {
+                let n = width.saturating_sub(s);
+                for i in 0..n {
+                    dst[i] = src[i].max(src[i + s]);
+                }
+                dst[n..].copy_from_slice(&src[n..]);
+            }
+            let mut next = across.clone();
+            for j in 0..height.saturating_sub(s) {
+                let (lo, hi) = next.split_at_mut((j + s) * width);
+                for (a, &b) in lo[j * width..(j + 1) * width].iter_mut().zip(&hi[..width]) {
+                    *a = (*a).max(b);
                 }
             }
             bounds.push(next);
