@@ -1,19 +1,23 @@
 """SLAM on the real logs and the paper mission: accuracy (CSAIL relations, mission ATE) and speed.
 
-    LIDAR2D_DATA=../shared/data python benches/bench_slam.py
+    LIDAR2D_DATA=../shared/data python benches/bench_slam.py [--repeat 3]
 
 Prints, for MIT CSAIL, the Kuemmerle et al. 2009 relations error of lidar2d (with and without
 loop closure) and of the raw odometry beside the published Graph Mapping and Cartographer
-figures, and for every log the wall and CPU time and the real-time factor.
+figures, and for every log the median wall and CPU time of ``--repeat`` runs and the
+real-time factor. The runs of one log must give the same trajectory (checked). tqdm, which
+``run_log`` imports on its first call, is imported first so that no run pays for an import.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import time
 from pathlib import Path
 
 import numpy as np
+import tqdm  # noqa: F401  (imported by run_log; see the module docstring)
 
 from lidar2d import Slam
 from lidar2d.eval import relations_error
@@ -31,14 +35,35 @@ def _data() -> Path:
     return Path(env) if env else Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
-def timed(log, **kw):
-    slam = Slam(max_lidar_range=min(18.0, log.max_range), **kw)
-    w0, c0 = time.perf_counter(), time.process_time()
-    run_log(log, slam, progress=False)
-    return slam, time.perf_counter() - w0, time.process_time() - c0
+def repeated(run, repeat: int):
+    """``run()`` -> a fed ``Slam``, ``repeat`` times: the last one, median wall and CPU (s)."""
+    walls, cpus, first = [], [], None
+    for _ in range(repeat):
+        w0, c0 = time.perf_counter(), time.process_time()
+        slam = run()
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+        traj = slam.trajectory()
+        if first is None:
+            first = traj
+        elif not np.array_equal(first, traj):
+            raise RuntimeError("two runs of the same log gave different trajectories")
+    return slam, float(np.median(walls)), float(np.median(cpus))
+
+
+def timed(log, repeat: int, **kw):
+    def run():
+        slam = Slam(max_lidar_range=min(18.0, log.max_range), **kw)
+        run_log(log, slam, progress=False)
+        return slam
+
+    return repeated(run, repeat)
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3, help="runs per log; times are medians")
+    repeat = max(1, ap.parse_args().repeat)
     root = _data()
     csail = read_carmen(root / "mit-csail" / "mit-csail.clf")
     rel = root / "mit-csail" / "mit-csail.relations"
@@ -50,7 +75,7 @@ def main() -> None:
     print(f"{'raw odometry':34s} {odo.translation.mean:8.4f} +- {odo.translation.std:6.4f} "
           f"{odo.rotation.mean:7.3f} +- {odo.rotation.std:5.3f}")
     for label, kw in (("lidar2d Slam() (defaults)", {}), ("lidar2d, no loop closure", {"loop_closure_max_attempts": 0})):
-        slam, wall, cpu = timed(csail, **kw)
+        slam, wall, cpu = timed(csail, repeat, **kw)
         r = relations_error(csail.times, slam.trajectory(), rel)
         print(f"{label:34s} {r.translation.mean:8.4f} +- {r.translation.std:6.4f} "
               f"{r.rotation.mean:7.3f} +- {r.rotation.std:5.3f}   ({len(slam.loop_closures())} closures)")
@@ -59,23 +84,26 @@ def main() -> None:
         read_breezyslam(root / "breezyslam-mines" / "exp1.dat"),
         read_dpslam(root / "dpslam-loop5" / "loop5.log"),
     ):
-        slam, wall, cpu = timed(log)
+        slam, wall, cpu = timed(log, repeat)
         rows.append((f"{log.name} ({len(slam.loop_closures())} closures)", len(log), log.duration, wall, cpu))
     from lidar2d.eval.trajectory import ate
     from lidar2d.sim.scenario import Scenario
     from lidar2d.sim.simulation import Simulation
 
     sim = Simulation(Scenario.paper(), seed=0).run(progress=False)
-    slam = Slam()
-    w0, c0 = time.perf_counter(), time.process_time()
-    for scan, odom in zip(sim.scans, sim.odometry_poses):
-        slam.add_scan(scan, odom)
-    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+
+    def mission():
+        slam = Slam()
+        for scan, odom in zip(sim.scans, sim.odometry_poses):
+            slam.add_scan(scan, odom)
+        return slam
+
+    slam, wall, cpu = repeated(mission, repeat)
     ours, wheels = ate(slam.trajectory(), sim.true_poses), ate(sim.odometry_poses, sim.true_poses)
     print(f"\npaper mission (seed 0): ATE RMSE {ours.rmse:.4f} m (max {ours.max:.4f}, rotation "
           f"{ours.rotation_rmse:.3f} deg); wheel odometry {wheels.rmse:.4f} m ({wheels.rotation_rmse:.3f} deg)")
     rows.append(("paper mission (simulated)", len(sim), float(sim.times[-1] - sim.times[0]), wall, cpu))
-    print()
+    print(f"\nmedians of {repeat} runs; load average {os.getloadavg()[0]:.2f} (1 min) at the end")
     print(f"{'log':44s} {'scans':>6s} {'data (s)':>9s} {'wall (s)':>9s} {'cpu (s)':>8s} {'x real time':>12s}")
     for name, n, dur, wall, cpu in rows:
         rate = f"{dur / wall:10.0f}x" if dur > 0 else "    (no clock)"
