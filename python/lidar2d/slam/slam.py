@@ -497,7 +497,8 @@ class Slam:
                 self._graph.optimize(max_iterations=20, robust_kernel="cauchy", kernel_width=1.0)
         self._pending_closures = 0
         optimised = np.asarray(self._graph.poses())
-        self._kf_poses = [p.copy() for p in optimised]
+        # Rows of the fresh array poses() returns (never written in place): no copy each.
+        self._kf_poses = list(optimised)
         self._localmap.set_poses(optimised)
         self._path = None
         # The last pose follows its keyframe, keeping its velocity; the local map and the grid
