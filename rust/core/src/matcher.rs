@@ -449,6 +449,9 @@ pub fn match_scan(
             window.angular_step
         ));
     }
+    if window.min_score.is_nan() {
+        return Err(invalid!("min_score must be a number, got NaN"));
+    }
     if let Some(i) = points
         .iter()
         .position(|p| !(p[0].is_finite() && p[1].is_finite()))
@@ -772,6 +775,11 @@ mod tests {
         assert!(match_scan(&sub, &far, [0.0; 3], &w).unwrap().is_none());
         assert!(Submap::new(&[], 10.0, 0.1, 3).is_err());
         assert!(match_scan(&sub, &[[f64::NAN, 0.0]], [0.0; 3], &w).is_err());
+        let nan = Window {
+            min_score: f64::NAN,
+            ..w
+        };
+        assert!(match_scan(&sub, &far, [0.0; 3], &nan).is_err());
     }
 
     /// Brute force over the discretisation of `match_scan` (same rotations, every offset).
