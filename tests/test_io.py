@@ -54,6 +54,7 @@ def test_flaser_fields(carmen_file):
     np.testing.assert_allclose(log.ranges, expect, rtol=1e-5)
     np.testing.assert_allclose(log.angles, np.deg2rad(np.arange(-90, 91)))
     np.testing.assert_allclose(log.mount, [-0.04, 0, 0])
+    assert log.beam_times is None and log[0].beam_times is None  # 1 deg scans: one sweep
     np.testing.assert_allclose(log.extra["odom_times"], 1000.5 + np.arange(4))
     np.testing.assert_allclose(log.extra["odom_poses"][:, 0], np.arange(4))
     assert log.skipped_lines == []
@@ -191,6 +192,8 @@ def test_real_csail(data_root):
     assert np.nanmin(log.ranges) == pytest.approx(0.27)
     np.testing.assert_array_equal(log.odometry, log.extra["poses"])
     assert log.duration == pytest.approx(424.0, abs=0.1)
+    # 0.5 deg SICK scans interlace two mirror revolutions: odd beams 13.3 ms after even ones.
+    np.testing.assert_allclose(np.diff(log[0].beam_times[:3]), [1 / 75, -1 / 75])
     rel = np.loadtxt(data_root / "mit-csail" / "mit-csail.relations")
     stamps = rel[:, :2].ravel()
     nearest = np.abs(log.times[np.searchsorted(log.times, stamps).clip(0, 1987)] - stamps)

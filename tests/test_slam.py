@@ -245,3 +245,53 @@ def test_relative_pose_matches_homogeneous_matrices():
         evals, evecs = np.linalg.eigh(cov)
         np.testing.assert_allclose([small, big], evals, rtol=1e-9, atol=1e-15 * evals[-1])
         assert abs(abs(float(np.dot(vec, evecs[:, -1]))) - 1.0) < 1e-9
+
+
+def _moving_scan_points(velocity: tuple[float, float, float], tau: np.ndarray) -> tuple[np.ndarray, Scan]:
+    """Points fixed in the robot frame at the scan's time, each beam observed at ``tau_i``
+    from the constant-velocity pose ``(vx tau, vy tau, w tau)``: the truth and the scan."""
+    rng = np.random.default_rng(3)
+    truth = rng.uniform(-6, 6, (tau.shape[0], 2))
+    vx, vy, w = velocity
+    seen = []
+    for p, t in zip(truth, tau):
+        # The point in the frame of the pose at time t: inverse(pose) applied to it.
+        c, s = math.cos(w * t), math.sin(w * t)
+        d = p - np.array([vx * t, vy * t])
+        seen.append([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+    seen = np.array(seen)
+    scan = Scan(np.hypot(seen[:, 0], seen[:, 1]), np.arctan2(seen[:, 1], seen[:, 0]), time=1.0, beam_times=tau)
+    return truth, scan
+
+
+def test_deskew_undoes_constant_velocity_motion() -> None:
+    tau = ((np.arange(361) % 2) - 0.5) * 0.05  # interlaced halves 50 ms apart
+    truth, scan = _moving_scan_points((0.8, 0.1, 1.5), tau)
+    slam = Slam()
+    np.testing.assert_allclose(slam._robot_points(scan, (0.8, 0.1, 1.5)), truth, atol=1e-9)
+    # Without a velocity (or with deskew=False) the points stay as measured: off by up to
+    # w tau r (here 0.0375 rad at up to 8.5 m) plus v tau.
+    raw = slam._robot_points(scan, None)
+    assert np.hypot(*(raw - truth).T).max() > 0.05
+
+
+def test_deskew_velocity_comes_from_the_motion_prediction() -> None:
+    tau = ((np.arange(20) % 2) - 0.5) * 0.02
+    _, scan = _moving_scan_points((0.0, 0.0, 0.0), tau)
+    slam = Slam()
+    assert slam._velocity(scan, np.zeros(3)) is None  # no previous scan
+    slam._last_pose, slam._last_time = np.array([1.0, 2.0, math.pi / 2]), 0.9
+    v = slam._velocity(scan, np.array([1.0, 2.05, math.pi / 2 + 0.02]))  # 0.1 s later
+    assert v == pytest.approx((0.5, 0.0, 0.2))
+    # An odometry jump is not a motion to undo; neither is a scan without beam times.
+    assert slam._velocity(scan, np.array([1.0, 2.0, math.pi / 2 + 1.0])) is None
+    assert slam._velocity(Scan(scan.ranges, scan.angles, time=1.0), np.zeros(3)) is None
+    assert Slam(deskew=False)._velocity(scan, np.zeros(3)) is None
+
+
+def test_beam_times_are_checked() -> None:
+    with pytest.raises(lidar2d.InvalidInputError, match="beam_times"):
+        Scan(np.ones(4), np.zeros(4), beam_times=np.zeros(3))
+    with pytest.raises(lidar2d.InvalidInputError, match="beam_times"):
+        Scan(np.ones(4), np.zeros(4), beam_times=[0.0, np.nan, 0.0, 0.0])
+    assert Scan(np.ones(4), np.zeros(4)).beam_times is None

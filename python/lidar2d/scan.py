@@ -76,11 +76,14 @@ class Scan:
         mount: pose of the sensor in the robot frame ``(x, y, theta)``.
         pose: the robot pose in the world frame at which the scan was taken, when known
             (the simulator's ground truth), else ``None``.
+        beam_times: ``(N,)`` float64 time (s) of each beam relative to :attr:`time`, when the
+            sensor's timing is known (a spinning mirror sweeps while the robot moves), else
+            ``None``: every beam at :attr:`time`. SLAM uses it to undo the motion during a scan.
 
     Arrays are read-only; the constructor copies what it is given.
     """
 
-    __slots__ = ("ranges", "angles", "time", "max_range", "min_range", "hit_ids", "mount", "pose")
+    __slots__ = ("ranges", "angles", "time", "max_range", "min_range", "hit_ids", "mount", "pose", "beam_times")
 
     def __init__(
         self,
@@ -92,6 +95,7 @@ class Scan:
         hit_ids: Any = None,
         mount: Any = (0.0, 0.0, 0.0),
         pose: Any = None,
+        beam_times: Any = None,
     ) -> None:
         r = as_float_array(ranges, "ranges", 1, allow_nonfinite=True)
         a = as_float_array(angles, "angles", 1)
@@ -126,6 +130,13 @@ class Scan:
             self.hit_ids = _readonly(h)
         self.mount: FloatArray = _readonly(as_pose(mount, "mount"))
         self.pose: FloatArray | None = None if pose is None else _readonly(as_pose(pose, "pose"))
+        if beam_times is None:
+            self.beam_times: FloatArray | None = None
+        else:
+            bt = as_float_array(beam_times, "beam_times", 1)
+            if bt.shape != r.shape:
+                raise InvalidInputError(f"beam_times must have shape {r.shape}, got {bt.shape}")
+            self.beam_times = _readonly(bt)
 
     @classmethod
     def from_laserscan(
@@ -172,6 +183,7 @@ class Scan:
         scan.hit_ids = None if hit_ids is None else _readonly(hit_ids)
         scan.mount = _readonly(mount)
         scan.pose = None if pose is None else _readonly(pose)
+        scan.beam_times = None
         return scan
 
     def __len__(self) -> int:

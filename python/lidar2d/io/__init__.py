@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .auto import read_log
 from .breezyslam import read_breezyslam
-from .carmen import carmen_flaser_angles, read_carmen
+from .carmen import carmen_flaser_angles, read_carmen, sick_interlaced_beam_times
 from .dpslam import read_dpslam
 from .laserlog import LaserLog
 from .tum import read_tum, write_tum
@@ -17,5 +17,6 @@ __all__ = [
     "read_dpslam",
     "read_log",
     "read_tum",
+    "sick_interlaced_beam_times",
     "write_tum",
 ]

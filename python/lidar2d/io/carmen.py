@@ -48,6 +48,22 @@ def carmen_flaser_angles(n: int, resolution_deg: float | None = None) -> np.ndar
     return np.deg2rad(-90.0 + resolution_deg * np.arange(n))
 
 
+SICK_MIRROR_PERIOD = 1.0 / 75.0
+"""s: one revolution of a SICK LMS 2xx mirror (75 Hz)."""
+
+
+def sick_interlaced_beam_times(n: int) -> np.ndarray:
+    """Beam times (s, relative to the scan's time) of a SICK LMS 2xx scan at 0.5 deg.
+
+    The scanner makes 0.5 deg scans by interlacing two 1 deg sweeps on consecutive mirror
+    revolutions: the beams at whole degrees (even indices from -90 deg) first, the half
+    degrees (odd indices) one revolution, 13.3 ms, later. A robot turning at 1 rad/s shifts
+    the two halves by 0.76 deg against each other (6.7 cm at 5 m). The sweep within one
+    revolution (6.7 ms for 180 deg) is left out: its direction is not recorded.
+    """
+    return ((np.arange(n) % 2) - 0.5) * SICK_MIRROR_PERIOD
+
+
 def _floats(tokens: list[str], what: str, finite: bool = True) -> np.ndarray:
     try:
         v = np.array(tokens, dtype=np.float64)
@@ -101,7 +117,8 @@ def read_carmen(
         triple / ROBOTLASER1's laser pose, world frame of the logger) and the ODOM messages as
         ``odom_times (M,)`` s (ipc) and ``odom_poses (M, 3)``. ``log.mount`` is the laser pose on
         the robot: ``(robot_frontlaser_offset, 0, 0)`` for FLASER, the laser pose relative to
-        the robot pose for ROBOTLASER1.
+        the robot pose for ROBOTLASER1. ``log.beam_times`` is the interlaced SICK timing of
+        :func:`sick_interlaced_beam_times` for 0.5 deg FLASER scans, else ``None``.
     """
     check_on_error(on_error)
     if message not in ("auto", "FLASER", "ROBOTLASER1"):
@@ -180,12 +197,15 @@ def read_carmen(
         limit = SICK_NO_RETURN if max_range is None else float(max_range)
         ranges[~(ranges < SICK_NO_RETURN) | (ranges <= 0)] = np.inf
         mount = np.array([front_offset, 0.0, 0.0])
+        interlaced = n in (360, 361) and angular_resolution in (None, 0.5)
+        beam_times = sick_interlaced_beam_times(n) if interlaced else None
     else:
         n, start, res, rmax = geometry["ROBOTLASER1"]
         angles = start + res * np.arange(n)
         limit = rmax if max_range is None else float(max_range)
         ranges[~(ranges < rmax) | (ranges <= 0)] = np.inf
         mount = rl_mount if rl_mount is not None else np.zeros(3)
+        beam_times = None
     return LaserLog(
         Path(path).name.split(".")[0],
         times=np.array([row[2] for row in rows]),
@@ -194,6 +214,7 @@ def read_carmen(
         max_range=limit,
         odometry=np.stack([row[1] for row in rows]),
         mount=mount,
+        beam_times=beam_times,
         skipped_lines=skipped,
         extra={
             "logger_times": np.array([row[3] for row in rows]),

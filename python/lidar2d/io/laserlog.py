@@ -36,6 +36,8 @@ class LaserLog:
         odometry: ``(N, 3)`` float64 odom-frame robot poses ``(x, y, theta)`` at each scan,
             or ``None`` when the log has no odometry.
         mount: pose of the sensor in the robot frame ``(x, y, theta)``.
+        beam_times: ``(B,)`` float64 time (s) of each beam relative to the scan's time, when
+            the reader knows the sensor's timing, else ``None`` (see :attr:`Scan.beam_times`).
         skipped_lines: line numbers (1-based) of malformed lines skipped by the reader
             (always empty with ``on_error="raise"``).
         extra: reader-specific arrays (documented by each reader), e.g. CARMEN's
@@ -58,6 +60,7 @@ class LaserLog:
         mount: Any = (0.0, 0.0, 0.0),
         skipped_lines: list[int] | None = None,
         extra: dict[str, np.ndarray] | None = None,
+        beam_times: Any = None,
     ) -> None:
         t = as_float_array(times, "times", 1)
         r = as_float_array(ranges, "ranges", 2, allow_nonfinite=True)
@@ -83,6 +86,13 @@ class LaserLog:
                 raise InvalidInputError(f"odometry must have shape ({t.shape[0]}, 3), got {o.shape}")
             self.odometry = _readonly(o)
         self.mount: FloatArray = _readonly(as_pose(mount, "mount"))
+        if beam_times is None:
+            self.beam_times: FloatArray | None = None
+        else:
+            bt = as_float_array(beam_times, "beam_times", 1)
+            if bt.shape != a.shape:
+                raise InvalidInputError(f"beam_times must have shape {a.shape}, got {bt.shape}")
+            self.beam_times = _readonly(bt)
         self.skipped_lines: list[int] = list(skipped_lines or [])
         self.extra: dict[str, np.ndarray] = {k: _readonly(np.asarray(v)) for k, v in (extra or {}).items()}
 
@@ -102,6 +112,7 @@ class LaserLog:
             max_range=self.max_range,
             min_range=self.min_range,
             mount=self.mount,
+            beam_times=self.beam_times,
         )
 
     def __iter__(self) -> Iterator[Scan]:

@@ -104,6 +104,9 @@ class Slam:
         initial_pose: world-frame pose ``(x, y, theta)`` given to the first scan, which
             anchors the map frame (e.g. the first odometry pose, so that map and odom frames
             coincide at the start).
+        deskew: undo the robot's motion during each scan for scans that carry
+            :attr:`~lidar2d.Scan.beam_times` (e.g. interlaced 0.5 deg SICK scans from
+            :func:`~lidar2d.io.read_carmen`), at the velocity of the motion prediction.
 
     Each scan is matched (point-to-line ICP) against the voxelised points of the last
     ``local_map_keyframes`` keyframes, starting from the odometry increment, and from constant
@@ -143,6 +146,7 @@ class Slam:
         loop_closure_interval: int = 5,
         rollback_chi2: float = 50.0,
         initial_pose: Any = (0.0, 0.0, 0.0),
+        deskew: bool = True,
     ) -> None:
         self.max_lidar_range = finite(max_lidar_range, "max_lidar_range", positive=True)
         self.map_resolution = finite(map_resolution, "map_resolution", positive=True)
@@ -171,6 +175,7 @@ class Slam:
         )
         self.rollback_chi2 = finite(rollback_chi2, "rollback_chi2", positive=True)
         self.initial_pose = as_pose(initial_pose, "initial_pose")
+        self.deskew = bool(deskew)
 
         self._graph = PoseGraph()
         self._kf_points: list[FloatArray] = []  # robot-frame points of each keyframe
@@ -192,6 +197,7 @@ class Slam:
         self._last_pose: FloatArray | None = None
         self._prev_pose: FloatArray | None = None
         self._last_odom: FloatArray | None = None
+        self._last_time: float | None = None
         self.status = "empty"
         """Outcome of the last :meth:`add_scan`: ``"first"``, ``"matched"``, or
         ``"fallback: <reason>"`` when the pose came from the prediction, wholly or along a
@@ -212,10 +218,11 @@ class Slam:
         if not isinstance(scan, Scan):
             raise InvalidInputError(f"scan must be a lidar2d.Scan, got {type(scan).__name__}")
         odom = None if odometry is None else as_pose(odometry, "odometry")
-        # 1. Preprocess: valid returns within the range limit, in the robot frame.
-        points = self._robot_points(scan)
-        # 2. Predict the pose: odometry increment, constant velocity, standing still.
+        # 1. Predict the pose: odometry increment, constant velocity, standing still.
         guesses = self._predict(odom)
+        # 2. Preprocess: valid returns within the range limit, in the robot frame at the
+        #    scan's time (undoing the motion during the sweep when the beam times are known).
+        points = self._robot_points(scan, self._velocity(scan, guesses[0]))
         # 3. First scan: it anchors the world frame and the graph.
         if self._last_pose is None:
             return self._start(scan, points, odom)
@@ -226,7 +233,7 @@ class Slam:
         # 6. Keyframe decision: enough motion since the last keyframe, and enough points
         #    to be worth mapping?
         keyframe = self._moved_enough(pose) and points.shape[0] >= _MIN_POINTS
-        self._advance(pose, odom)
+        self._advance(pose, odom, scan.time)
         if not keyframe:
             self._scan_ref.append(len(self._kf_poses) - 1)
             self._scan_rel.append(_between(self._kf_poses[-1], pose))
@@ -242,14 +249,38 @@ class Slam:
 
     # -- steps -----------------------------------------------------------------------------
 
-    def _robot_points(self, scan: Scan) -> FloatArray:
+    def _robot_points(self, scan: Scan, velocity: tuple[float, float, float] | None) -> FloatArray:
         r = scan.ranges
         keep = np.isfinite(r) & (r >= scan.min_range) & (r <= min(scan.max_range, self.max_lidar_range))
         # Scans of one sensor share their beam angles: their cosines and sines are cached.
         if self._beams is None or not np.array_equal(self._beams[0], scan.angles):
             self._beams = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
         rr = r[keep]
-        return transform_points(scan.mount, np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]]))
+        points = transform_points(scan.mount, np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]]))
+        if velocity is None or scan.beam_times is None:
+            return points
+        # Beam i was measured at time + tau_i, from the robot pose (v tau_i, w tau_i) relative
+        # to the one at the scan's time (constant velocity over the few ms of a sweep).
+        vx, vy, w = velocity
+        tau = scan.beam_times[keep]
+        c, s = np.cos(w * tau), np.sin(w * tau)
+        x, y = points[:, 0], points[:, 1]
+        return np.column_stack([c * x - s * y + vx * tau, s * x + c * y + vy * tau])
+
+    def _velocity(self, scan: Scan, predicted: FloatArray) -> tuple[float, float, float] | None:
+        """Robot-frame velocity ``(vx, vy, w)`` (m/s, rad/s) from the last pose to the motion
+        prediction, for undoing the motion during a sweep; ``None`` when unknown or implausible
+        (odometry that stalled and jumps)."""
+        if not self.deskew or scan.beam_times is None or self._last_pose is None or self._last_time is None:
+            return None
+        dt = scan.time - self._last_time
+        if not dt > 0.0:
+            return None
+        step = _between(self._last_pose, predicted)
+        vx, vy, w = step[0] / dt, step[1] / dt, step[2] / dt
+        if math.hypot(vx, vy) > _MAX_DESKEW_SPEED[0] or abs(w) > _MAX_DESKEW_SPEED[1]:
+            return None
+        return vx, vy, w
 
     def _predict(self, odom: FloatArray | None) -> list[FloatArray]:
         """Motion predictions, the most trusted first: the odometry increment, constant
@@ -268,7 +299,7 @@ class Slam:
     def _start(self, scan: Scan, points: FloatArray, odom: FloatArray | None) -> bool:
         pose = self.initial_pose.copy()
         self.status = "first"
-        self._advance(pose, odom)
+        self._advance(pose, odom, scan.time)
         self._add_keyframe(scan, points, pose)
         return True
 
@@ -341,8 +372,9 @@ class Slam:
         rel = _between(self._kf_poses[-1], pose)
         return bool(math.hypot(rel[0], rel[1]) >= self.movement_threshold[0] or abs(rel[2]) >= self.movement_threshold[1])
 
-    def _advance(self, pose: FloatArray, odom: FloatArray | None) -> None:
+    def _advance(self, pose: FloatArray, odom: FloatArray | None, time: float) -> None:
         self._prev_pose, self._last_pose = self._last_pose, pose
+        self._last_time = time
         if odom is not None:
             self._last_odom = odom
 
@@ -589,6 +621,8 @@ def _voxel_mean(points: FloatArray, size: float) -> FloatArray:
 
 _MIN_POINTS = 20
 """Fewer valid returns than this cannot be matched reliably."""
+_MAX_DESKEW_SPEED = (3.0, 3.0)
+"""m/s, rad/s: a faster motion prediction is an odometry glitch, not motion to undo."""
 _CLOSURE_REACH = 10.0
 """Loop closures match the points within this range (m) of the two keyframes: the far
 returns are few and sparse, and they would make the submap's lookup table four times larger."""
