@@ -206,6 +206,8 @@ def test_real_other_logs(data_root):
     exp1 = read_breezyslam(data_root / "breezyslam-mines" / "exp1.dat")
     assert exp1.ranges.shape == (756, 682) and np.all(np.isfinite(exp1.odometry))
     assert np.all(np.diff(exp1.times) > 0)
+    # The Hokuyo sweeps its 240 deg counter-clockwise (beam order) in 681 mirror steps.
+    assert exp1.beam_times[-1] - exp1.beam_times[0] == pytest.approx(0.0665, abs=1e-4)
     loop5 = read_dpslam(data_root / "dpslam-loop5" / "loop5.log")
     assert loop5.ranges.shape == (551, 181)
     intel = read_carmen(data_root / "intel" / "intel-corrected.log.gz")

@@ -28,6 +28,8 @@ BEAMS = 682
 FIELD_OF_VIEW_DEG = 240.0
 MAX_RANGE = 5.6
 MIN_VALID_MM = 20.0
+#: s per step of the URG-04LX mirror: 1024 steps in one 100 ms revolution.
+STEP_TIME = 0.1 / 1024
 _FIRST_RANGE = 24
 
 
@@ -59,7 +61,9 @@ def read_breezyslam(path: str | os.PathLike[str], *, on_error: str = "raise") ->
     (:func:`wheel_odometry`); ``mount`` is the laser 145 mm ahead of the wheel axle.
     Beam ``i`` points at ``-120 deg + i * 240 deg / 681`` (counter-clockwise, the Hokuyo scan
     order). Ranges are converted from mm to m; counts below 20 mm (0 = no return, 1..19 the
-    URG error codes) become ``+inf``. A line with fewer than 706 tokens or a non-numeric
+    URG error codes) become ``+inf``. ``beam_times`` follow the sweep: one mirror step
+    (97.7 µs) per beam, 66.5 ms from the first beam to the last, centred on the scan's time
+    (a robot at 0.3 m/s moves 2 cm during it). A line with fewer than 706 tokens or a non-numeric
     token is malformed: ``on_error="raise"`` names it, ``"skip"`` lists it in
     ``log.skipped_lines``.
     """
@@ -93,6 +97,7 @@ def read_breezyslam(path: str | os.PathLike[str], *, on_error: str = "raise") ->
         max_range=MAX_RANGE,
         odometry=wheel_odometry(np.array(left), np.array(right)),
         mount=(LASER_OFFSET, 0.0, 0.0),
+        beam_times=(np.arange(BEAMS) - (BEAMS - 1) / 2) * STEP_TIME,
         skipped_lines=skipped,
         extra={"encoders": np.column_stack([left, right])},
     )
