@@ -158,12 +158,13 @@ def test_breezyslam_synthetic(tmp_path):
 
 
 def test_dpslam_synthetic(tmp_path):
-    lines = ["Odometry 1 2 0.5", "Laser 3 1.0 8.191 2.5", "Odometry 2 2 0.6", "Laser 3 1 1 1"]
+    lines = ["Odometry 1 2 0.5", "Laser 3 1.0 8.191 2.5", "Odometry 2 2 0.6", "Laser 3 8.183 8.165 8.187"]
     path = tmp_path / "l.log"
     path.write_text("\n".join(lines) + "\n")
     log = read_dpslam(path)
     np.testing.assert_allclose(log.odometry, [[1, 2, 0.5], [2, 2, 0.6]])
     np.testing.assert_allclose(log.ranges[0], [1.0, np.inf, 2.5])
+    np.testing.assert_allclose(log.ranges[1], [np.inf, 8.165, np.inf])  # saturation codes
     np.testing.assert_allclose(np.rad2deg(log.angles), [-90, 0, 90])
     path.write_text("\n".join(["Laser 3 1 1 1"] + lines) + "\n")
     with pytest.raises(lidar2d.InvalidInputError, match="line 1"):
@@ -210,8 +211,13 @@ def test_real_other_logs(data_root):
     assert exp1.beam_times[-1] - exp1.beam_times[0] == pytest.approx(0.0665, abs=1e-4)
     loop5 = read_dpslam(data_root / "dpslam-loop5" / "loop5.log")
     assert loop5.ranges.shape == (551, 181)
+    # 8.183, 8.187 and 8.191 are saturation codes (6468 + 186 + 72 beams), 8.178 the largest return.
+    assert int(np.isinf(loop5.ranges).sum()) == 6468 + 186 + 72 + int((loop5.ranges <= 0).sum())
+    assert loop5.ranges[np.isfinite(loop5.ranges)].max() == pytest.approx(8.178)
     intel = read_carmen(data_root / "intel" / "intel-corrected.log.gz")
     assert len(intel) == 910 and intel.extra["odom_poses"].shape == (14541, 3)
+    # Intel's SICK reports no return as 81.83 (4172 beams); the largest real return is 25.4 m.
+    assert int(np.isinf(intel.ranges).sum()) == 4172 and intel.ranges[np.isfinite(intel.ranges)].max() < 26
 
 
 def test_read_log_dispatches(data_root):

@@ -34,6 +34,9 @@ def test_loop5_maps_the_loop(data_root, tmp_path) -> None:
     run_log(log, slam, progress=False)
     grid = slam.occupancy_grid()
     assert np.all(np.isfinite(slam.trajectory()))
+    # The loop closes: the last keyframes are tied to the first ones by accepted closures.
+    n = len(slam.poses())
+    assert any(c.reference < 10 and c.current > n - 30 for c in slam.loop_closures())
     assert (grid.probabilities > 0.65).sum() > 1000
     grid.save_map_server(tmp_path / "loop5")
     assert (tmp_path / "loop5.pgm").stat().st_size > 0

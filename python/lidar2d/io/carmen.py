@@ -26,8 +26,9 @@ from ..errors import InvalidInputError
 from ._text import LineError, line_error, numbered_lines
 from .laserlog import LaserLog, check_on_error
 
-#: FLASER ranges at or above this value are the SICK "no return" code 81.91 m: they become +inf.
-SICK_NO_RETURN = 81.9
+#: FLASER ranges at or above this value are SICK "no return" codes: 81.91 m (MIT CSAIL,
+#: 23,711 beams) and 81.83 m (Intel, 4,172 beams, next largest 25.4 m). They become +inf.
+SICK_NO_RETURN = 81.8
 
 _FLASER_RES_DEG = {180: 1.0, 181: 1.0, 360: 0.5, 361: 0.5}
 
@@ -102,7 +103,7 @@ def read_carmen(
             line number; ``"skip"``: it is skipped and its number is listed in
             ``log.skipped_lines``.
         max_range: the valid range limit in m. Defaults to the message's ``max_range`` for
-            ROBOTLASER1 and to 81.9 m for FLASER (the SICK code 81.91 and above is no return).
+            ROBOTLASER1 and to 81.8 m for FLASER (the SICK codes 81.83 and 81.91 are no return).
         angular_resolution: FLASER beam spacing in deg for beam counts without a convention
             (see :func:`carmen_flaser_angles`).
 
@@ -110,7 +111,7 @@ def read_carmen(
         The log, with ``times`` the ``ipc_timestamp`` of each scan (the clock of the
         benchmark relations files) and ``odometry`` the odom-frame robot pose of each scan:
         FLASER's second pose triple, ROBOTLASER1's robot pose. Range conversions: FLASER
-        values >= 81.9 m (SICK's 81.91 no-return code), values <= 0 and NaN become ``+inf``;
+        values >= 81.8 m (SICK's 81.83 and 81.91 no-return codes), values <= 0 and NaN become ``+inf``;
         ROBOTLASER1 values >= its ``max_range``, values <= 0 and NaN become ``+inf``. A
         non-finite pose or time makes the line malformed.
         ``log.extra`` holds ``logger_times (N,)`` s, ``poses (N, 3)`` (FLASER's first

@@ -14,9 +14,12 @@ import numpy as np
 from ._text import line_error, numbered_lines
 from .laserlog import LaserLog, check_on_error
 
-#: 8.191 m is the SICK "no return" code in its 8 m mode (8191 mm): such ranges become +inf.
-NO_RETURN = 8.1905
-MAX_RANGE = 8.19
+#: Ranges from 8.18 m up are "no return": loop5 holds 8.183 (6468 times), 8.187 (186) and
+#: 8.191 (72, the SICK 8 m mode's 8191 mm) in beams that keep exactly that value while the
+#: robot drives towards them (the far end of a corridor); no other value above 8.178 occurs.
+#: Kept as returns they form an arc that travels with the robot and holds ICP back.
+NO_RETURN = 8.18
+MAX_RANGE = 8.18
 
 
 def read_dpslam(path: str | os.PathLike[str], *, on_error: str = "raise") -> LaserLog:
@@ -24,7 +27,8 @@ def read_dpslam(path: str | os.PathLike[str], *, on_error: str = "raise") -> Las
 
     Each ``Laser`` line becomes a scan whose odometry is the latest ``Odometry`` line before
     it. ``times`` are the scan indices (the format has no clock: 1 "s" per scan). Ranges at or
-    above 8.1905 m (the 8.191 code), values <= 0 and NaN become ``+inf``. Malformed lines (a
+    above 8.18 m (the saturation codes 8.183, 8.187 and 8.191), values <= 0 and NaN become
+    ``+inf``. Malformed lines (a
     bad field count, a non-numeric field, a non-finite odometry, a beam count that changes, a
     ``Laser`` before any ``Odometry``) raise naming the line, or with ``on_error="skip"`` are
     skipped and listed in ``log.skipped_lines``.
