@@ -8,7 +8,7 @@ import numpy as np
 from lidar2d import Slam
 from lidar2d.eval import relations_error
 from lidar2d.eval.relations import read_relations
-from lidar2d.io import read_carmen, read_dpslam
+from lidar2d.io import read_breezyslam, read_carmen, read_dpslam
 from lidar2d.slam.commands import run_log
 
 
@@ -40,6 +40,15 @@ def test_loop5_maps_the_loop(data_root, tmp_path) -> None:
     assert (grid.probabilities > 0.65).sum() > 1000
     grid.save_map_server(tmp_path / "loop5")
     assert (tmp_path / "loop5.pgm").stat().st_size > 0
+
+
+def test_exp1_closes_its_loop(data_root) -> None:
+    log = read_breezyslam(data_root / "breezyslam-mines" / "exp1.dat")
+    slam = Slam(max_lidar_range=min(18.0, log.max_range))
+    run_log(log, slam, progress=False)
+    assert np.all(np.isfinite(slam.trajectory()))
+    # The rover comes back past its start (keyframe 0) about 100 keyframes later.
+    assert any(c.reference < 10 and c.current > 80 for c in slam.loop_closures())
 
 
 def test_cli_writes_every_output(data_root, tmp_path, capsys) -> None:

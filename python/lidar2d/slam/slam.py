@@ -97,7 +97,12 @@ class Slam:
         loop_closure_angular_window: half-width (rad) of the matcher's rotation window.
         loop_closure_min_travel: a keyframe is a loop closure candidate only once the robot
             has travelled this far (m, along its path) since it.
-        loop_closure_interval: loop closures are searched at every this many keyframes.
+        loop_closure_interval: loop closures are searched at every this many keyframes, and
+            at the keyframe after one whose candidate awaits confirmation.
+        loop_closure_max_drift: a closure may move the current pose by at most 0.5 m plus
+            this fraction of the path travelled since the last accepted closure (m per m):
+            scan matching drifts about 1 %, and a look-alike place further along a corridor
+            asks for far more.
         max_correction: ``(m, rad)``: a scan match farther than this from the motion
             prediction is distrusted (a false match in a corridor or in clutter).
         rollback_chi2: the residual chi-square of a loop edge counted as blown up.
@@ -116,8 +121,9 @@ class Slam:
     loop: the nearest keyframe within ``loop_closure_search_radius`` that the robot left at least
     ``loop_closure_min_travel`` ago is searched with the correlative branch-and-bound matcher
     (10 cells/m, points within 10 m), verified by ICP (half the points within 0.3 m, rmse
-    <= 5 cm, not degenerate), and accepted once two successive candidates ask for the same
-    correction (0.3 m, 2 deg). The graph is optimised with a Cauchy kernel.
+    <= 5 cm, not degenerate, a correction within ``loop_closure_max_drift``), and accepted once
+    two successive candidates ask for the same correction (0.3 m, 3 deg). The graph is
+    optimised with a Cauchy kernel.
 
     The estimate never becomes NaN: when matching fails (too few valid returns, too few
     inliers, a match too far from every guess) the pose falls back on the first guess, and in
@@ -144,6 +150,7 @@ class Slam:
         loop_closure_min_travel: float = 16.0,
         max_correction: tuple[float, float] = (0.3, math.radians(15.0)),
         loop_closure_interval: int = 5,
+        loop_closure_max_drift: float = 0.02,
         rollback_chi2: float = 50.0,
         initial_pose: Any = (0.0, 0.0, 0.0),
         deskew: bool = True,
@@ -169,6 +176,7 @@ class Slam:
         self.loop_closure_angular_window = finite(loop_closure_angular_window, "loop_closure_angular_window", nonnegative=True)
         self.loop_closure_min_travel = finite(loop_closure_min_travel, "loop_closure_min_travel", nonnegative=True)
         self.loop_closure_interval = integer(loop_closure_interval, "loop_closure_interval", minimum=1)
+        self.loop_closure_max_drift = finite(loop_closure_max_drift, "loop_closure_max_drift", nonnegative=True)
         self.max_correction = (
             finite(max_correction[0], "max_correction[0]", positive=True),
             finite(max_correction[1], "max_correction[1]", positive=True),
@@ -406,7 +414,14 @@ class Slam:
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
         k = len(self._kf_poses) - 1
-        if self.loop_closure_max_attempts == 0 or k % self.loop_closure_interval:
+        # A candidate that awaits its confirming successor is looked for again at once, while
+        # the revisited place is still in view.
+        awaiting = (
+            self._candidate is not None
+            and self._candidate[0].current == k - 1
+            and not (self._closures and self._closures[-1].current == k - 1)
+        )
+        if self.loop_closure_max_attempts == 0 or (k % self.loop_closure_interval and not awaiting):
             return
         # Candidates: keyframes near the current estimate that the robot left long ago (by
         # path length), so that a match is a revisit and not the ordinary overlap of
@@ -480,6 +495,11 @@ class Slam:
             return
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return
+        # The correction must be one that the drift since the last closure can explain.
+        path = self._path_length()
+        since = path[k] - (path[self._closures[-1].current] if self._closures else 0.0)
+        if not _plausible_correction(_between(pose, a.pose), since, self.loop_closure_max_drift):
+            return
         closure = LoopClosure(ref, k, _between(self._kf_poses[ref], a.pose), found.score, a.rmse)
         # A single match can be a look-alike place; two successive matches that ask for the
         # same correction of the trajectory (a world-frame transform) are accepted together.
@@ -488,7 +508,7 @@ class Slam:
         if previous is None or k - previous[0].current > 3 * self.loop_closure_interval:
             return
         diff = _between(previous[1], correction)
-        if math.hypot(diff[0], diff[1]) > 0.3 or abs(diff[2]) > math.radians(2.0):
+        if math.hypot(diff[0], diff[1]) > 0.3 or abs(diff[2]) > math.radians(3.0):
             return
         for c in (previous[0], closure):
             if c.current in {x.current for x in self._closures}:
@@ -585,6 +605,12 @@ def _degenerate(evals: tuple[float, float]) -> bool:
     """A translational covariance (eigenvalues small, big) far longer than wide: the scan
     pins one direction only (a corridor, one wall)."""
     return evals[1] > 100.0 * max(evals[0], 1e-12)
+
+
+def _plausible_correction(fix: FloatArray, travelled: float, max_drift: float) -> bool:
+    """A loop closure moving the current pose by ``fix`` (its own frame) is one that drift
+    over ``travelled`` m can explain: at most 0.5 m plus ``max_drift`` per m travelled."""
+    return math.hypot(fix[0], fix[1]) <= 0.5 + max_drift * travelled
 
 
 def _finite_pose(pose: FloatArray) -> bool:
