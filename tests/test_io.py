@@ -54,6 +54,7 @@ def test_flaser_fields(carmen_file):
     np.testing.assert_allclose(log.ranges, expect, rtol=1e-5)
     np.testing.assert_allclose(log.angles, np.deg2rad(np.arange(-90, 91)))
     np.testing.assert_allclose(log.mount, [-0.04, 0, 0])
+    assert log.beam_times is None and log[0].beam_times is None  # 1 deg scans: one sweep
     np.testing.assert_allclose(log.extra["odom_times"], 1000.5 + np.arange(4))
     np.testing.assert_allclose(log.extra["odom_poses"][:, 0], np.arange(4))
     assert log.skipped_lines == []
@@ -157,12 +158,13 @@ def test_breezyslam_synthetic(tmp_path):
 
 
 def test_dpslam_synthetic(tmp_path):
-    lines = ["Odometry 1 2 0.5", "Laser 3 1.0 8.191 2.5", "Odometry 2 2 0.6", "Laser 3 1 1 1"]
+    lines = ["Odometry 1 2 0.5", "Laser 3 1.0 8.191 2.5", "Odometry 2 2 0.6", "Laser 3 8.183 8.165 8.187"]
     path = tmp_path / "l.log"
     path.write_text("\n".join(lines) + "\n")
     log = read_dpslam(path)
     np.testing.assert_allclose(log.odometry, [[1, 2, 0.5], [2, 2, 0.6]])
     np.testing.assert_allclose(log.ranges[0], [1.0, np.inf, 2.5])
+    np.testing.assert_allclose(log.ranges[1], [np.inf, 8.165, np.inf])  # saturation codes
     np.testing.assert_allclose(np.rad2deg(log.angles), [-90, 0, 90])
     path.write_text("\n".join(["Laser 3 1 1 1"] + lines) + "\n")
     with pytest.raises(lidar2d.InvalidInputError, match="line 1"):
@@ -191,6 +193,8 @@ def test_real_csail(data_root):
     assert np.nanmin(log.ranges) == pytest.approx(0.27)
     np.testing.assert_array_equal(log.odometry, log.extra["poses"])
     assert log.duration == pytest.approx(424.0, abs=0.1)
+    # 0.5 deg SICK scans interlace two mirror revolutions: odd beams 13.3 ms after even ones.
+    np.testing.assert_allclose(np.diff(log[0].beam_times[:3]), [1 / 75, -1 / 75])
     rel = np.loadtxt(data_root / "mit-csail" / "mit-csail.relations")
     stamps = rel[:, :2].ravel()
     nearest = np.abs(log.times[np.searchsorted(log.times, stamps).clip(0, 1987)] - stamps)
@@ -203,10 +207,17 @@ def test_real_other_logs(data_root):
     exp1 = read_breezyslam(data_root / "breezyslam-mines" / "exp1.dat")
     assert exp1.ranges.shape == (756, 682) and np.all(np.isfinite(exp1.odometry))
     assert np.all(np.diff(exp1.times) > 0)
+    # The Hokuyo sweeps its 240 deg counter-clockwise (beam order) in 681 mirror steps.
+    assert exp1.beam_times[-1] - exp1.beam_times[0] == pytest.approx(0.0665, abs=1e-4)
     loop5 = read_dpslam(data_root / "dpslam-loop5" / "loop5.log")
     assert loop5.ranges.shape == (551, 181)
+    # 8.183, 8.187 and 8.191 are saturation codes (6468 + 186 + 72 beams), 8.178 the largest return.
+    assert int(np.isinf(loop5.ranges).sum()) == 6468 + 186 + 72 + int((loop5.ranges <= 0).sum())
+    assert loop5.ranges[np.isfinite(loop5.ranges)].max() == pytest.approx(8.178)
     intel = read_carmen(data_root / "intel" / "intel-corrected.log.gz")
     assert len(intel) == 910 and intel.extra["odom_poses"].shape == (14541, 3)
+    # Intel's SICK reports no return as 81.83 (4172 beams); the largest real return is 25.4 m.
+    assert int(np.isinf(intel.ranges).sum()) == 4172 and intel.ranges[np.isfinite(intel.ranges)].max() < 26
 
 
 def test_read_log_dispatches(data_root):

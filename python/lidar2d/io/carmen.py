@@ -26,8 +26,9 @@ from ..errors import InvalidInputError
 from ._text import LineError, line_error, numbered_lines
 from .laserlog import LaserLog, check_on_error
 
-#: FLASER ranges at or above this value are the SICK "no return" code 81.91 m: they become +inf.
-SICK_NO_RETURN = 81.9
+#: FLASER ranges at or above this value are SICK "no return" codes: 81.91 m (MIT CSAIL,
+#: 23,711 beams) and 81.83 m (Intel, 4,172 beams, next largest 25.4 m). They become +inf.
+SICK_NO_RETURN = 81.8
 
 _FLASER_RES_DEG = {180: 1.0, 181: 1.0, 360: 0.5, 361: 0.5}
 
@@ -46,6 +47,22 @@ def carmen_flaser_angles(n: int, resolution_deg: float | None = None) -> np.ndar
             )
         resolution_deg = _FLASER_RES_DEG[n]
     return np.deg2rad(-90.0 + resolution_deg * np.arange(n))
+
+
+SICK_MIRROR_PERIOD = 1.0 / 75.0
+"""s: one revolution of a SICK LMS 2xx mirror (75 Hz)."""
+
+
+def sick_interlaced_beam_times(n: int) -> np.ndarray:
+    """Beam times (s, relative to the scan's time) of a SICK LMS 2xx scan at 0.5 deg.
+
+    The scanner makes 0.5 deg scans by interlacing two 1 deg sweeps on consecutive mirror
+    revolutions: the beams at whole degrees (even indices from -90 deg) first, the half
+    degrees (odd indices) one revolution, 13.3 ms, later. A robot turning at 1 rad/s shifts
+    the two halves by 0.76 deg against each other (6.7 cm at 5 m). The sweep within one
+    revolution (6.7 ms for 180 deg) is left out: its direction is not recorded.
+    """
+    return ((np.arange(n) % 2) - 0.5) * SICK_MIRROR_PERIOD
 
 
 def _floats(tokens: list[str], what: str, finite: bool = True) -> np.ndarray:
@@ -86,7 +103,7 @@ def read_carmen(
             line number; ``"skip"``: it is skipped and its number is listed in
             ``log.skipped_lines``.
         max_range: the valid range limit in m. Defaults to the message's ``max_range`` for
-            ROBOTLASER1 and to 81.9 m for FLASER (the SICK code 81.91 and above is no return).
+            ROBOTLASER1 and to 81.8 m for FLASER (the SICK codes 81.83 and 81.91 are no return).
         angular_resolution: FLASER beam spacing in deg for beam counts without a convention
             (see :func:`carmen_flaser_angles`).
 
@@ -94,14 +111,15 @@ def read_carmen(
         The log, with ``times`` the ``ipc_timestamp`` of each scan (the clock of the
         benchmark relations files) and ``odometry`` the odom-frame robot pose of each scan:
         FLASER's second pose triple, ROBOTLASER1's robot pose. Range conversions: FLASER
-        values >= 81.9 m (SICK's 81.91 no-return code), values <= 0 and NaN become ``+inf``;
+        values >= 81.8 m (SICK's 81.83 and 81.91 no-return codes), values <= 0 and NaN become ``+inf``;
         ROBOTLASER1 values >= its ``max_range``, values <= 0 and NaN become ``+inf``. A
         non-finite pose or time makes the line malformed.
         ``log.extra`` holds ``logger_times (N,)`` s, ``poses (N, 3)`` (FLASER's first
         triple / ROBOTLASER1's laser pose, world frame of the logger) and the ODOM messages as
         ``odom_times (M,)`` s (ipc) and ``odom_poses (M, 3)``. ``log.mount`` is the laser pose on
         the robot: ``(robot_frontlaser_offset, 0, 0)`` for FLASER, the laser pose relative to
-        the robot pose for ROBOTLASER1.
+        the robot pose for ROBOTLASER1. ``log.beam_times`` is the interlaced SICK timing of
+        :func:`sick_interlaced_beam_times` for 0.5 deg FLASER scans, else ``None``.
     """
     check_on_error(on_error)
     if message not in ("auto", "FLASER", "ROBOTLASER1"):
@@ -180,12 +198,15 @@ def read_carmen(
         limit = SICK_NO_RETURN if max_range is None else float(max_range)
         ranges[~(ranges < SICK_NO_RETURN) | (ranges <= 0)] = np.inf
         mount = np.array([front_offset, 0.0, 0.0])
+        interlaced = n in (360, 361) and angular_resolution in (None, 0.5)
+        beam_times = sick_interlaced_beam_times(n) if interlaced else None
     else:
         n, start, res, rmax = geometry["ROBOTLASER1"]
         angles = start + res * np.arange(n)
         limit = rmax if max_range is None else float(max_range)
         ranges[~(ranges < rmax) | (ranges <= 0)] = np.inf
         mount = rl_mount if rl_mount is not None else np.zeros(3)
+        beam_times = None
     return LaserLog(
         Path(path).name.split(".")[0],
         times=np.array([row[2] for row in rows]),
@@ -194,6 +215,7 @@ def read_carmen(
         max_range=limit,
         odometry=np.stack([row[1] for row in rows]),
         mount=mount,
+        beam_times=beam_times,
         skipped_lines=skipped,
         extra={
             "logger_times": np.array([row[3] for row in rows]),

@@ -97,13 +97,21 @@ class Slam:
         loop_closure_angular_window: half-width (rad) of the matcher's rotation window.
         loop_closure_min_travel: a keyframe is a loop closure candidate only once the robot
             has travelled this far (m, along its path) since it.
-        loop_closure_interval: loop closures are searched at every this many keyframes.
+        loop_closure_interval: loop closures are searched at every this many keyframes, and
+            at the keyframe after one whose candidate awaits confirmation.
+        loop_closure_max_drift: a closure may move the current pose by at most 0.5 m plus
+            this fraction of the path travelled since the last accepted closure (m per m):
+            scan matching drifts about 1 %, and a look-alike place further along a corridor
+            asks for far more.
         max_correction: ``(m, rad)``: a scan match farther than this from the motion
             prediction is distrusted (a false match in a corridor or in clutter).
         rollback_chi2: the residual chi-square of a loop edge counted as blown up.
         initial_pose: world-frame pose ``(x, y, theta)`` given to the first scan, which
             anchors the map frame (e.g. the first odometry pose, so that map and odom frames
             coincide at the start).
+        deskew: undo the robot's motion during each scan for scans that carry
+            :attr:`~lidar2d.Scan.beam_times` (e.g. interlaced 0.5 deg SICK scans from
+            :func:`~lidar2d.io.read_carmen`), at the velocity of the motion prediction.
 
     Each scan is matched (point-to-line ICP) against the voxelised points of the last
     ``local_map_keyframes`` keyframes, starting from the odometry increment, and from constant
@@ -113,8 +121,9 @@ class Slam:
     loop: the nearest keyframe within ``loop_closure_search_radius`` that the robot left at least
     ``loop_closure_min_travel`` ago is searched with the correlative branch-and-bound matcher
     (10 cells/m, points within 10 m), verified by ICP (half the points within 0.3 m, rmse
-    <= 5 cm, not degenerate), and accepted once two successive candidates ask for the same
-    correction (0.3 m, 2 deg). The graph is optimised with a Cauchy kernel.
+    <= 5 cm, not degenerate, a correction within ``loop_closure_max_drift``), and accepted once
+    two successive candidates ask for the same correction (0.3 m, 3 deg). The graph is
+    optimised with a Cauchy kernel.
 
     The estimate never becomes NaN: when matching fails (too few valid returns, too few
     inliers, a match too far from every guess) the pose falls back on the first guess, and in
@@ -141,8 +150,10 @@ class Slam:
         loop_closure_min_travel: float = 16.0,
         max_correction: tuple[float, float] = (0.3, math.radians(15.0)),
         loop_closure_interval: int = 5,
+        loop_closure_max_drift: float = 0.02,
         rollback_chi2: float = 50.0,
         initial_pose: Any = (0.0, 0.0, 0.0),
+        deskew: bool = True,
     ) -> None:
         self.max_lidar_range = finite(max_lidar_range, "max_lidar_range", positive=True)
         self.map_resolution = finite(map_resolution, "map_resolution", positive=True)
@@ -165,12 +176,14 @@ class Slam:
         self.loop_closure_angular_window = finite(loop_closure_angular_window, "loop_closure_angular_window", nonnegative=True)
         self.loop_closure_min_travel = finite(loop_closure_min_travel, "loop_closure_min_travel", nonnegative=True)
         self.loop_closure_interval = integer(loop_closure_interval, "loop_closure_interval", minimum=1)
+        self.loop_closure_max_drift = finite(loop_closure_max_drift, "loop_closure_max_drift", nonnegative=True)
         self.max_correction = (
             finite(max_correction[0], "max_correction[0]", positive=True),
             finite(max_correction[1], "max_correction[1]", positive=True),
         )
         self.rollback_chi2 = finite(rollback_chi2, "rollback_chi2", positive=True)
         self.initial_pose = as_pose(initial_pose, "initial_pose")
+        self.deskew = bool(deskew)
 
         self._graph = PoseGraph()
         self._kf_points: list[FloatArray] = []  # robot-frame points of each keyframe
@@ -194,6 +207,7 @@ class Slam:
         self._last_pose: FloatArray | None = None
         self._prev_pose: FloatArray | None = None
         self._last_odom: FloatArray | None = None
+        self._last_time: float | None = None
         self.status = "empty"
         """Outcome of the last :meth:`add_scan`: ``"first"``, ``"matched"``, or
         ``"fallback: <reason>"`` when the pose came from the prediction, wholly or along a
@@ -214,10 +228,11 @@ class Slam:
         if not isinstance(scan, Scan):
             raise InvalidInputError(f"scan must be a lidar2d.Scan, got {type(scan).__name__}")
         odom = None if odometry is None else as_pose(odometry, "odometry")
-        # 1. Preprocess: valid returns within the range limit, in the robot frame.
-        points = self._robot_points(scan)
-        # 2. Predict the pose: odometry increment, constant velocity, standing still.
+        # 1. Predict the pose: odometry increment, constant velocity, standing still.
         guesses = self._predict(odom)
+        # 2. Preprocess: valid returns within the range limit, in the robot frame at the
+        #    scan's time (undoing the motion during the sweep when the beam times are known).
+        points = self._robot_points(scan, self._velocity(scan, guesses[0]))
         # 3. First scan: it anchors the world frame and the graph.
         if self._last_pose is None:
             return self._start(scan, points, odom)
@@ -228,7 +243,7 @@ class Slam:
         # 6. Keyframe decision: enough motion since the last keyframe, and enough points
         #    to be worth mapping?
         keyframe = self._moved_enough(pose) and points.shape[0] >= _MIN_POINTS
-        self._advance(pose, odom)
+        self._advance(pose, odom, scan.time)
         if not keyframe:
             self._scan_ref.append(len(self._kf_poses) - 1)
             self._scan_rel.append(_between(self._kf_poses[-1], pose))
@@ -244,14 +259,38 @@ class Slam:
 
     # -- steps -----------------------------------------------------------------------------
 
-    def _robot_points(self, scan: Scan) -> FloatArray:
+    def _robot_points(self, scan: Scan, velocity: tuple[float, float, float] | None) -> FloatArray:
         r = scan.ranges
         keep = np.isfinite(r) & (r >= scan.min_range) & (r <= min(scan.max_range, self.max_lidar_range))
         # Scans of one sensor share their beam angles: their cosines and sines are cached.
         if self._beams is None or not np.array_equal(self._beams[0], scan.angles):
             self._beams = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
         rr = r[keep]
-        return transform_points(scan.mount, np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]]))
+        points = transform_points(scan.mount, np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]]))
+        if velocity is None or scan.beam_times is None:
+            return points
+        # Beam i was measured at time + tau_i, from the robot pose (v tau_i, w tau_i) relative
+        # to the one at the scan's time (constant velocity over the few ms of a sweep).
+        vx, vy, w = velocity
+        tau = scan.beam_times[keep]
+        c, s = np.cos(w * tau), np.sin(w * tau)
+        x, y = points[:, 0], points[:, 1]
+        return np.column_stack([c * x - s * y + vx * tau, s * x + c * y + vy * tau])
+
+    def _velocity(self, scan: Scan, predicted: FloatArray) -> tuple[float, float, float] | None:
+        """Robot-frame velocity ``(vx, vy, w)`` (m/s, rad/s) from the last pose to the motion
+        prediction, for undoing the motion during a sweep; ``None`` when unknown or implausible
+        (odometry that stalled and jumps)."""
+        if not self.deskew or scan.beam_times is None or self._last_pose is None or self._last_time is None:
+            return None
+        dt = scan.time - self._last_time
+        if not dt > 0.0:
+            return None
+        step = _between(self._last_pose, predicted)
+        vx, vy, w = step[0] / dt, step[1] / dt, step[2] / dt
+        if math.hypot(vx, vy) > _MAX_DESKEW_SPEED[0] or abs(w) > _MAX_DESKEW_SPEED[1]:
+            return None
+        return vx, vy, w
 
     def _predict(self, odom: FloatArray | None) -> list[FloatArray]:
         """Motion predictions, the most trusted first: the odometry increment, constant
@@ -270,7 +309,7 @@ class Slam:
     def _start(self, scan: Scan, points: FloatArray, odom: FloatArray | None) -> bool:
         pose = self.initial_pose.copy()
         self.status = "first"
-        self._advance(pose, odom)
+        self._advance(pose, odom, scan.time)
         self._add_keyframe(scan, points, pose)
         return True
 
@@ -345,8 +384,9 @@ class Slam:
         rel = _between(self._kf_poses[-1], pose)
         return bool(math.hypot(rel[0], rel[1]) >= self.movement_threshold[0] or abs(rel[2]) >= self.movement_threshold[1])
 
-    def _advance(self, pose: FloatArray, odom: FloatArray | None) -> None:
+    def _advance(self, pose: FloatArray, odom: FloatArray | None, time: float) -> None:
         self._prev_pose, self._last_pose = self._last_pose, pose
+        self._last_time = time
         if odom is not None:
             self._last_odom = odom
 
@@ -381,7 +421,14 @@ class Slam:
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
         k = len(self._kf_poses) - 1
-        if self.loop_closure_max_attempts == 0 or k % self.loop_closure_interval:
+        # A candidate that awaits its confirming successor is looked for again at once, while
+        # the revisited place is still in view.
+        awaiting = (
+            self._candidate is not None
+            and self._candidate[0].current == k - 1
+            and not (self._closures and self._closures[-1].current == k - 1)
+        )
+        if self.loop_closure_max_attempts == 0 or (k % self.loop_closure_interval and not awaiting):
             return
         # Candidates: keyframes near the current estimate that the robot left long ago (by
         # path length), so that a match is a revisit and not the ordinary overlap of
@@ -455,6 +502,11 @@ class Slam:
             return
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return
+        # The correction must be one that the drift since the last closure can explain.
+        path = self._path_length()
+        since = path[k] - (path[self._closures[-1].current] if self._closures else 0.0)
+        if not _plausible_correction(_between(pose, a.pose), since, self.loop_closure_max_drift):
+            return
         closure = LoopClosure(ref, k, _between(self._kf_poses[ref], a.pose), found.score, a.rmse)
         # A single match can be a look-alike place; two successive matches that ask for the
         # same correction of the trajectory (a world-frame transform) are accepted together.
@@ -463,7 +515,7 @@ class Slam:
         if previous is None or k - previous[0].current > 3 * self.loop_closure_interval:
             return
         diff = _between(previous[1], correction)
-        if math.hypot(diff[0], diff[1]) > 0.3 or abs(diff[2]) > math.radians(2.0):
+        if math.hypot(diff[0], diff[1]) > 0.3 or abs(diff[2]) > math.radians(3.0):
             return
         for c in (previous[0], closure):
             if c.current in {x.current for x in self._closures}:
@@ -564,6 +616,12 @@ def _degenerate(evals: tuple[float, float]) -> bool:
     return evals[1] > 100.0 * max(evals[0], 1e-12)
 
 
+def _plausible_correction(fix: FloatArray, travelled: float, max_drift: float) -> bool:
+    """A loop closure moving the current pose by ``fix`` (its own frame) is one that drift
+    over ``travelled`` m can explain: at most 0.5 m plus ``max_drift`` per m travelled."""
+    return math.hypot(fix[0], fix[1]) <= 0.5 + max_drift * travelled
+
+
 def _finite_pose(pose: FloatArray) -> bool:
     """All three values of a ``(3,)`` pose are finite (numpy's reductions cost more here)."""
     x, y, t = pose.tolist()
@@ -608,6 +666,8 @@ def _voxel_mean(points: FloatArray, size: float) -> FloatArray:
 
 _MIN_POINTS = 20
 """Fewer valid returns than this cannot be matched reliably."""
+_MAX_DESKEW_SPEED = (3.0, 3.0)
+"""m/s, rad/s: a faster motion prediction is an odometry glitch, not motion to undo."""
 _CLOSURE_REACH = 10.0
 """Loop closures match the points within this range (m) of the two keyframes: the far
 returns are few and sparse, and they would make the submap's lookup table four times larger."""
