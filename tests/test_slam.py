@@ -163,15 +163,14 @@ def test_bad_arguments() -> None:
         Slam(loop_closure_max_drift=-0.01)
 
 
-def test_loop_closure_correction_is_bounded_by_the_drift_since_the_last_one() -> None:
-    from lidar2d.slam.slam import _plausible_correction
+def test_loop_closure_reach_grows_with_the_drift_since_the_last_one() -> None:
+    from lidar2d.slam.slam import _drift_reach
 
-    # 0.5 m of slack plus 2 % of the path: 100 m of travel explain up to 2.5 m.
-    assert _plausible_correction(np.array([2.4, 0.5, 0.1]), 100.0, 0.02)
-    assert not _plausible_correction(np.array([2.5, 0.5, 0.1]), 100.0, 0.02)
-    # Just after a closure only the slack is left: a look-alike 3 m along a corridor is refused.
-    assert not _plausible_correction(np.array([3.0, 0.0, 0.0]), 5.0, 0.02)
-    assert _plausible_correction(np.array([0.4, 0.0, 0.0]), 0.0, 0.0)
+    # 0.5 m of slack plus 2 % of the path: 100 m of travel explain up to 2.5 m, while just
+    # after a closure a look-alike 3 m along a corridor is out of reach.
+    assert _drift_reach(100.0, 0.02) == pytest.approx(2.5)
+    assert _drift_reach(5.0, 0.02) < 3.0
+    assert _drift_reach(0.0, 0.0) == 0.5
 
 
 def test_paper_mission_ate_within_two_centimetres() -> None:

@@ -483,11 +483,17 @@ class Slam:
         # The correlative search needs the shape, not every beam: at most 150 points.
         near = points[np.einsum("ij,ij->i", points, points) <= _CLOSURE_REACH**2]
         sparse = near[:: max(1, near.shape[0] // 150)]
+        # Only corrections the drift since the last closure can explain are accepted, so the
+        # search stops there too (plus the verifying ICP's 0.3 m): faster, and a look-alike
+        # farther away can no longer outscore the true place.
+        path = self._path_length()
+        since = path[k] - (path[self._closures[-1].current] if self._closures else 0.0)
+        reach = _drift_reach(since, self.loop_closure_max_drift)
         found = match_scan(
             submap,
             sparse,
             pose,
-            linear_window=self.loop_closure_search_radius,
+            linear_window=min(self.loop_closure_search_radius, reach + 0.3),
             angular_window=self.loop_closure_angular_window,
             min_score=self.loop_closure_threshold,
         )
@@ -503,9 +509,8 @@ class Slam:
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return
         # The correction must be one that the drift since the last closure can explain.
-        path = self._path_length()
-        since = path[k] - (path[self._closures[-1].current] if self._closures else 0.0)
-        if not _plausible_correction(_between(pose, a.pose), since, self.loop_closure_max_drift):
+        fix = _between(pose, a.pose)
+        if math.hypot(fix[0], fix[1]) > reach:
             return
         closure = LoopClosure(ref, k, _between(self._kf_poses[ref], a.pose), found.score, a.rmse)
         # A single match can be a look-alike place; two successive matches that ask for the
@@ -616,10 +621,10 @@ def _degenerate(evals: tuple[float, float]) -> bool:
     return evals[1] > 100.0 * max(evals[0], 1e-12)
 
 
-def _plausible_correction(fix: FloatArray, travelled: float, max_drift: float) -> bool:
-    """A loop closure moving the current pose by ``fix`` (its own frame) is one that drift
-    over ``travelled`` m can explain: at most 0.5 m plus ``max_drift`` per m travelled."""
-    return math.hypot(fix[0], fix[1]) <= 0.5 + max_drift * travelled
+def _drift_reach(travelled: float, max_drift: float) -> float:
+    """The largest correction (m) of the current pose that drift over ``travelled`` m can
+    explain: 0.5 m plus ``max_drift`` per m travelled."""
+    return 0.5 + max_drift * travelled
 
 
 def _finite_pose(pose: FloatArray) -> bool:
