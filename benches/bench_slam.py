@@ -81,12 +81,10 @@ def main() -> None:
               f"{r.rotation.mean:7.3f} +- {r.rotation.std:5.3f}   ({len(slam.loop_closures())} closures)")
         rows.append((f"mit-csail, {label}", len(csail), csail.duration, wall, cpu))
     # DP-SLAM logs have no clock (their times count scans): no real-time factor.
-    for log, clock in (
-        (read_breezyslam(root / "breezyslam-mines" / "exp1.dat"), True),
-        (read_dpslam(root / "dpslam-loop5" / "loop5.log"), False),
-    ):
+    for log in (read_breezyslam(root / "breezyslam-mines" / "exp1.dat"), read_dpslam(root / "dpslam-loop5" / "loop5.log")):
         slam, wall, cpu = timed(log, repeat)
-        rows.append((f"{log.name} ({len(slam.loop_closures())} closures)", len(log), log.duration if clock else 0.0, wall, cpu))
+        dur = log.duration if log.has_clock else 0.0
+        rows.append((f"{log.name} ({len(slam.loop_closures())} closures)", len(log), dur, wall, cpu))
     from lidar2d.eval.trajectory import ate
     from lidar2d.sim.scenario import Scenario
     from lidar2d.sim.simulation import Simulation

@@ -62,7 +62,8 @@ def test_cli_writes_every_output(data_root, tmp_path, capsys) -> None:
         assert (out / name).stat().st_size > 0, name
     times, poses = read_tum(out / "trajectory.tum")
     assert poses.shape == (551, 3) and np.all(np.isfinite(poses))
-    assert "loop5: 551 scans" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "loop5: 551 scans" in printed and "no clock in the log" in printed  # DP-SLAM has no times
     # A second run refuses to overwrite without --force.
     assert main(["slam", str(log), "--out", str(out), "--no-progress"]) == 1
     assert main(["slam", str(log), "--out", str(out), "--no-progress", "--force"]) == 0

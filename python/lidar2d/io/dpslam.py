@@ -75,4 +75,5 @@ def read_dpslam(path: str | os.PathLike[str], *, on_error: str = "raise") -> Las
         max_range=MAX_RANGE,
         odometry=np.stack(poses),
         skipped_lines=skipped,
+        has_clock=False,
     )

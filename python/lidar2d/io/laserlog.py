@@ -38,6 +38,8 @@ class LaserLog:
         mount: pose of the sensor in the robot frame ``(x, y, theta)``.
         beam_times: ``(B,)`` float64 time (s) of each beam relative to the scan's time, when
             the reader knows the sensor's timing, else ``None`` (see :attr:`Scan.beam_times`).
+        has_clock: False when the format records no time and ``times`` only count scans
+            (DP-SLAM): durations and real-time factors mean nothing then.
         skipped_lines: line numbers (1-based) of malformed lines skipped by the reader
             (always empty with ``on_error="raise"``).
         extra: reader-specific arrays (documented by each reader), e.g. CARMEN's
@@ -61,6 +63,7 @@ class LaserLog:
         skipped_lines: list[int] | None = None,
         extra: dict[str, np.ndarray] | None = None,
         beam_times: Any = None,
+        has_clock: bool = True,
     ) -> None:
         t = as_float_array(times, "times", 1)
         r = as_float_array(ranges, "ranges", 2, allow_nonfinite=True)
@@ -93,6 +96,7 @@ class LaserLog:
             if bt.shape != a.shape:
                 raise InvalidInputError(f"beam_times must have shape {a.shape}, got {bt.shape}")
             self.beam_times = _readonly(bt)
+        self.has_clock = bool(has_clock)
         self.skipped_lines: list[int] = list(skipped_lines or [])
         self.extra: dict[str, np.ndarray] = {k: _readonly(np.asarray(v)) for k, v in (extra or {}).items()}
 

@@ -98,9 +98,9 @@ def _run(args: argparse.Namespace) -> int:
         slam.pose_graph().write_g2o(stage / "graph.g2o")
         title = f"{log.name}: {len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
         save_figure(slam, stage / "slam.png", title)
-    rate = log.duration / elapsed if elapsed > 0 else float("inf")
+    rate = f"{log.duration / elapsed:.0f}x real time" if log.has_clock and elapsed > 0 else "no clock in the log"
     print(
-        f"{log.name}: {len(log)} scans in {elapsed:.2f} s ({rate:.0f}x real time), "
+        f"{log.name}: {len(log)} scans in {elapsed:.2f} s ({rate}), "
         f"{len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures, "
         f"{fallbacks} scans on the motion prediction alone; wrote {out}"
     )
