@@ -98,7 +98,7 @@ class Slam:
         loop_closure_min_travel: a keyframe is a loop closure candidate only once the robot
             has travelled this far (m, along its path) since it.
         loop_closure_interval: loop closures are searched at every this many keyframes, and
-            at the keyframe after one whose candidate awaits confirmation.
+            and two keyframes after one whose candidate awaits confirmation.
         loop_closure_max_drift: a closure may move the current pose by at most 0.5 m plus
             this fraction of the path travelled since the last accepted closure (m per m):
             scan matching drifts about 1 %, and a look-alike place further along a corridor
@@ -421,12 +421,12 @@ class Slam:
 
     def _close_loops(self, points: FloatArray, pose: FloatArray) -> None:
         k = len(self._kf_poses) - 1
-        # A candidate that awaits its confirming successor is looked for again at once, while
-        # the revisited place is still in view.
+        # A candidate that awaits its confirming successor is looked for again soon, while the
+        # revisited place is still in view.
         awaiting = (
             self._candidate is not None
-            and self._candidate[0].current == k - 1
-            and not (self._closures and self._closures[-1].current == k - 1)
+            and self._candidate[0].current == k - _CONFIRM_GAP
+            and not (self._closures and self._closures[-1].current == k - _CONFIRM_GAP)
         )
         if self.loop_closure_max_attempts == 0 or (k % self.loop_closure_interval and not awaiting):
             return
@@ -671,6 +671,10 @@ def _voxel_mean(points: FloatArray, size: float) -> FloatArray:
 
 _MIN_POINTS = 20
 """Fewer valid returns than this cannot be matched reliably."""
+_CONFIRM_GAP = 2
+"""An unconfirmed loop closure candidate is looked for again this many keyframes later: soon
+enough that the place is still in view, far enough (about 0.4 m) for a second view rather
+than the same one (neighbouring keyframes agree on a look-alike as readily as on the truth)."""
 _MAX_DESKEW_SPEED = (3.0, 3.0)
 """m/s, rad/s: a faster motion prediction is an odometry glitch, not motion to undo."""
 _CLOSURE_REACH = 10.0
