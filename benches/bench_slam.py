@@ -1,12 +1,17 @@
 """SLAM on the real logs and the paper mission: accuracy (CSAIL relations, mission ATE) and speed.
 
     LIDAR2D_DATA=../shared/data python benches/bench_slam.py [--repeat 3]
+    LIDAR2D_DATA=../shared/data python benches/bench_slam.py --perturbations 5 [--no-deskew]
 
 Prints, for MIT CSAIL, the Kuemmerle et al. 2009 relations error of lidar2d (with and without
 loop closure) and of the raw odometry beside the published Graph Mapping and Cartographer
 figures, and for every log the median wall and CPU time of ``--repeat`` runs and the
 real-time factor. The runs of one log must give the same trajectory (checked). tqdm, which
 ``run_log`` imports on its first call, is imported first so that no run pays for an import.
+
+``--perturbations N`` scores CSAIL instead on N copies of the log whose finite ranges got
+N(0, 1e-6 m) noise (seeds 0..N-1): nothing physical changes, yet closures and scores move,
+so a setting is better only if it wins across such a spread.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import tqdm  # noqa: F401  (imported by run_log; see the module docstring)
 
 from lidar2d import Slam
 from lidar2d.eval import relations_error
-from lidar2d.io import read_breezyslam, read_carmen, read_dpslam
+from lidar2d.io import LaserLog, read_breezyslam, read_carmen, read_dpslam
 from lidar2d.slam.commands import run_log
 
 PUBLISHED = {
@@ -60,13 +65,42 @@ def timed(log, repeat: int, **kw):
     return repeated(run, repeat)
 
 
+def perturbed(log: LaserLog, seed: int) -> LaserLog:
+    """``log`` with N(0, 1e-6 m) added to its finite ranges."""
+    r = np.array(log.ranges)
+    finite = np.isfinite(r)
+    r[finite] += np.random.default_rng(seed).normal(0.0, 1e-6, int(finite.sum()))
+    return LaserLog(log.name, log.times, r, log.angles, log.max_range, log.odometry,
+                    min_range=log.min_range, mount=log.mount, beam_times=log.beam_times)
+
+
+def spread(log: LaserLog, rel: Path, count: int, deskew: bool) -> None:
+    trans, rot = [], []
+    for seed in range(count):
+        slam = Slam(deskew=deskew)
+        run_log(perturbed(log, seed), slam, progress=False)
+        r = relations_error(log.times, slam.trajectory(), rel)
+        trans.append(r.translation.mean)
+        rot.append(r.rotation.mean)
+        print(f"seed {seed}: {r.translation.mean:.4f} +- {r.translation.std:.4f} m  "
+              f"{r.rotation.mean:.3f} +- {r.rotation.std:.3f} deg  ({len(slam.loop_closures())} closures)")
+    print(f"deskew={deskew}: translation {min(trans):.4f}-{max(trans):.4f} (median {np.median(trans):.4f}) m, "
+          f"rotation {min(rot):.3f}-{max(rot):.3f} (median {np.median(rot):.3f}) deg")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs per log; times are medians")
-    repeat = max(1, ap.parse_args().repeat)
+    ap.add_argument("--perturbations", type=int, default=0, help="score CSAIL on this many perturbed copies")
+    ap.add_argument("--no-deskew", action="store_true", help="with --perturbations: Slam(deskew=False)")
+    args = ap.parse_args()
+    repeat = max(1, args.repeat)
     root = _data()
     csail = read_carmen(root / "mit-csail" / "mit-csail.clf")
     rel = root / "mit-csail" / "mit-csail.relations"
+    if args.perturbations > 0:
+        spread(csail, rel, args.perturbations, not args.no_deskew)
+        return
     rows = []
     print(f"{'MIT CSAIL relations':34s} {'trans (m)':>18s} {'rot (deg)':>16s}")
     for name, (tm, ts, rm, rs) in PUBLISHED.items():
