@@ -307,3 +307,7 @@ def test_beam_times_are_checked() -> None:
     with pytest.raises(lidar2d.InvalidInputError, match="beam_times"):
         Scan(np.ones(4), np.zeros(4), beam_times=[0.0, np.nan, 0.0, 0.0])
     assert Scan(np.ones(4), np.zeros(4)).beam_times is None
+    from lidar2d.io import LaserLog
+
+    with pytest.raises(lidar2d.InvalidInputError, match="beam_times"):
+        LaserLog("x", [0.0], np.ones((1, 4)), np.zeros(4), 10.0, beam_times=np.zeros(5))

@@ -63,6 +63,16 @@ def transform_points(pose: Any, points: FloatArray) -> FloatArray:
     return out
 
 
+def beam_times_of(value: Any, beams: int) -> FloatArray | None:
+    """``None``, or a read-only ``(beams,)`` float64 copy of finite per-beam times (s)."""
+    if value is None:
+        return None
+    bt = as_float_array(value, "beam_times", 1)
+    if bt.shape != (beams,):
+        raise InvalidInputError(f"beam_times must have shape ({beams},), got {bt.shape}")
+    return _readonly(bt)
+
+
 class Scan:
     """A 2D LIDAR scan.
 
@@ -130,13 +140,7 @@ class Scan:
             self.hit_ids = _readonly(h)
         self.mount: FloatArray = _readonly(as_pose(mount, "mount"))
         self.pose: FloatArray | None = None if pose is None else _readonly(as_pose(pose, "pose"))
-        if beam_times is None:
-            self.beam_times: FloatArray | None = None
-        else:
-            bt = as_float_array(beam_times, "beam_times", 1)
-            if bt.shape != r.shape:
-                raise InvalidInputError(f"beam_times must have shape {r.shape}, got {bt.shape}")
-            self.beam_times = _readonly(bt)
+        self.beam_times: FloatArray | None = beam_times_of(beam_times, r.shape[0])
 
     @classmethod
     def from_laserscan(

@@ -14,7 +14,7 @@ import numpy as np
 
 from .._validate import FloatArray, as_float_array, as_pose
 from ..errors import InvalidInputError
-from ..scan import Scan
+from ..scan import Scan, beam_times_of
 
 
 def _readonly(arr: np.ndarray) -> np.ndarray:
@@ -89,13 +89,7 @@ class LaserLog:
                 raise InvalidInputError(f"odometry must have shape ({t.shape[0]}, 3), got {o.shape}")
             self.odometry = _readonly(o)
         self.mount: FloatArray = _readonly(as_pose(mount, "mount"))
-        if beam_times is None:
-            self.beam_times: FloatArray | None = None
-        else:
-            bt = as_float_array(beam_times, "beam_times", 1)
-            if bt.shape != a.shape:
-                raise InvalidInputError(f"beam_times must have shape {a.shape}, got {bt.shape}")
-            self.beam_times = _readonly(bt)
+        self.beam_times: FloatArray | None = beam_times_of(beam_times, a.shape[0])
         self.has_clock = bool(has_clock)
         self.skipped_lines: list[int] = list(skipped_lines or [])
         self.extra: dict[str, np.ndarray] = {k: _readonly(np.asarray(v)) for k, v in (extra or {}).items()}
