@@ -37,9 +37,9 @@ def compose(pose: Any, other: Any) -> FloatArray:
             return np.array([px + c * ox - s * oy, py + s * ox + c * oy, np.arctan2(math.sin(t), math.cos(t))])
     p = np.asarray(pose, dtype=np.float64)
     o = np.asarray(other, dtype=np.float64)
-    c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
-    x = p[..., 0] + c * o[..., 0] - s * o[..., 1]
-    y = p[..., 1] + s * o[..., 0] + c * o[..., 1]
+    cos, sin = np.cos(p[..., 2]), np.sin(p[..., 2])
+    x = p[..., 0] + cos * o[..., 0] - sin * o[..., 1]
+    y = p[..., 1] + sin * o[..., 0] + cos * o[..., 1]
     th = np.arctan2(np.sin(p[..., 2] + o[..., 2]), np.cos(p[..., 2] + o[..., 2]))
     return np.stack([x, y, th], axis=-1)
 

@@ -12,6 +12,7 @@ Files (all written into a staging directory renamed into place at the end):
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -95,7 +96,7 @@ def write_outputs(
             ("true", log.true_poses),
             ("odometry", log.odometry_poses),
         ):
-            atomic_write(stage / f"trajectory_{name}.tum", lambda tmp, p=poses: write_tum(tmp, log.times, p))
+            atomic_write(stage / f"trajectory_{name}.tum", functools.partial(write_tum, times=log.times, poses=poses))
         dets, tracks = _jsonl_rows(result)
         write_text(stage / "detections.jsonl", dets)
         write_text(stage / "tracks.jsonl", tracks)

@@ -41,7 +41,7 @@ PAPER_SLAM = {
 #: The SLAM configuration of the mission: the paper's parameters, and loop-closure candidates
 #: once the robot has travelled 10 m past a keyframe (the paper's route is a 14 m lap; the
 #: default of 16 m suits long real logs).
-MISSION_SLAM = {**PAPER_SLAM, "loop_closure_min_travel": 10.0}
+MISSION_SLAM: dict[str, Any] = {**PAPER_SLAM, "loop_closure_min_travel": 10.0}
 
 STAGES = ("simulation", "slam", "clustering", "classification", "tracking")
 
