@@ -98,11 +98,12 @@ class Slam:
         loop_closure_min_travel: a keyframe is a loop closure candidate only once the robot
             has travelled this far (m, along its path) since it.
         loop_closure_interval: loop closures are searched at every this many keyframes, and
-            and two keyframes after one whose candidate awaits confirmation.
+            two keyframes after one whose candidate awaits confirmation.
         loop_closure_max_drift: a closure may move the current pose by at most 0.5 m plus
-            this fraction of the path travelled since the last accepted closure (m per m):
-            scan matching drifts about 1 %, and a look-alike place further along a corridor
-            asks for far more.
+            this fraction of the path travelled since the last accepted closure (m per m),
+            and the correlative search looks no farther (capped by
+            ``loop_closure_search_radius``): scan matching drifts about 1 %, and a look-alike
+            place further along a corridor asks for far more.
         max_correction: ``(m, rad)``: a scan match farther than this from the motion
             prediction is distrusted (a false match in a corridor or in clutter).
         rollback_chi2: the residual chi-square of a loop edge counted as blown up.
@@ -186,7 +187,6 @@ class Slam:
         self.deskew = bool(deskew)
 
         self._graph = PoseGraph()
-        self._kf_points: list[FloatArray] = []  # robot-frame points of each keyframe
         self._kf_scans: list[Scan] = []
         self._kf_poses: list[FloatArray] = []  # world frame, kept equal to the graph's
         self._scan_ref: list[int] = []  # per scan: its keyframe
@@ -397,7 +397,6 @@ class Slam:
         if k > 0:
             meas = _between(self._kf_poses[-1], pose)
             self._graph._add_edge(k - 1, k, meas.tolist(), _odometry_information(meas).tolist(), "odometry")
-        self._kf_points.append(points)
         self._localmap.push(points, (float(pose[0]), float(pose[1]), float(pose[2])))
         self._kf_scans.append(scan)
         self._kf_poses.append(pose.copy())
