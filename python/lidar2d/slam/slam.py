@@ -79,8 +79,8 @@ class Slam:
             candidate, on the 0-720 scale of :mod:`lidar2d.slam.matcher`; higher is stricter
             (``LoopClosureThreshold``; paper: 320).
         loop_closure_search_radius: keyframes within this distance (m) of the current estimate
-            are loop closure candidates, and the matcher searches a window of this half-width
-            (``LoopClosureSearchRadius``; paper: 8).
+            are loop closure candidates, and the matcher searches a window of at most this
+            half-width (see ``loop_closure_max_drift``; ``LoopClosureSearchRadius``; paper: 8).
         loop_closure_max_attempts: candidates tried per keyframe (``LoopClosureMaxAttempts``).
         movement_threshold: ``(m, rad)``: a scan becomes a keyframe once the robot has moved
             this far or turned this much since the last one (``MovementThreshold``).
