@@ -2,6 +2,7 @@
 
     LIDAR2D_DATA=../shared/data python benches/bench_slam.py [--repeat 3]
     LIDAR2D_DATA=../shared/data python benches/bench_slam.py --perturbations 5 [--no-deskew]
+    LIDAR2D_DATA=../shared/data python benches/bench_slam.py --corrected
 
 Prints, for MIT CSAIL, the Kuemmerle et al. 2009 relations error of lidar2d (with and without
 loop closure) and of the raw odometry beside the published Graph Mapping and Cartographer
@@ -12,6 +13,11 @@ real-time factor. The runs of one log must give the same trajectory (checked). t
 ``--perturbations N`` scores CSAIL instead on N copies of the log whose finite ranges got
 N(0, 1e-6 m) noise (seeds 0..N-1): nothing physical changes, yet closures and scores move,
 so a setting is better only if it wins across such a spread.
+
+``--corrected`` runs the GMapping-corrected logs (Intel, Freiburg 079, ACES), whose raw
+odometry is gone: their corrected poses serve as the reference, and SLAM gets odometry made
+from them with a 3 % scale and 5 % turn bias plus 2 % noise per step (seed 0), and reports
+its ATE against the reference beside that odometry's.
 """
 
 from __future__ import annotations
@@ -26,7 +32,9 @@ import tqdm  # noqa: F401  (imported by run_log; see the module docstring)
 
 from lidar2d import Slam
 from lidar2d.eval import relations_error
+from lidar2d.eval.trajectory import ate
 from lidar2d.io import LaserLog, read_breezyslam, read_carmen, read_dpslam
+from lidar2d.scan import compose
 from lidar2d.slam.commands import run_log
 
 PUBLISHED = {
@@ -88,14 +96,49 @@ def spread(log: LaserLog, rel: Path, count: int, deskew: bool) -> None:
           f"rotation {min(rot):.3f}-{max(rot):.3f} (median {np.median(rot):.3f}) deg")
 
 
+def biased_odometry(truth: np.ndarray, seed: int = 0) -> np.ndarray:
+    """Odometry from reference poses: increments scaled by 1.03 (translation) and 1.05 (turn)
+    plus N(0, 2 % of the step) noise, composed from the first pose."""
+    rng = np.random.default_rng(seed)
+    odo = [truth[0]]
+    for a, b in zip(truth[:-1], truth[1:]):
+        c, s = np.cos(a[2]), np.sin(a[2])
+        d = b[:2] - a[:2]
+        inc = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], np.angle(np.exp(1j * (b[2] - a[2])))])
+        dist = float(np.hypot(inc[0], inc[1]))
+        sigma = [0.02 * dist + 1e-3, 0.02 * dist + 1e-3, 0.02 * abs(inc[2]) + 0.002]
+        odo.append(compose(odo[-1], inc * [1.03, 1.0, 1.05] + rng.normal(0.0, sigma)))
+    return np.array(odo)
+
+
+def corrected_logs(root: Path) -> None:
+    print(f"{'corrected log':34s} {'scans':>6s} {'SLAM ATE (m)':>13s} {'odometry ATE (m)':>17s} {'closures':>9s} {'wall (s)':>9s}")
+    for rel in ("intel/intel-corrected.log.gz", "fr079/freiburg-079-corrected.log.gz", "aces/aces-corrected.log.gz"):
+        log = read_carmen(root / rel)
+        truth = np.array(log.odometry)
+        odo = biased_odometry(truth)
+        fed = LaserLog(log.name, log.times, log.ranges, log.angles, log.max_range, odo,
+                       min_range=log.min_range, mount=log.mount, beam_times=log.beam_times)
+        slam = Slam(max_lidar_range=min(18.0, log.max_range), initial_pose=truth[0])
+        w0 = time.perf_counter()
+        run_log(fed, slam, progress=False)
+        wall = time.perf_counter() - w0
+        print(f"{log.name:34s} {len(log):6d} {ate(slam.trajectory(), truth).rmse:13.3f} "
+              f"{ate(odo, truth).rmse:17.3f} {len(slam.loop_closures()):9d} {wall:9.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs per log; times are medians")
     ap.add_argument("--perturbations", type=int, default=0, help="score CSAIL on this many perturbed copies")
     ap.add_argument("--no-deskew", action="store_true", help="with --perturbations: Slam(deskew=False)")
+    ap.add_argument("--corrected", action="store_true", help="the GMapping-corrected logs with biased odometry")
     args = ap.parse_args()
     repeat = max(1, args.repeat)
     root = _data()
+    if args.corrected:
+        corrected_logs(root)
+        return
     csail = read_carmen(root / "mit-csail" / "mit-csail.clf")
     rel = root / "mit-csail" / "mit-csail.relations"
     if args.perturbations > 0:
