@@ -166,10 +166,10 @@ def test_bad_arguments() -> None:
 def test_loop_closure_reach_grows_with_the_drift_since_the_last_one() -> None:
     from lidar2d.slam.slam import _drift_reach
 
-    # 0.5 m of slack plus 2 % of the path: 100 m of travel explain up to 2.5 m, while just
+    # 0.5 m of slack plus 10 % of the path: 20 m of travel explain up to 2.5 m, while just
     # after a closure a look-alike 3 m along a corridor is out of reach.
-    assert _drift_reach(100.0, 0.02) == pytest.approx(2.5)
-    assert _drift_reach(5.0, 0.02) < 3.0
+    assert _drift_reach(20.0, 0.1) == pytest.approx(2.5)
+    assert _drift_reach(5.0, 0.1) < 3.0
     assert _drift_reach(0.0, 0.0) == 0.5
 
 

@@ -102,8 +102,9 @@ class Slam:
         loop_closure_max_drift: a closure may move the current pose by at most 0.5 m plus
             this fraction of the path travelled since the last accepted closure (m per m),
             and the correlative search looks no farther (capped by
-            ``loop_closure_search_radius``): scan matching drifts about 1 %, and a look-alike
-            place further along a corridor asks for far more.
+            ``loop_closure_search_radius``). Scan matching alone drifts about 1 %, but up to
+            8 % where it leans on biased wheel odometry (a corridor); a look-alike place
+            further along a corridor soon after a closure asks for more.
         max_correction: ``(m, rad)``: a scan match farther than this from the motion
             prediction is distrusted (a false match in a corridor or in clutter).
         rollback_chi2: the residual chi-square of a loop edge counted as blown up.
@@ -151,7 +152,7 @@ class Slam:
         loop_closure_min_travel: float = 16.0,
         max_correction: tuple[float, float] = (0.3, math.radians(15.0)),
         loop_closure_interval: int = 5,
-        loop_closure_max_drift: float = 0.02,
+        loop_closure_max_drift: float = 0.1,
         rollback_chi2: float = 50.0,
         initial_pose: Any = (0.0, 0.0, 0.0),
         deskew: bool = True,
