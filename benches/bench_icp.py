@@ -36,6 +36,16 @@ from lidar2d.slam import IcpTarget  # noqa: E402
 ANGLES = np.linspace(-math.pi, math.pi, 720, endpoint=False)
 
 
+
+_SAID: set[str] = set()
+
+
+def _say_once(message: str) -> None:
+    """Print a message the first time only (the methods are listed once per noise draw)."""
+    if message not in _SAID:
+        _SAID.add(message)
+        print(message)
+
 def _segments() -> np.ndarray:
     rect = lambda x0, y0, x1, y1: [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
     segs = rect(-6, -4, 6, 4) + rect(-2, -1, 2, 1) + rect(3.5, 2.0, 4.0, 2.5) + rect(-4.5, -3, -4.0, -2.5)
@@ -115,7 +125,7 @@ def methods(target: np.ndarray, source: np.ndarray) -> list[tuple[str, object]]:
 
             out.append((f"small_gicp {kind} (1 thread)", run))
     except ImportError as exc:
-        print(f"small_gicp unavailable: {exc}")
+        _say_once(f"small_gicp unavailable: {exc}")
     try:
         import open3d as o3d
 
@@ -134,7 +144,7 @@ def methods(target: np.ndarray, source: np.ndarray) -> list[tuple[str, object]]:
 
             out.append((f"open3d {name} (1 thread)", run_o3d))
     except Exception as exc:  # open3d's import can fail on missing system libraries
-        print(f"open3d unavailable: {type(exc).__name__}: {exc}")
+        _say_once(f"open3d unavailable: {type(exc).__name__}: {exc}")
     return out
 
 
