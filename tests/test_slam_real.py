@@ -67,3 +67,21 @@ def test_cli_writes_every_output(data_root, tmp_path, capsys) -> None:
     # A second run refuses to overwrite without --force.
     assert main(["slam", str(log), "--out", str(out), "--no-progress"]) == 1
     assert main(["slam", str(log), "--out", str(out), "--no-progress", "--force"]) == 0
+
+
+def test_cli_slam_options(data_root, tmp_path, capsys) -> None:
+    from lidar2d.cli import main
+    from lidar2d.io import read_tum
+
+    log = data_root / "dpslam-loop5" / "loop5.log"
+    out = tmp_path / "out"
+    args = ["slam", str(log), "--out", str(out), "--no-progress", "--no-loop-closure", "--map-resolution", "10"]
+    assert main(args) == 0
+    assert "0 loop closures" in capsys.readouterr().out
+    pgm = (out / "map.yaml").read_text()
+    assert "resolution: 0.1" in pgm  # 10 cells per m
+    assert read_tum(out / "trajectory.tum")[1].shape == (551, 3)
+    # A bad value is an error naming the option, before anything is written.
+    bad = tmp_path / "bad"
+    assert main(["slam", str(log), "--out", str(bad), "--no-progress", "--map-resolution", "0"]) == 1
+    assert "map_resolution" in capsys.readouterr().err and not bad.exists()

@@ -32,6 +32,13 @@ def register(sub: Any) -> None:
     p.add_argument("--force", action="store_true", help="replace a non-empty --out directory")
     p.add_argument("--no-odometry", action="store_true", help="ignore the log's odometry")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    # The paper's parameters under MATLAB lidarSLAM's names, and the switches users ask for.
+    p.add_argument("--max-lidar-range", type=float, help="m (default: 18, or the sensor's range if shorter)")
+    p.add_argument("--map-resolution", type=float, default=20.0, help="cells per m (default: 20)")
+    p.add_argument("--loop-closure-threshold", type=float, default=320.0, help="0-720 score (default: 320)")
+    p.add_argument("--loop-closure-search-radius", type=float, default=8.0, help="m (default: 8)")
+    p.add_argument("--no-loop-closure", action="store_true", help="scan matching and odometry only")
+    p.add_argument("--no-deskew", action="store_true", help="ignore the sensor's beam timing")
     p.set_defaults(func=_run)
 
 
@@ -84,7 +91,14 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_output_dir(out, args.force)  # fail before the work, not after it
     log = _READERS[args.format](path) if args.format else read_log(path)
-    slam = Slam(max_lidar_range=min(18.0, log.max_range))
+    slam = Slam(
+        max_lidar_range=min(18.0, log.max_range) if args.max_lidar_range is None else args.max_lidar_range,
+        map_resolution=args.map_resolution,
+        loop_closure_threshold=args.loop_closure_threshold,
+        loop_closure_search_radius=args.loop_closure_search_radius,
+        loop_closure_max_attempts=0 if args.no_loop_closure else 1,
+        deskew=not args.no_deskew,
+    )
     t0 = time.perf_counter()
     fallbacks = run_log(log, slam, odometry=not args.no_odometry, progress=not args.no_progress)
     elapsed = time.perf_counter() - t0
