@@ -107,7 +107,7 @@ class IcpTarget:
             init = (x, y, th)
         if method not in ("point_to_line", "point_to_point"):
             raise InvalidInputError(f"method must be 'point_to_line' or 'point_to_point', got {method!r}")
-        return self._run(
+        return self._align(
             src,
             init,
             method,
@@ -122,7 +122,7 @@ class IcpTarget:
     def _align(
         self,
         source: FloatArray,
-        initial: FloatArray,
+        initial: FloatArray | tuple[float, float, float],
         method: str,
         kernel: str,
         kernel_width: float,
@@ -132,26 +132,11 @@ class IcpTarget:
         coarse_stride: int = COARSE_STRIDE,
     ) -> Alignment:
         """:meth:`align` without the Python-side checks, for callers whose ``(N, 2)`` float64
-        source and ``(3,)`` pose are already valid (SLAM); the core still rejects bad input."""
-        x, y, th = initial.tolist()
-        return self._run(
-            source, (x, y, th), method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance, coarse_stride
-        )
-
-    def _run(
-        self,
-        source: FloatArray,
-        initial: tuple[float, float, float],
-        method: str,
-        kernel: str,
-        kernel_width: float,
-        max_correspondence_distance: float,
-        max_iterations: int,
-        tolerance: float,
-        coarse_stride: int,
-    ) -> Alignment:
+        source and ``(3,)`` pose (array or float tuple) are already valid (SLAM); the core
+        still rejects bad input."""
+        x, y, th = initial if isinstance(initial, tuple) else initial.tolist()
         pose, cov, rmse, inliers, iterations, converged = self._inner.align(
-            source, initial, method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance, coarse_stride
+            source, (x, y, th), method, kernel, kernel_width, max_correspondence_distance, max_iterations, tolerance, coarse_stride
         )
         return Alignment(np.array(pose), cov, float(rmse), int(inliers), int(iterations), bool(converged))
 
