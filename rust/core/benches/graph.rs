@@ -6,22 +6,8 @@ use lidar2d_core::graph::{EdgeKind, OptimizeOptions, PoseGraph};
 use std::collections::HashMap;
 use std::f64::consts::FRAC_PI_2;
 
-/// A small deterministic generator (64-bit LCG) with Box-Muller normals.
-struct Rng(u64);
-
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn normal(&mut self, sigma: f64) -> f64 {
-        let (u, v) = (self.uniform(), self.uniform());
-        sigma * (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
-}
+mod common;
+use common::Rng;
 
 fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     let (s, c) = a[2].sin_cos();
@@ -51,7 +37,7 @@ fn manhattan(nodes: usize) -> PoseGraph {
     let mut loops = 0;
     for k in 1..nodes {
         let prev = truth[k - 1];
-        let r = rng.uniform();
+        let r = rng.open_unit();
         let mut turn = if r < 0.6 {
             0.0
         } else if r < 0.8 {

@@ -5,6 +5,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use lidar2d_core::icp::{align, Config, Target, NORMAL_NEIGHBORS};
 use std::hint::black_box;
 
+mod common;
+use common::Rng;
+
 /// Rectangle `(x0, y0, x1, y1)` as its four sides.
 fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> [[f64; 4]; 4] {
     [
@@ -18,13 +21,7 @@ fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> [[f64; 4]; 4] {
 /// Robot-frame end points of 720 beams cast from `pose` against `segs`, plus Gaussian range
 /// noise of `sigma` m (a fixed generator: the same scans every run).
 fn scan(segs: &[[f64; 4]], pose: [f64; 3], sigma: f64, seed: u64) -> Vec<[f64; 2]> {
-    let mut s = seed;
-    let mut uniform = move || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    };
+    let mut rng = Rng(seed);
     (0..720)
         .filter_map(|k| {
             let a = -std::f64::consts::PI + k as f64 * std::f64::consts::PI / 360.0;
@@ -43,9 +40,7 @@ fn scan(segs: &[[f64; 4]], pose: [f64; 3], sigma: f64, seed: u64) -> Vec<[f64; 2
                     best = best.min(t);
                 }
             }
-            // Box-Muller.
-            let (u1, u2) = (uniform(), uniform());
-            let noise = sigma * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+            let noise = rng.normal(sigma);
             best.is_finite()
                 .then(|| [(best + noise) * a.cos(), (best + noise) * a.sin()])
         })

@@ -143,13 +143,8 @@ mod tests {
 
     #[test]
     fn matches_brute_force() {
-        let mut s = 1u64;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 33) % 10) as f64
-        };
+        let mut g = crate::testing::Lcg(1);
+        let mut next = || ((g.next_u64() >> 33) % 10) as f64;
         for (rows, cols) in [(1, 1), (3, 3), (4, 6), (6, 4), (5, 5), (2, 7)] {
             for _ in 0..20 {
                 let cost: Vec<f64> = (0..rows * cols).map(|_| next()).collect();

@@ -932,16 +932,7 @@ mod tests {
     }
 
     fn lcg(n: usize, seed: u64, scale: f64) -> Vec<[f64; 2]> {
-        let mut s = seed;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
-        (0..n)
-            .map(|_| [next() * scale - scale / 2.0, next() * scale - scale / 2.0])
-            .collect()
+        crate::testing::Lcg(seed).points(n, -scale / 2.0, scale)
     }
 
     #[test]

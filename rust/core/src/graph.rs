@@ -933,13 +933,8 @@ mod tests {
     fn sparse_ldl_matches_a_dense_solve() {
         // A random graph with loops; compare the sparse solve of the normal equations with a
         // dense one built from the same assembled upper triangle.
-        let mut seed = 7u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut g = crate::testing::Lcg(7);
+        let mut rnd = || g.unit();
         let mut g = PoseGraph::new();
         for _ in 0..40 {
             g.add_node([10.0 * rnd(), 10.0 * rnd(), 6.0 * rnd() - 3.0])

@@ -986,16 +986,10 @@ mod tests {
         let pts = room();
         let tree = KdTree::new(&pts).unwrap();
         let b = Buckets::new(&pts);
-        let mut s = 1u64;
+        let mut g = crate::testing::Lcg(1);
         for _ in 0..2000 {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let x = (s >> 11) as f64 / (1u64 << 53) as f64 * 12.0 - 6.0;
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let y = (s >> 11) as f64 / (1u64 << 53) as f64 * 10.0 - 5.0;
+            let x = g.unit() * 12.0 - 6.0;
+            let y = g.unit() * 10.0 - 5.0;
             let want = tree.nearest_one([x, y]).filter(|c| c.0 <= 0.25);
             let got = b
                 .nearest([x, y], 0.5)
@@ -1008,13 +1002,8 @@ mod tests {
     fn warm_search_finds_the_ring_search_answer_from_any_start() {
         // Noisy room points plus duplicates and an isolated point: certified walks must give
         // exactly the ring search's answer, whatever the start.
-        let mut s = 7u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut g = crate::testing::Lcg(7);
+        let mut rnd = || g.unit();
         let mut pts: Vec<[f64; 2]> = room()
             .iter()
             .map(|p| [p[0] + 0.01 * (rnd() - 0.5), p[1] + 0.01 * (rnd() - 0.5)])

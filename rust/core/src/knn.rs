@@ -286,14 +286,7 @@ mod tests {
     use super::*;
 
     fn lcg_points(n: usize, seed: u64) -> Vec<[f64; 2]> {
-        let mut s = seed;
-        let mut next = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
-        (0..n).map(|_| [next() * 10.0, next() * 10.0]).collect()
+        crate::testing::Lcg(seed).points(n, 0.0, 10.0)
     }
 
     fn brute(points: &[[f64; 2]], q: [f64; 2], k: usize) -> Vec<(f64, usize)> {

@@ -17,4 +17,7 @@ pub mod shapes;
 pub mod track;
 pub mod world;
 
+#[cfg(test)]
+mod testing;
+
 pub use error::{Error, Result};

@@ -765,13 +765,8 @@ mod tests {
     }
 
     fn lcg(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        }
+        let mut g = crate::testing::Lcg(seed);
+        move || g.unit()
     }
 
     /// Brute force over every shape, the oracle of both fast paths.
