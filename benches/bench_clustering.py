@@ -11,13 +11,13 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from _timing import fmt, median_time, timings
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from sklearn.cluster import DBSCAN
 
 import lidar2d
-from _timing import fmt, median_time, timings
 
 TOL = 0.15
 

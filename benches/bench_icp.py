@@ -47,7 +47,9 @@ def _say_once(message: str) -> None:
         print(message)
 
 def _segments() -> np.ndarray:
-    rect = lambda x0, y0, x1, y1: [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+    def rect(x0: float, y0: float, x1: float, y1: float) -> list[tuple[float, float, float, float]]:
+        return [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+
     segs = rect(-6, -4, 6, 4) + rect(-2, -1, 2, 1) + rect(3.5, 2.0, 4.0, 2.5) + rect(-4.5, -3, -4.0, -2.5)
     segs += [(-6, 0.5, -4.5, 0.5), (4.0, -4, 4.0, -2.5), (-1, 2.5, 1.5, 3.2)]
     return np.array(segs, dtype=float)

@@ -7,10 +7,10 @@ querying every point, in one run.
 from __future__ import annotations
 
 import numpy as np
+from _timing import fmt, timings
 from scipy.spatial import cKDTree
 
 import lidar2d
-from _timing import fmt, timings
 
 
 def main() -> None:
@@ -21,8 +21,8 @@ def main() -> None:
         # Queries: every point for 1k/10k; 10k random points for 100k (same for both).
         qs = pts if n <= 10_000 else pts[rng.choice(n, 10_000, replace=False)]
         for k in (1, 10, 100, 200):
-            ours, ours_b = timings(lambda: lidar2d.knn(pts, qs, k), repeat=5)
-            ref, ref_b = timings(lambda: cKDTree(pts).query(qs, k=k, workers=1), repeat=5)
+            ours, ours_b = timings(lambda pts=pts, qs=qs, k=k: lidar2d.knn(pts, qs, k), repeat=5)
+            ref, ref_b = timings(lambda pts=pts, qs=qs, k=k: cKDTree(pts).query(qs, k=k, workers=1), repeat=5)
             print(f"{n:>7} {k:>4} {fmt(ours):>12} {fmt(ref):>12} {ref / ours:6.2f}x {ref_b / ours_b:8.2f}x")
 
 

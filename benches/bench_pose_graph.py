@@ -49,7 +49,7 @@ def manhattan(nodes: int, seed: int = 0, grid: int = 10, min_gap: int = 20, max_
         else:
             cand = compose(compose(prev, np.array([0.0, 0.0, np.pi])), np.array([1.0, 0.0, 0.0]))
         truth.append(cand)
-        cell = (int(round(cand[0])), int(round(cand[1])))
+        cell = (round(cand[0]), round(cand[1]))
         z = relative_poses(truth[k - 1][None], cand[None])[0] + rng.normal(0, SIGMA)
         edges.append((k - 1, k, z, "odometry"))
         earlier = [i for i in cells.get(cell, []) if k - i >= min_gap]
@@ -60,7 +60,7 @@ def manhattan(nodes: int, seed: int = 0, grid: int = 10, min_gap: int = 20, max_
             loops += 1
         cells.setdefault(cell, []).append(k)
     init = [np.zeros(3)]
-    for i, j, z, kind in edges:
+    for _i, _j, z, kind in edges:
         if kind == "odometry":
             init.append(compose(init[-1], z))
     return np.array(truth), np.array(init), edges

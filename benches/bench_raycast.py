@@ -23,7 +23,6 @@ from shapely.geometry import LineString, MultiLineString, Point, Polygon
 from lidar2d import Scenario, Simulation
 from lidar2d.sim.lidar import Lidar
 
-
 _BEST: dict[int, float] = {}
 
 

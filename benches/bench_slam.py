@@ -23,6 +23,7 @@ its ATE against the reference beside that odometry's.
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import time
 from pathlib import Path
@@ -101,7 +102,7 @@ def biased_odometry(truth: np.ndarray, seed: int = 0) -> np.ndarray:
     plus N(0, 2 % of the step) noise, composed from the first pose."""
     rng = np.random.default_rng(seed)
     odo = [truth[0]]
-    for a, b in zip(truth[:-1], truth[1:]):
+    for a, b in itertools.pairwise(truth):
         c, s = np.cos(a[2]), np.sin(a[2])
         d = b[:2] - a[:2]
         inc = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], np.angle(np.exp(1j * (b[2] - a[2])))])

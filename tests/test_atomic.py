@@ -10,10 +10,9 @@ from lidar2d.errors import InvalidInputError
 
 def test_staged_directory_appears_only_on_success(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    with pytest.raises(RuntimeError):
-        with staged_directory(out) as stage:
-            (stage / "half.txt").write_text("partial")
-            raise RuntimeError("interrupted")
+    with pytest.raises(RuntimeError), staged_directory(out) as stage:
+        (stage / "half.txt").write_text("partial")
+        raise RuntimeError("interrupted")
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []
     with staged_directory(out) as stage:
@@ -25,9 +24,8 @@ def test_existing_directory_needs_force(tmp_path: Path) -> None:
     out = tmp_path / "run"
     out.mkdir()
     (out / "old.txt").write_text("keep me")
-    with pytest.raises(InvalidInputError, match="--force"):
-        with staged_directory(out):
-            pass
+    with pytest.raises(InvalidInputError, match="--force"), staged_directory(out):
+        pass
     assert (out / "old.txt").read_text() == "keep me"
     with staged_directory(out, force=True) as stage:
         write_text(stage / "new.txt", "x")

@@ -1,13 +1,14 @@
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
+from _scene import Scene, points_of
 from scipy.optimize import least_squares
 
 import lidar2d
 from lidar2d.perception.classify import paper_features
-
-from _scene import Scene, points_of
 
 
 def loop_features(points: np.ndarray, labels: np.ndarray) -> tuple[list[float], list[int]]:
@@ -18,7 +19,7 @@ def loop_features(points: np.ndarray, labels: np.ndarray) -> tuple[list[float], 
         grads = [xy[i + 1] - xy[i] for i in range(len(xy) - 1)]
         normed = [g / np.linalg.norm(g) for g in grads if np.linalg.norm(g) > 0]
         total = 0.0
-        for a, b in zip(normed[:-1], normed[1:]):
+        for a, b in itertools.pairwise(normed):
             total += float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
         totals.append(total)
         counts.append(len(xy))

@@ -55,7 +55,7 @@ def test_grid_grows_without_moving_cells() -> None:
     x0, y0 = g.origin
     j, i = int(np.floor((hit_world[1] - y0) * 10)), int(np.floor((hit_world[0] - x0) * 10))
     assert g.logodds[j, i] > 0
-    xmin, xmax, ymin, ymax = g.extent
+    xmin, xmax, _ymin, ymax = g.extent
     assert xmin <= -40 and ymax >= 30 and xmax >= 1.05
 
 

@@ -61,7 +61,7 @@ def test_flaser_fields(carmen_file):
 
 
 def test_flaser_scan_access(carmen_file):
-    path, ranges, _ = carmen_file
+    path, _ranges, _ = carmen_file
     log = read_carmen(path)
     scan = log[1]
     assert isinstance(scan, lidar2d.Scan)

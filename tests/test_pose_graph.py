@@ -49,7 +49,7 @@ def _square_ring(rng, sigma=(0.05, 0.05, 0.02), laps=1):
     g = PoseGraph()
     odo = [np.zeros(3)]
     info = np.diag(1.0 / np.square(sigma))
-    for k, s in enumerate(steps):
+    for s in steps:
         z = np.array(s) + rng.normal(0, sigma)
         odo.append(compose(odo[-1], z))
     for p in odo:
@@ -57,7 +57,7 @@ def _square_ring(rng, sigma=(0.05, 0.05, 0.02), laps=1):
     for k in range(len(steps)):
         z = relative_poses(odo[k][None], odo[k + 1][None])[0]
         g.add_edge(k, k + 1, z, info, "odometry")
-    loops = [(0, 40 * l) for l in range(1, laps + 1)] + [(10, 50), (20, 60), (30, 70)][: 3 * (laps - 1)]
+    loops = [(0, 40 * lap) for lap in range(1, laps + 1)] + [(10, 50), (20, 60), (30, 70)][: 3 * (laps - 1)]
     for i, j in loops:
         z = relative_poses(truth[i][None], truth[j][None])[0] + rng.normal(0, sigma)
         g.add_edge(i, j, z, info, "loop")
@@ -184,7 +184,7 @@ def test_read_g2o_by_hand(tmp_path):
 
 
 def test_fix_and_set_pose(rng):
-    g, truth, _ = _square_ring(rng)
+    g, _truth, _ = _square_ring(rng)
     g.set_pose(25, (100.0, 100.0, 0.0))
     g.fix(25)
     g.optimize()

@@ -25,5 +25,5 @@ def test_readme_examples_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, re
         if "../shared/data" in block:
             root = request.getfixturevalue("data_root")  # skips when the logs are absent
             block = block.replace("../shared/data", str(root))
-        exec(compile(block, str(README), "exec"), namespace)  # noqa: S102
+        exec(compile(block, str(README), "exec"), namespace)
     assert (tmp_path / "paper.npz").is_file()

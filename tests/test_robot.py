@@ -126,7 +126,7 @@ def test_dynamic_model_tracks_a_v_omega_profile_like_the_kinematic_model() -> No
     assert np.hypot(*(dyn.pose[:2] - kin.pose[:2])) < 0.01
     assert abs(dyn.pose[2] - kin.pose[2]) < 0.02
     # The computed torques give the closed loop v' = gain (command - v) through M' v' = B' tau.
-    mbar, vbar, bbar = dyn.reduced_matrices(dyn.pose, dyn.velocity)
+    mbar, _vbar, bbar = dyn.reduced_matrices(dyn.pose, dyn.velocity)
     tau = dyn.torques((0.2, 0.1))
     np.testing.assert_allclose(np.linalg.solve(mbar, bbar @ tau), 20.0 * (np.array([0.2, 0.1]) - dyn.velocity))
 

@@ -137,5 +137,5 @@ def test_waypoint_walker_needs_waypoints_and_robot_is_required() -> None:
 def test_invalid_toml_names_the_file(tmp_path: Path) -> None:
     p = tmp_path / "bad.toml"
     p.write_text("dt = = 1")
-    with pytest.raises(lidar2d.InvalidInputError, match="bad.toml: invalid TOML"):
+    with pytest.raises(lidar2d.InvalidInputError, match=r"bad\.toml: invalid TOML"):
         Scenario.from_toml(p)

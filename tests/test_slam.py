@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import warnings
 
@@ -17,7 +18,9 @@ ANGLES = np.linspace(-math.pi, math.pi, 360, endpoint=False)
 
 def _segments() -> np.ndarray:
     """A 12 x 8 m room with an inner block and a few pillars: (S, 4) x0 y0 x1 y1."""
-    rect = lambda x0, y0, x1, y1: [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+    def rect(x0: float, y0: float, x1: float, y1: float) -> list[tuple[float, float, float, float]]:
+        return [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+
     segs = rect(-6, -4, 6, 4) + rect(-2, -1, 2, 1) + rect(3.5, 2.0, 4.0, 2.5) + rect(-4.5, -3, -4.0, -2.5)
     segs += [(-6, 0.5, -4.5, 0.5), (4.0, -4, 4.0, -2.5)]
     return np.array(segs, dtype=float)
@@ -64,7 +67,7 @@ def _in_first_frame(truth: np.ndarray) -> np.ndarray:
 
 def _noisy_odometry(truth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     odo = [truth[0]]
-    for a, b in zip(truth[:-1], truth[1:]):
+    for a, b in itertools.pairwise(truth):
         c, s = math.cos(a[2]), math.sin(a[2])
         d = b[:2] - a[:2]
         inc = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], np.angle(np.exp(1j * (b[2] - a[2])))])

@@ -60,7 +60,7 @@ def test_cli_writes_every_output(data_root, tmp_path, capsys) -> None:
     assert main(["slam", str(log), "--out", str(out), "--no-progress"]) == 0
     for name in ["map.png", "map.pgm", "map.yaml", "trajectory.tum", "graph.g2o", "slam.png"]:
         assert (out / name).stat().st_size > 0, name
-    times, poses = read_tum(out / "trajectory.tum")
+    _times, poses = read_tum(out / "trajectory.tum")
     assert poses.shape == (551, 3) and np.all(np.isfinite(poses))
     printed = capsys.readouterr().out
     assert "loop5: 551 scans" in printed and "no clock in the log" in printed  # DP-SLAM has no times

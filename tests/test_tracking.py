@@ -22,8 +22,8 @@ def test_linear_assignment_matches_scipy(rng: np.random.Generator, shape: tuple[
 
 def test_linear_assignment_with_forbidden_pairs() -> None:
     cost = np.array([[np.inf, 1.0, 5.0], [2.0, np.inf, 1.0]])
-    rows, cols = linear_assignment(cost)
-    r_ref, c_ref = linear_sum_assignment(cost)
+    _rows, cols = linear_assignment(cost)
+    _r_ref, c_ref = linear_sum_assignment(cost)
     np.testing.assert_array_equal(cols, c_ref)
     with pytest.raises(lidar2d.InvalidInputError, match="infeasible"):
         linear_assignment(np.array([[np.inf, np.inf], [1.0, 2.0]]))

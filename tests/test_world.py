@@ -2,11 +2,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-import shapely
-from shapely.geometry import LineString, Point, Polygon
 from shapely.affinity import rotate
+from shapely.geometry import LineString, Point, Polygon
 
 import lidar2d
 from lidar2d import World

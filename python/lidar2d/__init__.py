@@ -33,50 +33,50 @@ from .slam import Alignment, CorrelativeMatcher, OccupancyGrid, Slam, icp, match
 from .slam.pose_graph import PoseGraph
 
 __all__ = [
-    "__version__",
-    # errors
-    "DegenerateError",
-    "InvalidInputError",
-    "Lidar2dError",
-    # data
-    "Scan",
+    # SLAM
+    "Alignment",
     # simulation
     "Behavior",
+    "CorrelativeMatcher",
     "Crowd",
+    # errors
+    "DegenerateError",
+    # perception
+    "Detection",
     "DiffDriveRobot",
     "Frame",
+    "InvalidInputError",
     "Lidar",
+    "Lidar2dError",
     "ObjectState",
+    "OccupancyGrid",
     "PathFollower",
     "Pedestrian",
+    "PoseGraph",
     "Pursuer",
+    # data
+    "Scan",
     "Scenario",
     "Simulation",
     "SimulationLog",
+    "Slam",
+    "Track",
+    "Tracker",
     "Wander",
     "Waypoints",
     "WheelOdometry",
     "World",
-    # perception
-    "Detection",
-    "Track",
-    "Tracker",
+    "__version__",
     "classify",
     "euclidean_clusters",
+    # subpackages
+    "eval",
     "evaluate_perception",
+    "icp",
+    "io",
     "jump_segments",
     "knn",
     "knn_clusters",
-    "run_perception",
-    # SLAM
-    "Alignment",
-    "CorrelativeMatcher",
-    "OccupancyGrid",
-    "PoseGraph",
-    "Slam",
-    "icp",
     "match_scan",
-    # subpackages
-    "eval",
-    "io",
+    "run_perception",
 ]

@@ -74,9 +74,7 @@ def integer(value: Any, name: str, *, minimum: int | None = None) -> int:
     """Return ``value`` as an int (integral floats accepted), optionally >= ``minimum``."""
     if isinstance(value, bool):
         raise InvalidInputError(f"{name} must be an integer, got a bool")
-    if isinstance(value, (int, np.integer)):
-        n = int(value)
-    elif isinstance(value, (float, np.floating)) and float(value).is_integer():
+    if isinstance(value, (int, np.integer)) or (isinstance(value, (float, np.floating)) and float(value).is_integer()):
         n = int(value)
     else:
         raise InvalidInputError(f"{name} must be an integer, got {value!r}")

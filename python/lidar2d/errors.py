@@ -20,4 +20,4 @@ class DegenerateError(Lidar2dError, RuntimeError):
     """A computation has no meaningful result for this input (e.g. degenerate geometry)."""
 
 
-__all__ = ["Lidar2dError", "InvalidInputError", "DegenerateError"]
+__all__ = ["DegenerateError", "InvalidInputError", "Lidar2dError"]

@@ -93,7 +93,7 @@ class Scan:
     Arrays are read-only; the constructor copies what it is given.
     """
 
-    __slots__ = ("ranges", "angles", "time", "max_range", "min_range", "hit_ids", "mount", "pose", "beam_times")
+    __slots__ = ("angles", "beam_times", "hit_ids", "max_range", "min_range", "mount", "pose", "ranges", "time")
 
     def __init__(
         self,

@@ -23,7 +23,6 @@ from .._validate import FloatArray, as_points, as_pose, finite
 from ..errors import InvalidInputError
 from .world import World
 
-
 HEADING_GAIN = 3.0
 """Heading loop of every pedestrian: ``omega = HEADING_GAIN * (desired - psi)`` (1/s), bounded."""
 SPEED_GAIN = 2.0

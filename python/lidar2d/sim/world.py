@@ -141,7 +141,7 @@ class World:
     def bounds(self) -> FloatArray:
         """``[min_x, min_y, max_x, max_y]`` (m) of every static shape."""
         pts = [self.walls.reshape(-1, 2)]
-        for cx, cy, w, h, a in self.boxes:
+        for cx, cy, w, h, _a in self.boxes:
             r = np.hypot(w, h) / 2
             pts.append(np.array([[cx - r, cy - r], [cx + r, cy + r]]))
         for cx, cy, r in self.circles:

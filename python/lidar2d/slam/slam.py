@@ -22,7 +22,6 @@ from ..scan import Scan, compose, transform_points
 from .grid import OccupancyGrid
 from .icp import Alignment, IcpTarget
 from .matcher import CorrelativeMatcher, match_scan
-
 from .pose_graph import PoseGraph
 
 
