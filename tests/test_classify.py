@@ -184,3 +184,26 @@ def test_empty_and_degenerate_clusters() -> None:
 def test_bad_input(kwargs: dict, match: str) -> None:
     with pytest.raises(lidar2d.InvalidInputError, match=match):
         lidar2d.classify(**kwargs)
+
+
+def test_one_config_for_every_setting() -> None:
+    ranges, angles, _ = paper_like_scene().cast((0.0, 0.0), noise=0.01)
+    pts = points_of(ranges, angles, (0.0, 0.0))
+    labels = lidar2d.euclidean_clusters(pts, 0.15, min_size=3)
+    config = lidar2d.ClassifierConfig(range_noise=0.02, square=False)
+
+    def run(**kw: object) -> list[tuple]:
+        return [(d.kind, tuple(d.center), d.size) for d in lidar2d.classify(pts, labels, **kw)]
+
+    assert run(config=config) == run(range_noise=0.02, square=False)
+    assert run(config=config) != run()
+    # A keyword replaces its setting; the config itself is frozen and validated once.
+    assert run(config=config, square=True) == run(range_noise=0.02)
+    with pytest.raises(AttributeError):
+        config.square = True  # type: ignore[misc]
+    with pytest.raises(lidar2d.InvalidInputError, match="max_radius"):
+        lidar2d.ClassifierConfig(max_radius=0.0)
+    with pytest.raises(lidar2d.InvalidInputError, match="free_end_margin"):
+        lidar2d.ClassifierConfig(free_end_margin=float("nan"))
+    with pytest.raises(lidar2d.InvalidInputError, match="unknown"):
+        config.replace(radius=1.0)

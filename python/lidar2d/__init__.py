@@ -6,7 +6,7 @@ point arrays are ``(N, 2)`` float64 with their frame named in each docstring.
 - Simulation: :class:`Scenario`, :class:`Simulation`, :class:`World`, :class:`Lidar`,
   :class:`DiffDriveRobot`, :class:`Pedestrian` and its behaviours.
 - Perception: :func:`euclidean_clusters`, :func:`knn_clusters`, :func:`jump_segments`,
-  :func:`knn`, :func:`classify`, :class:`Tracker`, :func:`evaluate_perception`.
+  :func:`knn`, :func:`classify` (:class:`ClassifierConfig`), :class:`Tracker`, :func:`evaluate_perception`.
 - SLAM: :func:`icp`, :func:`match_scan`, :class:`PoseGraph`, :class:`OccupancyGrid`,
   :class:`Slam`.
 - Real logs and metrics: :mod:`lidar2d.io`, :mod:`lidar2d.eval`.
@@ -19,6 +19,7 @@ from ._core import __version__
 from .errors import DegenerateError, InvalidInputError, Lidar2dError
 from .perception.classify import Detection, classify
 from .perception.clustering import euclidean_clusters, jump_segments, knn_clusters
+from .perception.config import ClassifierConfig
 from .perception.evaluation import evaluate_perception, run_perception
 from .perception.neighbors import knn
 from .perception.tracking import Track, Tracker
@@ -37,6 +38,7 @@ __all__ = [
     "Alignment",
     # simulation
     "Behavior",
+    "ClassifierConfig",
     "CorrelativeMatcher",
     "Crowd",
     # errors

@@ -5,7 +5,7 @@ float64 C-contiguous; points are ``(N, 2)`` in meters. Use the public wrappers i
 ``lidar2d``: they validate inputs and document frames and units.
 """
 
-from typing import final
+from typing import Protocol, final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -64,16 +64,26 @@ def jump_segments(
 def free_ends(ranges: NDArray[np.float64], labels: NDArray[np.int64], margin: float) -> NDArray[np.int64]:
     """Free ends (0, 1 or 2) of each cluster of an ordered scan: ``(C,)``."""
 
+class _ClassifierSettings(Protocol):
+    """What the extension reads of ``lidar2d.ClassifierConfig``."""
+
+    @property
+    def range_noise(self) -> float: ...
+    @property
+    def max_box_side(self) -> float: ...
+    @property
+    def max_radius(self) -> float: ...
+    @property
+    def min_box_side(self) -> float: ...
+    @property
+    def square(self) -> bool: ...
+
 def classify_shapes(
     points_: NDArray[np.float64],
     labels: NDArray[np.int64],
     origin: tuple[float, float],
     beam_step: float,
-    max_box_side: float,
-    max_radius: float,
-    square: bool,
-    tol: float,
-    min_box_side: float,
+    config: _ClassifierSettings,
     free_ends: NDArray[np.int64] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
     """Fits and class decision per cluster: ``(choice (C,), rows (C, 8), n_size (C,))``; rows
@@ -89,11 +99,7 @@ def perceive_fit(
     min_size: int,
     margin: float,
     beam_step: float,
-    max_box_side: float,
-    max_radius: float,
-    square: bool,
-    tol: float,
-    min_box_side: float,
+    config: _ClassifierSettings,
 ) -> tuple[
     NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64],
     NDArray[np.int64], float,

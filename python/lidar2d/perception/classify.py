@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import FloatArray, as_float_array, as_points, finite
 from ..errors import InvalidInputError
+from .config import ClassifierConfig
 
 Kind = Literal["wall", "square", "circle", "empty"]
 KINDS: tuple[Kind, ...] = ("wall", "square", "circle", "empty")
@@ -144,26 +145,6 @@ def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list
     return out
 
 
-def _fit_rows(
-    pts: FloatArray,
-    lab: NDArray[np.int64],
-    origin: FloatArray,
-    noise: float,
-    beam_step: float,
-    max_box_side: float,
-    max_radius: float,
-    min_box_side: float,
-    square: bool,
-    ends: NDArray[np.int64] | None,
-) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.int64]]:
-    """Fits and the decision in one Rust call (the rules are given in classify's docstring):
-    ``(choice (C,), rows (C, 8), n_size (C,))`` as ``_core.classify_shapes``."""
-    return _core.classify_shapes(  # type: ignore[no-any-return]
-        pts, lab, (float(origin[0]), float(origin[1])), beam_step, max_box_side, max_radius, square,
-        2.0 * noise + 0.005, min_box_side, ends,
-    )
-
-
 def _fit_detections(
     counts_arr: NDArray[np.int64],
     frame: str,
@@ -197,15 +178,11 @@ def _classify_fit(
     lab: NDArray[np.int64],
     frame: str,
     origin: FloatArray,
-    noise: float,
     beam_step: float,
-    max_box_side: float,
-    max_radius: float,
-    min_box_side: float,
-    square: bool,
+    config: ClassifierConfig,
     ends: NDArray[np.int64] | None,
 ) -> list[Detection]:
-    fit = _fit_rows(pts, lab, origin, noise, beam_step, max_box_side, max_radius, min_box_side, square, ends)
+    fit = _core.classify_shapes(pts, lab, (float(origin[0]), float(origin[1])), beam_step, config, ends)
     counts = np.bincount(lab[lab >= 0], minlength=len(fit[0]))
     return _fit_detections(counts, frame, ends, *fit)
 
@@ -217,13 +194,14 @@ def classify(
     *,
     frame: str = "sensor",
     sensor_origin: Any = (0.0, 0.0),
-    range_noise: float = 0.01,
     beam_step: float = 0.0,
-    max_box_side: float = 1.5,
-    max_radius: float = 0.5,
-    min_box_side: float = 0.4,
-    square: bool = True,
     free_ends: Any = None,
+    config: ClassifierConfig | None = None,
+    range_noise: float | None = None,
+    max_box_side: float | None = None,
+    max_radius: float | None = None,
+    min_box_side: float | None = None,
+    square: bool | None = None,
 ) -> list[Detection]:
     """Classify every cluster of one frame as a wall, a square (box), a circle or empty.
 
@@ -251,7 +229,8 @@ def classify(
     points so that range noise does not inflate the sides) and a circle (Kasa's algebraic
     fit refined by Gauss-Newton on the geometric distance, with the centre required to lie
     beyond the points as seen from ``sensor_origin``). With ``tol = 2 * range_noise + 5 mm``
-    it chooses, per cluster:
+    and the other settings of ``config`` (:class:`~lidar2d.ClassifierConfig`) it chooses,
+    per cluster:
 
     - 1-2 points, or shorter than ``min_box_side`` without a box fit: a circle (the fitted
       one if any, else one through the segment's ends, behind it), unless ``free_ends``
@@ -270,20 +249,15 @@ def classify(
         method: ``"fit"`` or ``"paper"``.
         frame: name of the frame of ``points``, copied into each detection.
         sensor_origin: ``(x, y)`` of the sensor (m) in ``frame`` (``"fit"`` only).
-        range_noise: range noise standard deviation (m) that sets the residual tolerance.
         beam_step: angular step between beams (rad); when > 0, lengths and sides are
             extended by half a beam at each free end (the true end lies between the last
             return and the next beam).
-        max_box_side: largest box side (m) the classifier expects.
-        max_radius: largest circle radius (m) the classifier expects.
-        min_box_side: smallest box side (m) the classifier expects; smaller straight or
-            L-shaped pieces are circles seen by few beams, or bits of wall.
         free_ends: ``(C,)`` free ends per cluster from :func:`~lidar2d.perception.clustering.free_ends`
             (``"fit"`` only): a box needs a free end (a straight piece between occluders is
             a wall), and a cluster with fewer than 2 is marked ``occluded``.
-        square: boxes are squares (the paper's obstacles): both sides are the longer side
-            seen, so a face cut short by occlusion or sparse grazing returns does not shrink
-            the box. ``False`` fits rectangles, whose hidden side is unknown from one face.
+        config: the fitted classifier's settings (``ClassifierConfig()`` by default).
+        range_noise, max_box_side, max_radius, min_box_side, square: when given, replace
+            the setting of that name of ``config`` (see :class:`~lidar2d.ClassifierConfig`).
 
     Returns:
         One :class:`Detection` per label ``0..max(labels)``, in label order.
@@ -296,16 +270,16 @@ def classify(
     origin = as_float_array(sensor_origin, "sensor_origin", 1)
     if origin.shape != (2,):
         raise InvalidInputError(f"sensor_origin must be (x, y), got shape {origin.shape}")
+    settings = (ClassifierConfig() if config is None else config).replace(
+        range_noise=range_noise, max_box_side=max_box_side, max_radius=max_radius, min_box_side=min_box_side,
+        square=square,
+    )
     return _classify_fit(
         pts,
         lab,
         frame,
         origin,
-        finite(range_noise, "range_noise", nonnegative=True),
         finite(beam_step, "beam_step", nonnegative=True),
-        finite(max_box_side, "max_box_side", positive=True),
-        finite(max_radius, "max_radius", positive=True),
-        finite(min_box_side, "min_box_side", nonnegative=True),
-        bool(square),
+        settings,
         None if free_ends is None else np.asarray(free_ends, dtype=np.int64).reshape(-1),
     )

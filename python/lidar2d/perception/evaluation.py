@@ -32,6 +32,7 @@ from .._validate import FloatArray, finite, integer
 from ..errors import InvalidInputError
 from .classify import Detection, _fit_detections, classify
 from .clustering import euclidean_clusters, free_ends, jump_segments, knn_clusters
+from .config import ClassifierConfig
 from .tracking import Track, Tracker
 
 if TYPE_CHECKING:
@@ -90,6 +91,7 @@ def run_perception(
     k: int = 100,
     min_size: int = 3,
     range_noise: float | None = None,
+    classifier: ClassifierConfig | None = None,
     tracker: Tracker | None = None,
     timings: dict[str, float] | None = None,
 ) -> list[PerceptionFrame]:
@@ -111,7 +113,10 @@ def run_perception(
         tolerance: clustering distance (m).
         k: neighbours for ``clustering="knn"``.
         min_size: smallest cluster kept (points).
-        range_noise: the LIDAR's range noise (m) for the classifier; by default 0.01.
+        range_noise: the LIDAR's range noise (m) for the classifier; replaces
+            ``classifier.range_noise`` when given.
+        classifier: the fitted classifier's settings (``ClassifierConfig()`` by default),
+            also the free-end margin.
         tracker: a configured :class:`~lidar2d.Tracker` (a default one otherwise).
         timings: when given, wall seconds (``time.perf_counter``) spent in each stage are
             added to its keys ``"clustering"`` (scan points, clustering and free ends),
@@ -125,7 +130,7 @@ def run_perception(
     if est.shape != (f, 3):
         raise InvalidInputError(f"poses must have shape ({f}, 3), got {est.shape}")
     tol = finite(tolerance, "tolerance", positive=True)
-    noise = 0.01 if range_noise is None else finite(range_noise, "range_noise", nonnegative=True)
+    config = (ClassifierConfig() if classifier is None else classifier).replace(range_noise=range_noise)
     kk = integer(k, "k", minimum=1)
     ms = integer(min_size, "min_size", minimum=1)
     trk = Tracker() if tracker is None else tracker
@@ -141,17 +146,17 @@ def run_perception(
         t0 = clock()
         if not fast:
             pts = scan.points("robot")
-            labels_v = _cluster(scan, pts, clustering, tol, kk, ms, noise)
+            labels_v = _cluster(scan, pts, clustering, tol, kk, ms, config.range_noise)
             angles = scan.angles
             step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
             labels = np.full(len(scan.ranges), -1, dtype=np.int64)
             labels[scan.valid] = labels_v
             if method == "fit":
-                ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
+                ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels, config.free_end_margin)
                 t1 = clock()
                 det = classify(
-                    pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], range_noise=noise,
-                    beam_step=step, free_ends=ends,
+                    pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], beam_step=step,
+                    free_ends=ends, config=config,
                 )
             else:
                 t1 = clock()
@@ -170,8 +175,8 @@ def run_perception(
                 mount_of, mount_cs = mount, (float(mount[0]), float(mount[1]), float(np.cos(th)), float(np.sin(th)))
             step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
             labels, ends, counts, choice, rows, n_size, fit_s = _core.perceive_fit(
-                ranges, cos_a, sin_a, (scan.min_range, scan.max_range), mount_cs, tol, ms, 0.1, step,
-                1.5, 0.5, True, 2.0 * noise + 0.005, 0.4,
+                ranges, cos_a, sin_a, (scan.min_range, scan.max_range), mount_cs, tol, ms,
+                config.free_end_margin, step, config,
             )
             fit = (choice, rows, n_size)
             # The Rust call's fitting time counts as classification.

@@ -9,21 +9,74 @@
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
 
-/// Parameters of [`fit_shapes`].
+/// Settings of the fitted classifier, the same for every frame (`lidar2d.ClassifierConfig`
+/// carries them across the binding whole).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassifierConfig {
+    /// Range noise standard deviation of the sensor (m); sets [`Self::residual_tolerance`].
+    pub range_noise: f64,
+    /// Largest box side (m) expected; longer clusters are not fitted as rectangles.
+    pub max_box_side: f64,
+    /// Largest circle radius (m) expected; larger clusters are not fitted as circles.
+    pub max_radius: f64,
+    /// Smallest box side (m) expected; shorter straight or L-shaped pieces are circles seen
+    /// by few beams, or bits of wall.
+    pub min_box_side: f64,
+    /// Boxes are squares: both sides are the longer one seen (a face cut short by
+    /// occlusion or by sparse grazing returns then does not shrink the box).
+    pub square: bool,
+}
+
+/// What range noise does not explain in a fit's RMS residual (m): the polygonal sampling of
+/// a curved outline by beams and the fits' own bias on clusters of a few points.
+pub const RESIDUAL_FLOOR: f64 = 0.005;
+
+/// Box sides are accepted up to this factor over `max_box_side`: the end-point correction
+/// and range noise lengthen the measured faces of the largest expected box by a few percent.
+pub const BOX_SIDE_SLACK: f64 = 1.15;
+
+impl ClassifierConfig {
+    /// Largest RMS residual (m) of a fit that explains its cluster: two noise standard
+    /// deviations (an RMS over few points scatters around the noise level) plus
+    /// [`RESIDUAL_FLOOR`].
+    pub fn residual_tolerance(&self) -> f64 {
+        2.0 * self.range_noise + RESIDUAL_FLOOR
+    }
+
+    /// Checks that every setting is finite and in range.
+    pub fn check(&self) -> Result<()> {
+        if !(self.range_noise.is_finite() && self.range_noise >= 0.0) {
+            return Err(invalid!(
+                "range_noise must be finite and >= 0, got {}",
+                self.range_noise
+            ));
+        }
+        for (name, v) in [
+            ("max_box_side", self.max_box_side),
+            ("max_radius", self.max_radius),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid!("{name} must be finite and > 0, got {v}"));
+            }
+        }
+        if !(self.min_box_side.is_finite() && self.min_box_side >= 0.0) {
+            return Err(invalid!(
+                "min_box_side must be finite and >= 0, got {}",
+                self.min_box_side
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Where a frame's clusters were seen from, in the frame of their points.
 #[derive(Debug, Clone, Copy)]
-pub struct ShapeParams {
-    /// Sensor origin (m) in the frame of the points.
+pub struct View {
+    /// Sensor origin (m).
     pub origin: [f64; 2],
     /// Angular step between beams (rad); 0 disables the end-point correction (see
     /// [`fit_shapes`]).
     pub beam_step: f64,
-    /// Largest box side (m); longer clusters are not fitted as rectangles.
-    pub max_box_side: f64,
-    /// Largest circle radius (m); larger clusters are not fitted as circles.
-    pub max_radius: f64,
-    /// Boxes are squares: both sides are the longer one seen (a face cut short by
-    /// occlusion or by sparse grazing returns then does not shrink the box).
-    pub square: bool,
 }
 
 /// Results of one cluster; fits that were not attempted or failed have `rms = inf`.
@@ -125,7 +178,7 @@ fn end_extension(origin: [f64; 2], end: [f64; 2], u: [f64; 2], step: f64) -> f64
     ext.clamp(0.0, 10.0 * range * step)
 }
 
-fn fit_line(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> ([f64; 2], f64, f64, f64) {
+fn fit_line(pts: &[[f64; 2]], m: [f64; 2], view: &View) -> ([f64; 2], f64, f64, f64) {
     let s = scatter(pts.iter(), m);
     let normal = min_eig_angle(s);
     let dir_angle = normal + std::f64::consts::FRAC_PI_2;
@@ -147,8 +200,8 @@ fn fit_line(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> ([f64; 2], f64, f
         }
         ss += dot(d, nv).powi(2);
     }
-    let lo = lo - end_extension(p.origin, pts[ilo], [-u[0], -u[1]], p.beam_step);
-    let hi = hi + end_extension(p.origin, pts[ihi], u, p.beam_step);
+    let lo = lo - end_extension(view.origin, pts[ilo], [-u[0], -u[1]], view.beam_step);
+    let hi = hi + end_extension(view.origin, pts[ihi], u, view.beam_step);
     let mid = 0.5 * (lo + hi);
     let center = [m[0] + mid * u[0], m[1] + mid * u[1]];
     let mut angle = dir_angle;
@@ -184,6 +237,8 @@ fn closeness(pts: &[[f64; 2]], theta: f64, buf: &mut Vec<f64>) -> f64 {
         buf.push(a);
         buf.push(b);
     }
+    // Zhang et al.'s d0 (m): a point on a boundary scores 1 / d0, not infinity, so noise at
+    // the centimetre scale does not dominate the criterion.
     const D0: f64 = 0.01;
     for ab in buf.chunks_exact_mut(2) {
         let (a, b) = (ab[0], ab[1]);
@@ -253,25 +308,29 @@ fn assign_faces(
     Some((lo, hi))
 }
 
-fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
+/// The direction (rad, in `[0, pi/2)`) of the first axis of the rectangle that best explains
+/// `local` (points relative to their mean; `origin` the sensor, in the same coordinates):
+/// a coarse search of the closeness criterion, refined by refitting two orthogonal lines to
+/// the faces the points are assigned to. `None` when no face can face the sensor.
+fn rect_angle(local: &[[f64; 2]], origin: [f64; 2], face_a: &mut Vec<bool>) -> Option<f64> {
     use std::f64::consts::FRAC_PI_2;
-    let local: Vec<[f64; 2]> = pts.iter().map(|q| sub(*q, m)).collect();
-    let origin = sub(p.origin, m);
-    // Coarse search of the closeness criterion over [0, pi/2).
+    // Coarse search of the closeness criterion over [0, pi/2) in 3-degree steps; the
+    // refinement below removes the step's error.
     const STEPS: usize = 30;
+    // Face assignments settle after one or two refits; a third costs little.
+    const REFITS: usize = 3;
     let mut buf = Vec::with_capacity(2 * local.len());
     let mut theta = (0..STEPS)
         .map(|i| i as f64 * FRAC_PI_2 / STEPS as f64)
-        .map(|t| (closeness(&local, t, &mut buf), t))
+        .map(|t| (closeness(local, t, &mut buf), t))
         .fold(
             (f64::NEG_INFINITY, 0.0),
             |a, b| if b.0 > a.0 { b } else { a },
         )
         .1;
-    let mut face_a = Vec::with_capacity(pts.len());
     // Refine: the best pair of orthogonal lines through the current face assignment.
-    for _ in 0..3 {
-        assign_faces(&local, theta, origin, &mut face_a)?;
+    for _ in 0..REFITS {
+        assign_faces(local, theta, origin, face_a)?;
         let pa: Vec<[f64; 2]> = (0..local.len())
             .filter(|&i| face_a[i])
             .map(|i| local[i])
@@ -297,6 +356,16 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
         // e1, the normal of face A, is the direction of least combined scatter.
         theta = min_eig_angle(s).rem_euclid(FRAC_PI_2);
     }
+    Some(theta)
+}
+
+/// The L-shape rectangle of a cluster with mean `m`: axes from [`rect_angle`], face offsets
+/// as the means of their points, sides from the far ends of the faces.
+fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], view: &View, square: bool) -> Option<Rect> {
+    let local: Vec<[f64; 2]> = pts.iter().map(|q| sub(*q, m)).collect();
+    let origin = sub(view.origin, m);
+    let mut face_a = Vec::with_capacity(pts.len());
+    let theta = rect_angle(&local, origin, &mut face_a)?;
     let (lo, hi) = assign_faces(&local, theta, origin, &mut face_a)?;
     let (e1, e2) = ([theta.cos(), theta.sin()], [-theta.sin(), theta.cos()]);
     let o = [dot(origin, e1), dot(origin, e2)];
@@ -346,7 +415,7 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
         let e = if axis == 0 { e1 } else { e2 };
         [e[0] * dir, e[1] * dir]
     };
-    let step = p.beam_step;
+    let step = view.beam_step;
     let two_faces = na >= 2 && nb >= 2 && s1 != 0.0 && s2 != 0.0;
     let (size, corner_c, faces) = if two_faces {
         // Face B runs along e1 from the corner (at ma) into +s1; face A along e2 from mb.
@@ -356,7 +425,7 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
         let w2 = fa * s2 - mb;
         let mut w1 = w1.abs() + end_extension(origin, pb, dir_vec(0, s1), step);
         let mut w2 = w2.abs() + end_extension(origin, pa, dir_vec(1, s2), step);
-        if p.square {
+        if square {
             w1 = w1.max(w2);
             w2 = w1;
         }
@@ -408,7 +477,9 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<Rect> {
 
 /// Gauss-Newton on the geometric circle residuals from `(a, b, r)`; `None` if singular.
 fn circle_gauss_newton(pts: &[[f64; 2]], mut x: Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
-    for _ in 0..20 {
+    // Gauss-Newton converges in a few steps from Kasa's start; the cap bounds a bad start.
+    const MAX_ITERATIONS: usize = 20;
+    for _ in 0..MAX_ITERATIONS {
         // J^T J (upper triangle; J^T J is symmetric) and J^T r, each entry summed in point
         // order, with the Jacobian row (-dx / d, -dy / d, -1).
         let (mut a00, mut a01, mut a02, mut a11, mut a12, mut a22) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
@@ -447,7 +518,12 @@ fn circle_gauss_newton(pts: &[[f64; 2]], mut x: Vector3<f64>) -> Option<(Vector3
     Some((x, (ss / pts.len() as f64).sqrt()))
 }
 
-fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2], f64, f64)> {
+fn fit_circle(
+    pts: &[[f64; 2]],
+    m: [f64; 2],
+    view: &View,
+    max_radius: f64,
+) -> Option<([f64; 2], f64, f64)> {
     if pts.len() < 3 {
         return None;
     }
@@ -460,7 +536,7 @@ fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2
         a += row * row.transpose();
         b -= row * (q[0] * q[0] + q[1] * q[1]);
     }
-    let toward = sub(m, p.origin);
+    let toward = sub(m, view.origin);
     let dist = norm(toward);
     let away = if dist > 0.0 {
         [toward[0] / dist, toward[1] / dist]
@@ -485,7 +561,7 @@ fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2
         };
         let r = x[2].abs();
         // The centre must lie beyond the visible arc, as seen from the sensor.
-        if dot([x[0], x[1]], away) <= 0.0 || r > p.max_radius || !rms.is_finite() {
+        if dot([x[0], x[1]], away) <= 0.0 || r > max_radius || !rms.is_finite() {
             continue;
         }
         if best.is_none_or(|b| rms < b.2) {
@@ -497,14 +573,14 @@ fn fit_circle(pts: &[[f64; 2]], m: [f64; 2], p: &ShapeParams) -> Option<([f64; 2
 
 /// Fits a line, a rectangle and a circle to every cluster of `labels` (`0..n_clusters`,
 /// negative labels ignored), keeping each cluster's points in their given order. Lengths
-/// and box sides include an end-point correction when `beam_step > 0`: a face is seen up to
-/// its last return and unseen from the next beam on, so its expected end is half a beam
-/// step beyond the last return. Rectangles are attempted only for clusters whose line
-/// length is at most `max_box_side * sqrt(2)` and circles for at most `2 * max_radius`.
+/// and box sides include an end-point correction when `view.beam_step > 0`: a face is seen
+/// up to its last return and unseen from the next beam on, so its expected end is half a
+/// beam step beyond the last return.
 pub fn fit_shapes(
     points: &[[f64; 2]],
     labels: &[i64],
-    params: ShapeParams,
+    view: View,
+    config: &ClassifierConfig,
 ) -> Result<Vec<ShapeFit>> {
     if points.len() != labels.len() {
         return Err(invalid!(
@@ -513,18 +589,24 @@ pub fn fit_shapes(
             labels.len()
         ));
     }
-    if !(params.origin[0].is_finite() && params.origin[1].is_finite()) {
+    if !(view.origin[0].is_finite() && view.origin[1].is_finite()) {
         return Err(invalid!("sensor origin must be finite"));
     }
-    if !(params.beam_step.is_finite() && params.beam_step >= 0.0) {
+    if !(view.beam_step.is_finite() && view.beam_step >= 0.0) {
         return Err(invalid!(
             "beam_step must be finite and >= 0, got {}",
-            params.beam_step
+            view.beam_step
         ));
     }
-    if !(params.max_box_side > 0.0 && params.max_radius > 0.0) {
-        return Err(invalid!("max_box_side and max_radius must be > 0"));
-    }
+    config.check()?;
+    Ok(members(points, labels)?
+        .iter()
+        .map(|pts| fit_cluster(pts, &view, config))
+        .collect())
+}
+
+/// The points of each cluster `0..=max(labels)`, in their given order.
+fn members(points: &[[f64; 2]], labels: &[i64]) -> Result<Vec<Vec<[f64; 2]>>> {
     let n_clusters = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0)) as usize;
     if n_clusters > points.len() {
         return Err(invalid!("labels must be < the number of points"));
@@ -538,70 +620,59 @@ pub fn fit_shapes(
             members[l as usize].push(*p);
         }
     }
-    let none = [f64::NAN, f64::NAN];
-    Ok(members
-        .iter()
-        .map(|pts| {
-            let mut fit = ShapeFit {
-                n: pts.len(),
-                mean: none,
-                line_center: none,
-                line_angle: f64::NAN,
-                line_length: 0.0,
-                line_rms: f64::INFINITY,
-                rect_center: none,
-                rect_size: [f64::NAN; 2],
-                rect_angle: f64::NAN,
-                rect_rms: f64::INFINITY,
-                rect_faces: 0,
-                circle_center: none,
-                circle_radius: f64::NAN,
-                circle_rms: f64::INFINITY,
-            };
-            if pts.is_empty() {
-                return fit;
-            }
-            let m = mean(pts);
-            fit.mean = m;
-            let (lc, la, ll, lr) = fit_line(pts, m, &params);
-            (
-                fit.line_center,
-                fit.line_angle,
-                fit.line_length,
-                fit.line_rms,
-            ) = (lc, la, ll, lr);
-            if pts.len() >= 3 && ll <= params.max_box_side * std::f64::consts::SQRT_2 {
-                if let Some(r) = fit_rect(pts, m, &params) {
-                    fit.rect_center = r.center;
-                    fit.rect_size = r.size;
-                    fit.rect_angle = r.angle;
-                    fit.rect_rms = r.rms;
-                    fit.rect_faces = r.faces;
-                }
-            }
-            if ll <= 2.0 * params.max_radius {
-                if let Some((c, r, rms)) = fit_circle(pts, m, &params) {
-                    fit.circle_center = c;
-                    fit.circle_radius = r;
-                    fit.circle_rms = rms;
-                }
-            }
-            fit
-        })
-        .collect())
+    Ok(members)
 }
 
-/// Thresholds of [`decide`].
-#[derive(Debug, Clone, Copy)]
-pub struct DecideParams {
-    /// Largest RMS residual (m) of a fit that explains a cluster.
-    pub tol: f64,
-    /// Smallest box side (m).
-    pub min_box_side: f64,
-    /// Largest box side (m); sides up to 1.15 times it are accepted.
-    pub max_box_side: f64,
-    /// Largest circle radius (m).
-    pub max_radius: f64,
+/// The three fits of one cluster. A rectangle is attempted only when the cluster is no
+/// longer than the diagonal of the largest box, a circle when it is no longer than the
+/// diameter of the largest circle.
+fn fit_cluster(pts: &[[f64; 2]], view: &View, config: &ClassifierConfig) -> ShapeFit {
+    let none = [f64::NAN, f64::NAN];
+    let mut fit = ShapeFit {
+        n: pts.len(),
+        mean: none,
+        line_center: none,
+        line_angle: f64::NAN,
+        line_length: 0.0,
+        line_rms: f64::INFINITY,
+        rect_center: none,
+        rect_size: [f64::NAN; 2],
+        rect_angle: f64::NAN,
+        rect_rms: f64::INFINITY,
+        rect_faces: 0,
+        circle_center: none,
+        circle_radius: f64::NAN,
+        circle_rms: f64::INFINITY,
+    };
+    if pts.is_empty() {
+        return fit;
+    }
+    let m = mean(pts);
+    fit.mean = m;
+    let (lc, la, ll, lr) = fit_line(pts, m, view);
+    (
+        fit.line_center,
+        fit.line_angle,
+        fit.line_length,
+        fit.line_rms,
+    ) = (lc, la, ll, lr);
+    if pts.len() >= 3 && ll <= config.max_box_side * std::f64::consts::SQRT_2 {
+        if let Some(r) = fit_rect(pts, m, view, config.square) {
+            fit.rect_center = r.center;
+            fit.rect_size = r.size;
+            fit.rect_angle = r.angle;
+            fit.rect_rms = r.rms;
+            fit.rect_faces = r.faces;
+        }
+    }
+    if ll <= 2.0 * config.max_radius {
+        if let Some((c, r, rms)) = fit_circle(pts, m, view, config.max_radius) {
+            fit.circle_center = c;
+            fit.circle_radius = r;
+            fit.circle_rms = rms;
+        }
+    }
+    fit
 }
 
 /// The class chosen for a cluster by [`decide`].
@@ -637,18 +708,22 @@ pub struct Decision {
 }
 
 /// Chooses each cluster's class from its fits (the rules of `lidar2d.classify`,
-/// `method="fit"`): 1-2 points, or shorter than `min_box_side` without a box fit, make a
-/// circle (the fitted one if any, else one through the ends) unless `free_ends` is 0 (a piece
-/// of wall between occluders); a rectangle with RMS <= `tol`, sides in `[min_box_side,
-/// 1.15 max_box_side]` and a free end makes a box, a circle with RMS <= `tol` and radius <=
+/// `method="fit"`), with `tol` the config's [`ClassifierConfig::residual_tolerance`]: 1-2
+/// points, or shorter than `min_box_side` without a box fit, make a circle (the fitted one if
+/// any, else one through the ends) unless `free_ends` is 0 (a piece of wall between
+/// occluders); a rectangle with RMS <= `tol`, sides in `[min_box_side, BOX_SIDE_SLACK
+/// max_box_side]` and a free end makes a box, a circle with RMS <= `tol` and radius <=
 /// `max_radius` a circle, the smaller RMS winning when both qualify; anything else is a wall.
-/// `free_ends` (one per fit) may be `None` (no occlusion information).
+/// `free_ends` (one per fit) may be `None` (no occlusion information); `origin` is the
+/// sensor's, in the frame of the fits.
 pub fn decide(
     fits: &[ShapeFit],
     free_ends: Option<&[i64]>,
     origin: [f64; 2],
-    p: DecideParams,
+    p: &ClassifierConfig,
 ) -> Result<Vec<Decision>> {
+    p.check()?;
+    let tol = p.residual_tolerance();
     if let Some(e) = free_ends {
         if e.len() < fits.len() {
             return Err(invalid!(
@@ -665,10 +740,10 @@ pub fn decide(
             let ends = free_ends.map(|e| e[i]);
             let side = f.rect_size[0].max(f.rect_size[1]);
             let boxy = side >= p.min_box_side
-                && side <= p.max_box_side * 1.15
+                && side <= p.max_box_side * BOX_SIDE_SLACK
                 && ends.is_none_or(|e| e > 0);
-            let rect_ok = f.rect_rms <= p.tol && boxy;
-            let circ_ok = f.circle_rms <= p.tol && f.circle_radius <= p.max_radius;
+            let rect_ok = f.rect_rms <= tol && boxy;
+            let circ_ok = f.circle_rms <= tol && f.circle_radius <= p.max_radius;
             let tiny = f.n < 3 || (f.line_length < p.min_box_side && !rect_ok);
             let choice = if f.n == 0 {
                 Choice::Empty
@@ -751,14 +826,21 @@ mod tests {
     use super::*;
     use std::f64::consts::PI;
 
-    fn params() -> ShapeParams {
-        ShapeParams {
-            origin: [0.0, 0.0],
-            beam_step: 0.0,
-            max_box_side: 1.5,
-            max_radius: 0.5,
-            square: false,
-        }
+    const VIEW: View = View {
+        origin: [0.0, 0.0],
+        beam_step: 0.0,
+    };
+
+    const CONFIG: ClassifierConfig = ClassifierConfig {
+        range_noise: 0.01,
+        max_box_side: 1.5,
+        max_radius: 0.5,
+        min_box_side: 0.4,
+        square: false,
+    };
+
+    fn fits(pts: &[[f64; 2]], labels: &[i64]) -> Result<Vec<ShapeFit>> {
+        fit_shapes(pts, labels, VIEW, &CONFIG)
     }
 
     /// Ray-cast a scene of one convex shape from the origin with `f` giving the range of a
@@ -786,7 +868,7 @@ mod tests {
         let pts = cast(|a| ray_circle(c, r, a), PI / 360.0);
         assert!(pts.len() > 5);
         let labels = vec![0; pts.len()];
-        let fit = fit_shapes(&pts, &labels, params()).unwrap()[0];
+        let fit = fits(&pts, &labels).unwrap()[0];
         assert!(
             (fit.circle_radius - r).abs() < 1e-9,
             "{}",
@@ -799,7 +881,7 @@ mod tests {
     #[test]
     fn line_of_a_wall() {
         let pts: Vec<[f64; 2]> = (0..50).map(|i| [2.0, -1.0 + i as f64 * 0.04]).collect();
-        let fit = fit_shapes(&pts, &vec![0; 50], params()).unwrap()[0];
+        let fit = fits(&pts, &[0; 50]).unwrap()[0];
         assert!((fit.line_length - 1.96).abs() < 1e-9);
         assert!((fit.line_angle.abs() - PI / 2.0).abs() < 1e-9);
         assert!(fit.line_rms < 1e-9);
@@ -824,7 +906,7 @@ mod tests {
             let t = w * i as f64 / 30.0;
             pts.push([corner[0] + e1[0] * t, corner[1] + e1[1] * t]);
         }
-        let fit = fit_shapes(&pts, &vec![0; pts.len()], params()).unwrap()[0];
+        let fit = fits(&pts, &vec![0; pts.len()]).unwrap()[0];
         assert_eq!(fit.rect_faces, 2);
         assert!(fit.rect_rms < 1e-9);
         assert!(
@@ -846,9 +928,9 @@ mod tests {
 
     #[test]
     fn rejects_bad_input() {
-        assert!(fit_shapes(&[[0.0, 0.0]], &[0, 0], params()).is_err());
-        assert!(fit_shapes(&[[f64::NAN, 0.0]], &[0], params()).is_err());
-        assert!(fit_shapes(&[[0.0, 0.0]], &[5], params()).is_err());
-        assert_eq!(fit_shapes(&[[0.0, 0.0]], &[-1], params()).unwrap().len(), 0);
+        assert!(fits(&[[0.0, 0.0]], &[0, 0]).is_err());
+        assert!(fits(&[[f64::NAN, 0.0]], &[0]).is_err());
+        assert!(fits(&[[0.0, 0.0]], &[5]).is_err());
+        assert_eq!(fits(&[[0.0, 0.0]], &[-1]).unwrap().len(), 0);
     }
 }

@@ -3,74 +3,65 @@
 use crate::cluster::points_fast;
 use crate::convert::{array2, IntoPyResult};
 use lidar2d_core::cluster::{self, SizeLimits};
-use lidar2d_core::shapes::{self, DecideParams, ShapeFit, ShapeParams};
+use lidar2d_core::shapes::{self, ClassifierConfig, ShapeFit, View};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
+
+/// `lidar2d.ClassifierConfig`, read attribute by attribute (the Python class validates it).
+#[derive(FromPyObject)]
+pub(crate) struct PyClassifierConfig {
+    #[pyo3(attribute)]
+    range_noise: f64,
+    #[pyo3(attribute)]
+    max_box_side: f64,
+    #[pyo3(attribute)]
+    max_radius: f64,
+    #[pyo3(attribute)]
+    min_box_side: f64,
+    #[pyo3(attribute)]
+    square: bool,
+}
+
+impl From<PyClassifierConfig> for ClassifierConfig {
+    fn from(c: PyClassifierConfig) -> Self {
+        ClassifierConfig {
+            range_noise: c.range_noise,
+            max_box_side: c.max_box_side,
+            max_radius: c.max_radius,
+            min_box_side: c.min_box_side,
+            square: c.square,
+        }
+    }
+}
 
 /// Fits and the class decision of every cluster: `(choice (C,) int64, rows (C, 8) float64 of
 /// centre x, centre y, size0, size1, size2, residual, angle, faces; n_size (C,) int64)`.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (points_, labels, origin, beam_step, max_box_side, max_radius, square, tol, min_box_side, free_ends=None))]
+#[pyo3(signature = (points_, labels, origin, beam_step, config, free_ends=None))]
 pub fn classify_shapes<'py>(
     py: Python<'py>,
     points_: PyReadonlyArray2<'py, f64>,
     labels: PyReadonlyArray1<'py, i64>,
     origin: (f64, f64),
     beam_step: f64,
-    max_box_side: f64,
-    max_radius: f64,
-    square: bool,
-    tol: f64,
-    min_box_side: f64,
+    config: PyClassifierConfig,
     free_ends: Option<PyReadonlyArray1<'py, i64>>,
 ) -> PyResult<Decided<'py>> {
     let pts = points_fast(py, "points", &points_)?;
     let lab = labels.as_array().to_vec();
     let ends: Option<Vec<i64>> = free_ends.map(|e| e.as_array().to_vec());
-    let origin = [origin.0, origin.1];
-    let (params, decide) = fit_params(
-        origin,
+    let config = ClassifierConfig::from(config);
+    let view = View {
+        origin: [origin.0, origin.1],
         beam_step,
-        max_box_side,
-        max_radius,
-        square,
-        tol,
-        min_box_side,
-    );
+    };
     let (decisions, fits) = py
         .detach(|| {
-            let fits = shapes::fit_shapes(&pts, &lab, params)?;
-            shapes::decide(&fits, ends.as_deref(), origin, decide).map(|d| (d, fits))
+            let fits = shapes::fit_shapes(&pts, &lab, view, &config)?;
+            shapes::decide(&fits, ends.as_deref(), view.origin, &config).map(|d| (d, fits))
         })
         .py(py)?;
     decided(py, &decisions, &fits)
-}
-
-/// The fit and decision parameters shared by both entry points.
-fn fit_params(
-    origin: [f64; 2],
-    beam_step: f64,
-    max_box_side: f64,
-    max_radius: f64,
-    square: bool,
-    tol: f64,
-    min_box_side: f64,
-) -> (ShapeParams, DecideParams) {
-    let params = ShapeParams {
-        origin,
-        beam_step,
-        max_box_side,
-        max_radius,
-        square,
-    };
-    let decide = DecideParams {
-        tol,
-        min_box_side,
-        max_box_side,
-        max_radius,
-    };
-    (params, decide)
 }
 
 /// The arrays of [`classify_shapes`] from the decisions and fits.
@@ -129,25 +120,16 @@ pub fn perceive_fit<'py>(
     min_size: usize,
     margin: f64,
     beam_step: f64,
-    max_box_side: f64,
-    max_radius: f64,
-    square: bool,
-    tol: f64,
-    min_box_side: f64,
+    config: PyClassifierConfig,
 ) -> PyResult<Perceived<'py>> {
     let r = ranges.as_array().to_vec();
     let ca = cos_a.as_array().to_vec();
     let sa = sin_a.as_array().to_vec();
-    let origin = [mount.0, mount.1];
-    let (params, decide) = fit_params(
-        origin,
+    let config = ClassifierConfig::from(config);
+    let view = View {
+        origin: [mount.0, mount.1],
         beam_step,
-        max_box_side,
-        max_radius,
-        square,
-        tol,
-        min_box_side,
-    );
+    };
     let limits = SizeLimits {
         min_size,
         max_size: usize::MAX,
@@ -171,8 +153,8 @@ pub fn perceive_fit<'py>(
             }
             let ends = cluster::free_ends(&masked, &labels, margin)?;
             let t_fit = std::time::Instant::now();
-            let fits = shapes::fit_shapes(&pts, &lab_v, params)?;
-            let decisions = shapes::decide(&fits, Some(&ends), origin, decide)?;
+            let fits = shapes::fit_shapes(&pts, &lab_v, view, &config)?;
+            let decisions = shapes::decide(&fits, Some(&ends), view.origin, &config)?;
             let fit_seconds = t_fit.elapsed().as_secs_f64();
             let mut counts = vec![0i64; decisions.len()];
             for &l in &lab_v {
