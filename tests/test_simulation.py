@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -134,3 +135,101 @@ def test_cli_simulate_writes_log_and_png_and_refuses_to_overwrite(tmp_path: Path
     assert main(["simulate", "--out", str(out), "--frames", "5", "--quiet", "--force"]) == 0
     assert len(SimulationLog.load(out / "log.npz")) == 5
     assert main(["simulate", "--scenario", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "o")]) == 1
+
+
+def _square_room(**robot: object) -> dict:
+    walls = [[[-6, -6], [6, -6]], [[6, -6], [6, 6]], [[6, 6], [-6, 6]], [[-6, 6], [-6, -6]]]
+    return {"dt": 0.1, "frames": 500, "world": {"walls": walls}, "lidar": {"beams": 90},
+            "robot": {"speed": 0.3, "model": "kinematic", **robot}}
+
+
+def test_route_starts_at_the_pose_and_visits_every_waypoint_in_order() -> None:
+    # Regression: the follower projected the start onto the first two segments and, the
+    # second being nearer, jumped to the end of the route and never moved.
+    waypoints = [(4.0, 0.0), (4.0, 1.0), (0.0, 1.0)]
+    sc = Scenario.from_dict(_square_room(pose=[0, 0, 0], waypoints=[list(w) for w in waypoints]))
+    p = Simulation(sc).run(progress=False).true_poses
+    visits = [int(np.hypot(*(p[:, :2] - w).T).argmin()) for w in waypoints]
+    gaps = [float(np.hypot(*(p[k, :2] - w))) for k, w in zip(visits, waypoints)]
+    assert visits == sorted(visits) and visits[0] > 100, visits  # in order, after driving there
+    assert max(gaps[:2]) < 0.2 and gaps[2] < 0.02, gaps  # corners rounded by the lookahead
+    first_leg = p[: visits[0]]
+    assert np.abs(first_leg[first_leg[:, 0] < 3.5, 1]).max() < 1e-6  # straight from the pose
+
+
+def test_route_that_comes_back_along_itself_is_not_skipped() -> None:
+    # Out 4 m and back 0.3 m beside: the way back passes within the lookahead of the way out.
+    waypoints = [(0.0, 0.0), (4.0, 0.0), (4.0, 0.3), (0.0, 0.3)]
+    sc = Scenario.from_dict(_square_room(pose=[0, 0, 0], waypoints=[list(w) for w in waypoints]))
+    p = Simulation(sc).run(progress=False).true_poses
+    assert p[:, 0].max() > 3.8  # reached the far end before coming back
+    assert np.hypot(*(p[-1, :2] - waypoints[-1])) < 0.02
+
+
+@pytest.mark.parametrize(
+    ("world", "where"),
+    [
+        ({"boxes": [{"center": [1.5, 0.0], "size": [0.5, 0.5]}]}, "world.boxes[0]"),
+        ({"circles": [{"center": [2.0, 0.2], "radius": 0.2}]}, "world.circles[0]"),
+        ({"walls": [[[1.0, -1.0], [1.0, 1.0]]]}, "world.walls[4]"),
+        ({"polylines": [[[2.0, -2.0], [2.0, 2.0], [3.0, 2.0]]]}, "world.polylines[0] (segment 0)"),
+    ],
+)
+def test_a_robot_driving_into_a_shape_raises_naming_the_frame_and_the_shape(world: dict, where: str) -> None:
+    d = _square_room(pose=[0, 0, 0], waypoints=[[4, 0]])
+    d["world"] = {**d["world"], **world, "walls": d["world"]["walls"] + world.get("walls", [])}
+    with pytest.raises(lidar2d.CollisionError, match=r"collides at frame \d+ \(t = .*" + re.escape(where)):
+        Simulation(Scenario.from_dict(d)).run(progress=False)
+
+
+def test_a_point_robot_that_jumps_through_a_wall_between_frames_is_caught() -> None:
+    d = _square_room(pose=[0, 0, 0], waypoints=[[4, 0]], radius=0.0, speed=5.0)
+    d["world"]["walls"].append([[1.02, -1.0], [1.02, 1.0]])
+    d["dt"] = 0.5
+    with pytest.raises(lidar2d.CollisionError, match=r"drives through world\.walls"):
+        Simulation(Scenario.from_dict(d)).run(progress=False)
+
+
+def test_sweeping_scans_carry_beam_times_and_see_from_the_moving_sensor() -> None:
+    # A 36-beam sensor sweeping a full turn in one 0.1 s frame while the robot drives at
+    # 2 m/s: beam j sees the walls from where the robot is at j * 2.5 ms.
+    d = _square_room(pose=[-3, 0, 0], waypoints=[[5, 0]], speed=2.0)
+    d["lidar"] = {"beams": 40, "time_increment": 0.0025}
+    d["frames"] = 30
+    log = Simulation(Scenario.from_dict(d)).run(progress=False)
+    assert log.beam_times is not None and log.scans[5].beam_times is not None
+    np.testing.assert_allclose(log.scans[5].beam_times, 0.0025 * np.arange(40))
+    k = 20  # cruising at 2 m/s along y = 0
+    x0, x1 = log.true_poses[k, 0], log.true_poses[k + 1, 0]
+    t = log.scans[k].beam_times / log.dt
+    x = x0 + t * (x1 - x0)
+    a = log.angles
+    # Analytic ranges to the walls x = +-6, y = +-6 from (x_j, 0) along angle a_j.
+    with np.errstate(divide="ignore"):
+        tx = np.where(np.cos(a) > 0, (6 - x) / np.cos(a), (-6 - x) / np.cos(a))
+        ty = 6 / np.abs(np.sin(a))
+    np.testing.assert_allclose(log.ranges[k], np.minimum(tx, ty), atol=1e-9)
+    still = _square_room(pose=[-3, 0, 0], waypoints=[[5, 0]], speed=2.0)
+    still["lidar"] = {"beams": 40}
+    still["frames"] = 30
+    plain = Simulation(Scenario.from_dict(still)).run(progress=False)
+    assert plain.beam_times is None
+    assert np.abs(plain.ranges[k] - log.ranges[k]).max() > 0.1  # the sweep is visible
+
+
+def test_sweep_longer_than_a_frame_is_refused() -> None:
+    d = _square_room(pose=[0, 0, 0], waypoints=[[4, 0]])
+    d["lidar"] = {"beams": 100, "time_increment": 0.002}
+    with pytest.raises(lidar2d.InvalidInputError, match=r"lidar.time_increment \* \(lidar.beams - 1\)"):
+        Scenario.from_dict(d)
+
+
+def test_sweeping_log_round_trips_its_beam_times(tmp_path: Path) -> None:
+    d = _square_room(pose=[0, 0, 0], waypoints=[[4, 0]])
+    d["lidar"] = {"beams": 40, "time_increment": 0.001}
+    d["frames"] = 5
+    log = Simulation(Scenario.from_dict(d)).run(progress=False)
+    log.save(tmp_path / "log.npz")
+    back = SimulationLog.load(tmp_path / "log.npz")
+    np.testing.assert_array_equal(back.beam_times, log.beam_times)
+    assert back.scans[2].beam_times is not None

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from . import eval, io
 from ._core import __version__
-from .errors import DegenerateError, InvalidInputError, Lidar2dError
+from .errors import CollisionError, DegenerateError, InvalidInputError, Lidar2dError
 from .perception.classify import Detection, classify
 from .perception.clustering import euclidean_clusters, jump_segments, knn_clusters
 from .perception.config import ClassifierConfig
@@ -39,6 +39,7 @@ __all__ = [
     # simulation
     "Behavior",
     "ClassifierConfig",
+    "CollisionError",
     "CorrelativeMatcher",
     "Crowd",
     # errors

@@ -141,6 +141,18 @@ class World:
     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Scans from sensor poses ``(F, 3)`` with beam angles ``(B,)`` and circles ``(F, D, 3)``:
         ``(ranges (F, B), ids (F, B))``."""
+    def scan_sweep(
+        self,
+        poses: NDArray[np.float64],
+        fractions: NDArray[np.float64],
+        angles: NDArray[np.float64],
+        max_range: float,
+        dyn_ids: NDArray[np.int64],
+        dyn_circles: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Sweeping scans: sensor poses ``(F + 1, 3)`` at the frame instants, beam ``j`` cast at
+        ``fractions[j]`` of the way to the next instant, circles ``(F + 1, D, 3)``:
+        ``(ranges (F, B), ids (F, B))``."""
 @final
 class PoseGraph:
     """SE(2) pose graph; see ``lidar2d.PoseGraph`` for the documented API."""

@@ -16,8 +16,15 @@ class InvalidInputError(Lidar2dError, ValueError):
     """An argument, array, file or configuration value is invalid; the message names it."""
 
 
+class CollisionError(InvalidInputError):
+    """A simulated robot drove into a static shape: its scenario's route is not drivable.
+
+    The message names the frame, the time, the robot's pose and the shape (e.g.
+    ``world.boxes[1]``)."""
+
+
 class DegenerateError(Lidar2dError, RuntimeError):
     """A computation has no meaningful result for this input (e.g. degenerate geometry)."""
 
 
-__all__ = ["DegenerateError", "InvalidInputError", "Lidar2dError"]
+__all__ = ["CollisionError", "DegenerateError", "InvalidInputError", "Lidar2dError"]

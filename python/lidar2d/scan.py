@@ -176,6 +176,7 @@ class Scan:
         hit_ids: IntArray | None,
         mount: FloatArray,
         pose: FloatArray | None,
+        beam_times: FloatArray | None = None,
     ) -> Scan:
         """Wrap arrays the simulator already validated, without copying them (read-only)."""
         scan = cls.__new__(cls)
@@ -187,7 +188,7 @@ class Scan:
         scan.hit_ids = None if hit_ids is None else _readonly(hit_ids)
         scan.mount = _readonly(mount)
         scan.pose = None if pose is None else _readonly(pose)
-        scan.beam_times = None
+        scan.beam_times = None if beam_times is None else _readonly(beam_times)
         return scan
 
     def __len__(self) -> int:

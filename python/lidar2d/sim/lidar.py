@@ -30,6 +30,11 @@ class Lidar:
         dropout: probability in [0, 1) that a beam returns nothing (``+inf``, id -1).
         mount: sensor pose in the robot frame ``(x, y, theta)`` (m, m, rad).
         seed: seed of the noise generator (numpy ``default_rng``).
+        time_increment: time between two consecutive beams (s), >= 0 (ROS
+            ``LaserScan.time_increment``). 0: every beam at the scan's time. Otherwise the
+            beams sweep in index order (counter-clockwise), beam ``j`` at ``j *
+            time_increment`` after the scan's time (:attr:`beam_times`), see
+            :meth:`measure_sweep`.
     """
 
     def __init__(
@@ -42,6 +47,7 @@ class Lidar:
         dropout: float = 0.0,
         mount: Any = (0.0, 0.0, 0.0),
         seed: int | None = None,
+        time_increment: float = 0.0,
     ) -> None:
         self.beams = integer(beams, "beams", minimum=1)
         self.fov = finite(fov, "fov", positive=True)
@@ -67,11 +73,16 @@ class Lidar:
             angles = np.linspace(-self.fov / 2, self.fov / 2, self.beams)
         self.angles: FloatArray = angles
         self.angles.setflags(write=False)
+        self.time_increment = finite(time_increment, "time_increment", nonnegative=True)
+        self.beam_times: FloatArray | None = None
+        if self.time_increment > 0:
+            self.beam_times = self.time_increment * np.arange(self.beams, dtype=np.float64)
+            self.beam_times.setflags(write=False)
 
     def __repr__(self) -> str:
         return (
             f"Lidar(beams={self.beams}, fov={self.fov:.4f}, max_range={self.max_range}, "
-            f"range_noise={self.range_noise}, dropout={self.dropout})"
+            f"range_noise={self.range_noise}, dropout={self.dropout}, time_increment={self.time_increment})"
         )
 
     def sensor_poses(self, poses: Any) -> FloatArray:
@@ -99,19 +110,57 @@ class Lidar:
         p = as_float_array(poses, "poses", 2)
         if p.shape[1] != 3:
             raise InvalidInputError(f"poses must have shape (F, 3), got {p.shape}")
-        if dynamic_ids is None:
-            ids = np.zeros(0, dtype=np.int64)
-            dyn = np.zeros((p.shape[0], 0, 3))
-        else:
-            ids = _ids(dynamic_ids, "dynamic_ids")
-            dyn = as_float_array(dynamic_circles, "dynamic_circles", 3)
-            if dyn.shape != (p.shape[0], ids.shape[0], 3):
-                raise InvalidInputError(
-                    f"dynamic_circles must have shape {(p.shape[0], ids.shape[0], 3)}, got {dyn.shape}"
-                )
+        ids, dyn = self._dynamic(p.shape[0], dynamic_ids, dynamic_circles)
         ranges, hit = world.scan_batch(self.sensor_poses(p), self.angles, self.max_range, ids, dyn)
         self._corrupt(ranges, hit)
         return ranges, hit
+
+    def measure_sweep(
+        self,
+        world: World,
+        poses: Any,
+        dt: float,
+        dynamic_ids: Any = None,
+        dynamic_circles: Any = None,
+    ) -> tuple[FloatArray, IntArray]:
+        """Scans of the sweeping sensor while the robot moves, in one Rust call, with noise
+        and dropout applied.
+
+        Scan ``k`` starts at instant ``k``; its beam ``j`` is cast ``beam_times[j]`` later, from
+        the sensor pose interpolated between the robot poses of instants ``k`` and ``k + 1``
+        (``dt`` apart), and sees the moving circles interpolated the same way.
+
+        Args:
+            world: the static world.
+            poses: ``(F + 1, 3)`` robot poses at the instants ``0, dt, ..., F dt`` (world frame).
+            dt: time between instants (s), >= the sweep ``beam_times[-1]``.
+            dynamic_ids: ``(D,)`` ids of the moving circles; default none.
+            dynamic_circles: ``(F + 1, D, 3)`` their ``[x, y, radius]`` at the instants.
+
+        Returns:
+            ``(ranges (F, B), hit_ids (F, B))``.
+        """
+        p = as_float_array(poses, "poses", 2)
+        if p.shape[1] != 3 or p.shape[0] < 1:
+            raise InvalidInputError(f"poses must have shape (F + 1, 3), got {p.shape}")
+        step = finite(dt, "dt", positive=True)
+        times = np.zeros(self.beams) if self.beam_times is None else self.beam_times
+        if times[-1] > step:
+            raise InvalidInputError(f"the sweep ({times[-1]:g} s) must not be longer than dt = {step:g} s")
+        ids, dyn = self._dynamic(p.shape[0], dynamic_ids, dynamic_circles)
+        ranges, hit = world.scan_sweep(self.sensor_poses(p), times / step, self.angles, self.max_range, ids, dyn)
+        self._corrupt(ranges, hit)
+        return ranges, hit
+
+    def _dynamic(self, frames: int, dynamic_ids: Any, dynamic_circles: Any) -> tuple[IntArray, FloatArray]:
+        """Validated moving circles: ids ``(D,)`` and ``[x, y, radius]`` rows ``(frames, D, 3)``."""
+        if dynamic_ids is None:
+            return np.zeros(0, dtype=np.int64), np.zeros((frames, 0, 3))
+        ids = _ids(dynamic_ids, "dynamic_ids")
+        dyn = as_float_array(dynamic_circles, "dynamic_circles", 3)
+        if dyn.shape != (frames, ids.shape[0], 3):
+            raise InvalidInputError(f"dynamic_circles must have shape {(frames, ids.shape[0], 3)}, got {dyn.shape}")
+        return ids, dyn
 
     def _corrupt(self, ranges: FloatArray, hit: IntArray) -> None:
         """Add range noise and dropout in place; returns pushed past ``max_range`` are lost."""
@@ -128,14 +177,15 @@ class Lidar:
     def scan(self, world: World, pose: Any, time: float = 0.0) -> Scan:
         """One scan from robot pose ``pose`` (world frame) at ``time`` (s).
 
-        The world's current dynamic circles (:meth:`World.set_dynamic`) are seen.
+        The world's current dynamic circles (:meth:`World.set_dynamic`) are seen; the robot
+        stands still during the sweep.
         """
         p = as_pose(pose)
         t = finite(time, "time")
         dyn = world._dyn[None, :, :]
         ranges, hit = self.measure(world, p[None, :], world._dyn_ids, dyn)
         return Scan._trusted(
-            ranges[0], self.angles, t, self.max_range, self.min_range, hit[0], self.mount, p
+            ranges[0], self.angles, t, self.max_range, self.min_range, hit[0], self.mount, p, self.beam_times
         )
 
 

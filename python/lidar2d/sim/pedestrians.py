@@ -241,23 +241,24 @@ class Crowd:
         """``(P, 2)`` current positions (m, world frame)."""
         return np.array([[p.x, p.y] for p in self.pedestrians]).reshape(-1, 2)
 
-    def _distances(self, pos: list[tuple[float, float]], robot_pose: Any) -> tuple[list[list[float]], list[list[list[float]]]]:
-        """Surface distances and outward normals from each pedestrian to the static shapes,
-        the robot and every pedestrian (itself at +inf), as nested lists."""
+    def _distances(self, pos: list[tuple[float, float]], robot_pose: Any) -> tuple[FloatArray, FloatArray]:
+        """Surface distances ``(P, K + 1 + P)`` and outward normals ``(P, K + 1 + P, 2)`` from
+        each pedestrian to the static shapes, the robot and every pedestrian (itself at +inf)."""
         others = [[float(robot_pose[0]), float(robot_pose[1]), max(self.robot_radius, 1e-9)]]
         others += [[x, y, p.radius] for (x, y), p in zip(pos, self.pedestrians)]
         dist, normal = self.world._inner.surface_distances(np.array(pos, dtype=np.float64), np.array(others))
-        d, n = dist.tolist(), normal.tolist()
         k = len(self.world) + 1
-        for i in range(len(pos)):
-            d[i][k + i] = math.inf
-        return d, n
+        n = len(pos)
+        dist[np.arange(n), k + np.arange(n)] = math.inf
+        return dist, normal
 
     def step(self, dt: float, robot_pose: Any) -> None:
         """Advance every pedestrian by ``dt`` (s); the robot is at ``robot_pose`` (world frame).
 
-        Plain float arithmetic: with a handful of pedestrians it is several times faster than
-        numpy on tiny arrays. The distances come from one Rust call.
+        Scalar float arithmetic per pedestrian (faster than numpy on a handful of values),
+        over the few surfaces within reach only: numpy picks them from one Rust call's
+        distances. The sums run in surface order, so the result does not depend on how many
+        surfaces are far away.
         """
         peds = self.pedestrians
         if not peds:
@@ -265,6 +266,7 @@ class Crowd:
         rp = np.asarray(robot_pose, dtype=np.float64)
         infl = self.influence
         dist, normal = self._distances([(p.x, p.y) for p in peds], rp)
+        near = dist - self.radii[:, None] < infl
         new_pos = []
         updates = []
         for i, p in enumerate(peds):
@@ -272,16 +274,16 @@ class Crowd:
             sx, sy = math.cos(heading), math.sin(heading)
             cp, sp = math.cos(p.psi), math.sin(p.psi)
             close = math.inf
-            for d, (nx, ny) in zip(dist[i], normal[i]):
+            idx = np.flatnonzero(near[i])
+            for d, (nx, ny) in zip(dist[i, idx].tolist(), normal[i, idx].tolist()):
                 gap = d - p.radius
-                if gap < infl:
-                    # Repulsion grows as the gap closes: weight 1/gap - 1/influence.
-                    w = 0.15 * (1.0 / max(gap, 1e-3) - 1.0 / infl)
-                    sx += w * nx
-                    sy += w * ny
-                    # Slow down for what is close ahead.
-                    if -(cp * nx + sp * ny) > 0.5 and gap < close:
-                        close = gap
+                # Repulsion grows as the gap closes: weight 1/gap - 1/influence.
+                w = 0.15 * (1.0 / max(gap, 1e-3) - 1.0 / infl)
+                sx += w * nx
+                sy += w * ny
+                # Slow down for what is close ahead.
+                if -(cp * nx + sp * ny) > 0.5 and gap < close:
+                    close = gap
             target = math.atan2(sy, sx)
             speed *= min(max(close / infl, 0.0), 1.0)
             err = (target - p.psi + math.pi) % (2 * math.pi) - math.pi
@@ -301,21 +303,21 @@ class Crowd:
 
     def _project(self, pos: list[tuple[float, float]], robot_pose: FloatArray) -> list[tuple[float, float]]:
         """Push bodies out of anything they overlap (up to three sweeps)."""
+        reach = [p.radius + self.clearance for p in self.pedestrians]
         for _ in range(3):
             dist, normal = self._distances(pos, robot_pose)
-            moved = False
+            over = dist < np.array(reach)[:, None]
+            if not over.any():
+                break
             out = []
             for i, (x, y) in enumerate(pos):
-                r = self.pedestrians[i].radius + self.clearance
-                for d, (nx, ny) in zip(dist[i], normal[i]):
-                    if d < r:
-                        x += (r - d) * nx
-                        y += (r - d) * ny
-                        moved = True
+                r = reach[i]
+                idx = np.flatnonzero(over[i])
+                for d, (nx, ny) in zip(dist[i, idx].tolist(), normal[i, idx].tolist()):
+                    x += (r - d) * nx
+                    y += (r - d) * ny
                 out.append((x, y))
             pos = out
-            if not moved:
-                break
         return pos
 
 

@@ -250,10 +250,12 @@ class PathFollower:
     ``lookahead`` metres ahead on the path, ``u = speed * unit(carrot - C)``, and
     ``(v, omega) = S_xy(theta)^-1 u`` (the top two rows of eq. 7 are invertible for a > 0).
     So C moves at exactly ``speed``; the robot slows down over the last ``lookahead`` metres
-    and stops at the last waypoint.
+    and stops at the last waypoint. Every vertex is visited in order (within the corner
+    rounding of the lookahead): C's progress along the path only looks ``2 * lookahead``
+    metres ahead.
 
     Args:
-        waypoints: ``(P, 2)`` vertices (m, world frame), P >= 2.
+        waypoints: ``(P, 2)`` vertices (m, world frame), P >= 2; the path starts at the first.
         speed: speed of C (m/s), > 0; the paper: 0.10.
         offset: the robot's ``a`` (m), > 0.
         lookahead: carrot distance along the path (m), > 0.
@@ -284,16 +286,26 @@ class PathFollower:
         return px + t * (qx - px), py + t * (qy - py)
 
     def _project(self, x: float, y: float) -> None:
-        """Advance the progress along the current and next segments (never backwards)."""
+        """Advance the progress to C's nearest point on the path within the next ``2 *
+        lookahead`` metres of arc (never backwards). The window keeps the follower from
+        skipping ahead to a later part of the route that passes close by (a waypoint away
+        from the start, a route that comes back along itself)."""
+        hi = self.progress + 2.0 * self.lookahead
         best = (math.inf, self._seg, self.progress)
-        for i in range(self._seg, min(self._seg + 2, len(self._pts) - 1)):
+        for i in range(self._seg, len(self._pts) - 1):
+            if self._cum_list[i] > hi:
+                break
             (px, py), (qx, qy) = self._pts[i], self._pts[i + 1]
             dx, dy = qx - px, qy - py
             L2 = dx * dx + dy * dy
             t = 0.0 if L2 == 0 else min(max(((x - px) * dx + (y - py) * dy) / L2, 0.0), 1.0)
+            s = self._cum_list[i] + t * math.sqrt(L2)
+            if s > hi:  # the nearest point lies past the window: take the window's end
+                t = (hi - self._cum_list[i]) / math.sqrt(L2)
+                s = hi
             dist = math.hypot(px + t * dx - x, py + t * dy - y)
             if dist < best[0] - 1e-12:
-                best = (dist, i, self._cum_list[i] + t * math.sqrt(L2))
+                best = (dist, i, s)
         self._seg, self.progress = best[1], max(self.progress, best[2])
 
     @property

@@ -135,7 +135,7 @@ class RobotSpec:
 
 @dataclass(frozen=True)
 class LidarSpec:
-    """The LIDAR, see :class:`~lidar2d.sim.lidar.Lidar`."""
+    """The LIDAR, see :class:`~lidar2d.sim.lidar.Lidar`; presets in :data:`lidar2d.sim.SENSORS`."""
 
     beams: int = 720
     fov: float = 2 * math.pi
@@ -144,6 +144,7 @@ class LidarSpec:
     range_noise: float = 0.0
     dropout: float = 0.0
     mount: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    time_increment: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -277,7 +278,7 @@ def _lidar(d: Any) -> LidarSpec:
     for name in ("fov", "max_range"):
         if name in d:
             kw[name] = _num(d[name], f"lidar.{name}", positive=True)
-    for name in ("min_range", "range_noise", "dropout"):
+    for name in ("min_range", "range_noise", "dropout", "time_increment"):
         if name in d:
             kw[name] = _num(d[name], f"lidar.{name}", nonnegative=True)
     if kw.get("fov", 0.0) > 2 * math.pi + 1e-12:
@@ -345,14 +346,22 @@ class Scenario:
         pedestrians = tuple(
             _pedestrian(p, f"pedestrians[{i}]") for i, p in enumerate(_list(d.get("pedestrians", []), "pedestrians"))
         )
+        dt = _num(d.get("dt", 0.1), "dt", positive=True)
+        lidar = _lidar(d.get("lidar", {}))
+        sweep = lidar.time_increment * (lidar.beams - 1)
+        if sweep > dt:
+            raise InvalidInputError(
+                f"lidar.time_increment * (lidar.beams - 1) = {sweep:g} s must be <= dt = {dt:g} s "
+                "(a sweep ends before the next frame)"
+            )
         return cls(
             name=_str(d.get("name", "scenario"), "name"),
-            dt=_num(d.get("dt", 0.1), "dt", positive=True),
+            dt=dt,
             frames=_int(d.get("frames", 100), "frames", 1),
             seed=_int(seed, "seed", 0),
             world=_world(d.get("world", {})),
             robot=_robot(_req(d, "robot", "scenario")),
-            lidar=_lidar(d.get("lidar", {})),
+            lidar=lidar,
             pedestrians=pedestrians,
         )
 
@@ -366,6 +375,47 @@ class Scenario:
         except tomllib.TOMLDecodeError as exc:
             raise InvalidInputError(f"{p}: invalid TOML: {exc}") from None
         return cls.from_dict(data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as nested dicts and lists in the TOML layout (:meth:`from_dict`
+        gives it back); every field is written, defaults included."""
+
+        def plain(value: Any) -> Any:
+            if isinstance(value, tuple):
+                return [plain(v) for v in value]
+            return value
+
+        def table(spec: Any) -> dict[str, Any]:
+            return {k: plain(v) for k, v in vars(spec).items()}
+
+        robot = table(self.robot)
+        robot["odometry_noise"] = table(self.robot.odometry_noise)
+        world: dict[str, Any] = {
+            "walls": plain(self.world.walls),
+            "polylines": plain(self.world.polylines),
+            "boxes": [table(b) for b in self.world.boxes],
+            "circles": [table(c) for c in self.world.circles],
+        }
+        return {
+            "name": self.name,
+            "dt": self.dt,
+            "frames": self.frames,
+            "seed": self.seed,
+            "world": world,
+            "robot": robot,
+            "lidar": table(self.lidar),
+            "pedestrians": [table(p) for p in self.pedestrians],
+        }
+
+    def to_toml(self, path: str | Path) -> Path:
+        """Write the scenario as a TOML file (atomically) that :meth:`from_toml` reads back
+        into an equal scenario; returns the path."""
+        import tomli_w
+
+        from .._atomic import write_text
+
+        header = f"# lidar2d scenario {self.name!r}; schema: docs/scenario.md\n"
+        return write_text(path, header + tomli_w.dumps(self.to_dict()))
 
     @classmethod
     def paper(cls) -> Scenario:

@@ -5,6 +5,7 @@ the motion. The result is a :class:`SimulationLog`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,8 +15,8 @@ import numpy as np
 
 from .._atomic import atomic_write
 from .._validate import FloatArray, integer
-from ..errors import InvalidInputError
-from ..scan import IntArray, Scan
+from ..errors import CollisionError, InvalidInputError
+from ..scan import IntArray, Scan, beam_times_of
 from .lidar import Lidar
 from .pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
 from .robot import DiffDriveRobot, PathFollower, WheelOdometry
@@ -78,6 +79,9 @@ class SimulationLog:
         ranges, hit_ids: ``(F, B)`` the scans' ranges (m, ``+inf`` = no return) and ids.
         angles: ``(B,)`` beam angles (rad, sensor frame); max_range, min_range (m); mount
             ``(3,)`` the sensor pose in the robot frame.
+        beam_times: ``(B,)`` time of each beam after its frame's time (s) for a sweeping
+            sensor (``lidar.time_increment > 0``), else ``None`` (simultaneous beams); every
+            scan carries it as :attr:`~lidar2d.Scan.beam_times`.
         scans: list of the ``F`` :class:`~lidar2d.scan.Scan` (views of ``ranges``).
         object_ids ``(K,)``, object_kinds, object_roles (lists of K str), object_sizes
             ``(K, 2)``, object_poses ``(F, K, 3)``, object_velocities ``(F, K, 2)``.
@@ -106,6 +110,7 @@ class SimulationLog:
         object_poses: FloatArray,
         object_velocities: FloatArray,
         world: World,
+        beam_times: FloatArray | None = None,
     ) -> None:
         f = len(times)
         for key, arr, shape in (
@@ -138,11 +143,15 @@ class SimulationLog:
         self.object_poses = object_poses
         self.object_velocities = object_velocities
         self.world = world
+        self.beam_times = beam_times_of(beam_times, len(angles))
         for arr in (times, true_poses, odometry_poses, robot_velocities, ranges, hit_ids, angles, mount,
                     object_ids, object_sizes, object_poses, object_velocities):
             arr.setflags(write=False)
         self.scans: list[Scan] = [
-            Scan._trusted(ranges[k], angles, times[k], self.max_range, self.min_range, hit_ids[k], mount, true_poses[k])
+            Scan._trusted(
+                ranges[k], angles, times[k], self.max_range, self.min_range, hit_ids[k], mount, true_poses[k],
+                self.beam_times,
+            )
             for k in range(f)
         ]
 
@@ -203,6 +212,8 @@ class SimulationLog:
             "world_circles": w.circles,
             "world_roles": np.array(w.roles, dtype=str),
         }
+        if self.beam_times is not None:
+            arrays["beam_times"] = self.beam_times
         save = np.savez_compressed if compress else np.savez
 
         def write(tmp: Path) -> None:
@@ -254,6 +265,7 @@ class SimulationLog:
             object_poses=d["object_poses"],
             object_velocities=d["object_velocities"],
             world=world,
+            beam_times=d.get("beam_times"),
         )
 
 
@@ -268,6 +280,64 @@ def _behavior(spec: PedestrianSpec, seed: int) -> Behavior:
     if spec.behavior == "waypoints":
         return Waypoints(spec.waypoints, loop=spec.loop, **kw)
     return Wander(turn_rate=spec.turn_rate, **kw)
+
+
+def _route(sc: Scenario) -> list[tuple[float, float]]:
+    """The path of point C: from the initial pose through every waypoint in order."""
+    start = (sc.robot.pose[0], sc.robot.pose[1])
+    points = list(sc.robot.waypoints)
+    if math.dist(start, points[0]) > 1e-9:
+        points.insert(0, start)
+    return points if len(points) > 1 else [start, start]
+
+
+def _shape_key(sc: Scenario, shape_id: int) -> str:
+    """The scenario key of a static shape id (walls, polyline segments, boxes, circles)."""
+    ws = sc.world
+    if shape_id < len(ws.walls):
+        return f"world.walls[{shape_id}]"
+    k = shape_id - len(ws.walls)
+    for i, line in enumerate(ws.polylines):
+        if k < len(line) - 1:
+            return f"world.polylines[{i}] (segment {k})"
+        k -= len(line) - 1
+    if k < len(ws.boxes):
+        return f"world.boxes[{k}]"
+    return f"world.circles[{k - len(ws.boxes)}]"
+
+
+def _check_collisions(sc: Scenario, world: World, poses: FloatArray) -> None:
+    """Raise :class:`CollisionError` at the first frame where the robot's body (a disc of
+    ``robot.radius`` around C) overlaps a static shape, or where C's step from the previous
+    frame crossed one. ``poses`` are C's ``(F, 3)`` poses (world frame)."""
+    if len(world) == 0:
+        return
+    radius = sc.robot.radius
+    dist, _ = world.surface_distances(poses[:, :2])
+    nearest = dist.argmin(axis=1)
+    overlap = dist[np.arange(len(poses)), nearest] < radius
+    step = np.diff(poses[:, :2], axis=0)
+    length = np.hypot(step[:, 0], step[:, 1])
+    moving = np.flatnonzero(length > 0)
+    crossed = np.zeros(len(poses), dtype=bool)
+    hit_of = np.full(len(poses), -1)
+    if len(moving):
+        r, hit = world.raycast(poses[moving, :2], np.arctan2(step[moving, 1], step[moving, 0]), float(length.max()))
+        through = r <= length[moving]
+        crossed[moving[through] + 1] = True
+        hit_of[moving[through] + 1] = hit[through]
+    bad = np.flatnonzero(overlap | crossed)
+    if len(bad) == 0:
+        return
+    k = int(bad[0])
+    shape = int(nearest[k]) if overlap[k] else int(hit_of[k])
+    x, y, th = poses[k]
+    how = f"its body (radius {radius} m) overlaps" if overlap[k] else "point C drives through"
+    raise CollisionError(
+        f"the robot collides at frame {k} (t = {k * sc.dt:.2f} s, C at ({x:.3f}, {y:.3f}), heading "
+        f"{th:.3f} rad): {how} {_shape_key(sc, world.ids[shape])}; plan the route with clearance "
+        "for the robot's body (robot.radius)"
+    )
 
 
 class Simulation:
@@ -298,6 +368,12 @@ class Simulation:
         """Simulate ``frames`` frames (default the scenario's) and return the log.
 
         Frame ``k`` is the state at time ``k * dt``: frame 0 is the initial state.
+
+        Raises:
+            CollisionError: the robot's body (a disc of ``robot.radius`` around point C)
+                overlaps a wall, box or circle at some frame, or C drove through one between
+                two frames; the message names the first such frame and the shape. A route
+                that is not drivable gives no log (rather than scans seen from inside a wall).
         """
         sc = self.scenario
         n = sc.frames if frames is None else integer(frames, "frames", minimum=1)
@@ -315,21 +391,24 @@ class Simulation:
             rs.gain,
             rs.disturbance,
         )
-        follower = PathFollower(rs.waypoints if len(rs.waypoints) > 1 else [rs.pose[:2], *rs.waypoints],
-                                rs.speed, rs.offset, rs.lookahead)
+        follower = PathFollower(_route(sc), rs.speed, rs.offset, rs.lookahead)
         peds = [
             Pedestrian(p.pose, p.speed, p.radius, _behavior(p, int(seeds[3 + i])), role=p.role or p.behavior)
             for i, p in enumerate(sc.pedestrians)
         ]
         crowd = Crowd(peds, self.world, robot_radius=rs.radius)
         ls = sc.lidar
-        lidar = Lidar(ls.beams, ls.fov, ls.max_range, ls.min_range, ls.range_noise, ls.dropout, ls.mount, int(seeds[0]))
+        lidar = Lidar(
+            ls.beams, ls.fov, ls.max_range, ls.min_range, ls.range_noise, ls.dropout, ls.mount, int(seeds[0]),
+            ls.time_increment,
+        )
         odometry = WheelOdometry(**vars(rs.odometry_noise), seed=int(seeds[1]))
 
         np_ = len(peds)
-        poses = np.empty((n, 3))
+        # One instant more than frames: a sweeping scan's last beams see the robot on its way.
+        poses = np.empty((n + 1, 3))
         vels = np.empty((n, 2))
-        ped_state = np.empty((n, np_, 6))
+        ped_state = np.empty((n + 1, np_, 6))
         steps: Any = range(n)
         if progress:
             from tqdm import tqdm
@@ -342,9 +421,18 @@ class Simulation:
                 ped_state[k, i] = (p.x, p.y, p.psi, p.v, p.a, p.radius)
             robot.step(follower.command(robot.pose), dt)
             crowd.step(dt, robot.pose)
+        poses[n] = robot.pose
+        for i, p in enumerate(peds):
+            ped_state[n, i] = (p.x, p.y, p.psi, p.v, p.a, p.radius)
 
+        _check_collisions(sc, self.world, poses[:n])
         ped_ids = np.arange(self.world.next_id, self.world.next_id + np_, dtype=np.int64)
-        ranges, hit = lidar.measure(self.world, poses, ped_ids, ped_state[:, :, [0, 1, 5]])
+        circles = ped_state[:, :, [0, 1, 5]]
+        if lidar.beam_times is None:
+            ranges, hit = lidar.measure(self.world, poses[:n], ped_ids, circles[:n])
+        else:
+            ranges, hit = lidar.measure_sweep(self.world, poses, dt, ped_ids, circles)
+        poses, ped_state = poses[:n], ped_state[:n]
         w = self.world
         k_static = len(w)
         obj_poses = np.empty((n, k_static + np_, 3))
@@ -374,6 +462,7 @@ class Simulation:
             object_poses=obj_poses,
             object_velocities=obj_vel,
             world=w,
+            beam_times=lidar.beam_times,
         )
 
 

@@ -225,6 +225,31 @@ class World:
             np.ascontiguousarray(dyn, dtype=np.float64),
         )
 
+    def scan_sweep(
+        self,
+        poses: FloatArray,
+        fractions: FloatArray,
+        angles: FloatArray,
+        max_range: float,
+        dyn_ids: IntArray,
+        dyn: FloatArray,
+    ) -> tuple[FloatArray, IntArray]:
+        """Raw sweeping scans (no noise) used by :class:`~lidar2d.sim.lidar.Lidar`.
+
+        ``poses (F + 1, 3)`` are the sensor poses at the frame instants (world frame); beam
+        ``j`` of scan ``k`` is cast at ``fractions[j]`` (in [0, 1]) of the way from instant
+        ``k`` to ``k + 1`` with angle ``angles[j]`` (sensor frame), pose and dynamic circles
+        ``dyn (F + 1, D, 3)`` interpolated. Returns ``(ranges (F, B), hit_ids (F, B))``.
+        """
+        return self._inner.scan_sweep(
+            np.ascontiguousarray(poses, dtype=np.float64),
+            np.ascontiguousarray(fractions, dtype=np.float64),
+            np.ascontiguousarray(angles, dtype=np.float64),
+            float(max_range),
+            np.ascontiguousarray(dyn_ids, dtype=np.int64),
+            np.ascontiguousarray(dyn, dtype=np.float64),
+        )
+
 
 def _ids(value: Any, name: str = "ids") -> IntArray:
     """A fresh ``(D,)`` int64 array; floats are accepted only when integral."""

@@ -669,6 +669,87 @@ impl World {
         Ok((ranges, ids))
     }
 
+    /// Scans of a sweeping sensor, whose beams are not simultaneous: beam `j` of scan `k` is
+    /// cast at the fraction `fractions[j]` in `[0, 1]` of the way from instant `k` to instant
+    /// `k + 1`, from the sensor pose and with the dynamic circles interpolated linearly
+    /// between those instants (the heading along the shorter turn).
+    ///
+    /// `poses` holds `F + 1` sensor poses (world frame) and `dynamic` `(F + 1) * D` circles,
+    /// instant after instant. Returns row-major `(F, B)` ranges and ids. Every beam has its
+    /// own origin, so this takes the per-ray path (the hierarchy), not the angular one.
+    pub fn scan_sweep(
+        &self,
+        poses: &[[f64; 3]],
+        fractions: &[f64],
+        angles: &[f64],
+        max_range: f64,
+        dynamic: &[Circle],
+    ) -> Result<(Vec<f64>, Vec<i64>)> {
+        check_max_range(max_range)?;
+        check_circles(dynamic)?;
+        if poses.is_empty() {
+            return Err(invalid!("a sweep needs at least one pose (F + 1 instants)"));
+        }
+        let n = poses.len();
+        if dynamic.len() % n != 0 {
+            return Err(invalid!(
+                "dynamic circles ({}) must be a multiple of the number of poses ({n})",
+                dynamic.len()
+            ));
+        }
+        if fractions.len() != angles.len() {
+            return Err(invalid!(
+                "fractions and angles must have the same length, got {} and {}",
+                fractions.len(),
+                angles.len()
+            ));
+        }
+        if let Some(i) = poses.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+            return Err(invalid!("poses[{i}] is not finite"));
+        }
+        if let Some(i) = angles.iter().position(|a| !a.is_finite()) {
+            return Err(invalid!("angles[{i}] is not finite"));
+        }
+        if let Some(i) = fractions.iter().position(|s| !(0.0..=1.0).contains(s)) {
+            return Err(invalid!(
+                "fractions[{i}] = {} is not in [0, 1]",
+                fractions[i]
+            ));
+        }
+        let (f, d, b) = (n - 1, dynamic.len() / n, angles.len());
+        let mut ranges = Vec::with_capacity(f * b);
+        let mut ids = Vec::with_capacity(f * b);
+        let mut moving: Vec<Shape> = Vec::with_capacity(d);
+        for k in 0..f {
+            let (p0, p1) = (poses[k], poses[k + 1]);
+            let turn = wrap_pi(p1[2] - p0[2]);
+            let (c0, c1) = (
+                &dynamic[k * d..(k + 1) * d],
+                &dynamic[(k + 1) * d..(k + 2) * d],
+            );
+            for (&s, &a) in fractions.iter().zip(angles) {
+                let lerp = |u: f64, v: f64| u + s * (v - u);
+                moving.clear();
+                moving.extend(c0.iter().zip(c1).map(|(u, v)| {
+                    Shape::dynamic(&Circle {
+                        id: u.id,
+                        center: [
+                            lerp(u.center[0], v.center[0]),
+                            lerp(u.center[1], v.center[1]),
+                        ],
+                        radius: lerp(u.radius, v.radius),
+                    })
+                }));
+                let th = p0[2] + s * turn + a;
+                let o = [lerp(p0[0], p1[0]), lerp(p0[1], p1[1])];
+                let (t, id) = self.cast_one(o, [th.cos(), th.sin()], max_range, &moving);
+                ranges.push(t);
+                ids.push(id);
+            }
+        }
+        Ok((ranges, ids))
+    }
+
     /// The angular fast path of one scan; writes into `ranges` and `ids` (pre-filled with
     /// `+inf` and `-1`).
     #[allow(clippy::too_many_arguments)]
@@ -960,6 +1041,58 @@ mod tests {
             .unwrap();
         assert!((r[0] - 0.75).abs() < 1e-12 && (r[1] - 1.75).abs() < 1e-12);
         assert_eq!(ids, vec![7, 7]);
+    }
+
+    #[test]
+    fn sweep_casts_each_beam_from_its_own_pose_and_moves_the_circles() {
+        let w = room();
+        let angles: Vec<f64> = (0..16).map(|j| -PI + TAU * j as f64 / 16.0).collect();
+        let fractions: Vec<f64> = (0..16).map(|j| j as f64 / 16.0).collect();
+        let poses = [[0.3, -0.2, 0.1], [0.9, 0.4, 0.5], [1.2, 0.1, -0.3]];
+        let circles: Vec<Circle> = [[1.0, 1.0], [1.4, 0.6], [0.2, 1.8]]
+            .iter()
+            .map(|&c| Circle {
+                id: 99,
+                center: c,
+                radius: 0.3,
+            })
+            .collect();
+        let (r, ids) = w
+            .scan_sweep(&poses, &fractions, &angles, 30.0, &circles)
+            .unwrap();
+        assert_eq!(r.len(), 2 * 16);
+        for k in 0..2 {
+            for j in 0..16 {
+                let s = fractions[j];
+                let (p0, p1) = (poses[k], poses[k + 1]);
+                let o = [p0[0] + s * (p1[0] - p0[0]), p0[1] + s * (p1[1] - p0[1])];
+                let th = p0[2] + s * wrap_pi(p1[2] - p0[2]) + angles[j];
+                let (c0, c1) = (circles[k].center, circles[k + 1].center);
+                let c = Circle {
+                    id: 99,
+                    center: [c0[0] + s * (c1[0] - c0[0]), c0[1] + s * (c1[1] - c0[1])],
+                    radius: 0.3,
+                };
+                let want = brute(&w, o, th, 30.0, &[c]);
+                assert!((r[k * 16 + j] - want.0).abs() < 1e-9, "scan {k} beam {j}");
+                assert_eq!(ids[k * 16 + j], want.1);
+            }
+        }
+        // Fractions all zero: the batch scan from the first pose of each pair.
+        let zeros = vec![0.0; 16];
+        let (rz, _) = w
+            .scan_sweep(&poses, &zeros, &angles, 30.0, &circles)
+            .unwrap();
+        let (rb, _) = w
+            .scan_batch(&poses[..2], &angles, 30.0, &circles[..2])
+            .unwrap();
+        for (a, b) in rz.iter().zip(&rb) {
+            assert!((a - b).abs() < 1e-9);
+        }
+        assert!(w
+            .scan_sweep(&poses, &[1.5; 16], &angles, 30.0, &circles)
+            .is_err());
+        assert!(w.scan_sweep(&[], &fractions, &angles, 30.0, &[]).is_err());
     }
 
     #[test]

@@ -177,4 +177,49 @@ impl World {
         let b = a.len();
         Ok((array2(py, r, f, b)?, array2(py, i, f, b)?))
     }
+
+    /// Scans of a sweeping sensor: `poses (F + 1, 3)` sensor poses at the frame instants
+    /// (world frame), beam `j` cast at `fractions[j]` of the way to the next instant with
+    /// `angles[j]` (sensor frame); `dyn_circles (F + 1, D, 3)`. Returns `(ranges (F, B), ids
+    /// (F, B))`.
+    #[allow(clippy::too_many_arguments)]
+    fn scan_sweep<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArray2<'py, f64>,
+        fractions: PyReadonlyArray1<'py, f64>,
+        angles: PyReadonlyArray1<'py, f64>,
+        max_range: f64,
+        dyn_ids: PyReadonlyArray1<'py, i64>,
+        dyn_circles: PyReadonlyArray3<'py, f64>,
+    ) -> Pair<'py, PyArray2<f64>, PyArray2<i64>> {
+        let (ps, ds) = (poses.shape(), dyn_circles.shape());
+        if ps[1] != 3 || ps[0] == 0 {
+            return Err(invalid(
+                py,
+                format!("poses must have shape (F + 1, 3) with F >= 0, got {ps:?}"),
+            ));
+        }
+        if ds[0] != ps[0] || ds[2] != 3 || ds[1] != dyn_ids.len() {
+            return Err(invalid(
+                py,
+                format!(
+                    "dynamic circles must have shape ({}, D, 3), got {ds:?}",
+                    ps[0]
+                ),
+            ));
+        }
+        let p: Vec<[f64; 3]> = poses
+            .as_array()
+            .outer_iter()
+            .map(|r| [r[0], r[1], r[2]])
+            .collect();
+        let (s, a) = (fractions.as_slice()?.to_vec(), angles.as_slice()?.to_vec());
+        let c = circles(py, dyn_ids.as_slice()?, dyn_circles.as_slice()?, ps[0])?;
+        let (r, i) = py
+            .detach(|| self.inner.scan_sweep(&p, &s, &a, max_range, &c))
+            .py(py)?;
+        let (f, b) = (ps[0] - 1, a.len());
+        Ok((array2(py, r, f, b)?, array2(py, i, f, b)?))
+    }
 }
