@@ -1,0 +1,189 @@
+//! Ordered scans: valid returns as points, jump-distance segmentation with the adaptive
+//! breakpoint threshold of Borges and Aldon (2004), and the free ends of each cluster.
+
+use super::{check_len, relabel, SizeLimits};
+use crate::{invalid, Result};
+
+/// Valid returns of an ordered scan as points in the robot frame, with the precomputed
+/// cosines and sines of the beam angles and of the sensor mount angle: returns the points
+/// (`x + c (r cos a) - s (r sin a)`, `y + s (r cos a) + c (r sin a)`, evaluated left to
+/// right) and the beam index of each. A return is valid when finite and within
+/// `[min_range, max_range]`.
+pub fn scan_points(
+    ranges: &[f64],
+    cos_a: &[f64],
+    sin_a: &[f64],
+    min_range: f64,
+    max_range: f64,
+    mount: [f64; 4],
+) -> Result<(Vec<[f64; 2]>, Vec<usize>)> {
+    if cos_a.len() != ranges.len() || sin_a.len() != ranges.len() {
+        return Err(invalid!(
+            "ranges, cosines and sines must have the same length, got {}, {} and {}",
+            ranges.len(),
+            cos_a.len(),
+            sin_a.len()
+        ));
+    }
+    let [x, y, c, s] = mount;
+    let mut pts = Vec::with_capacity(ranges.len());
+    let mut beams = Vec::with_capacity(ranges.len());
+    for (i, &r) in ranges.iter().enumerate() {
+        if r.is_finite() && r >= min_range && r <= max_range {
+            let (px, py) = (r * cos_a[i], r * sin_a[i]);
+            pts.push([x + c * px - s * py, y + s * px + c * py]);
+            beams.push(i);
+        }
+    }
+    Ok((pts, beams))
+}
+
+/// Parameters of the adaptive breakpoint detector (Borges and Aldon 2004).
+#[derive(Debug, Clone, Copy)]
+pub struct JumpParams {
+    /// Worst incidence angle (rad) of a surface still seen as continuous, `0 < lambda < pi`.
+    pub lambda: f64,
+    /// Range noise standard deviation (m); the threshold adds `3 * sigma`.
+    pub sigma: f64,
+    /// Whether the scan covers a full turn, so that the last and first beams are neighbours.
+    pub wrap: bool,
+}
+
+/// Jump-distance segmentation of an ordered scan. Consecutive valid returns `p_{n-1}`, `p_n`
+/// (ranges `r`, beam angles `phi`) stay in one segment when
+/// `|p_n - p_{n-1}| <= r_{n-1} * sin(dphi) / sin(lambda - dphi) + 3 sigma` with
+/// `dphi = |phi_n - phi_{n-1}|` (the Borges-Aldon adaptive threshold, where the smaller range
+/// is used as `r_{n-1}` so the test is symmetric); a gap `dphi >= lambda` always breaks.
+/// Invalid beams (non-finite or non-positive range) get -1 and are skipped, so a dropout
+/// does not split a surface. With `wrap`, the last and first valid returns are tested too.
+pub fn jump_segments(
+    ranges: &[f64],
+    angles: &[f64],
+    params: JumpParams,
+    limits: SizeLimits,
+) -> Result<Vec<i64>> {
+    if ranges.len() != angles.len() {
+        return Err(invalid!(
+            "ranges and angles must have the same length, got {} and {}",
+            ranges.len(),
+            angles.len()
+        ));
+    }
+    check_len(ranges.len())?;
+    if !(params.lambda > 0.0 && params.lambda < std::f64::consts::PI) {
+        return Err(invalid!("lambda must be in (0, pi), got {}", params.lambda));
+    }
+    if !(params.sigma.is_finite() && params.sigma >= 0.0) {
+        return Err(invalid!(
+            "sigma must be finite and >= 0, got {}",
+            params.sigma
+        ));
+    }
+    if let Some(i) = angles.iter().position(|a| !a.is_finite()) {
+        return Err(invalid!("angles[{i}] is not finite"));
+    }
+    limits.check()?;
+    let valid: Vec<usize> = (0..ranges.len())
+        .filter(|&i| ranges[i].is_finite() && ranges[i] > 0.0)
+        .collect();
+    let continuous = |i: usize, j: usize| {
+        let (ri, rj) = (ranges[i], ranges[j]);
+        let (ai, aj) = (angles[i], angles[j]);
+        // Angular gap on the circle, so that wrap-around pairs are measured correctly.
+        let mut dphi = (aj - ai).abs() % (2.0 * std::f64::consts::PI);
+        if dphi > std::f64::consts::PI {
+            dphi = 2.0 * std::f64::consts::PI - dphi;
+        }
+        if dphi >= params.lambda {
+            return false;
+        }
+        let dmax = ri.min(rj) * dphi.sin() / (params.lambda - dphi).sin() + 3.0 * params.sigma;
+        let (dx, dy) = (rj * aj.cos() - ri * ai.cos(), rj * aj.sin() - ri * ai.sin());
+        (dx * dx + dy * dy).sqrt() <= dmax
+    };
+    let mut roots = vec![u32::MAX; ranges.len()];
+    let mut root = u32::MAX;
+    for (w, &i) in valid.iter().enumerate() {
+        if w == 0 || !continuous(valid[w - 1], i) {
+            root = i as u32;
+        }
+        roots[i] = root;
+    }
+    if params.wrap && valid.len() > 1 {
+        let (first, last) = (valid[0], valid[valid.len() - 1]);
+        let last_root = roots[last];
+        if last_root != roots[first] && continuous(last, first) {
+            // The last segment is the start of the first one.
+            for &i in valid.iter().rev() {
+                if roots[i] != last_root {
+                    break;
+                }
+                roots[i] = roots[first];
+            }
+        }
+    }
+    Ok(relabel(&roots, limits))
+}
+
+/// How many ends (0, 1 or 2) of each cluster `0..=max(labels)` of an ordered scan are free.
+///
+/// A cluster's ends are its first and last beams around the circle, the largest cyclic gap
+/// between its beams being its outside. An end is free when the beam beyond it has no
+/// return (non-finite range) or returns more than `margin` (m) farther: the outline really
+/// ends there, rather than being hidden by something closer or continuing into another
+/// surface. `labels[i] < 0` marks beams in no cluster.
+pub fn free_ends(ranges: &[f64], labels: &[i64], margin: f64) -> Result<Vec<i64>> {
+    if ranges.len() != labels.len() {
+        return Err(invalid!(
+            "ranges and labels must have the same length, got {} and {}",
+            ranges.len(),
+            labels.len()
+        ));
+    }
+    if !(margin.is_finite() && margin > 0.0) {
+        return Err(invalid!("margin must be finite and > 0, got {margin}"));
+    }
+    let b = ranges.len();
+    let n_c = labels
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| (m + 1).max(0) as usize);
+    if n_c > b {
+        return Err(invalid!("labels must be < the number of beams"));
+    }
+    // Beams of each cluster in increasing order, by a counting sort.
+    let mut start = vec![0usize; n_c + 1];
+    for &l in labels.iter().filter(|&&l| l >= 0) {
+        start[l as usize + 1] += 1;
+    }
+    for c in 0..n_c {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut beams = vec![0usize; start[n_c]];
+    for (i, &l) in labels.iter().enumerate().filter(|(_, &l)| l >= 0) {
+        beams[fill[l as usize]] = i;
+        fill[l as usize] += 1;
+    }
+    let free = |end: usize, beyond: usize| {
+        let r = ranges[beyond];
+        !r.is_finite() || r > ranges[end] + margin
+    };
+    Ok((0..n_c)
+        .map(|c| {
+            let bs = &beams[start[c]..start[c + 1]];
+            let Some(&last) = bs.last() else {
+                return 0;
+            };
+            // Largest cyclic gap: after `hi` comes `lo`, the cluster's outside between them.
+            let (mut hi, mut lo, mut gap) = (last, bs[0], bs[0] + b - last);
+            for w in bs.windows(2) {
+                if w[1] - w[0] > gap {
+                    (hi, lo, gap) = (w[0], w[1], w[1] - w[0]);
+                }
+            }
+            i64::from(free(lo, (lo + b - 1) % b)) + i64::from(free(hi, (hi + 1) % b))
+        })
+        .collect())
+}

@@ -1,0 +1,185 @@
+//! Unit tests of the clustering methods against brute force and each other.
+
+use super::union_find::UnionFind;
+use super::*;
+
+fn brute_single_linkage(points: &[[f64; 2]], tol: f64) -> Vec<i64> {
+    let n = points.len();
+    let mut uf = UnionFind::new(n);
+    for a in 0..n {
+        for b in a + 1..n {
+            let (dx, dy) = (points[a][0] - points[b][0], points[a][1] - points[b][1]);
+            if dx * dx + dy * dy <= tol * tol {
+                uf.union(a as u32, b as u32);
+            }
+        }
+    }
+    let roots: Vec<u32> = (0..n as u32).map(|i| uf.find(i)).collect();
+    relabel(&roots, SizeLimits::default())
+}
+
+fn lcg(n: usize, seed: u64, scale: f64) -> Vec<[f64; 2]> {
+    crate::testing::Lcg(seed).points(n, -scale / 2.0, scale)
+}
+
+#[test]
+fn euclidean_matches_brute_force() {
+    for seed in 0..20 {
+        let pts = lcg(300, seed, 10.0);
+        for tol in [0.1, 0.37, 1.0] {
+            let got = euclidean_clusters(&pts, tol, SizeLimits::default()).unwrap();
+            assert_eq!(
+                got,
+                brute_single_linkage(&pts, tol),
+                "seed {seed} tol {tol}"
+            );
+        }
+    }
+}
+
+#[test]
+fn pairs_exactly_at_the_tolerance_are_linked() {
+    // 3-4-5 triangle scaled to the exact binary fractions 0.375, 0.5, 0.625.
+    let pts = [[0.0, 0.0], [0.375, 0.5], [5.0, 5.0], [5.625, 5.0]];
+    let got = euclidean_clusters(&pts, 0.625, SizeLimits::default()).unwrap();
+    assert_eq!(got, vec![0, 0, 1, 1]);
+    let got = euclidean_clusters(&pts, 0.624, SizeLimits::default()).unwrap();
+    assert_eq!(got, vec![0, 1, 2, 3]);
+}
+
+#[test]
+fn labels_follow_first_points_and_sizes_filter() {
+    let pts = [
+        [10.0, 0.0],
+        [0.0, 0.0],
+        [10.1, 0.0],
+        [f64::NAN, 0.0],
+        [0.05, 0.0],
+        [10.2, 0.0],
+    ];
+    let got = euclidean_clusters(&pts, 0.11, SizeLimits::default()).unwrap();
+    assert_eq!(got, vec![0, 1, 0, -1, 1, 0]);
+    let limits = SizeLimits {
+        min_size: 3,
+        max_size: 10,
+    };
+    let got = euclidean_clusters(&pts, 0.11, limits).unwrap();
+    assert_eq!(got, vec![0, -1, 0, -1, -1, 0]);
+}
+
+#[test]
+fn knn_with_large_k_equals_euclidean() {
+    let pts = lcg(200, 5, 5.0);
+    let e = euclidean_clusters(&pts, 0.4, SizeLimits::default()).unwrap();
+    let k = knn_clusters(&pts, 500, 0.4, SizeLimits::default()).unwrap();
+    assert_eq!(e, k);
+    // With k = 1 a point links only to its nearest neighbour: never more merging.
+    let k1 = knn_clusters(&pts, 1, 0.4, SizeLimits::default()).unwrap();
+    let clusters = |l: &[i64]| l.iter().max().map_or(0, |m| m + 1);
+    assert!(clusters(&k1) >= clusters(&e));
+}
+
+#[test]
+fn jump_segments_split_at_a_depth_jump_and_wrap() {
+    let n = 360;
+    let angles: Vec<f64> = (0..n)
+        .map(|i| -std::f64::consts::PI + i as f64 * 2.0 * std::f64::consts::PI / n as f64)
+        .collect();
+    let mut ranges = vec![3.0; n];
+    for r in &mut ranges[100..120] {
+        *r = 1.5;
+    }
+    ranges[200] = f64::INFINITY;
+    let params = JumpParams {
+        lambda: 10f64.to_radians(),
+        sigma: 0.01,
+        wrap: true,
+    };
+    let got = jump_segments(&ranges, &angles, params, SizeLimits::default()).unwrap();
+    assert_eq!(got[0], 0);
+    assert_eq!(got[100], 1);
+    assert_eq!(got[120], 0);
+    assert_eq!(got[200], -1);
+    assert_eq!(got[n - 1], 0);
+    let no_wrap = JumpParams {
+        wrap: false,
+        ..params
+    };
+    let got = jump_segments(&ranges, &angles, no_wrap, SizeLimits::default()).unwrap();
+    assert_eq!((got[0], got[100], got[120], got[n - 1]), (0, 1, 2, 2));
+}
+
+#[test]
+fn free_ends_of_occluded_and_free_clusters() {
+    let r = [5.0, 5.0, 5.0, 2.0, 2.0, 2.0, 5.0, 5.0, 1.0, 1.0, 5.0, 5.0];
+    let l = [0, 0, 0, 1, 1, 1, 0, 0, 2, 2, 0, 0];
+    assert_eq!(free_ends(&r, &l, 0.1).unwrap(), vec![0, 2, 2]);
+    // A cluster across the wrap-around, and one beam with no return beside it.
+    let r = [2.0, 2.0, 5.0, 5.0, f64::INFINITY, 5.0, 2.0, 2.0];
+    let l = [0, 0, 1, 1, -1, 1, 0, 0];
+    assert_eq!(free_ends(&r, &l, 0.1).unwrap(), vec![2, 0]);
+    assert!(free_ends(&r, &l[..3], 0.1).is_err());
+    assert!(free_ends(&r, &l, 0.0).is_err());
+}
+
+#[test]
+fn scan_points_keeps_valid_returns_in_the_robot_frame() {
+    let ranges = [1.0, f64::INFINITY, 0.05, 2.0, 11.0];
+    let angles = [0.0f64, 0.5, 1.0, std::f64::consts::FRAC_PI_2, 2.0];
+    let (cos_a, sin_a): (Vec<f64>, Vec<f64>) = angles.iter().map(|a| (a.cos(), a.sin())).unzip();
+    // Sensor at (0.5, -0.25) turned by 90 degrees: (u, v) -> (0.5 - v, -0.25 + u).
+    let mount = [0.5, -0.25, 0.0, 1.0];
+    let (pts, beams) = scan_points(&ranges, &cos_a, &sin_a, 0.1, 10.0, mount).unwrap();
+    assert_eq!(beams, vec![0, 3]);
+    let want = [[0.5, 0.75], [-1.5, -0.25]];
+    for (p, w) in pts.iter().zip(want) {
+        assert!(
+            (p[0] - w[0]).abs() < 1e-12 && (p[1] - w[1]).abs() < 1e-12,
+            "{p:?} vs {w:?}"
+        );
+    }
+    assert!(scan_points(&ranges, &cos_a[..2], &sin_a, 0.1, 10.0, mount).is_err());
+}
+
+#[test]
+fn dense_grid_runs_at_the_grid_edges_match_brute_force() {
+    // Points on a few grid lines of the tolerance (first and last rows and columns),
+    // sparse and dense, so neighbour runs are clipped at every edge.
+    for (n, side) in [(40usize, 1.0), (400, 1.0), (60, 3.0)] {
+        let mut pts = lcg(n, 7, side);
+        pts.extend([
+            [0.0, 0.0],
+            [side, side],
+            [0.0, side],
+            [side, 0.0],
+            [0.3, 0.0],
+            [0.0, 0.3],
+        ]);
+        for tol in [0.1, 0.3] {
+            let got = euclidean_clusters(&pts, tol, SizeLimits::default()).unwrap();
+            assert_eq!(
+                got,
+                brute_single_linkage(&pts, tol),
+                "n {n} side {side} tol {tol}"
+            );
+        }
+    }
+}
+
+#[test]
+fn rejects_bad_input() {
+    let l = SizeLimits::default();
+    assert!(euclidean_clusters(&[[0.0, 0.0]], 0.0, l).is_err());
+    assert!(euclidean_clusters(&[[0.0, 0.0]], f64::NAN, l).is_err());
+    assert!(knn_clusters(&[[0.0, 0.0]], 0, 1.0, l).is_err());
+    let bad = SizeLimits {
+        min_size: 0,
+        max_size: 1,
+    };
+    assert!(euclidean_clusters(&[[0.0, 0.0]], 1.0, bad).is_err());
+    assert!(euclidean_clusters(&[], 1.0, l).unwrap().is_empty());
+    assert_eq!(
+        euclidean_clusters(&[[1.0, 1.0]; 4], 1.0, l).unwrap(),
+        vec![0; 4]
+    );
+}
