@@ -304,7 +304,7 @@ def _pedestrian(d: Any, k: str) -> PedestrianSpec:
     if "behavior" in d:
         kw["behavior"] = _str(d["behavior"], f"{k}.behavior", _BEHAVIORS)
     if "waypoints" in d:
-        kw["waypoints"] = _points(d["waypoints"], f"{k}.waypoints", 1)
+        kw["waypoints"] = _points(d["waypoints"], f"{k}.waypoints", 0)
     if kw.get("behavior") == "waypoints" and not kw.get("waypoints"):
         raise InvalidInputError(f"{k}.waypoints is required for behavior 'waypoints'")
     if "loop" in d:
