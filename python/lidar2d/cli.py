@@ -19,6 +19,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "lidar2d.slam.commands",
     "lidar2d.eval.commands",
     "lidar2d.mission.commands",
+    "lidar2d.benchmark.commands",
 )
 
 
