@@ -23,7 +23,7 @@ def cluster() -> Iterator[str]:
     """An existing two-worker cluster, reached by its address as --scheduler does."""
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as c:
         yield c.scheduler_address
 
 
