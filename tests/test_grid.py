@@ -82,7 +82,8 @@ def test_scan_insertion_and_map_server_files(tmp_path) -> None:
     assert header[0] == b"P5" and header[1] == f"{img.shape[1]} {img.shape[0]}".encode()
     np.testing.assert_array_equal(np.frombuffer(header[3], np.uint8).reshape(img.shape), img)
     text = yaml.read_text()
-    assert "resolution: 0.050000" in text and f"origin: [{x0:.6f}, {y0:.6f}, 0.0]" in text
+    # Written exactly (shortest round-trip repr), so that the map reads back bit for bit.
+    assert "resolution: 0.05\n" in text and f"origin: [{float(x0)!r}, {float(y0)!r}, 0.0]" in text
     g.save_png(tmp_path / "map.png")
     assert (tmp_path / "map.png").stat().st_size > 0
 

@@ -9,6 +9,8 @@ point arrays are ``(N, 2)`` float64 with their frame named in each docstring.
   :func:`knn`, :func:`classify` (:class:`ClassifierConfig`), :class:`Tracker`, :func:`evaluate_perception`.
 - SLAM: :func:`icp`, :func:`match_scan`, :class:`PoseGraph`, :class:`OccupancyGrid`,
   :class:`Slam`.
+- Localization in a known map: :class:`Localizer`, :class:`Localization`,
+  :class:`LocalizerConfig`.
 - Real logs and metrics: :mod:`lidar2d.io`, :mod:`lidar2d.eval`.
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 from . import eval, io
 from ._core import __version__
 from .errors import CollisionError, DegenerateError, InvalidInputError, Lidar2dError
+from .localization import Localization, Localizer, LocalizerConfig
 from .perception.classify import Detection, classify
 from .perception.clustering import euclidean_clusters, jump_segments, knn_clusters
 from .perception.config import ClassifierConfig
@@ -51,6 +54,9 @@ __all__ = [
     "InvalidInputError",
     "Lidar",
     "Lidar2dError",
+    "Localization",
+    "Localizer",
+    "LocalizerConfig",
     "ObjectState",
     "OccupancyGrid",
     "PathFollower",

@@ -12,10 +12,12 @@ from numpy.typing import NDArray
 
 __version__: str
 __all__ = [
+    "DistanceFieldCore",
     "IcpTarget",
     "LocalMapCore",
     "OccupancyGridCore",
     "PoseGraph",
+    "RegionCore",
     "SubmapCore",
     "TrackerCore",
     "World",
@@ -265,6 +267,14 @@ class OccupancyGridCore:
     def insert_scan(
         self, origin: tuple[float, float], ends: NDArray[np.float64], hits: NDArray[np.bool_]
     ) -> None: ...
+    @staticmethod
+    def from_logodds(
+        resolution: float,
+        params: tuple[float, float, float, float],
+        lower: tuple[int, int],
+        logodds: NDArray[np.float32],
+    ) -> OccupancyGridCore:
+        """A grid holding ``logodds`` ``(rows, cols)`` whose first cell has index ``lower``."""
     def clear(self) -> None: ...
     def logodds(self) -> NDArray[np.float32]:
         """``(rows, cols)`` log-odds, row 0 at the lowest y."""
@@ -305,3 +315,54 @@ class SubmapCore:
         min_score: float,
     ) -> tuple[tuple[float, float, float], float] | None:
         """``((x, y, theta), mean score in [0, 1])`` or None below ``min_score``."""
+    def region(self, positions: NDArray[np.float64]) -> RegionCore:
+        """The table cells holding any of ``positions`` ``(N, 2)`` (world frame)."""
+    def match_scan_in(
+        self,
+        points_: NDArray[np.float64],
+        initial: tuple[float, float, float],
+        window: tuple[float, float, float, float],
+        region: RegionCore | None,
+        exclude: list[tuple[float, float, float]],
+    ) -> tuple[tuple[float, float, float], float] | None:
+        """``match_scan`` with ``window = (linear, angular, angular_step, min_score)`` over the
+        positions in ``region`` and outside the discs ``exclude`` ``[(x, y, radius)]``."""
+
+@final
+class RegionCore:
+    """Robot positions a search of one submap may return."""
+
+@final
+class DistanceFieldCore:
+    """A map's walls found from any point by one table read (nearest wall cell, its line),
+    with the settings of the alignment and of the checks."""
+
+    def __new__(
+        cls,
+        occupied: NDArray[np.bool_],
+        resolution: float,
+        origin: tuple[float, float],
+        max_distance: float,
+        fit: tuple[float, int, float],
+        check: tuple[float, float],
+    ) -> DistanceFieldCore:
+        """``fit = (kernel_width, max_iterations, tolerance)``, ``check = (inlier_distance,
+        ray_tolerance)``."""
+    def distances(self) -> NDArray[np.float32]:
+        """``(rows, cols)`` capped distances (m) of the cells' centres to the nearest wall cell."""
+    def sample(self, points_: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Capped distances (m) of ``(N, 2)`` points to the nearest wall cell centre."""
+    def track(
+        self,
+        points_: NDArray[np.float64],
+        origin: tuple[float, float],
+        initial: tuple[float, float, float],
+    ) -> tuple[tuple[float, float, float], NDArray[np.float64], int, bool, float, float]:
+        """``(pose, covariance (3, 3), iterations, converged, agreement, contradiction)``."""
+    def check(
+        self,
+        points_: NDArray[np.float64],
+        origin: tuple[float, float],
+        pose: tuple[float, float, float],
+    ) -> tuple[float, float]:
+        """``(agreement, contradiction)`` of robot-frame points at ``pose``."""

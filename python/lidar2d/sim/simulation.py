@@ -5,6 +5,7 @@ the motion. The result is a :class:`SimulationLog`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -16,9 +17,10 @@ import numpy as np
 from .._atomic import atomic_write
 from .._validate import FloatArray, integer
 from ..errors import CollisionError, InvalidInputError
-from ..scan import IntArray, Scan, beam_times_of
+from ..scan import IntArray, Scan, beam_times_of, compose
 from .lidar import Lidar
 from .pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
+from .placement import random_free_pose
 from .robot import DiffDriveRobot, PathFollower, WheelOdometry
 from .scenario import PedestrianSpec, Scenario
 from .world import World
@@ -30,6 +32,8 @@ _KEYS = {
     "object_sizes", "object_poses", "object_velocities", "world_walls", "world_boxes",
     "world_circles", "world_roles",
 }
+#: Keys a log may lack (written by later versions of the same format).
+_OPTIONAL_KEYS = {"kidnap_frame"}
 
 
 @dataclass(frozen=True)
@@ -83,6 +87,8 @@ class SimulationLog:
             sensor (``lidar.time_increment > 0``), else ``None`` (simultaneous beams); every
             scan carries it as :attr:`~lidar2d.Scan.beam_times`.
         scans: list of the ``F`` :class:`~lidar2d.scan.Scan` (views of ``ranges``).
+        kidnap_frame: the frame at which the robot was teleported (``true_poses`` jumps
+            there, the odometry does not), or ``None``.
         object_ids ``(K,)``, object_kinds, object_roles (lists of K str), object_sizes
             ``(K, 2)``, object_poses ``(F, K, 3)``, object_velocities ``(F, K, 2)``.
         world: the static :class:`~lidar2d.sim.world.World`.
@@ -111,6 +117,7 @@ class SimulationLog:
         object_velocities: FloatArray,
         world: World,
         beam_times: FloatArray | None = None,
+        kidnap_frame: int | None = None,
     ) -> None:
         f = len(times)
         for key, arr, shape in (
@@ -144,6 +151,7 @@ class SimulationLog:
         self.object_velocities = object_velocities
         self.world = world
         self.beam_times = beam_times_of(beam_times, len(angles))
+        self.kidnap_frame = None if kidnap_frame is None else integer(kidnap_frame, "kidnap_frame", minimum=1)
         for arr in (times, true_poses, odometry_poses, robot_velocities, ranges, hit_ids, angles, mount,
                     object_ids, object_sizes, object_poses, object_velocities):
             arr.setflags(write=False)
@@ -211,6 +219,7 @@ class SimulationLog:
             "world_boxes": w.boxes,
             "world_circles": w.circles,
             "world_roles": np.array(w.roles, dtype=str),
+            "kidnap_frame": np.array(-1 if self.kidnap_frame is None else self.kidnap_frame),
         }
         if self.beam_times is not None:
             arrays["beam_times"] = self.beam_times
@@ -266,6 +275,7 @@ class SimulationLog:
             object_velocities=d["object_velocities"],
             world=world,
             beam_times=d.get("beam_times"),
+            kidnap_frame=None if int(d.get("kidnap_frame", -1)) < 0 else int(d["kidnap_frame"]),
         )
 
 
@@ -306,10 +316,11 @@ def _shape_key(sc: Scenario, shape_id: int) -> str:
     return f"world.circles[{k - len(ws.boxes)}]"
 
 
-def _check_collisions(sc: Scenario, world: World, poses: FloatArray) -> None:
+def _check_collisions(sc: Scenario, world: World, poses: FloatArray, teleport: int | None = None) -> None:
     """Raise :class:`CollisionError` at the first frame where the robot's body (a disc of
     ``robot.radius`` around C) overlaps a static shape, or where C's step from the previous
-    frame crossed one. ``poses`` are C's ``(F, 3)`` poses (world frame)."""
+    frame crossed one (except the step to frame ``teleport``, a kidnapping). ``poses`` are
+    C's ``(F, 3)`` poses (world frame)."""
     if len(world) == 0:
         return
     radius = sc.robot.radius
@@ -326,6 +337,8 @@ def _check_collisions(sc: Scenario, world: World, poses: FloatArray) -> None:
         through = r <= length[moving]
         crossed[moving[through] + 1] = True
         hit_of[moving[through] + 1] = hit[through]
+        if teleport is not None and teleport < len(poses):
+            crossed[teleport] = False
     bad = np.flatnonzero(overlap | crossed)
     if len(bad) == 0:
         return
@@ -345,15 +358,29 @@ class Simulation:
 
     Args:
         scenario: what to simulate.
-        seed: seed of every random process (LIDAR noise, odometry noise, behaviours); default
-            the scenario's ``seed``. The same seed gives the same log.
+        seed: seed of every random process (LIDAR noise, odometry noise, behaviours, random
+            placements); default the scenario's ``seed``. The same seed gives the same log.
+        random_start: start the robot at a random free pose of the world (uniform position
+            and heading; see :mod:`lidar2d.sim.placement`) instead of the scenario's; it
+            drives to the nearest waypoint of its route and follows the route from there.
+            :attr:`scenario` then holds that start and route.
+        kidnap_frame: at this frame the robot is teleported to another random free pose, at
+            least 2 m away, and follows its route from there; the odometry does not see the
+            jump (a kidnapped robot). ``None``: no kidnapping.
     """
 
-    def __init__(self, scenario: Scenario, seed: int | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        seed: int | None = None,
+        *,
+        random_start: bool = False,
+        kidnap_frame: int | None = None,
+    ) -> None:
         if not isinstance(scenario, Scenario):
             raise InvalidInputError(f"scenario must be a Scenario, got {type(scenario).__name__}")
-        self.scenario = scenario
         self.seed = scenario.seed if seed is None else integer(seed, "seed", minimum=0)
+        self.kidnap_frame = None if kidnap_frame is None else integer(kidnap_frame, "kidnap_frame", minimum=1)
         ws = scenario.world
         self.world = World(
             walls=[list(w) for w in ws.walls],
@@ -363,6 +390,15 @@ class Simulation:
             box_roles=[b.role for b in ws.boxes],
             circle_roles=[c.role for c in ws.circles],
         )
+        # Placements draw from their own stream, so the rest of the run keeps its seeds.
+        self._placements = np.random.default_rng(np.random.SeedSequence([self.seed, 12]))
+        if random_start:
+            pose, route = random_free_pose(
+                self.world, np.array(scenario.robot.waypoints), self._placements, radius=scenario.robot.radius
+            )
+            robot = dataclasses.replace(scenario.robot, pose=tuple(pose.tolist()), waypoints=tuple(route))
+            scenario = dataclasses.replace(scenario, robot=robot)
+        self.scenario = scenario
 
     def run(self, frames: int | None = None, progress: bool = True) -> SimulationLog:
         """Simulate ``frames`` frames (default the scenario's) and return the log.
@@ -414,7 +450,16 @@ class Simulation:
             from tqdm import tqdm
 
             steps = tqdm(steps, desc=f"simulate {sc.name}", unit="frame")
+        continued = None  # where the kidnapped robot would have been at the kidnap frame
         for k in steps:
+            if k == self.kidnap_frame:
+                continued = robot.pose.copy()
+                pose, route = random_free_pose(
+                    self.world, np.array(rs.waypoints), self._placements, radius=rs.radius,
+                    away_from=robot.pose, min_distance=_KIDNAP_DISTANCE,
+                )
+                robot.pose, robot.velocity = pose, np.zeros(2)
+                follower = PathFollower(route, rs.speed, rs.offset, rs.lookahead)
             poses[k] = robot.pose
             vels[k] = robot.velocity
             for i, p in enumerate(peds):
@@ -425,13 +470,19 @@ class Simulation:
         for i, p in enumerate(peds):
             ped_state[n, i] = (p.x, p.y, p.psi, p.v, p.a, p.radius)
 
-        _check_collisions(sc, self.world, poses[:n])
+        _check_collisions(sc, self.world, poses[:n], teleport=self.kidnap_frame)
         ped_ids = np.arange(self.world.next_id, self.world.next_id + np_, dtype=np.int64)
         circles = ped_state[:, :, [0, 1, 5]]
         if lidar.beam_times is None:
             ranges, hit = lidar.measure(self.world, poses[:n], ped_ids, circles[:n])
-        else:
+        elif continued is None:
             ranges, hit = lidar.measure_sweep(self.world, poses, dt, ped_ids, circles)
+        else:
+            # The sweep before the teleport ends where the robot would have been.
+            k = self.kidnap_frame
+            before = lidar.measure_sweep(self.world, np.vstack([poses[:k], continued]), dt, ped_ids, circles[: k + 1])
+            after = lidar.measure_sweep(self.world, poses[k:], dt, ped_ids, circles[k:])
+            ranges, hit = np.vstack([before[0], after[0]]), np.vstack([before[1], after[1]])
         poses, ped_state = poses[:n], ped_state[:n]
         w = self.world
         k_static = len(w)
@@ -447,7 +498,7 @@ class Simulation:
             dt=dt,
             times=dt * np.arange(n, dtype=np.float64),
             true_poses=poses,
-            odometry_poses=odometry.integrate(poses),
+            odometry_poses=odometry.integrate(_felt(poses, self.kidnap_frame)),
             robot_velocities=vels,
             ranges=ranges,
             hit_ids=hit,
@@ -463,7 +514,28 @@ class Simulation:
             object_velocities=obj_vel,
             world=w,
             beam_times=lidar.beam_times,
+            kidnap_frame=self.kidnap_frame if self.kidnap_frame is not None and self.kidnap_frame < n else None,
         )
+
+
+_KIDNAP_DISTANCE = 2.0
+"""m: a kidnapped robot lands at least this far from where it was."""
+
+
+def _felt(poses: FloatArray, kidnap_frame: int | None) -> FloatArray:
+    """The poses the wheels feel: the teleport at ``kidnap_frame`` taken out (no motion over
+    that step), the motion after it kept."""
+    k = kidnap_frame
+    if k is None or k >= len(poses):
+        return poses
+    felt = poses.copy()
+    felt[k:] = compose(poses[k - 1], compose(_inverse(poses[k]), poses[k:]))
+    return felt
+
+
+def _inverse(p: FloatArray) -> FloatArray:
+    c, s = np.cos(p[2]), np.sin(p[2])
+    return np.array([-(c * p[0] + s * p[1]), s * p[0] - c * p[1], -p[2]])
 
 
 __all__ = ["Frame", "ObjectState", "Simulation", "SimulationLog"]

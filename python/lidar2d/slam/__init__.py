@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .grid import OccupancyGrid
 from .icp import Alignment, IcpTarget, icp
-from .matcher import CorrelativeMatcher, Match, match_scan
+from .matcher import CorrelativeMatcher, Match, SearchRegion, match_scan
 from .slam import LoopClosure, Slam, SlamWarning
 
 __all__ = [
@@ -14,6 +14,7 @@ __all__ = [
     "LoopClosure",
     "Match",
     "OccupancyGrid",
+    "SearchRegion",
     "Slam",
     "SlamWarning",
     "icp",

@@ -1,8 +1,10 @@
-"""Log-odds occupancy grid in the world frame (Rust core), with PNG and ROS map_server output.
+"""Log-odds occupancy grid in the world frame (Rust core), with PNG and ROS map_server files.
 
 The grid grows with the map. Cell ``(row j, column i)`` covers
 ``x in origin[0] + [i, i + 1) / resolution`` and ``y in origin[1] + [j, j + 1) / resolution``
-(m, world frame): row 0 is the lowest y, so images are flipped vertically when written.
+(m, world frame): row 0 is the lowest y, so images are flipped vertically when written. A
+map read from a map_server file may be turned: its axes are then those of
+:attr:`OccupancyGrid.origin_pose`, whose yaw is 0 for every grid built here.
 """
 
 from __future__ import annotations
@@ -15,9 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
-from .._validate import FloatArray, as_points, as_pose, finite
+from .._validate import FloatArray, as_float_array, as_points, as_pose, finite
 from ..errors import InvalidInputError
 from ..scan import Scan, compose, transform_points
+from . import map_server
 
 
 class OccupancyGrid:
@@ -47,7 +50,56 @@ class OccupancyGrid:
         lo, hi = finite(clamp[0], "clamp[0]"), finite(clamp[1], "clamp[1]")
         if not (m < 0 and lo < 0 < hi):
             raise InvalidInputError("need miss < 0 and clamp[0] < 0 < clamp[1]")
+        self._params = (h, m, lo, hi)
         self._inner = _core.OccupancyGridCore(self.resolution, h, m, lo, hi)
+        # Pose of the frame the cells are laid out in, in the world frame: the identity for
+        # grids built here, a map_server origin for maps read from files.
+        self._frame: FloatArray | None = None
+
+    @classmethod
+    def from_probabilities(
+        cls,
+        probabilities: Any,
+        resolution: float,
+        *,
+        origin: Any = (0.0, 0.0, 0.0),
+        max_range: float = 18.0,
+        hit: float = 0.847,
+        miss: float = -0.405,
+        clamp: tuple[float, float] = (-4.0, 4.0),
+    ) -> OccupancyGrid:
+        """A grid holding a map given as an array.
+
+        Args:
+            probabilities: ``(rows, cols)`` occupancy probabilities in [0, 1], row 0 at the
+                lowest y; NaN or 0.5 is unknown. 0 and 1 become the clamp limits.
+            resolution: cells per meter.
+            origin: ``(x, y, yaw)``: the world pose of the lower-left corner of cell (0, 0);
+                the yaw turns the grid's axes (counter-clockwise), as map_server's origin does.
+            max_range, hit, miss, clamp: as for :class:`OccupancyGrid`, for scans inserted later.
+        """
+        grid = cls(resolution, max_range, hit=hit, miss=miss, clamp=clamp)
+        p = as_float_array(probabilities, "probabilities", 2, allow_nonfinite=True)
+        if p.size == 0:
+            raise InvalidInputError("probabilities must hold at least one cell")
+        p = np.where(np.isnan(p), 0.5, p)
+        if not np.all((p >= 0.0) & (p <= 1.0)):
+            raise InvalidInputError("probabilities must lie in [0, 1] (NaN for unknown)")
+        lo, hi = grid._params[2], grid._params[3]
+        with np.errstate(divide="ignore"):
+            logodds = np.clip(np.log(p) - np.log1p(-p), lo, hi).astype(np.float32)
+        grid._inner = _core.OccupancyGridCore.from_logodds(grid.resolution, grid._params, (0, 0), logodds)
+        frame = as_pose(origin, "origin")
+        grid._frame = None if not frame.any() else frame
+        return grid
+
+    @classmethod
+    def load_map_server(cls, path: str | os.PathLike[str]) -> OccupancyGrid:
+        """Read a ROS map_server map: the YAML file and the image it names (PGM, PNG, ...),
+        honouring resolution, origin (with yaw), negate, the occupied/free thresholds and the
+        trinary, scale and raw modes (see :mod:`lidar2d.slam.map_server`). Occupied cells get
+        probability 1, free ones 0, unknown ones 0.5, scale and raw cells their percentage."""
+        return map_server.read_map_server(path)
 
     def insert_rays(self, origin: Any, ends: Any, hits: Any) -> None:
         """Integrate beams from ``origin`` (sensor position, world frame, m) to ``ends``
@@ -57,6 +109,11 @@ class OccupancyGrid:
         h = np.array(hits, dtype=bool, copy=True).reshape(-1)
         if h.shape[0] != e.shape[0]:
             raise InvalidInputError(f"hits must have {e.shape[0]} entries, got {h.shape[0]}")
+        if self._frame is not None:
+            # Into the frame the cells are laid out in: R^T (p - t).
+            c, s = np.cos(self._frame[2]), np.sin(self._frame[2])
+            rot = np.array([[c, -s], [s, c]])
+            o, e = (o - self._frame[:2]) @ rot, (e - self._frame[:2]) @ rot
         self._inner.insert_scan((float(o[0]), float(o[1])), e, h)
 
     def insert_scan(self, scan: Scan, pose: Any, *, clear_no_return: bool = False) -> None:
@@ -93,11 +150,21 @@ class OccupancyGrid:
     @property
     def origin(self) -> FloatArray:
         """World coordinates ``(x, y)`` (m) of the lower-left corner of cell ``(0, 0)``."""
-        return np.array(self._inner.origin())
+        return self.origin_pose[:2].copy()
+
+    @property
+    def origin_pose(self) -> FloatArray:
+        """``(x, y, yaw)``: the world pose of the lower-left corner of cell ``(0, 0)`` with
+        the direction of the grid's rows (map_server's origin); yaw is 0 unless the map was
+        read from a file that turns it."""
+        x, y = self._inner.origin()
+        corner = np.array([x, y, 0.0])
+        return corner if self._frame is None else compose(self._frame, corner)
 
     @property
     def extent(self) -> tuple[float, float, float, float]:
-        """``(xmin, xmax, ymin, ymax)`` in m, as matplotlib's ``imshow(extent=...)`` wants."""
+        """``(xmin, xmax, ymin, ymax)`` in m, as matplotlib's ``imshow(extent=...)`` wants
+        (in the grid's own axes about :attr:`origin`, for a map turned by a yaw)."""
         rows, cols = self.logodds.shape
         x0, y0 = self.origin
         return (x0, x0 + cols / self.resolution, y0, y0 + rows / self.resolution)
@@ -119,20 +186,7 @@ class OccupancyGrid:
 
     def save_map_server(self, path: str | os.PathLike[str]) -> tuple[Path, Path]:
         """Write ROS map_server files ``<path>.pgm`` (binary P5) and ``<path>.yaml``; returns both."""
-        base = Path(path)
-        pgm, yaml = base.with_suffix(".pgm"), base.with_suffix(".yaml")
-        img = self.image()
-        with pgm.open("wb") as fh:
-            fh.write(f"P5\n{img.shape[1]} {img.shape[0]}\n255\n".encode("ascii"))
-            fh.write(img.tobytes())
-        x0, y0 = self.origin
-        yaml.write_text(
-            f"image: {pgm.name}\nresolution: {1.0 / self.resolution:.6f}\n"
-            f"origin: [{x0:.6f}, {y0:.6f}, 0.0]\nnegate: 0\n"
-            "occupied_thresh: 0.65\nfree_thresh: 0.196\n",
-            encoding="ascii",
-        )
-        return pgm, yaml
+        return map_server.write_map_server(self, path)
 
 
 def _position(value: Any) -> FloatArray:

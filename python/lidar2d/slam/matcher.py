@@ -68,6 +68,11 @@ class CorrelativeMatcher:
             raise InvalidInputError(f"depth must be <= 12, got {d}")
         self._inner = _core.SubmapCore(pts, self.resolution, self.sigma, d)
 
+    def region(self, positions: Any) -> SearchRegion:
+        """The robot positions a search of this submap may return: the table cells holding
+        any of ``positions`` (``(N, 2)`` world frame, m; e.g. a map's free cells)."""
+        return SearchRegion(self, positions)
+
     def table(self) -> tuple[NDArray[np.float32], FloatArray]:
         """``(table (rows, cols) float32 in [0, 1], origin (x, y) m)``; row 0 is the lowest y."""
         t, o = self._inner.table()
@@ -76,6 +81,17 @@ class CorrelativeMatcher:
     def match(self, points: Any, initial: Any, **window: Any) -> Match | None:
         """:func:`match_scan` against this submap."""
         return match_scan(self, points, initial, **window)
+
+
+class SearchRegion:
+    """Robot positions a search may return (see :meth:`CorrelativeMatcher.region`): blocks
+    of the search without any are pruned whole, so a region speeds the search up too."""
+
+    __slots__ = ("_inner", "submap")
+
+    def __init__(self, submap: CorrelativeMatcher, positions: Any) -> None:
+        self.submap = submap
+        self._inner = submap._inner.region(as_points(positions, "positions"))
 
 
 def match_scan(
@@ -87,6 +103,8 @@ def match_scan(
     angular_window: float = math.radians(30.0),
     angular_step: float | None = None,
     min_score: float = 0.0,
+    region: SearchRegion | None = None,
+    exclude: Any = (),
 ) -> Match | None:
     """Best pose of a scan in ``submap`` within a window around ``initial``.
 
@@ -101,6 +119,9 @@ def match_scan(
             one cell.
         min_score: only poses scoring above this (same 0-720 scale) are reported; a high value
             prunes most of the search.
+        region: only positions in this :class:`SearchRegion` of ``submap`` (e.g. free space).
+        exclude: ``(K, 3)`` discs ``(x, y, radius)`` (m, world frame) the position must lie
+            outside: the best match elsewhere than places already found.
 
     Returns:
         The best :class:`Match`, or ``None`` when no pose scores above ``min_score`` (also for
@@ -116,9 +137,20 @@ def match_scan(
         raise InvalidInputError(f"angular_window must be <= pi, got {ang}")
     step = 0.0 if angular_step is None else finite(angular_step, "angular_step", positive=True)
     bar = finite(min_score, "min_score") / SCORE_BEAMS
+    if region is not None and region.submap is not submap:
+        raise InvalidInputError("region must come from this submap's region()")
+    discs = np.asarray(exclude, dtype=np.float64).reshape(-1, 3) if len(exclude) else np.zeros((0, 3))
+    if not np.all(np.isfinite(discs)):
+        raise InvalidInputError("exclude must hold finite (x, y, radius) rows")
     if pts.shape[0] == 0:
         return None
-    found = submap._inner.match_scan(pts, (float(init[0]), float(init[1]), float(init[2])), lin, ang, step, bar)
+    start = (float(init[0]), float(init[1]), float(init[2]))
+    if region is None and not len(discs):
+        found = submap._inner.match_scan(pts, start, lin, ang, step, bar)
+    else:
+        inner = None if region is None else region._inner
+        rows = [(float(x), float(y), float(r)) for x, y, r in discs.tolist()]
+        found = submap._inner.match_scan_in(pts, start, (lin, ang, step, bar), inner, rows)
     if found is None:
         return None
     pose, score = found

@@ -69,6 +69,41 @@ impl OccupancyGrid {
         })
     }
 
+    /// A grid holding `logodds` (row-major, `height` rows of `width`, row 0 at the lowest y)
+    /// whose first cell has cell index `lower`: a map read from a file.
+    pub fn from_logodds(
+        resolution: f64,
+        params: Params,
+        lower: [i64; 2],
+        width: usize,
+        height: usize,
+        logodds: Vec<f32>,
+    ) -> Result<Self> {
+        let mut grid = OccupancyGrid::new(resolution, params)?;
+        if logodds.len() != width * height {
+            return Err(invalid!(
+                "log-odds must hold {width} x {height} cells, got {}",
+                logodds.len()
+            ));
+        }
+        if let Some(i) = logodds
+            .iter()
+            .position(|v| !(v.is_finite() && (params.min..=params.max).contains(v)))
+        {
+            return Err(invalid!(
+                "log-odds[{i}] = {} is outside the clamp [{}, {}]",
+                logodds[i],
+                params.min,
+                params.max
+            ));
+        }
+        grid.lower = lower;
+        grid.width = width;
+        grid.height = height;
+        grid.logodds = logodds;
+        Ok(grid)
+    }
+
     /// Cells per metre.
     pub fn resolution(&self) -> f64 {
         self.resolution
@@ -303,6 +338,31 @@ mod tests {
         assert!(at(-20.05, 0.05) < 0.41);
         assert!(at(-30.05, 0.05) < 0.41);
         assert_eq!(at(1.05, 1.05), 0.5);
+    }
+
+    #[test]
+    fn from_logodds_keeps_cells_and_grows() {
+        let cells = vec![0.0, 4.0, -4.0, 1.0, 0.0, 0.0];
+        let mut g =
+            OccupancyGrid::from_logodds(10.0, Params::default(), [-1, -2], 3, 2, cells.clone())
+                .unwrap();
+        assert_eq!(g.logodds(), &cells[..]);
+        assert_eq!(g.origin(), [-0.1, -0.2]);
+        g.insert_scan([0.05, -0.15], &[[0.05, 2.05]], &[true])
+            .unwrap();
+        let (w, _) = g.shape();
+        let o = g.origin();
+        let at = |x: f64, y: f64| {
+            let i = ((x - o[0]) * 10.0).floor() as usize;
+            let j = ((y - o[1]) * 10.0).floor() as usize;
+            g.logodds()[j * w + i]
+        };
+        assert_eq!(at(-0.05, -0.15), 4.0);
+        assert!(at(0.05, 2.05) > 0.0);
+        let p = Params::default();
+        assert!(OccupancyGrid::from_logodds(10.0, p, [0, 0], 2, 2, vec![0.0; 3]).is_err());
+        assert!(OccupancyGrid::from_logodds(10.0, p, [0, 0], 1, 1, vec![f32::NAN]).is_err());
+        assert!(OccupancyGrid::from_logodds(10.0, p, [0, 0], 1, 1, vec![5.0]).is_err());
     }
 
     #[test]

@@ -7,6 +7,7 @@
 pub mod assign;
 pub mod cluster;
 pub mod error;
+pub mod field;
 pub mod graph;
 pub mod grid;
 pub mod icp;

@@ -123,30 +123,7 @@ impl Submap {
         }
         // Rounded up, so that every integer bound is at least the scores below it.
         let quantised: Vec<u16> = base.iter().map(|&v| quantise(v)).collect();
-        let mut bounds = vec![quantised];
-        let mut across = vec![0u16; width * height];
-        for h in 1..=depth {
-            let prev = &bounds[h - 1];
-            let s = 1usize << (h - 1);
-            // Max over the 2^h block: the max of the four 2^(h-1) blocks starting at (i, j),
-            // (i + s, j), (i, j + s), (i + s, j + s), taken along rows and then along
-            // columns; outside the table counts as zero.
-            for (src, dst) in prev.chunks_exact(width).zip(across.chunks_exact_mut(width)) {
-                let n = width.saturating_sub(s);
-                for i in 0..n {
-                    dst[i] = src[i].max(src[i + s]);
-                }
-                dst[n..].copy_from_slice(&src[n..]);
-            }
-            let mut next = across.clone();
-            for j in 0..height.saturating_sub(s) {
-                let (lo, hi) = next.split_at_mut((j + s) * width);
-                for (a, &b) in lo[j * width..(j + 1) * width].iter_mut().zip(&hi[..width]) {
-                    *a = (*a).max(b);
-                }
-            }
-            bounds.push(next);
-        }
+        let bounds = max_pyramid(quantised, width, height, depth);
         Ok(Submap {
             resolution,
             lower,
@@ -413,6 +390,91 @@ pub struct Match {
     pub score: f64,
 }
 
+/// The robot positions a search may return: cells of a submap's table (e.g. the free space
+/// of a map), max-pooled like the bounds so that a block holding none is pruned whole.
+#[derive(Debug, Clone)]
+pub struct Region {
+    /// `levels[h][c]`: some allowed cell lies in the `2^h` block starting at cell `c`.
+    levels: Vec<Vec<bool>>,
+    width: usize,
+    height: usize,
+    lower: [i64; 2],
+}
+
+impl Region {
+    /// The cells of `submap`'s table that hold at least one of `positions` (world frame, m);
+    /// positions outside the table are left out.
+    pub fn new(submap: &Submap, positions: &[[f64; 2]]) -> Result<Self> {
+        let (w, h) = (submap.width, submap.height);
+        let mut base = vec![false; w * h];
+        for (k, p) in positions.iter().enumerate() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return Err(invalid!("positions[{k}] is not finite"));
+            }
+            let i = floor_i64(p[0] * submap.resolution) - submap.lower[0];
+            let j = floor_i64(p[1] * submap.resolution) - submap.lower[1];
+            if i >= 0 && j >= 0 && (i as usize) < w && (j as usize) < h {
+                base[j as usize * w + i as usize] = true;
+            }
+        }
+        Ok(Region {
+            levels: max_pyramid(base, w, h, submap.depth()),
+            width: w,
+            height: h,
+            lower: submap.lower,
+        })
+    }
+
+    /// Some allowed cell lies in the `2^level` block starting at table cell `c`.
+    fn any(&self, level: usize, c: [i64; 2]) -> bool {
+        c[0] >= 0
+            && c[1] >= 0
+            && (c[0] as usize) < self.width
+            && (c[1] as usize) < self.height
+            && self.levels[level][c[1] as usize * self.width + c[0] as usize]
+    }
+}
+
+/// Constraints on the position of a match beyond the window.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Positions<'a> {
+    /// Only positions in these cells (`None`: anywhere in the window). Must be built on the
+    /// submap searched.
+    pub region: Option<&'a Region>,
+    /// Not within these discs `(centre (world frame, m), radius (m))`: the places already
+    /// found, when looking for the next best one elsewhere.
+    pub exclude: &'a [([f64; 2], f64)],
+}
+
+/// The admission test of the search nodes: a node at `level` and offset `off` stands for the
+/// positions `initial + (off + [0, 2^level)) / resolution`.
+struct Admission<'a> {
+    positions: Positions<'a>,
+    /// The table cell of `initial`.
+    cell: [i64; 2],
+    initial: [f64; 2],
+    resolution: f64,
+}
+
+impl Admission<'_> {
+    fn admits(&self, level: usize, off: [i64; 2]) -> bool {
+        if let Some(region) = self.positions.region {
+            if !region.any(level, [self.cell[0] + off[0], self.cell[1] + off[1]]) {
+                return false;
+            }
+        }
+        let span = ((1i64 << level) - 1) as f64 / self.resolution;
+        let x0 = self.initial[0] + off[0] as f64 / self.resolution;
+        let y0 = self.initial[1] + off[1] as f64 / self.resolution;
+        // A block wholly inside an excluded disc: its farthest corner is inside.
+        !self.positions.exclude.iter().any(|&(c, r)| {
+            let fx = (x0 - c[0]).abs().max((x0 + span - c[0]).abs());
+            let fy = (y0 - c[1]).abs().max((y0 + span - c[1]).abs());
+            fx * fx + fy * fy <= r * r
+        })
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     rotation: usize,
@@ -427,6 +489,18 @@ pub fn match_scan(
     points: &[[f64; 2]],
     initial: [f64; 3],
     window: &Window,
+) -> Result<Option<Match>> {
+    match_scan_in(submap, points, initial, window, Positions::default())
+}
+
+/// [`match_scan`] over the positions of the window that `positions` admits: a global
+/// localization searches the free space of a whole map, and again away from what it found.
+pub fn match_scan_in(
+    submap: &Submap,
+    points: &[[f64; 2]],
+    initial: [f64; 3],
+    window: &Window,
+    positions: Positions<'_>,
 ) -> Result<Option<Match>> {
     if initial.iter().any(|v| !v.is_finite()) {
         return Err(invalid!("initial must be finite, got {initial:?}"));
@@ -458,10 +532,34 @@ pub fn match_scan(
     {
         return Err(invalid!("points[{i}] is not finite"));
     }
+    if let Some(i) = positions
+        .exclude
+        .iter()
+        .position(|(c, r)| !(c[0].is_finite() && c[1].is_finite() && r.is_finite()))
+    {
+        return Err(invalid!("exclude[{i}] is not finite"));
+    }
+    if let Some(region) = positions.region {
+        if region.lower != submap.lower
+            || region.width != submap.width
+            || region.levels.len() != submap.bounds.len()
+        {
+            return Err(invalid!("the region was built on another submap"));
+        }
+    }
     if points.is_empty() {
         return Ok(None);
     }
     let res = submap.resolution;
+    let admission = Admission {
+        positions,
+        cell: [
+            floor_i64(initial[0] * res) - submap.lower[0],
+            floor_i64(initial[1] * res) - submap.lower[1],
+        ],
+        initial: [initial[0], initial[1]],
+        resolution: res,
+    };
     let reach = points
         .iter()
         .map(|p| p[0].hypot(p[1]))
@@ -542,15 +640,18 @@ pub fn match_scan(
                     let sums = submap.bounds4(top, rot, &clamp, off, block, prune_limit(bar, rot));
                     for (k, (da, db)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
                         let o = [axis[a + da], axis[b + db]];
-                        grid[(a + da) * m + b + db] =
-                            sums.and_then(|s| candidate(submap, &rotated, top, r, o, s[k], bar));
+                        grid[(a + da) * m + b + db] = sums
+                            .filter(|_| admission.admits(top, o))
+                            .and_then(|s| candidate(submap, &rotated, top, r, o, s[k], bar));
                     }
                 } else {
                     for (da, db) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
                         if a + da < m && b + db < m {
                             let o = [axis[a + da], axis[b + db]];
-                            grid[(a + da) * m + b + db] = submap
-                                .bound1(top, rot, &clamp, o, prune_limit(bar, rot))
+                            grid[(a + da) * m + b + db] = admission
+                                .admits(top, o)
+                                .then(|| submap.bound1(top, rot, &clamp, o, prune_limit(bar, rot)))
+                                .flatten()
                                 .and_then(|s| candidate(submap, &rotated, top, r, o, s, bar));
                         }
                     }
@@ -560,7 +661,14 @@ pub fn match_scan(
         roots.extend(grid.iter().flatten());
     }
     sort_desc(&mut roots);
-    let best = branch(submap, &rotated, &clamp, &roots, top, win, window.min_score);
+    let search = Search {
+        submap,
+        rotated: &rotated,
+        clamp: &clamp,
+        admission: &admission,
+        win,
+    };
+    let best = search.branch(&roots, top, window.min_score);
     Ok(best.map(|c| Match {
         pose: [
             initial[0] + c.off[0] as f64 / res,
@@ -611,68 +719,111 @@ fn sort_desc(c: &mut [Candidate]) {
     c.sort_unstable_by(|a, b| b.score.total_cmp(&a.score));
 }
 
-/// Depth-first branch and bound over `candidates` (sorted, best first) at `level`.
-fn branch(
-    submap: &Submap,
-    rotated: &[Rotated],
-    clamp: &Clamp,
-    candidates: &[Candidate],
-    level: usize,
+/// What the branch and bound reads, besides the nodes.
+struct Search<'a> {
+    submap: &'a Submap,
+    rotated: &'a [Rotated],
+    clamp: &'a Clamp,
+    admission: &'a Admission<'a>,
     win: i64,
-    min_score: f64,
-) -> Option<Candidate> {
-    let mut best: Option<Candidate> = None;
-    let mut bar = min_score;
-    for c in candidates {
-        if c.score <= bar {
-            break;
-        }
-        if level == 0 {
-            // Sorted: the first one above the bar is the best of this list.
-            return Some(*c);
-        }
-        let half = 1i64 << (level - 1);
-        let (r, rot) = (c.rotation, &rotated[c.rotation]);
-        // At most four children, in the order (0, 0), (0, half), (half, 0), (half, half); on
-        // the stack (this runs for every expanded node). Those that cannot beat the bar are
-        // left out.
-        let deltas = [[0, 0], [0, half], [half, 0], [half, half]];
-        let mut children = [*c; 4];
-        let mut n = 0;
-        let limit = prune_limit(bar, rot);
-        if c.off[0] + half <= win && c.off[1] + half <= win {
-            if let Some(s) = submap.bounds4(level - 1, rot, clamp, c.off, half, limit) {
-                for (k, d) in deltas.into_iter().enumerate() {
+}
+
+impl Search<'_> {
+    /// Depth-first branch and bound over `candidates` (sorted, best first) at `level`.
+    fn branch(&self, candidates: &[Candidate], level: usize, min_score: f64) -> Option<Candidate> {
+        let (submap, rotated, clamp, win) = (self.submap, self.rotated, self.clamp, self.win);
+        let mut best: Option<Candidate> = None;
+        let mut bar = min_score;
+        for c in candidates {
+            if c.score <= bar {
+                break;
+            }
+            if level == 0 {
+                // Sorted: the first one above the bar is the best of this list.
+                return Some(*c);
+            }
+            let half = 1i64 << (level - 1);
+            let (r, rot) = (c.rotation, &rotated[c.rotation]);
+            // At most four children, in the order (0, 0), (0, half), (half, 0), (half, half);
+            // on the stack (this runs for every expanded node). Those that cannot beat the bar
+            // or hold no admitted position are left out.
+            let deltas = [[0, 0], [0, half], [half, 0], [half, half]];
+            let mut children = [*c; 4];
+            let mut n = 0;
+            let limit = prune_limit(bar, rot);
+            let admitted = |off: [i64; 2]| self.admission.admits(level - 1, off);
+            if c.off[0] + half <= win && c.off[1] + half <= win {
+                if let Some(s) = submap.bounds4(level - 1, rot, clamp, c.off, half, limit) {
+                    for (k, d) in deltas.into_iter().enumerate() {
+                        let off = [c.off[0] + d[0], c.off[1] + d[1]];
+                        let child = admitted(off)
+                            .then(|| candidate(submap, rotated, level - 1, r, off, s[k], bar))
+                            .flatten();
+                        if let Some(child) = child {
+                            children[n] = child;
+                            n += 1;
+                        }
+                    }
+                }
+            } else {
+                for d in deltas {
                     let off = [c.off[0] + d[0], c.off[1] + d[1]];
-                    if let Some(child) = candidate(submap, rotated, level - 1, r, off, s[k], bar) {
+                    if off[0] > win || off[1] > win || !admitted(off) {
+                        continue;
+                    }
+                    let child = submap
+                        .bound1(level - 1, rot, clamp, off, limit)
+                        .and_then(|s| candidate(submap, rotated, level - 1, r, off, s, bar));
+                    if let Some(child) = child {
                         children[n] = child;
                         n += 1;
                     }
                 }
             }
-        } else {
-            for d in deltas {
-                let off = [c.off[0] + d[0], c.off[1] + d[1]];
-                if off[0] > win || off[1] > win {
-                    continue;
-                }
-                let child = submap
-                    .bound1(level - 1, rot, clamp, off, limit)
-                    .and_then(|s| candidate(submap, rotated, level - 1, r, off, s, bar));
-                if let Some(child) = child {
-                    children[n] = child;
-                    n += 1;
-                }
+            let children = &mut children[..n];
+            sort_desc(children);
+            if let Some(found) = self.branch(children, level - 1, bar) {
+                bar = found.score;
+                best = Some(found);
             }
         }
-        let children = &mut children[..n];
-        sort_desc(children);
-        if let Some(found) = branch(submap, rotated, clamp, children, level - 1, win, bar) {
-            bar = found.score;
-            best = Some(found);
-        }
+        best
     }
-    best
+}
+
+/// `base` and `depth` max-pooled levels of it: level `h` holds in each cell the maximum of
+/// `base` over the `2^h x 2^h` block starting there (outside the table counts as the
+/// default, zero).
+fn max_pyramid<T: Copy + Ord + Default>(
+    base: Vec<T>,
+    width: usize,
+    height: usize,
+    depth: usize,
+) -> Vec<Vec<T>> {
+    let mut levels = vec![base];
+    let mut across = vec![T::default(); width * height];
+    for h in 1..=depth {
+        let prev = &levels[h - 1];
+        let s = 1usize << (h - 1);
+        // The max of the four 2^(h-1) blocks starting at (i, j), (i + s, j), (i, j + s),
+        // (i + s, j + s), taken along rows and then along columns.
+        for (src, dst) in prev.chunks_exact(width).zip(across.chunks_exact_mut(width)) {
+            let n = width.saturating_sub(s);
+            for i in 0..n {
+                dst[i] = src[i].max(src[i + s]);
+            }
+            dst[n..].copy_from_slice(&src[n..]);
+        }
+        let mut next = across.clone();
+        for j in 0..height.saturating_sub(s) {
+            let (lo, hi) = next.split_at_mut((j + s) * width);
+            for (a, &b) in lo[j * width..(j + 1) * width].iter_mut().zip(&hi[..width]) {
+                *a = (*a).max(b);
+            }
+        }
+        levels.push(next);
+    }
+    levels
 }
 
 /// `ceil(QUANTUM * v)` for `v` in [0, 1], without the libm call that `ceil` is without
@@ -791,6 +942,19 @@ mod tests {
         n_rot: i64,
         win: i64,
     ) -> f64 {
+        brute_force_where(sub, scan, initial, step, n_rot, win, |_| true)
+    }
+
+    /// [`brute_force`] over the positions `admit` accepts.
+    fn brute_force_where(
+        sub: &Submap,
+        scan: &[[f64; 2]],
+        initial: [f64; 3],
+        step: f64,
+        n_rot: i64,
+        win: i64,
+        admit: impl Fn([f64; 2]) -> bool,
+    ) -> f64 {
         let res = sub.resolution;
         let mut best = 0.0f64;
         for k in -n_rot..=n_rot {
@@ -810,7 +974,10 @@ mod tests {
                 .collect();
             for ix in -win..=win {
                 for iy in -win..=win {
-                    best = best.max(sub.score_clipped(&sub.base, &cells, [ix, iy]));
+                    let at = [initial[0] + ix as f64 / res, initial[1] + iy as f64 / res];
+                    if admit(at) {
+                        best = best.max(sub.score_clipped(&sub.base, &cells, [ix, iy]));
+                    }
                 }
             }
         }
@@ -853,5 +1020,76 @@ mod tests {
                 assert!(match_scan(&sub, &scan, initial, &w).unwrap().is_none());
             }
         }
+    }
+
+    #[test]
+    fn positions_restrict_the_search_exactly() {
+        let map = room();
+        let sub = Submap::new(&map, 10.0, 0.1, 6).unwrap();
+        let truth = [0.8, -0.5, 0.1];
+        let scan: Vec<[f64; 2]> = to_robot(truth, &map).into_iter().step_by(7).collect();
+        let initial = [0.05, 0.02, 0.04];
+        let w = Window {
+            linear: 1.5,
+            angular: 0.1,
+            angular_step: 0.02,
+            min_score: 0.0,
+        };
+        let best = match_scan(&sub, &scan, initial, &w).unwrap().unwrap();
+        // Away from the best match: the best of the rest, and never inside the disc.
+        let disc = [([best.pose[0], best.pose[1]], 0.45)];
+        let other = match_scan_in(
+            &sub,
+            &scan,
+            initial,
+            &w,
+            Positions {
+                region: None,
+                exclude: &disc,
+            },
+        )
+        .unwrap()
+        .unwrap();
+        let inside = |p: [f64; 2]| (p[0] - disc[0].0[0]).hypot(p[1] - disc[0].0[1]) <= 0.45;
+        assert!(!inside([other.pose[0], other.pose[1]]));
+        let expected = brute_force_where(&sub, &scan, initial, 0.02, 5, 15, |p| !inside(p));
+        assert!((other.score - expected).abs() < 1e-12 && other.score < best.score);
+        // Only in a region of allowed cells (a 0.6 m square away from the truth).
+        let allowed: Vec<[f64; 2]> = (0..36)
+            .map(|k| {
+                [
+                    -1.0 + 0.1 * (k % 6) as f64 + 0.05,
+                    0.3 + 0.1 * (k / 6) as f64 + 0.05,
+                ]
+            })
+            .collect();
+        let region = Region::new(&sub, &allowed).unwrap();
+        let only = Positions {
+            region: Some(&region),
+            exclude: &[],
+        };
+        let m = match_scan_in(&sub, &scan, initial, &w, only)
+            .unwrap()
+            .unwrap();
+        let in_square = |p: [f64; 2]| {
+            let (i, j) = ((p[0] * 10.0).floor(), (p[1] * 10.0).floor());
+            (-10.0..=-5.0).contains(&i) && (3.0..=8.0).contains(&j)
+        };
+        assert!(in_square([m.pose[0], m.pose[1]]), "{:?}", m.pose);
+        let expected = brute_force_where(&sub, &scan, initial, 0.02, 5, 15, in_square);
+        assert!(
+            (m.score - expected).abs() < 1e-12,
+            "{} vs {expected}",
+            m.score
+        );
+        // A region of another submap is refused.
+        let left: Vec<[f64; 2]> = map.iter().filter(|p| p[0] < 0.0).copied().collect();
+        let small = Submap::new(&left, 10.0, 0.1, 6).unwrap();
+        let foreign = Region::new(&small, &allowed).unwrap();
+        let bad = Positions {
+            region: Some(&foreign),
+            exclude: &[],
+        };
+        assert!(match_scan_in(&sub, &scan, initial, &w, bad).is_err());
     }
 }

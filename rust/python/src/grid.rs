@@ -2,7 +2,7 @@
 
 use crate::convert::{array2, points, IntoPyResult};
 use lidar2d_core::grid::{self, Params};
-use numpy::{PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 /// A growing log-odds occupancy grid (world frame).
@@ -32,6 +32,29 @@ impl OccupancyGridCore {
             },
         )
         .py(py)?;
+        Ok(OccupancyGridCore { inner })
+    }
+
+    /// A grid holding `logodds` `(rows, cols)` whose first cell has cell index `lower`.
+    #[staticmethod]
+    fn from_logodds(
+        py: Python<'_>,
+        resolution: f64,
+        params: (f32, f32, f32, f32),
+        lower: (i64, i64),
+        logodds: PyReadonlyArray2<'_, f32>,
+    ) -> PyResult<Self> {
+        let (h, w) = (logodds.shape()[0], logodds.shape()[1]);
+        let cells: Vec<f32> = logodds.as_array().iter().copied().collect();
+        let params = Params {
+            hit: params.0,
+            miss: params.1,
+            min: params.2,
+            max: params.3,
+        };
+        let inner =
+            grid::OccupancyGrid::from_logodds(resolution, params, [lower.0, lower.1], w, h, cells)
+                .py(py)?;
         Ok(OccupancyGridCore { inner })
     }
 

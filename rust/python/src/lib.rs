@@ -4,6 +4,7 @@
 mod assign;
 mod cluster;
 mod convert;
+mod field;
 mod graph;
 mod grid;
 mod icp;
@@ -25,6 +26,8 @@ mod _core {
     #[pymodule_export]
     use super::cluster::{euclidean_clusters, free_ends, jump_segments, knn_clusters};
     #[pymodule_export]
+    use super::field::DistanceFieldCore;
+    #[pymodule_export]
     use super::graph::PyPoseGraph;
     #[pymodule_export]
     use super::grid::OccupancyGridCore;
@@ -35,7 +38,7 @@ mod _core {
     #[pymodule_export]
     use super::localmap::LocalMapCore;
     #[pymodule_export]
-    use super::matcher::SubmapCore;
+    use super::matcher::{RegionCore, SubmapCore};
     #[pymodule_export]
     use super::shapes::{classify_shapes, perceive_fit};
     #[pymodule_export]

@@ -1,7 +1,7 @@
 //! Bindings of `lidar2d_core::matcher`.
 
 use crate::convert::{array2, points, IntoPyResult};
-use lidar2d_core::matcher::{self, Window};
+use lidar2d_core::matcher::{self, Positions, Region, Window};
 use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
@@ -9,6 +9,12 @@ use pyo3::prelude::*;
 type Table<'py> = (Bound<'py, PyArray2<f32>>, (f64, f64));
 /// `((x, y, theta), score)` of the best match, if any.
 type Found = Option<((f64, f64, f64), f64)>;
+
+/// Robot positions a search of one submap may return (see `SubmapCore.region`).
+#[pyclass(frozen, module = "lidar2d._core")]
+pub struct RegionCore {
+    inner: Region,
+}
 
 /// A submap lookup table with its max-pooled pyramid.
 #[pyclass(frozen, module = "lidar2d._core")]
@@ -61,6 +67,46 @@ impl SubmapCore {
         let init = [initial.0, initial.1, initial.2];
         let m = py
             .detach(|| matcher::match_scan(&self.inner, &pts, init, &w))
+            .py(py)?;
+        Ok(m.map(|m| ((m.pose[0], m.pose[1], m.pose[2]), m.score)))
+    }
+
+    /// The cells of this table holding at least one of `positions` `(N, 2)` (world frame).
+    fn region(&self, py: Python<'_>, positions: PyReadonlyArray2<'_, f64>) -> PyResult<RegionCore> {
+        let pts = points(py, "positions", &positions)?;
+        let inner = py.detach(|| Region::new(&self.inner, &pts)).py(py)?;
+        Ok(RegionCore { inner })
+    }
+
+    /// `match_scan` with `window = (linear, angular, angular_step, min_score)`, over the
+    /// positions in `region` (if any) and outside the discs `exclude` `[(x, y, radius)]`.
+    fn match_scan_in(
+        &self,
+        py: Python<'_>,
+        points_: PyReadonlyArray2<'_, f64>,
+        initial: (f64, f64, f64),
+        window: (f64, f64, f64, f64),
+        region: Option<PyRef<'_, RegionCore>>,
+        exclude: Vec<(f64, f64, f64)>,
+    ) -> PyResult<Found> {
+        let pts = points(py, "points", &points_)?;
+        let w = Window {
+            linear: window.0,
+            angular: window.1,
+            angular_step: window.2,
+            min_score: window.3,
+        };
+        let init = [initial.0, initial.1, initial.2];
+        let discs: Vec<([f64; 2], f64)> = exclude.iter().map(|e| ([e.0, e.1], e.2)).collect();
+        let region = region.as_deref().map(|r| &r.inner);
+        let m = py
+            .detach(|| {
+                let positions = Positions {
+                    region,
+                    exclude: &discs,
+                };
+                matcher::match_scan_in(&self.inner, &pts, init, &w, positions)
+            })
             .py(py)?;
         Ok(m.map(|m| ((m.pose[0], m.pose[1], m.pose[2]), m.score)))
     }

@@ -1,0 +1,106 @@
+"""The settings of :class:`~lidar2d.Localizer`, by step: the map, the global search, tracking,
+and the checks that tell a scan that fits the map from one that does not."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from .._validate import finite, integer
+from ..errors import InvalidInputError
+
+
+@dataclass(frozen=True)
+class LocalizerConfig:
+    """Settings of :class:`~lidar2d.Localizer`. Lengths in m, angles in rad.
+
+    The map:
+        occupied_threshold: cells with a larger occupancy probability are walls (map_server's
+            ``occupied_thresh``).
+        free_threshold: cells with a smaller one are free: the robot may stand there
+            (map_server's ``free_thresh``).
+        max_range: returns beyond this range are ignored (the paper's and SLAM's 18 m).
+
+    Global localization (a branch-and-bound correlative search over the map's free space and
+    every heading, Olson 2009 / Hess et al. 2016, then refined by tracking):
+        search_resolution: cells per m of the search table (5: 20 cm blocks; tracking
+            refines the rest).
+        search_range: only points within this range search (the angular step is the one
+            that moves the farthest point by a cell).
+        search_points: at most this many points search, evenly spread over the scan.
+        search_min_score: a candidate needs a mean table value above this, in [0, 1].
+        confirm_scans: the global search must find the same place (within
+            ``merge_distance``) on this many consecutive scans before it is trusted.
+        merge_distance, merge_angle: two candidates this close are one place.
+        ambiguity_ratio: the best place's runner-up farther than ``ambiguity_radius`` that
+            scores above this fraction of the best is refined too, and the better refined fit
+            wins; 1 turns the check off.
+        ambiguity_radius: see ``ambiguity_ratio``.
+        ambiguity_margin: when the runner-up's refined fit (agreement less contradiction)
+            comes within this of the winner's, the scan is ambiguous (a symmetric corridor)
+            and counts for no place.
+
+    Tracking (motion prediction, then robust Gauss-Newton on the map's distance field):
+        kernel_width: scale of the Cauchy kernel on a point's distance to the nearest wall.
+        max_iterations: Gauss-Newton iteration limit.
+        field_max_distance: the distance field's cap: a point farther from every wall (a
+            person, an unmapped object) does not pull the pose.
+        local_window, local_angular_window: when the scan does not fit at the prediction
+            (odometry that slipped or jumped), a correlative search this wide around it.
+
+    Checks (see :mod:`lidar2d.localization.known_map`):
+        inlier_distance: a point this close to a wall agrees with the map.
+        ray_tolerance: a beam crossing a wall less than this before its end is no
+            contradiction.
+        min_agreement: a scan fits if at least this fraction of its points agree...
+        max_contradiction: ...and at most this fraction of its beams cross walls.
+        loss_scans: after this many consecutive scans that do not fit, the robot is lost and
+            the global search starts again.
+        min_points: a scan needs this many valid returns to be matched at all.
+    """
+
+    occupied_threshold: float = 0.65
+    free_threshold: float = 0.196
+    max_range: float = 18.0
+    search_resolution: float = 5.0
+    search_range: float = 12.0
+    search_points: int = 150
+    search_min_score: float = 0.5
+    confirm_scans: int = 3
+    merge_distance: float = 0.5
+    merge_angle: float = math.radians(15.0)
+    ambiguity_ratio: float = 0.9
+    ambiguity_radius: float = 1.0
+    ambiguity_margin: float = 0.05
+    kernel_width: float = 0.05
+    max_iterations: int = 30
+    field_max_distance: float = 0.5
+    local_window: float = 1.0
+    local_angular_window: float = math.radians(30.0)
+    inlier_distance: float = 0.1
+    ray_tolerance: float = 0.3
+    min_agreement: float = 0.5
+    max_contradiction: float = 0.2
+    loss_scans: int = 3
+    min_points: int = 20
+
+    def __post_init__(self) -> None:
+        ints = {"search_points", "confirm_scans", "max_iterations", "loss_scans", "min_points"}
+        fractions = {
+            "occupied_threshold", "free_threshold", "search_min_score", "ambiguity_ratio",
+            "ambiguity_margin", "min_agreement", "max_contradiction",
+        }
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in ints:
+                integer(value, f.name, minimum=1)
+            elif f.name in fractions:
+                x = finite(value, f.name, nonnegative=True)
+                if x > 1.0:
+                    raise InvalidInputError(f"{f.name} must be in [0, 1], got {x}")
+            else:
+                finite(value, f.name, positive=f.name != "ray_tolerance", nonnegative=True)
+        if self.free_threshold >= self.occupied_threshold:
+            raise InvalidInputError("free_threshold must be below occupied_threshold")
+        if self.local_angular_window > math.pi:
+            raise InvalidInputError("local_angular_window must be <= pi")

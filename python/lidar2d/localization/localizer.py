@@ -1,0 +1,380 @@
+"""Localization of a robot in a map it already has: global localization, tracking, and
+recovery when the robot is kidnapped.
+
+Frames: scans are in the sensor frame and go to the robot frame with their mount; poses in
+and out are robot poses ``(x, y, theta)`` in the map's world frame (the frame of the SLAM run
+that made the map, or of the map_server origin); odometry poses are in the odom frame, and
+only their increments are used.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from .._validate import FloatArray, as_pose
+from ..errors import InvalidInputError
+from ..scan import Scan, compose, transform_points
+from ..slam.grid import OccupancyGrid
+from ..slam.slam import _between, _inverse
+from .config import LocalizerConfig
+from .known_map import Fit, KnownMap
+
+Status = Literal["searching", "tracking", "lost"]
+
+#: Covariance added per scan whose pose is the motion prediction alone (lost): (10 cm)^2 and
+#: (5 deg)^2, so that a lost pose is never reported as precise.
+_LOST_GROWTH = np.diag([0.1**2, 0.1**2, math.radians(5.0) ** 2])
+
+
+@dataclass(frozen=True)
+class Localization:
+    """The outcome of :meth:`Localizer.update` for one scan.
+
+    Attributes:
+        pose: ``(3,)`` robot pose ``(x, y, theta)`` in the map's world frame (m, m, rad), or
+            ``None`` while searching without any candidate yet.
+        covariance: ``(3, 3)`` covariance of ``pose`` (m^2, m rad, rad^2); infinite without a
+            pose.
+        status: ``"tracking"``: the scan fits the map at ``pose``, which is trusted.
+            ``"lost"``: the scan does not fit the map (or has too few valid returns);
+            ``pose`` is the motion prediction, untrusted, and after
+            ``LocalizerConfig.loss_scans`` such scans in a row the global search starts.
+            ``"searching"``: global localization under way; ``pose`` is the leading
+            candidate, untrusted until the search confirms it.
+        agreement: fraction of the scan's points near a wall of the map at ``pose`` (see
+            :mod:`lidar2d.localization.known_map`); 0 without a pose.
+        contradiction: fraction of its beams that cross a wall of the map at ``pose``.
+        time: the scan's time (s).
+    """
+
+    pose: FloatArray | None
+    covariance: FloatArray
+    status: Status
+    agreement: float
+    contradiction: float
+    time: float
+
+
+def _quality(fit: Fit) -> float:
+    """How well a refined fit explains the scan: agreement less contradiction."""
+    return fit.agreement - fit.contradiction
+
+
+@dataclass
+class _Hypothesis:
+    """A candidate place during the global search (cell frame)."""
+
+    fit: Fit
+    score: float
+    wins: int
+
+
+class Localizer:
+    """Localizes a robot in a known map from its scans (and, when it has them, odometry).
+
+    Args:
+        map: the :class:`~lidar2d.OccupancyGrid` to localize in: from :class:`~lidar2d.Slam`
+            or read with :meth:`~lidar2d.OccupancyGrid.load_map_server`.
+        initial_pose: the robot's pose ``(x, y, theta)`` at the first scan (world frame), if
+            known roughly: the first scan is searched for within ``local_window`` /
+            ``local_angular_window`` of it. ``None``: global localization.
+        config: a :class:`LocalizerConfig`; keyword arguments override its fields.
+
+    Without an initial pose the localizer searches the whole map: every scan is matched over
+    the map's free space and every heading by the branch-and-bound correlative matcher, and
+    refined on the map's distance field; once the same place wins ``confirm_scans``
+    consecutive scans, unambiguously (no other place scoring nearly as well) and fitting the
+    map each time, it is trusted and the localizer tracks. Tracking predicts each pose from
+    the odometry increment (or constant velocity without odometry), aligns the scan to the
+    map's distance field by robust Gauss-Newton (points far from every wall, such as people,
+    do not pull), and checks the fit; when it fails, a correlative search around the
+    prediction tries again. ``loss_scans`` consecutive scans that do not fit make the robot
+    lost, and the global search starts again (a kidnapped robot, a wrong initial pose).
+
+    Raises:
+        InvalidInputError: ``map`` is not an occupancy grid or has no wall or no free cell;
+            ``initial_pose`` lies outside the map, in a wall or in unknown space.
+    """
+
+    def __init__(
+        self,
+        map: OccupancyGrid,
+        *,
+        initial_pose: Any = None,
+        config: LocalizerConfig | None = None,
+        **settings: Any,
+    ) -> None:
+        if not isinstance(map, OccupancyGrid):
+            raise InvalidInputError(f"map must be a lidar2d.OccupancyGrid, got {type(map).__name__}")
+        base = LocalizerConfig() if config is None else config
+        if not isinstance(base, LocalizerConfig):
+            raise InvalidInputError(f"config must be a LocalizerConfig, got {type(base).__name__}")
+        unknown = sorted(set(settings) - {f.name for f in dataclasses.fields(LocalizerConfig)})
+        if unknown:
+            raise InvalidInputError(f"unknown Localizer setting(s): {', '.join(unknown)}")
+        self.config = dataclasses.replace(base, **settings) if settings else base
+        self._map = KnownMap(map, self.config)
+        self._to_cells = _inverse(self._map.frame)
+        self._mode: Literal["searching", "tracking"] = "searching"
+        self._fit: Fit | None = None  # the last trusted fit (cell frame) and its time
+        self._fit_time = 0.0
+        self._pose: FloatArray | None = None  # the current estimate, trusted or not
+        self._covariance = np.full((3, 3), np.inf)
+        self._bad = 0
+        self._check_initial = False
+        self._hypotheses: list[_Hypothesis] = []
+        self._last_odom: FloatArray | None = None
+        self._velocity: tuple[FloatArray, float] | None = None  # (step, dt) of the last move
+        self._last_time: float | None = None  # of the previous scan
+        self._time: float | None = None  # of the scan being localized
+        self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self.status: Status = "searching"
+        """The status of the last update (``"searching"`` before the first)."""
+        if initial_pose is not None:
+            start = compose(self._to_cells, as_pose(initial_pose, "initial_pose"))
+            where = self._map.cell_state(start)
+            if where != "free":
+                place = {"outside": "outside the map", "occupied": "inside a wall"}.get(where, "in unknown space")
+                raise InvalidInputError(f"initial_pose {tuple(np.round(as_pose(initial_pose), 3))} lies {place}")
+            self._mode, self._pose, self._check_initial = "tracking", start, True
+            self.status = "tracking"
+
+    # -- the public API --------------------------------------------------------------------
+
+    def update(self, scan: Scan, odometry: Any = None) -> Localization:
+        """Localize the robot at ``scan``.
+
+        Args:
+            scan: a :class:`~lidar2d.Scan`; its mount maps it into the robot frame.
+            odometry: the robot's odom-frame pose ``(x, y, theta)`` at the scan's time; its
+                increment since the previous scan predicts the motion (constant velocity
+                without it).
+        """
+        if not isinstance(scan, Scan):
+            raise InvalidInputError(f"scan must be a lidar2d.Scan, got {type(scan).__name__}")
+        odom = None if odometry is None else as_pose(odometry, "odometry")
+        motion = self._motion(odom)
+        self._time = scan.time
+        points = self._robot_points(scan)
+        origin = (float(scan.mount[0]), float(scan.mount[1]))
+        if self._mode == "tracking":
+            result = self._track(points, origin, motion, scan.time)
+        else:
+            result = self._search(points, origin, motion, scan.time)
+        if odom is not None:
+            self._last_odom = odom
+        self._last_time = scan.time
+        return result
+
+    @property
+    def pose(self) -> FloatArray | None:
+        """The last pose estimate (world frame), trusted or not (see :attr:`status`)."""
+        return None if self._pose is None else compose(self._map.frame, self._pose)
+
+    def global_search(self, scan: Scan) -> tuple[FloatArray, float] | None:
+        """One correlative search of ``scan`` over the whole map (free space, every heading),
+        refined on the distance field, without confirmation or any change of state: where
+        could the robot be? Returns ``(pose (world frame), score in [0, 1])`` or ``None``
+        when no place scores above ``search_min_score``."""
+        if not isinstance(scan, Scan):
+            raise InvalidInputError(f"scan must be a lidar2d.Scan, got {type(scan).__name__}")
+        points = self._robot_points(scan)
+        if points.shape[0] < self.config.min_points:
+            return None
+        found = self._map.search(self._search_points(points))
+        if found is None:
+            return None
+        fit = self._map.fit(points, (float(scan.mount[0]), float(scan.mount[1])), found[0])
+        return compose(self._map.frame, fit.pose), found[1]
+
+    # -- tracking --------------------------------------------------------------------------
+
+    def _track(self, points: FloatArray, origin: tuple[float, float], motion: FloatArray | None, time: float) -> Localization:
+        assert self._pose is not None
+        guesses = self._guesses(motion)
+        c = self.config
+        if points.shape[0] < c.min_points:
+            return self._lost(guesses[0], None, time)
+        attempt: Fit | None = None
+        if not self._check_initial:
+            for guess in guesses:
+                attempt = self._map.fit(points, origin, guess)
+                if self._accepts(guess, attempt):
+                    return self._trusted(attempt, time)
+        # Every guess is off (a rough initial pose, a slip): a correlative search around the
+        # first.
+        found = self._map.search(self._search_points(points), guesses[0], min_score=0.0)
+        if found is not None:
+            attempt = self._map.fit(points, origin, found[0])
+            if self._accepts(guesses[0], attempt):
+                self._check_initial = False
+                return self._trusted(attempt, time)
+        return self._lost(guesses[0], attempt, time)
+
+    def _guesses(self, motion: FloatArray | None) -> list[FloatArray]:
+        """Where the robot may be now, the most trusted first: moved by the odometry
+        increment, by constant velocity, not moved. Real odometry stalls and then jumps (MIT
+        CSAIL's catches up by up to 85 deg), so a later guess can rescue a scan."""
+        assert self._pose is not None
+        guesses = [] if motion is None else [compose(self._pose, motion)]
+        cv = self._constant_velocity()
+        if cv is not None:
+            guesses.append(compose(self._pose, cv))
+        guesses.append(self._pose.copy())
+        return guesses
+
+    def _accepts(self, predicted: FloatArray, fit: Fit) -> bool:
+        """A fit tracks if it fits the map within the local window of the prediction."""
+        return self._map.fits(fit) and self._near(predicted, fit.pose)
+
+    def _near(self, a: FloatArray, b: FloatArray) -> bool:
+        d = _between(a, b)
+        return math.hypot(d[0], d[1]) <= self.config.local_window and abs(d[2]) <= self.config.local_angular_window
+
+    def _trusted(self, fit: Fit, time: float) -> Localization:
+        if self._fit is not None and time > self._fit_time:
+            self._velocity = (_between(self._fit.pose, fit.pose), time - self._fit_time)
+        self._mode, self._fit, self._fit_time, self._pose, self._bad = "tracking", fit, time, fit.pose, 0
+        self._covariance = fit.covariance
+        return self._report("tracking", fit, time)
+
+    def _lost(self, predicted: FloatArray, attempt: Fit | None, time: float) -> Localization:
+        """The scan did not fit: the pose is the prediction; reported with the best attempt."""
+        self._bad += 1
+        self._pose = predicted
+        self._covariance = self._covariance + _LOST_GROWTH
+        self._velocity = None
+        if self._bad >= self.config.loss_scans:
+            self._mode, self._fit, self._hypotheses = "searching", None, []
+        return self._report("lost", attempt, time)
+
+    # -- global localization -----------------------------------------------------------------
+
+    def _search(self, points: FloatArray, origin: tuple[float, float], motion: FloatArray | None, time: float) -> Localization:
+        c = self.config
+        hyps = self._hypotheses
+        enough = points.shape[0] >= c.min_points
+        # The places found so far follow the motion, and stay only while the scan fits there.
+        kept = []
+        for h in hyps:
+            moved = h.fit.pose if motion is None else compose(h.fit.pose, motion)
+            fit = self._map.fit(points, origin, moved) if enough else h.fit
+            if not enough or self._map.fits(fit):
+                kept.append(_Hypothesis(fit, h.score, h.wins))
+        hyps = kept
+        if enough:
+            sparse = self._search_points(points)
+            winner = self._best_place(sparse, points, origin)
+            if winner is not None:
+                fit, score, ambiguous = winner
+                same = next((h for h in hyps if self._same_place(h.fit.pose, fit.pose)), None)
+                for h in hyps:
+                    if h is not same:
+                        h.wins = 0
+                if same is None:
+                    same = _Hypothesis(fit, score, 0)
+                    hyps.append(same)
+                same.fit, same.score = fit, score
+                same.wins = 0 if ambiguous else same.wins + 1
+        # Few places at a time: the best scored.
+        hyps.sort(key=lambda h: (h.wins, h.score), reverse=True)
+        self._hypotheses = hyps[:8]
+        lead = self._hypotheses[0] if self._hypotheses else None
+        if lead is not None and lead.wins >= c.confirm_scans:
+            self._hypotheses = []
+            self._fit, self._velocity = None, None
+            return self._trusted(lead.fit, time)
+        self._mode = "searching"
+        if lead is None:
+            self._pose, self._covariance = None, np.full((3, 3), np.inf)
+            return self._report("searching", None, time)
+        self._pose, self._covariance = lead.fit.pose, lead.fit.covariance
+        return self._report("searching", lead.fit, time)
+
+    def _best_place(
+        self, sparse: FloatArray, points: FloatArray, origin: tuple[float, float]
+    ) -> tuple[Fit, float, bool] | None:
+        """The best place of the scan in the map, refined, if it fits there: ``(fit, score,
+        ambiguous)``. The coarse search cannot tell places apart by small features (a box in
+        a symmetric room), so its best and its runner-up elsewhere are both refined and the
+        finer fit decides; when they fit about as well, the scan is ambiguous."""
+        c = self.config
+        found = self._map.search(sparse)
+        if found is None:
+            return None
+        best = self._map.fit(points, origin, found[0])
+        runner: Fit | None = None
+        if c.ambiguity_ratio < 1.0:
+            # The bar prunes most of the search for another place.
+            away = ((float(best.pose[0]), float(best.pose[1]), c.ambiguity_radius),)
+            other = self._map.search(sparse, min_score=c.ambiguity_ratio * found[1], exclude=away)
+            runner = None if other is None else self._map.fit(points, origin, other[0])
+        if runner is not None and self._map.fits(runner) and _quality(runner) > _quality(best):
+            best, runner = runner, best
+        if not self._map.fits(best):
+            return None
+        ambiguous = (
+            runner is not None
+            and self._map.fits(runner)
+            and _quality(runner) >= _quality(best) - c.ambiguity_margin
+            and not self._same_place(runner.pose, best.pose)
+        )
+        return best, found[1], ambiguous
+
+    def _same_place(self, a: FloatArray, b: FloatArray) -> bool:
+        d = _between(a, b)
+        return math.hypot(d[0], d[1]) <= self.config.merge_distance and abs(d[2]) <= self.config.merge_angle
+
+    # -- helpers -------------------------------------------------------------------------------
+
+    def _motion(self, odom: FloatArray | None) -> FloatArray | None:
+        """The odometry increment since the last scan (robot frame), if there is odometry."""
+        if odom is not None and self._last_odom is not None:
+            return _between(self._last_odom, odom)
+        return None
+
+    def _constant_velocity(self) -> FloatArray | None:
+        """The last trusted motion, scaled to the time since the last scan."""
+        if self._velocity is None or self._last_time is None or self._time is None:
+            return None
+        step, dt = self._velocity
+        scale = (self._time - self._last_time) / dt
+        return step * scale if 0.0 < scale <= 3.0 else None
+
+    def _robot_points(self, scan: Scan) -> FloatArray:
+        """Valid returns within ``max_range``, in the robot frame."""
+        r = scan.ranges
+        keep = np.isfinite(r) & (r >= scan.min_range) & (r <= min(scan.max_range, self.config.max_range))
+        # Scans of one sensor share their beam angles: their cosines and sines are cached.
+        if self._beams is None or not np.array_equal(self._beams[0], scan.angles):
+            self._beams = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
+        rr = r[keep]
+        local = np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]])
+        return transform_points(scan.mount, local)
+
+    def _search_points(self, points: FloatArray) -> FloatArray:
+        """At most ``search_points`` of the points within ``search_range``, evenly spread."""
+        c = self.config
+        near = points[np.einsum("ij,ij->i", points, points) <= c.search_range**2]
+        return near[:: max(1, math.ceil(near.shape[0] / c.search_points))]
+
+    def _report(self, status: Status, fit: Fit | None, time: float) -> Localization:
+        self.status = status
+        pose = None if self._pose is None else compose(self._map.frame, self._pose)
+        # The covariance turns with the map's frame (a map_server origin with a yaw).
+        c, s = math.cos(self._map.frame[2]), math.sin(self._map.frame[2])
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        cov = self._covariance if not np.all(np.isfinite(self._covariance)) else rot @ self._covariance @ rot.T
+        return Localization(
+            pose=pose,
+            covariance=cov,
+            status=status,
+            agreement=0.0 if fit is None else fit.agreement,
+            contradiction=0.0 if fit is None else fit.contradiction,
+            time=float(time),
+        )

@@ -1,0 +1,166 @@
+"""Localization in a known map: global localization, tracking, kidnapping, people in the
+scan, turned maps and bad input. The map is the paper room's, built from true poses; the
+runs are other seeds of the simulator, which knows the truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import lidar2d
+from lidar2d import Localizer, OccupancyGrid, Scan, Scenario, Simulation
+from lidar2d.localization.run import run_localizer
+
+
+def _error(pose: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    return math.hypot(pose[0] - truth[0], pose[1] - truth[1]), abs((pose[2] - truth[2] + math.pi) % (2 * math.pi) - math.pi)
+
+
+@pytest.fixture(scope="module")
+def room_map() -> OccupancyGrid:
+    log = Simulation(Scenario.paper(), seed=0).run(frames=1400, progress=False)
+    grid = OccupancyGrid(resolution=20.0)
+    for k in range(0, len(log), 10):
+        grid.insert_scan(log.scans[k], log.true_poses[k])
+    return grid
+
+
+def test_global_localization_then_tracking(room_map) -> None:
+    log = Simulation(Scenario.paper(), seed=7, random_start=True).run(frames=80, progress=False)
+    run = run_localizer(Localizer(room_map), log.scans, log.odometry_poses)
+    st = run.statuses
+    first = st.index("tracking")
+    # Confirmed over more than one scan, within 3 s of data.
+    assert 1 <= first <= 30 and set(st[:first]) == {"searching"}
+    assert all(s == "tracking" for s in st[first:])
+    errors = [_error(r.pose, t) for r, t in zip(run.results[first:], log.true_poses[first:])]
+    assert max(d for d, _ in errors) < 0.05 and max(a for _, a in errors) < math.radians(1.0)
+    assert np.sqrt(np.mean([d**2 for d, _ in errors])) < 0.02
+    assert run.localized_at() == [first]
+    r = run.results[-1]
+    assert r.covariance.shape == (3, 3) and 0 < r.covariance[0, 0] < 1e-3 and r.agreement > 0.8
+
+
+def test_tracking_from_a_rough_initial_pose_without_odometry(room_map) -> None:
+    log = Simulation(Scenario.paper(), seed=3).run(frames=60, progress=False)
+    start = log.true_poses[0] + [0.3, -0.2, math.radians(8.0)]
+    loc = Localizer(room_map, initial_pose=start)
+    run = run_localizer(loc, log.scans)  # constant velocity, no odometry
+    assert run.statuses == ["tracking"] * len(log)
+    assert max(_error(r.pose, t)[0] for r, t in zip(run.results, log.true_poses)) < 0.05
+
+
+def test_a_kidnapping_is_detected_and_recovered(room_map) -> None:
+    log = Simulation(Scenario.paper(), seed=5, random_start=True, kidnap_frame=40).run(frames=110, progress=False)
+    assert log.kidnap_frame == 40
+    jump = _error(log.true_poses[40], log.true_poses[39])[0]
+    odo = _error(log.odometry_poses[40], log.odometry_poses[39])[0]
+    assert jump > 2.0 and odo < 0.05  # the wheels do not feel the teleport
+    run = run_localizer(Localizer(room_map), log.scans, log.odometry_poses)
+    st = run.statuses
+    assert st[39] == "tracking"
+    lost = run.lost_at()
+    assert len(lost) == 1 and 40 <= lost[0] <= 42
+    back = next(i for i in range(lost[0], len(st)) if st[i] == "tracking")
+    assert back - 40 <= 50  # within 5 s of data
+    assert all(s == "tracking" for s in st[back:])
+    # Never a trusted pose at the wrong place: every tracking scan is within 5 cm.
+    for r, t in zip(run.results, log.true_poses):
+        if r.status == "tracking":
+            assert _error(r.pose, t)[0] < 0.05
+    assert run.localized_at()[-1] == back
+
+
+def test_people_in_the_scan_do_not_pull_the_pose(room_map) -> None:
+    log = Simulation(Scenario.paper(), seed=2).run(frames=40, progress=False)
+    rng = np.random.default_rng(0)
+    loc = Localizer(room_map, initial_pose=log.true_poses[0])
+    worst = 0.0
+    for k in range(len(log)):
+        scan = log.scans[k]
+        # A crowd: a quarter of the beams blocked by people 0.5-2 m away, in a block.
+        r = scan.ranges.copy()
+        a0 = rng.integers(len(r))
+        block = (np.arange(len(r) // 4) + a0) % len(r)
+        r[block] = np.minimum(r[block], rng.uniform(0.5, 2.0, len(block)))
+        out = loc.update(Scan(r, scan.angles, time=scan.time, max_range=scan.max_range), log.odometry_poses[k])
+        assert out.status == "tracking" and out.contradiction < 0.05
+        worst = max(worst, _error(out.pose, log.true_poses[k])[0])
+    assert worst < 0.03
+
+
+def test_a_turned_map_gives_world_poses(room_map) -> None:
+    # The same map laid out along axes turned by 25 deg (a map_server origin with a yaw).
+    yaw = math.radians(25.0)
+    p = room_map.probabilities
+    x0, y0 = room_map.origin
+    turned = OccupancyGrid.from_probabilities(
+        p, room_map.resolution, origin=(x0 + 3.0, y0 - 1.0, yaw)
+    )
+    c, s = math.cos(yaw), math.sin(yaw)
+
+    def to_turned(pose: np.ndarray) -> np.ndarray:
+        x, y = pose[0] - x0, pose[1] - y0
+        return np.array([x0 + 3.0 + c * x - s * y, y0 - 1.0 + s * x + c * y, pose[2] + yaw])
+
+    log = Simulation(Scenario.paper(), seed=4).run(frames=20, progress=False)
+    loc = Localizer(turned, initial_pose=to_turned(log.true_poses[0]))
+    for k in range(len(log)):
+        out = loc.update(log.scans[k], log.odometry_poses[k])
+        assert out.status == "tracking"
+        assert _error(out.pose, to_turned(log.true_poses[k]))[0] < 0.05
+
+
+def test_bad_input(room_map, tmp_path) -> None:
+    with pytest.raises(lidar2d.InvalidInputError, match="OccupancyGrid"):
+        Localizer(np.zeros((10, 10)))
+    with pytest.raises(lidar2d.InvalidInputError, match="outside the map"):
+        Localizer(room_map, initial_pose=(100.0, 0.0, 0.0))
+    with pytest.raises(lidar2d.InvalidInputError, match="inside a wall"):
+        Localizer(room_map, initial_pose=(5.0, 0.0, 0.0))
+    with pytest.raises(lidar2d.InvalidInputError, match="initial_pose"):
+        Localizer(room_map, initial_pose=(np.nan, 0.0, 0.0))
+    with pytest.raises(lidar2d.InvalidInputError, match="unknown Localizer setting"):
+        Localizer(room_map, confirm_scan=2)
+    with pytest.raises(lidar2d.InvalidInputError, match="min_agreement"):
+        Localizer(room_map, min_agreement=1.5)
+    with pytest.raises(lidar2d.InvalidInputError, match="no occupied cell"):
+        Localizer(OccupancyGrid.from_probabilities(np.zeros((20, 20)), 10.0))
+    # A file that is not a map.
+    (tmp_path / "x.yaml").write_text("- a list\n")
+    with pytest.raises(lidar2d.InvalidInputError):
+        OccupancyGrid.load_map_server(tmp_path / "x.yaml")
+    # A scan without any valid return while tracking: "lost" at the motion prediction, no
+    # jump; the next good scan tracks again.
+    log = Simulation(Scenario.paper(), seed=1).run(frames=10, progress=False)
+    loc = Localizer(room_map, initial_pose=log.true_poses[0])
+    for k in range(5):
+        assert loc.update(log.scans[k], log.odometry_poses[k]).status == "tracking"
+    blind = Scan(np.full(len(log.angles), np.inf), log.angles, time=log.times[5], max_range=log.max_range)
+    out = loc.update(blind, log.odometry_poses[5])
+    assert out.status == "lost" and _error(out.pose, log.true_poses[5])[0] < 0.05
+    assert out.covariance[0, 0] >= 0.01
+    assert loc.update(log.scans[6], log.odometry_poses[6]).status == "tracking"
+    with pytest.raises(lidar2d.InvalidInputError, match="Scan"):
+        loc.update(log.ranges[7])
+    with pytest.raises(lidar2d.InvalidInputError, match="odometry"):
+        loc.update(log.scans[7], (0.0, np.inf, 0.0))
+    # Searching without a valid return: no pose at all.
+    fresh = Localizer(room_map)
+    out = fresh.update(blind)
+    assert out.status == "searching" and out.pose is None and np.isinf(out.covariance).all()
+
+
+def test_random_start_and_kidnap_are_reproducible_and_free() -> None:
+    sc = Scenario.paper()
+    a = Simulation(sc, seed=11, random_start=True, kidnap_frame=5).run(frames=10, progress=False)
+    b = Simulation(sc, seed=11, random_start=True, kidnap_frame=5).run(frames=10, progress=False)
+    np.testing.assert_array_equal(a.true_poses, b.true_poses)
+    assert not np.allclose(a.true_poses[0], sc.robot.pose)
+    world = a.world
+    dist, _ = world.surface_distances(a.true_poses[[0, 5], :2])
+    assert dist.min() >= sc.robot.radius
+    with pytest.raises(lidar2d.InvalidInputError, match="kidnap_frame"):
+        Simulation(sc, kidnap_frame=0)
