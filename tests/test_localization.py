@@ -153,6 +153,31 @@ def test_bad_input(room_map, tmp_path) -> None:
     assert out.status == "searching" and out.pose is None and np.isinf(out.covariance).all()
 
 
+def test_cli_localizes_a_simulation_log(room_map, tmp_path, capsys) -> None:
+    import json
+
+    from lidar2d.cli import main
+    from lidar2d.io import read_tum
+
+    room_map.save_map_server(tmp_path / "room")
+    Simulation(Scenario.paper(), seed=9, random_start=True, kidnap_frame=30).run(frames=70, progress=False).save(tmp_path / "log.npz")
+    out = tmp_path / "out"
+    args = ["localize", str(tmp_path / "log.npz"), "--map", str(tmp_path / "room.yaml"), "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scans"] == 70 and len(summary["localized_at_s"]) == 2 and len(summary["lost_at_s"]) == 1
+    assert 3.0 <= summary["lost_at_s"][0] <= 3.3 and summary["latency_ms"]["p99"] > 0
+    times, poses = read_tum(out / "trajectory.tum")
+    assert len(times) == summary["statuses"]["tracking"] and poses.shape == (len(times), 3)
+    assert (out / "localize.png").stat().st_size > 0
+    assert len((out / "localization.csv").read_text().splitlines()) == 71
+    assert "2 (re)localizations, 1 losses" in capsys.readouterr().out
+    # A start inside a wall is refused before any work, and nothing is written.
+    bad = ["localize", str(tmp_path / "log.npz"), "--map", str(tmp_path / "room.yaml"), "--out", str(tmp_path / "o2"), "--initial", "5", "0", "0"]
+    assert main(bad) == 1
+    assert "inside a wall" in capsys.readouterr().err and not (tmp_path / "o2").exists()
+
+
 def test_random_start_and_kidnap_are_reproducible_and_free() -> None:
     sc = Scenario.paper()
     a = Simulation(sc, seed=11, random_start=True, kidnap_frame=5).run(frames=10, progress=False)

@@ -17,6 +17,7 @@ from .errors import Lidar2dError
 _COMMAND_MODULES: tuple[str, ...] = (
     "lidar2d.sim.commands",
     "lidar2d.slam.commands",
+    "lidar2d.localization.commands",
     "lidar2d.eval.commands",
     "lidar2d.mission.commands",
     "lidar2d.benchmark.commands",
