@@ -475,7 +475,7 @@ class Simulation:
         circles = ped_state[:, :, [0, 1, 5]]
         if lidar.beam_times is None:
             ranges, hit = lidar.measure(self.world, poses[:n], ped_ids, circles[:n])
-        elif continued is None:
+        elif continued is None or self.kidnap_frame is None:
             ranges, hit = lidar.measure_sweep(self.world, poses, dt, ped_ids, circles)
         else:
             # The sweep before the teleport ends where the robot would have been.

@@ -348,7 +348,8 @@ mod tests {
                 .unwrap();
         assert_eq!(g.logodds(), &cells[..]);
         assert_eq!(g.origin(), [-0.1, -0.2]);
-        g.insert_scan([0.05, -0.15], &[[0.05, 2.05]], &[true])
+        // A beam away from the stored cells grows the grid and keeps them.
+        g.insert_scan([0.55, 0.55], &[[0.55, 2.05]], &[true])
             .unwrap();
         let (w, _) = g.shape();
         let o = g.origin();
@@ -357,8 +358,9 @@ mod tests {
             let j = ((y - o[1]) * 10.0).floor() as usize;
             g.logodds()[j * w + i]
         };
-        assert_eq!(at(-0.05, -0.15), 4.0);
-        assert!(at(0.05, 2.05) > 0.0);
+        assert_eq!(at(0.05, -0.15), 4.0);
+        assert_eq!(at(-0.05, -0.05), 1.0);
+        assert!(at(0.55, 2.05) > 0.0);
         let p = Params::default();
         assert!(OccupancyGrid::from_logodds(10.0, p, [0, 0], 2, 2, vec![0.0; 3]).is_err());
         assert!(OccupancyGrid::from_logodds(10.0, p, [0, 0], 1, 1, vec![f32::NAN]).is_err());
