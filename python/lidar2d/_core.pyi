@@ -344,21 +344,29 @@ class DistanceFieldCore:
         origin: tuple[float, float],
         max_distance: float,
         fit: tuple[float, int, float],
-        check: tuple[float, float],
+        accept: tuple[float, float, float, float, float, float],
     ) -> DistanceFieldCore:
-        """``fit = (kernel_width, max_iterations, tolerance)``, ``check = (inlier_distance,
-        ray_tolerance)``."""
+        """``fit = (kernel_width, max_iterations, tolerance)``, ``accept = (inlier_distance,
+        ray_tolerance, min_agreement, max_contradiction, window, angular_window)``."""
     def distances(self) -> NDArray[np.float32]:
         """``(rows, cols)`` capped distances (m) of the cells' centres to the nearest wall cell."""
     def sample(self, points_: NDArray[np.float64]) -> NDArray[np.float64]:
         """Capped distances (m) of ``(N, 2)`` points to the nearest wall cell centre."""
-    def track(
+    def fit(
         self,
         points_: NDArray[np.float64],
         origin: tuple[float, float],
         initial: tuple[float, float, float],
-    ) -> tuple[tuple[float, float, float], NDArray[np.float64], int, bool, float, float]:
-        """``(pose, covariance (3, 3), iterations, converged, agreement, contradiction)``."""
+    ) -> tuple[tuple[float, float, float], NDArray[np.float64], float, float]:
+        """``(pose, covariance (3, 3), agreement, contradiction)`` aligned from ``initial``."""
+    def track(
+        self,
+        points_: NDArray[np.float64],
+        origin: tuple[float, float],
+        guesses: NDArray[np.float64],
+    ) -> tuple[int, tuple[float, float, float], NDArray[np.float64], float, float]:
+        """``(kept guess or -1, pose, covariance (3, 3), agreement, contradiction)``: the
+        first fit from ``guesses`` ``(K, 3)`` that fits the map near its guess."""
     def check(
         self,
         points_: NDArray[np.float64],

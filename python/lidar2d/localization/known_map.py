@@ -29,6 +29,10 @@ from ..slam.matcher import SCORE_BEAMS, CorrelativeMatcher, match_scan
 from .config import LocalizerConfig
 
 
+#: Gauss-Newton stops once a step moves less than this (m, and rad at 1 m).
+_TOLERANCE = 1e-4
+
+
 @dataclass(frozen=True)
 class Fit:
     """A scan aligned to the map: cell-frame ``pose``, its ``covariance`` (3, 3), and how
@@ -60,8 +64,15 @@ class KnownMap:
             self.resolution,
             (0.0, 0.0),
             config.field_max_distance,
-            (config.kernel_width, config.max_iterations, 1e-4),
-            (config.inlier_distance, config.ray_tolerance),
+            (config.kernel_width, config.max_iterations, _TOLERANCE),
+            (
+                config.inlier_distance,
+                config.ray_tolerance,
+                config.min_agreement,
+                config.max_contradiction,
+                config.local_window,
+                config.local_angular_window,
+            ),
         )
         walls, free = self.cell_centers(self.occupied), self.cell_centers(self.free)
         rows, cols = self.shape
@@ -90,10 +101,17 @@ class KnownMap:
 
     def fit(self, points: FloatArray, origin: tuple[float, float], guess: FloatArray) -> Fit:
         """Align robot-frame ``points`` from the cell-frame ``guess``; beams from ``origin``."""
-        pose, cov, _, _, agreement, contradiction = self._field.track(
+        pose, cov, agreement, contradiction = self._field.fit(
             points, origin, (float(guess[0]), float(guess[1]), float(guess[2]))
         )
         return Fit(np.array(pose), cov, agreement, contradiction)
+
+    def track(self, points: FloatArray, origin: tuple[float, float], guesses: FloatArray) -> tuple[bool, Fit]:
+        """Align from each of the cell-frame ``guesses`` ``(K, 3)`` in turn (in the core):
+        ``(True, fit)`` for the first fit that :meth:`fits` within the local window of its
+        guess, else ``(False, the last fit)``."""
+        kept, pose, cov, agreement, contradiction = self._field.track(points, origin, guesses)
+        return kept >= 0, Fit(np.array(pose), cov, agreement, contradiction)
 
     def fits(self, fit: Fit) -> bool:
         """Whether ``fit`` agrees with the map enough and contradicts it little enough."""

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._validate import FloatArray, as_pose
 from ..errors import InvalidInputError
-from ..scan import Scan, compose, transform_points
+from ..scan import Scan, compose
 from ..slam.grid import OccupancyGrid
 from ..slam.slam import _between, _inverse
 from .config import LocalizerConfig
@@ -58,6 +58,16 @@ class Localization:
     agreement: float
     contradiction: float
     time: float
+
+
+def _pose(value: Any) -> FloatArray:
+    """An odometry pose: a finite ``(3,)`` float64 array as given (the common case, without a
+    copy: it is only read), anything else checked and converted."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (3,):
+        x, y, t = value.tolist()
+        if math.isfinite(x) and math.isfinite(y) and math.isfinite(t):
+            return value
+    return as_pose(value, "odometry")
 
 
 def _quality(fit: Fit) -> float:
@@ -132,7 +142,7 @@ class Localizer:
         self._velocity: tuple[FloatArray, float] | None = None  # (step, dt) of the last move
         self._last_time: float | None = None  # of the previous scan
         self._time: float | None = None  # of the scan being localized
-        self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, mount, directions
         self.status: Status = "searching"
         """The status of the last update (``"searching"`` before the first)."""
         if initial_pose is not None:
@@ -157,7 +167,7 @@ class Localizer:
         """
         if not isinstance(scan, Scan):
             raise InvalidInputError(f"scan must be a lidar2d.Scan, got {type(scan).__name__}")
-        odom = None if odometry is None else as_pose(odometry, "odometry")
+        odom = None if odometry is None else _pose(odometry)
         motion = self._motion(odom)
         self._time = scan.time
         points = self._robot_points(scan)
@@ -195,42 +205,36 @@ class Localizer:
     # -- tracking --------------------------------------------------------------------------
 
     def _track(self, points: FloatArray, origin: tuple[float, float], motion: FloatArray | None, time: float) -> Localization:
-        assert self._pose is not None
         guesses = self._guesses(motion)
-        c = self.config
-        if points.shape[0] < c.min_points:
+        if points.shape[0] < self.config.min_points:
             return self._lost(guesses[0], None, time)
         attempt: Fit | None = None
         if not self._check_initial:
-            for guess in guesses:
-                attempt = self._map.fit(points, origin, guess)
-                if self._accepts(guess, attempt):
-                    return self._trusted(attempt, time)
+            kept, attempt = self._map.track(points, origin, guesses)
+            if kept:
+                return self._trusted(attempt, time)
         # Every guess is off (a rough initial pose, a slip): a correlative search around the
         # first.
         found = self._map.search(self._search_points(points), guesses[0], min_score=0.0)
         if found is not None:
-            attempt = self._map.fit(points, origin, found[0])
-            if self._accepts(guesses[0], attempt):
+            kept, refined = self._map.track(points, origin, np.array([found[0]]))
+            if kept and self._near(guesses[0], refined.pose):
                 self._check_initial = False
-                return self._trusted(attempt, time)
+                return self._trusted(refined, time)
+            attempt = refined
         return self._lost(guesses[0], attempt, time)
 
-    def _guesses(self, motion: FloatArray | None) -> list[FloatArray]:
-        """Where the robot may be now, the most trusted first: moved by the odometry
-        increment, by constant velocity, not moved. Real odometry stalls and then jumps (MIT
-        CSAIL's catches up by up to 85 deg), so a later guess can rescue a scan."""
+    def _guesses(self, motion: FloatArray | None) -> FloatArray:
+        """``(K, 3)``: where the robot may be now, the most trusted first: moved by the
+        odometry increment, by constant velocity, not moved. Real odometry stalls and then
+        jumps (MIT CSAIL's catches up by up to 85 deg), so a later guess can rescue a scan."""
         assert self._pose is not None
         guesses = [] if motion is None else [compose(self._pose, motion)]
         cv = self._constant_velocity()
         if cv is not None:
             guesses.append(compose(self._pose, cv))
-        guesses.append(self._pose.copy())
-        return guesses
-
-    def _accepts(self, predicted: FloatArray, fit: Fit) -> bool:
-        """A fit tracks if it fits the map within the local window of the prediction."""
-        return self._map.fits(fit) and self._near(predicted, fit.pose)
+        guesses.append(self._pose)
+        return np.array(guesses)
 
     def _near(self, a: FloatArray, b: FloatArray) -> bool:
         d = _between(a, b)
@@ -350,12 +354,20 @@ class Localizer:
         """Valid returns within ``max_range``, in the robot frame."""
         r = scan.ranges
         keep = np.isfinite(r) & (r >= scan.min_range) & (r <= min(scan.max_range, self.config.max_range))
-        # Scans of one sensor share their beam angles: their cosines and sines are cached.
-        if self._beams is None or not np.array_equal(self._beams[0], scan.angles):
-            self._beams = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
+        # Scans of one sensor share their beam angles and mount: the beams' robot-frame
+        # directions are cached (the log's own arrays are checked by identity first).
+        cached = self._beams
+        if cached is None or not (
+            (cached[0] is scan.angles or np.array_equal(cached[0], scan.angles))
+            and (cached[1] is scan.mount or np.array_equal(cached[1], scan.mount))
+        ):
+            a = scan.angles + scan.mount[2]
+            cached = self._beams = (scan.angles, scan.mount, np.column_stack([np.cos(a), np.sin(a)]))
         rr = r[keep]
-        local = np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]])
-        return transform_points(scan.mount, local)
+        points = cached[2][keep] * rr[:, None]
+        if scan.mount[0] or scan.mount[1]:
+            points += scan.mount[:2]
+        return points
 
     def _search_points(self, points: FloatArray) -> FloatArray:
         """At most ``search_points`` of the points within ``search_range``, evenly spread."""
@@ -365,11 +377,14 @@ class Localizer:
 
     def _report(self, status: Status, fit: Fit | None, time: float) -> Localization:
         self.status = status
-        pose = None if self._pose is None else compose(self._map.frame, self._pose)
-        # The covariance turns with the map's frame (a map_server origin with a yaw).
-        c, s = math.cos(self._map.frame[2]), math.sin(self._map.frame[2])
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        cov = self._covariance if not np.all(np.isfinite(self._covariance)) else rot @ self._covariance @ rot.T
+        frame = self._map.frame
+        pose = None if self._pose is None else compose(frame, self._pose)
+        cov = self._covariance.copy()
+        if frame[2] and np.all(np.isfinite(cov)):
+            # The covariance turns with the map's frame (a map_server origin with a yaw).
+            c, s = math.cos(frame[2]), math.sin(frame[2])
+            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            cov = rot @ cov @ rot.T
         return Localization(
             pose=pose,
             covariance=cov,

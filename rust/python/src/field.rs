@@ -1,32 +1,27 @@
 //! Bindings of `lidar2d_core::field`.
 
 use crate::convert::{array2, points, IntoPyResult};
-use lidar2d_core::field::{self, CheckConfig, DistanceField, FitConfig};
+use lidar2d_core::field::{self, CheckConfig, DistanceField, FitConfig, TrackConfig};
 use numpy::{PyArray2, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-/// `(pose (x, y, theta), covariance (3, 3), iterations, converged, agreement, contradiction)`.
-type Tracked<'py> = (
-    (f64, f64, f64),
-    Bound<'py, PyArray2<f64>>,
-    usize,
-    bool,
-    f64,
-    f64,
-);
+/// `(pose (x, y, theta), covariance (3, 3), agreement, contradiction)`.
+type Fitted<'py> = ((f64, f64, f64), Bound<'py, PyArray2<f64>>, f64, f64);
+/// `(index of the kept guess or -1, pose, covariance (3, 3), agreement, contradiction)`.
+type Tracked<'py> = (i64, (f64, f64, f64), Bound<'py, PyArray2<f64>>, f64, f64);
 
-/// A map's distance field with the settings of the alignment and of the checks.
+/// A map's walls with the settings of the alignment, the checks and the acceptance.
 #[pyclass(frozen, module = "lidar2d._core")]
 pub struct DistanceFieldCore {
     inner: DistanceField,
-    fit: FitConfig,
-    check: CheckConfig,
+    config: TrackConfig,
 }
 
 #[pymethods]
 impl DistanceFieldCore {
     /// `occupied`: `(rows, cols)` bool, row 0 at the lowest y; `fit`: `(kernel_width,
-    /// max_iterations, tolerance)`; `check`: `(inlier_distance, ray_tolerance)`.
+    /// max_iterations, tolerance)`; `accept`: `(inlier_distance, ray_tolerance,
+    /// min_agreement, max_contradiction, window (m), angular window (rad))`.
     #[new]
     fn new(
         py: Python<'_>,
@@ -35,7 +30,7 @@ impl DistanceFieldCore {
         origin: (f64, f64),
         max_distance: f64,
         fit: (f64, usize, f64),
-        check: (f64, f64),
+        accept: (f64, f64, f64, f64, f64, f64),
     ) -> PyResult<Self> {
         let (h, w) = (occupied.shape()[0], occupied.shape()[1]);
         let mask: Vec<bool> = occupied.as_array().iter().copied().collect();
@@ -46,14 +41,19 @@ impl DistanceFieldCore {
             .py(py)?;
         Ok(DistanceFieldCore {
             inner,
-            fit: FitConfig {
-                kernel_width: fit.0,
-                max_iterations: fit.1,
-                tolerance: fit.2,
-            },
-            check: CheckConfig {
-                inlier_distance: check.0,
-                ray_tolerance: check.1,
+            config: TrackConfig {
+                fit: FitConfig {
+                    kernel_width: fit.0,
+                    max_iterations: fit.1,
+                    tolerance: fit.2,
+                },
+                check: CheckConfig {
+                    inlier_distance: accept.0,
+                    ray_tolerance: accept.1,
+                },
+                min_agreement: accept.2,
+                max_contradiction: accept.3,
+                window: [accept.4, accept.5],
             },
         })
     }
@@ -77,19 +77,20 @@ impl DistanceFieldCore {
 
     /// Aligns robot-frame `points` from `initial`, then checks the result against the map
     /// with beams from the sensor at `origin` (robot frame).
-    fn track<'py>(
+    fn fit<'py>(
         &self,
         py: Python<'py>,
         points_: PyReadonlyArray2<'_, f64>,
         origin: (f64, f64),
         initial: (f64, f64, f64),
-    ) -> PyResult<Tracked<'py>> {
+    ) -> PyResult<Fitted<'py>> {
         let pts = points(py, "points", &points_)?;
         let init = [initial.0, initial.1, initial.2];
+        let c = &self.config;
         let (fit, agreement) = py
             .detach(|| {
-                let f = field::fit(&self.inner, &pts, init, &self.fit)?;
-                let a = field::check(&self.inner, &pts, [origin.0, origin.1], f.pose, &self.check)?;
+                let f = field::fit(&self.inner, &pts, init, &c.fit)?;
+                let a = field::check(&self.inner, &pts, [origin.0, origin.1], f.pose, &c.check)?;
                 Ok((f, a))
             })
             .py(py)?;
@@ -98,10 +99,57 @@ impl DistanceFieldCore {
         Ok((
             (p[0], p[1], p[2]),
             cov,
-            fit.iterations,
-            fit.converged,
             agreement.agreement,
             agreement.contradiction,
+        ))
+    }
+
+    /// One tracking step: aligns from each of `guesses` `(K, 3)` in turn and keeps the first
+    /// fit that fits the map near its guess.
+    fn track<'py>(
+        &self,
+        py: Python<'py>,
+        points_: PyReadonlyArray2<'_, f64>,
+        origin: (f64, f64),
+        guesses: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Tracked<'py>> {
+        let pts = points(py, "points", &points_)?;
+        let g = guesses.as_array();
+        if g.ncols() != 3 {
+            return Err(PyErr::from(crate::convert::to_pyerr(
+                py,
+                lidar2d_core::Error::InvalidInput(format!(
+                    "guesses must have shape (K, 3), got {:?}",
+                    g.shape()
+                )),
+            )));
+        }
+        let guesses: Vec<[f64; 3]> = g.outer_iter().map(|r| [r[0], r[1], r[2]]).collect();
+        let t = py
+            .detach(|| {
+                field::track(
+                    &self.inner,
+                    &pts,
+                    [origin.0, origin.1],
+                    &guesses,
+                    &self.config,
+                )
+            })
+            .py(py)?;
+        let cov = array2(
+            py,
+            t.fit.covariance.iter().flatten().copied().collect(),
+            3,
+            3,
+        )?;
+        let p = t.fit.pose;
+        let kept = t.accepted.map_or(-1, |k| k as i64);
+        Ok((
+            kept,
+            (p[0], p[1], p[2]),
+            cov,
+            t.agreement.agreement,
+            t.agreement.contradiction,
         ))
     }
 
@@ -121,7 +169,7 @@ impl DistanceFieldCore {
                     &pts,
                     [origin.0, origin.1],
                     [pose.0, pose.1, pose.2],
-                    &self.check,
+                    &self.config.check,
                 )
             })
             .py(py)?;

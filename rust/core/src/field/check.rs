@@ -2,13 +2,17 @@
 //!
 //! * agreement: the fraction of the scan's points within `inlier_distance` of an occupied
 //!   cell. People and unmapped objects lower it; so does being in the wrong place.
-//! * contradiction: the fraction of beams that, by the map, cross a wall more than
-//!   `ray_tolerance` before their measured end. People cannot cause that (they shorten
+//! * contradiction: the fraction of beams (at most [`MAX_RAYS`] of them, evenly spread)
+//!   that, by the map, cross a wall more than `ray_tolerance` before their measured end. People cannot cause that (they shorten
 //!   beams, never lengthen them), a wrong pose does: it tells a crowded scan from a
 //!   kidnapped robot. Beams are marched through the distance field by sphere tracing.
 
 use super::{check_points, transform, DistanceField};
 use crate::{invalid, Result};
+
+/// At most this many beams, evenly spread, are traced: the contradiction is a fraction, and
+/// 200 beams give it to within about 2 % (binomial) at the thresholds that matter.
+const MAX_RAYS: usize = 200;
 
 /// Settings of [`check`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -64,10 +68,14 @@ pub fn check(
         0.5 * cell,
     );
     let (mut near, mut crossed, mut beams) = (0usize, 0usize, 0usize);
-    for &p in points {
+    let stride = points.len().div_ceil(MAX_RAYS);
+    for (k, &p) in points.iter().enumerate() {
         let q = transform(pose, cs, p);
         if field.distance(q) <= config.inlier_distance {
             near += 1;
+        }
+        if k % stride != 0 {
+            continue;
         }
         let (dx, dy) = (q[0] - o[0], q[1] - o[1]);
         let length = dx.hypot(dy);

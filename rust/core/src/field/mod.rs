@@ -16,10 +16,12 @@
 mod check;
 mod edt;
 mod fit;
+mod track;
 
 pub use check::{check, Agreement, CheckConfig};
 pub use edt::{nearest_marked, NONE};
 pub use fit::{fit, Fit, FitConfig};
+pub use track::{track, TrackConfig, Tracked};
 
 use crate::{invalid, Result};
 
