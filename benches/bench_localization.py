@@ -73,7 +73,8 @@ def paper(seeds: int, frames: int) -> None:
                 "first": first,
                 "first_ok": first is not None and _correct(d[first], a[first]),
                 "wrong_tracking": int(np.sum(tracking & ((d > CORRECT[0]) | (a > CORRECT[1])))),
-                "lat": run.latencies[tracking],
+                # Tracking after tracking: the scans that confirm a search ran the search.
+                "lat": run.latencies[tracking & np.concatenate([[False], tracking[:-1]])],
                 "cpu": run.cpu_times,
             }
             if first is not None:
@@ -133,6 +134,7 @@ def csail() -> None:
     run = run_localizer(loc, scans, log.odometry)
     d, _ = _errors(run, ref)
     tr = run.tracking()
+    steady = tr & np.concatenate([[False], tr[:-1]])
     first = int(np.argmax(tr))
     after = np.zeros(len(tr), bool)
     after[first:] = True
@@ -144,10 +146,12 @@ def csail() -> None:
     print(f"  statuses after it: {int((tr & after).sum())} tracking, {int((~tr & after).sum())} other")
     dd = d[after & tr]
     print(f"  distance to the SLAM trajectory: median {1e2 * np.median(dd):.2f} cm, p95 {1e2 * np.percentile(dd, 95):.2f} cm, max {1e2 * dd.max():.2f} cm")
-    lat = run.latencies[tr]
+    lat = run.latencies[steady]
     print(f"  updates: {run.latencies.sum():.2f} s wall ({log.duration / run.latencies.sum():.0f}x real time), "
           f"{run.cpu_times.sum():.2f} s CPU ({log.duration / run.cpu_times.sum():.0f}x)")
-    print(f"  tracking only: {log.duration * tr.mean() / lat.sum():.0f}x real time (wall), "
+    cpu = run.cpu_times[steady]
+    print(f"  tracking only: {log.duration * steady.mean() / lat.sum():.0f}x real time (wall), "
+          f"{log.duration * steady.mean() / cpu.sum():.0f}x (CPU), "
           f"latency median {1e3 * np.median(lat):.2f} ms, p99 {1e3 * np.percentile(lat, 99):.2f} ms, max {1e3 * lat.max():.2f} ms")
 
 

@@ -28,7 +28,6 @@ from ..slam.grid import OccupancyGrid
 from ..slam.matcher import SCORE_BEAMS, CorrelativeMatcher, match_scan
 from .config import LocalizerConfig
 
-
 #: Gauss-Newton stops once a step moves less than this (m, and rad at 1 m).
 _TOLERANCE = 1e-4
 
