@@ -1,6 +1,7 @@
 """Localization in a saved map: global localization, accuracy, kidnapping, speed.
 
     python benches/bench_localization.py paper [--seeds 20] [--frames 300]
+    python benches/bench_localization.py suite [--kinds room office ...] [--sensors paper ...] [--seeds 5]
     LIDAR2D_DATA=../shared/data python benches/bench_localization.py csail
 
 ``paper``: the map comes from a SLAM run of the paper's scenario (seed 0, SLAM started at the
@@ -9,6 +10,9 @@ a random free pose (unknown to the localizer) and, in a second run of each seed,
 kidnapped halfway. Reported: the share of runs localized (a trusted pose within 0.3 m / 10
 deg of the truth) within 3 s of data, the ATE (RMSE vs the truth) once localized, the share
 of kidnappings detected and recovered within 5 s, wrong confirmations, and per-scan latency.
+
+``suite``: the same on the benchmark suite's generated scenes (``generate_scenario(kind, 0,
+sensor=...)``), one scene per kind and sensor.
 
 ``csail``: the map comes from SLAM on the whole MIT CSAIL log; the same log is localized
 without an initial pose; reported: scans until the first trusted pose, the median / p95
@@ -47,8 +51,9 @@ def _correct(d: float, a: float) -> bool:
     return bool(d <= CORRECT[0] and a <= CORRECT[1])
 
 
-def paper(seeds: int, frames: int) -> None:
-    sc = Scenario.paper()
+def scene(sc: Scenario, seeds: int, frames: int) -> None:
+    """Map from SLAM on simulation seed 0, then random-start and kidnapped runs of seeds
+    1..``seeds`` in the same scene."""
     log = Simulation(sc, seed=0).run(progress=False)
     slam = Slam(**MISSION_SLAM, initial_pose=log.true_poses[0])
     for k in range(len(log)):
@@ -97,7 +102,7 @@ def paper(seeds: int, frames: int) -> None:
     ates = np.array([r["ate"] for r in rows if r.get("ate") is not None and not math.isnan(r["ate"])])
     rec = [r for r in kid if r["recovered_ok"] and (r["recovered"] - r["kidnap"]) * dt <= 5.0]
     lat = np.concatenate([r["lat"] for r in rows])
-    print(f"paper scene, map from SLAM seed 0, {len(glob)} + {len(kid)} runs of {frames} frames (dt {dt} s)")
+    print(f"{sc.name} ({sc.lidar.beams} beams), map from SLAM seed 0, {len(glob)} + {len(kid)} runs of {frames} frames (dt {dt} s)")
     print(f"  global localization correct within 3 s: {len(within)}/{len(rows)}")
     firsts = np.array([r["first"] * dt for r in rows if r["first"] is not None])
     print(f"  time to first trusted pose: median {np.median(firsts):.2f} s, max {firsts.max():.2f} s")
@@ -157,13 +162,21 @@ def csail() -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("scene", choices=["paper", "csail"])
+    ap.add_argument("scene", choices=["paper", "suite", "csail"])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--frames", type=int, default=300)
+    ap.add_argument("--kinds", nargs="+", default=["room", "office", "hall", "warehouse", "clutter"])
+    ap.add_argument("--sensors", nargs="+", default=["paper"])
     args = ap.parse_args()
     print(f"load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     if args.scene == "paper":
-        paper(args.seeds, args.frames)
+        scene(Scenario.paper(), args.seeds, args.frames)
+    elif args.scene == "suite":
+        from lidar2d.sim import generate_scenario
+
+        for kind in args.kinds:
+            for sensor in args.sensors:
+                scene(generate_scenario(kind, 0, sensor=sensor), args.seeds, args.frames)
     else:
         csail()
 
