@@ -27,4 +27,12 @@ class DegenerateError(Lidar2dError, RuntimeError):
     """A computation has no meaningful result for this input (e.g. degenerate geometry)."""
 
 
-__all__ = ["CollisionError", "DegenerateError", "InvalidInputError", "Lidar2dError"]
+class MissingDependencyError(Lidar2dError, ImportError):
+    """An optional dependency is not installed; the message says which extra to install."""
+
+
+class InputWarning(UserWarning):
+    """Input was read, but part of it is suspect; the message says what and what was done."""
+
+
+__all__ = ["CollisionError", "DegenerateError", "InputWarning", "InvalidInputError", "Lidar2dError", "MissingDependencyError"]

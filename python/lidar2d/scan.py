@@ -1,21 +1,49 @@
 """One 2D LIDAR scan: ranges along known beam angles, in the sensor frame.
 
-Conventions (ROS REP 117): a beam with no return has range ``+inf``. Angles are in radians,
-counter-clockwise from the sensor's x axis. Poses are ``(x, y, theta)`` in m, m, rad.
+Conventions (ROS REP 117): a beam with no return has range ``+inf``; where a sensor says more
+(``-inf`` too close, NaN an invalid reading), :attr:`Scan.beam_status` keeps it. Angles are in
+radians, counter-clockwise from the sensor's x axis. Poses are ``(x, y, theta)`` in m, m, rad.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
+from enum import IntEnum
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import FloatArray, as_float_array, as_pose, finite
-from .errors import InvalidInputError
+from .errors import InputWarning, InvalidInputError
 
 IntArray = NDArray[np.int64]
+Int8Array = NDArray[np.int8]
+
+
+class BeamStatus(IntEnum):
+    """What a range reading said, after ROS REP 117 (the values of :attr:`Scan.beam_status`).
+
+    ``MEASURED``: a finite range (valid when inside ``[min_range, max_range]``);
+    ``NO_RETURN``: ``+inf``, nothing within range; ``TOO_CLOSE``: ``-inf``, an object nearer
+    than the sensor can measure; ``INVALID``: NaN, an erroneous reading. SLAM and the map treat
+    the last three alike: no return.
+    """
+
+    MEASURED = 0
+    NO_RETURN = 1
+    TOO_CLOSE = 2
+    INVALID = 3
+
+
+def beam_status_of(ranges: np.ndarray) -> Int8Array:
+    """The :class:`BeamStatus` of each raw range (any shape): REP 117's ``+inf``, ``-inf``, NaN."""
+    status = np.zeros(ranges.shape, dtype=np.int8)
+    status[np.isposinf(ranges)] = BeamStatus.NO_RETURN
+    status[np.isneginf(ranges)] = BeamStatus.TOO_CLOSE
+    status[np.isnan(ranges)] = BeamStatus.INVALID
+    return status
 
 
 def _readonly(arr: np.ndarray) -> np.ndarray:
@@ -63,14 +91,43 @@ def transform_points(pose: Any, points: FloatArray) -> FloatArray:
     return out
 
 
-def beam_times_of(value: Any, beams: int) -> FloatArray | None:
-    """``None``, or a read-only ``(beams,)`` float64 copy of finite per-beam times (s)."""
+def per_beam(value: Any, name: str, beams: int) -> FloatArray | None:
+    """``None``, or a read-only ``(beams,)`` float64 copy of a finite per-beam array."""
     if value is None:
         return None
-    bt = as_float_array(value, "beam_times", 1)
-    if bt.shape != (beams,):
-        raise InvalidInputError(f"beam_times must have shape ({beams},), got {bt.shape}")
-    return _readonly(bt)
+    arr = as_float_array(value, name, 1)
+    if arr.shape != (beams,):
+        raise InvalidInputError(f"{name} must have shape ({beams},), got {arr.shape}")
+    return _readonly(arr)
+
+
+def as_beam_status(value: Any, ranges: FloatArray) -> Int8Array | None:
+    """``None``, or a read-only int8 copy of :class:`BeamStatus` codes shaped like ``ranges``."""
+    if value is None:
+        return None
+    status = np.array(value, dtype=np.int8, copy=True)
+    if status.shape != ranges.shape:
+        raise InvalidInputError(f"beam_status must have shape {ranges.shape}, got {status.shape}")
+    if status.min(initial=0) < 0 or status.max(initial=0) > max(BeamStatus):
+        raise InvalidInputError("beam_status values must be BeamStatus codes (0-3)")
+    if np.any((status == BeamStatus.MEASURED) != np.isfinite(ranges)):
+        raise InvalidInputError("beam_status must be MEASURED (0) exactly where the range is finite")
+    return _readonly(status)
+
+
+def check_angle_max(angle_min: float, increment: float, angle_max: float, beams: int, what: str) -> bool:
+    """Warn (:class:`~lidar2d.errors.InputWarning`) when ``angle_max`` disagrees with
+    ``angle_min + (beams - 1) * increment`` by more than half an increment; True if it agrees."""
+    last = angle_min + (beams - 1) * increment
+    if abs(last - angle_max) <= 0.5 * abs(increment):
+        return True
+    warnings.warn(
+        f"{what}: angle_max {angle_max:.6f} rad disagrees with angle_min + ({beams} - 1) * "
+        f"angle_increment = {last:.6f} rad; the beam angles follow angle_min and angle_increment",
+        InputWarning,
+        stacklevel=3,
+    )
+    return False
 
 
 class Scan:
@@ -89,11 +146,18 @@ class Scan:
         beam_times: ``(N,)`` float64 time (s) of each beam relative to :attr:`time`, when the
             sensor's timing is known (a spinning mirror sweeps while the robot moves), else
             ``None``: every beam at :attr:`time`. SLAM uses it to undo the motion during a scan.
+        intensities: ``(N,)`` float64 return intensities in the sensor's units, or ``None``.
+        beam_status: ``(N,)`` int8 :class:`BeamStatus` of each beam, telling a ``+inf`` range
+            that was a plain no return from one the sensor reported too close (``-inf``) or
+            invalid (NaN); ``None`` when every ``+inf`` is a plain no return.
 
     Arrays are read-only; the constructor copies what it is given.
     """
 
-    __slots__ = ("angles", "beam_times", "hit_ids", "max_range", "min_range", "mount", "pose", "ranges", "time")
+    __slots__ = (
+        "angles", "beam_status", "beam_times", "hit_ids", "intensities", "max_range", "min_range",
+        "mount", "pose", "ranges", "time",
+    )
 
     def __init__(
         self,
@@ -106,6 +170,9 @@ class Scan:
         mount: Any = (0.0, 0.0, 0.0),
         pose: Any = None,
         beam_times: Any = None,
+        *,
+        intensities: Any = None,
+        beam_status: Any = None,
     ) -> None:
         r = as_float_array(ranges, "ranges", 1, allow_nonfinite=True)
         a = as_float_array(angles, "angles", 1)
@@ -140,7 +207,9 @@ class Scan:
             self.hit_ids = _readonly(h)
         self.mount: FloatArray = _readonly(as_pose(mount, "mount"))
         self.pose: FloatArray | None = None if pose is None else _readonly(as_pose(pose, "pose"))
-        self.beam_times: FloatArray | None = beam_times_of(beam_times, r.shape[0])
+        self.beam_times: FloatArray | None = per_beam(beam_times, "beam_times", r.shape[0])
+        self.intensities: FloatArray | None = per_beam(intensities, "intensities", r.shape[0])
+        self.beam_status: Int8Array | None = as_beam_status(beam_status, r)
 
     @classmethod
     def from_laserscan(
@@ -152,18 +221,46 @@ class Scan:
         range_min: float = 0.0,
         range_max: float = np.inf,
         mount: Any = (0.0, 0.0, 0.0),
+        *,
+        angle_max: float | None = None,
+        time_increment: float = 0.0,
+        intensities: Any = None,
     ) -> Scan:
         """Make a scan from real data laid out as a ROS ``sensor_msgs/LaserScan``.
 
-        Beam ``i`` points at ``angle_min + i * angle_increment`` (rad). Returns outside
-        ``[range_min, range_max]`` (m) are kept in :attr:`ranges` but treated as invalid.
+        Beam ``i`` points at ``angle_min + i * angle_increment`` (rad). ``angle_max``, when
+        given, is checked against that: a mismatch of more than half an increment issues an
+        :class:`~lidar2d.errors.InputWarning` (the angles still follow ``angle_increment``).
+        Ranges follow REP 117: ``+inf`` (no return), ``-inf`` (too close) and NaN (invalid)
+        all become ``+inf`` in :attr:`ranges`, told apart by :attr:`beam_status`; finite
+        returns outside ``[range_min, range_max]`` (m) are kept but treated as invalid.
+        ``time`` (s) is the header stamp, the time of the first beam; beam ``i`` was measured
+        ``i * time_increment`` s later (:attr:`beam_times`, for deskewing; 0 means unknown).
+        ``intensities`` is empty or one value per beam.
         """
-        r = as_float_array(ranges, "ranges", 1, allow_nonfinite=True)
+        raw = as_float_array(ranges, "ranges", 1, allow_nonfinite=True)
         a0 = finite(angle_min, "angle_min")
         da = finite(angle_increment, "angle_increment")
         if da == 0:
             raise InvalidInputError("angle_increment must not be 0")
-        return cls(r, a0 + da * np.arange(r.shape[0]), time, range_max, range_min, mount=mount)
+        n = raw.shape[0]
+        if angle_max is not None:
+            check_angle_max(a0, da, finite(angle_max, "angle_max"), n, "LaserScan")
+        dt = finite(time_increment, "time_increment")
+        if intensities is not None and np.asarray(intensities).size == 0:
+            intensities = None  # LaserScan leaves the array empty when it has none
+        status = beam_status_of(raw)
+        return cls(
+            np.where(np.isfinite(raw), raw, np.inf),
+            a0 + da * np.arange(n),
+            time,
+            max_range=range_max,
+            min_range=range_min,
+            mount=mount,
+            beam_times=None if dt == 0.0 else dt * np.arange(n),
+            intensities=intensities,
+            beam_status=status if (status > BeamStatus.NO_RETURN).any() else None,
+        )
 
     @classmethod
     def _trusted(
@@ -189,6 +286,8 @@ class Scan:
         scan.mount = _readonly(mount)
         scan.pose = None if pose is None else _readonly(pose)
         scan.beam_times = None if beam_times is None else _readonly(beam_times)
+        scan.intensities = None
+        scan.beam_status = None
         return scan
 
     def __len__(self) -> int:

@@ -2,7 +2,8 @@
 
 Arrays follow the project contract (docs/ARCHITECTURE.md): ``times (N,)`` s, ``ranges (N, B)``
 float64 m with ``+inf`` where a beam had no return, ``angles (B,)`` rad in the sensor frame,
-``odometry (N, 3)`` odom-frame robot poses ``(x, y, theta)`` or ``None``.
+``odometry (N, 3)`` odom-frame robot poses ``(x, y, theta)`` or ``None``; optionally
+``intensities (N, B)`` and ``beam_status (N, B)`` (:class:`~lidar2d.scan.BeamStatus`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from .._validate import FloatArray, as_float_array, as_pose
 from ..errors import InvalidInputError
-from ..scan import Scan, beam_times_of
+from ..scan import Int8Array, Scan, as_beam_status, per_beam
 
 
 def _readonly(arr: np.ndarray) -> np.ndarray:
@@ -40,8 +41,14 @@ class LaserLog:
             the reader knows the sensor's timing, else ``None`` (see :attr:`Scan.beam_times`).
         has_clock: False when the format records no time and ``times`` only count scans
             (DP-SLAM): durations and real-time factors mean nothing then.
+        intensities: ``(N, B)`` float64 return intensities, or ``None``.
+        beam_status: ``(N, B)`` int8 :class:`~lidar2d.scan.BeamStatus` per beam, telling plain
+            no returns from too-close (``-inf``) and invalid (NaN) readings, or ``None`` when
+            every ``+inf`` is a plain no return.
         skipped_lines: line numbers (1-based) of malformed lines skipped by the reader
             (always empty with ``on_error="raise"``).
+        odometry_dropped: odometry messages the reader dropped as implausible (see
+            :func:`~lidar2d.io.odometry.check_odometry`); ``odometry`` comes from the others.
         extra: reader-specific arrays (documented by each reader), e.g. CARMEN's
             ``logger_times`` or its ODOM messages.
 
@@ -64,6 +71,9 @@ class LaserLog:
         extra: dict[str, np.ndarray] | None = None,
         beam_times: Any = None,
         has_clock: bool = True,
+        intensities: Any = None,
+        beam_status: Any = None,
+        odometry_dropped: int = 0,
     ) -> None:
         t = as_float_array(times, "times", 1)
         r = as_float_array(ranges, "ranges", 2, allow_nonfinite=True)
@@ -89,8 +99,11 @@ class LaserLog:
                 raise InvalidInputError(f"odometry must have shape ({t.shape[0]}, 3), got {o.shape}")
             self.odometry = _readonly(o)
         self.mount: FloatArray = _readonly(as_pose(mount, "mount"))
-        self.beam_times: FloatArray | None = beam_times_of(beam_times, a.shape[0])
+        self.beam_times: FloatArray | None = per_beam(beam_times, "beam_times", a.shape[0])
+        self.intensities: FloatArray | None = _per_scan_beam(intensities, "intensities", r.shape)
+        self.beam_status: Int8Array | None = as_beam_status(beam_status, r)
         self.has_clock = bool(has_clock)
+        self.odometry_dropped = int(odometry_dropped)
         self.skipped_lines: list[int] = list(skipped_lines or [])
         self.extra: dict[str, np.ndarray] = {k: _readonly(np.asarray(v)) for k, v in (extra or {}).items()}
 
@@ -111,6 +124,8 @@ class LaserLog:
             min_range=self.min_range,
             mount=self.mount,
             beam_times=self.beam_times,
+            intensities=None if self.intensities is None else self.intensities[i],
+            beam_status=None if self.beam_status is None else self.beam_status[i],
         )
 
     def __iter__(self) -> Iterator[Scan]:
@@ -129,6 +144,15 @@ class LaserLog:
     def duration(self) -> float:
         """Time from the first to the last scan in s (0 for fewer than two scans)."""
         return float(self.times[-1] - self.times[0]) if len(self) > 1 else 0.0
+
+
+def _per_scan_beam(value: Any, name: str, shape: tuple[int, ...]) -> FloatArray | None:
+    if value is None:
+        return None
+    arr = as_float_array(value, name, 2)
+    if arr.shape != shape:
+        raise InvalidInputError(f"{name} must have shape {shape}, got {arr.shape}")
+    return _readonly(arr)
 
 
 def check_on_error(on_error: str) -> str:

@@ -16,7 +16,7 @@ import numpy as np
 from .._atomic import atomic_write
 from .._validate import FloatArray, integer
 from ..errors import CollisionError, InvalidInputError
-from ..scan import IntArray, Scan, beam_times_of
+from ..scan import IntArray, Scan, per_beam
 from .lidar import Lidar
 from .pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
 from .robot import DiffDriveRobot, PathFollower, WheelOdometry
@@ -143,7 +143,7 @@ class SimulationLog:
         self.object_poses = object_poses
         self.object_velocities = object_velocities
         self.world = world
-        self.beam_times = beam_times_of(beam_times, len(angles))
+        self.beam_times = per_beam(beam_times, "beam_times", len(angles))
         for arr in (times, true_poses, odometry_poses, robot_velocities, ranges, hit_ids, angles, mount,
                     object_ids, object_sizes, object_poses, object_velocities):
             arr.setflags(write=False)
