@@ -9,10 +9,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from collections.abc import Sequence
+from typing import Any
 
 from . import __version__
-from .errors import Lidar2dError
+from .errors import InputWarning, Lidar2dError
 
 _COMMAND_MODULES: tuple[str, ...] = (
     "lidar2d.sim.commands",
@@ -43,14 +45,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 2
-    try:
-        return int(args.func(args) or 0)
-    except (Lidar2dError, OSError) as exc:
-        print(f"lidar2d {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f"lidar2d {args.command}: interrupted", file=sys.stderr)
-        return 130
+    with warnings.catch_warnings():
+        # Suspect input is the user's business: each warning on one line, no source location.
+        warnings.simplefilter("always", InputWarning)
+        show = warnings.showwarning
+
+        def show_input_warning(message: Any, category: Any, *rest: Any, **kw: Any) -> None:
+            if issubclass(category, InputWarning):
+                print(f"lidar2d {args.command}: warning: {message}", file=sys.stderr)
+            else:
+                show(message, category, *rest, **kw)
+
+        warnings.showwarning = show_input_warning
+        try:
+            return int(args.func(args) or 0)
+        except (Lidar2dError, OSError) as exc:
+            print(f"lidar2d {args.command}: error: {exc}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            print(f"lidar2d {args.command}: interrupted", file=sys.stderr)
+            return 130
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from typing import Any
 
 from ..errors import InvalidInputError
 from ._text import numbered_lines
@@ -10,15 +11,23 @@ from .breezyslam import read_breezyslam
 from .carmen import read_carmen
 from .dpslam import read_dpslam
 from .laserlog import LaserLog
+from .rosbag import is_rosbag, read_rosbag
 
 
-def read_log(path: str | os.PathLike[str], *, on_error: str = "raise") -> LaserLog:
-    """Read a CARMEN, BreezySLAM ``.dat`` or DP-SLAM log, recognised by its first line.
+def read_log(path: str | os.PathLike[str], *, on_error: str = "raise", **rosbag: Any) -> LaserLog:
+    """Read a ROS bag, a CARMEN, BreezySLAM ``.dat`` or DP-SLAM log, recognised by its content.
 
-    A first (non-comment) line starting with ``Odometry`` or ``Laser`` is DP-SLAM; one of at
-    least 706 integer-like fields is BreezySLAM; anything else is read as CARMEN. ``on_error``
-    is passed to the reader (``"raise"`` or ``"skip"`` malformed lines).
+    A ROS 1 bag, a ROS 2 bag folder or an ``.mcap`` / rosbag2 ``.db3`` file is read by
+    :func:`~lidar2d.io.read_rosbag`, with the keyword arguments ``rosbag`` (``scan_topic``,
+    ``odom_topic``, ``base_frame``, ``odometry``, ``mount``). Of text logs, a first
+    (non-comment) line starting with ``Odometry`` or ``Laser`` is DP-SLAM; one of at least 706
+    integer-like fields is BreezySLAM; anything else is read as CARMEN. ``on_error`` is passed
+    to the text readers (``"raise"`` or ``"skip"`` malformed lines).
     """
+    if is_rosbag(path):
+        return read_rosbag(path, **rosbag)
+    if rosbag:
+        raise InvalidInputError(f"{os.fspath(path)} is not a ROS bag; {', '.join(sorted(rosbag))}: for ROS bags only")
     first: list[str] | None = None
     for _, tok in numbered_lines(path):
         first = tok

@@ -5,16 +5,27 @@ from __future__ import annotations
 import argparse
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._atomic import check_output_dir, staged_directory
-from ..io import LaserLog, read_breezyslam, read_carmen, read_dpslam, read_log, write_tum
+from ..errors import InvalidInputError
+from ..io import (
+    LaserLog,
+    read_breezyslam,
+    read_carmen,
+    read_dpslam,
+    read_log,
+    read_rosbag,
+    write_tum,
+)
+from ..io.rosbag import is_rosbag
 from .slam import Slam, SlamWarning
 
-_READERS = {"carmen": read_carmen, "breezyslam": read_breezyslam, "dpslam": read_dpslam}
+_READERS: dict[str, Callable[..., LaserLog]] = {"carmen": read_carmen, "breezyslam": read_breezyslam, "dpslam": read_dpslam, "rosbag": read_rosbag}
 
 
 def register(sub: Any) -> None:
@@ -22,15 +33,30 @@ def register(sub: Any) -> None:
     p = sub.add_parser(
         "slam",
         help="run SLAM on a recorded laser log",
-        description="Run graph SLAM on a CARMEN, BreezySLAM or DP-SLAM log. Writes map.png, "
-        "map.pgm + map.yaml (ROS map_server), trajectory.tum (a pose per scan), graph.g2o and "
-        "slam.png (map, trajectory and loop closures) into --out.",
+        description="Run graph SLAM on a ROS bag or a CARMEN, BreezySLAM or DP-SLAM log. Writes "
+        "map.png, map.pgm + map.yaml (ROS map_server), trajectory.tum (a pose per scan), graph.g2o "
+        "and slam.png (map, trajectory and loop closures) into --out.",
     )
-    p.add_argument("log", help="the log file (CARMEN .clf/.log[.gz], BreezySLAM .dat, DP-SLAM .log)")
+    p.add_argument(
+        "log",
+        help="the log: a ROS 1 .bag, a ROS 2 bag folder or .mcap/.db3 file, CARMEN .clf/.log[.gz], "
+        "BreezySLAM .dat, DP-SLAM .log",
+    )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--format", choices=sorted(_READERS), help="log format (default: recognised from the first line)")
     p.add_argument("--force", action="store_true", help="replace a non-empty --out directory")
     p.add_argument("--no-odometry", action="store_true", help="ignore the log's odometry")
+    ros = p.add_argument_group("ROS bags")
+    ros.add_argument("--scan-topic", help="sensor_msgs/LaserScan topic (default: the bag's only one)")
+    ros.add_argument(
+        "--odom-topic",
+        help="nav_msgs/Odometry topic, or /tf (default: the bag's only Odometry topic, else /tf, else none)",
+    )
+    ros.add_argument("--base-frame", default="base_link", help="the robot frame (default: base_link)")
+    ros.add_argument(
+        "--mount", nargs=3, type=float, metavar=("X", "Y", "THETA"),
+        help="the laser's pose on the robot (m, m, rad), for bags whose transforms lack it",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     # The paper's parameters under MATLAB lidarSLAM's names, and the switches users ask for.
     p.add_argument("--max-lidar-range", type=float, help="m (default: 18, or the sensor's range if shorter)")
@@ -90,7 +116,7 @@ def _run(args: argparse.Namespace) -> int:
     path = Path(args.log)
     out = Path(args.out)
     check_output_dir(out, args.force)  # fail before the work, not after it
-    log = _READERS[args.format](path) if args.format else read_log(path)
+    log = _read(path, args)
     slam = Slam(
         max_lidar_range=min(18.0, log.max_range) if args.max_lidar_range is None else args.max_lidar_range,
         map_resolution=args.map_resolution,
@@ -113,9 +139,29 @@ def _run(args: argparse.Namespace) -> int:
         title = f"{log.name}: {len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
         save_figure(slam, stage / "slam.png", title)
     rate = f"{log.duration / elapsed:.0f}x real time" if log.has_clock and elapsed > 0 else "no clock in the log"
+    dropped = f", {log.odometry_dropped} implausible odometry messages dropped" if log.odometry_dropped else ""
     print(
         f"{log.name}: {len(log)} scans in {elapsed:.2f} s ({rate}), "
         f"{len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures, "
-        f"{fallbacks} scans on the motion prediction alone; wrote {out}"
+        f"{fallbacks} scans on the motion prediction alone{dropped}; wrote {out}"
     )
     return 0
+
+
+def _read(path: Path, args: argparse.Namespace) -> LaserLog:
+    """The log, read by ``--format`` or recognised; the ROS options go to bags only."""
+    ros = {
+        k: v
+        for k, v in (("scan_topic", args.scan_topic), ("odom_topic", args.odom_topic), ("mount", args.mount))
+        if v is not None
+    }
+    if args.base_frame != "base_link":
+        ros["base_frame"] = args.base_frame
+    if args.no_odometry:
+        ros["odometry"] = False
+    if args.format == "rosbag" or (args.format is None and is_rosbag(path)):
+        return read_rosbag(path, **ros)
+    if ros.keys() - {"odometry"}:
+        names = ", ".join("--" + k.replace("_", "-") for k in sorted(ros.keys() - {"odometry"}))
+        raise InvalidInputError(f"{path} is not a ROS bag; {names}: for ROS bags only")
+    return _READERS[args.format](path) if args.format else read_log(path)
