@@ -24,6 +24,26 @@ def test_from_laserscan_keeps_out_of_range_values_but_marks_them_invalid() -> No
     assert not scan.ranges.flags.writeable
 
 
+def test_from_laserscan_rep117_timing_and_intensities() -> None:
+    from lidar2d.scan import BeamStatus
+
+    ranges = [1.0, np.inf, -np.inf, np.nan]
+    scan = Scan.from_laserscan(ranges, 0.0, 0.1, time=5.0, time_increment=0.01, intensities=[7, 8, 9, 10])
+    np.testing.assert_array_equal(scan.ranges, [1.0, np.inf, np.inf, np.inf])  # all: no return
+    assert list(scan.beam_status) == [0, BeamStatus.NO_RETURN, BeamStatus.TOO_CLOSE, BeamStatus.INVALID]
+    np.testing.assert_allclose(scan.beam_times, [0.0, 0.01, 0.02, 0.03])
+    np.testing.assert_array_equal(scan.intensities, [7, 8, 9, 10])
+    np.testing.assert_array_equal(scan.valid, [True, False, False, False])
+    plain = Scan.from_laserscan([1.0, np.inf], 0.0, 0.1, intensities=[])
+    assert plain.beam_status is None and plain.intensities is None and plain.beam_times is None
+    with pytest.warns(lidar2d.errors.InputWarning, match="angle_max 3.000000 rad disagrees"):
+        Scan.from_laserscan([1.0, 2.0], 0.0, 0.1, angle_max=3.0)
+    with pytest.raises(lidar2d.InvalidInputError, match="intensities must have shape"):
+        Scan.from_laserscan([1.0, 2.0], 0.0, 0.1, intensities=[1.0])
+    with pytest.raises(lidar2d.InvalidInputError, match="MEASURED"):
+        Scan([1.0, np.inf], [0.0, 0.1], beam_status=[1, 1])
+
+
 @pytest.mark.parametrize(
     "kwargs,match",
     [

@@ -23,7 +23,7 @@ from .perception.config import ClassifierConfig
 from .perception.evaluation import evaluate_perception, run_perception
 from .perception.neighbors import knn
 from .perception.tracking import Track, Tracker
-from .scan import Scan
+from .scan import BeamStatus, Scan
 from .sim.lidar import Lidar
 from .sim.pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
 from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
@@ -37,6 +37,7 @@ __all__ = [
     # SLAM
     "Alignment",
     # simulation
+    "BeamStatus",
     "Behavior",
     "ClassifierConfig",
     "CollisionError",
