@@ -52,7 +52,9 @@ class RelationsError:
         translational_errors, rotational_errors: ``(n,)`` per-relation errors (m, deg),
             in the order of the relations file.
         max_time_offset: the largest gap (s) between a relation stamp and the trajectory
-            time nearest to it (before any odometry correction).
+            time nearest to it (before any odometry correction), over the relations scored.
+        skipped: relations left out because a stamp had no pose (or, with odometry, no
+            odometry reading) within ``max_time_difference``.
     """
 
     n: int
@@ -63,6 +65,7 @@ class RelationsError:
     translational_errors: FloatArray
     rotational_errors: FloatArray
     max_time_offset: float
+    skipped: int = 0
 
     def summary(self) -> str:
         """One line per error: ``mean +- std [min, max]`` with units."""
@@ -72,7 +75,8 @@ class RelationsError:
             ("translational^2 (m^2)", self.translation_sq),
             ("rotational^2 (deg^2)", self.rotation_sq),
         ]
-        lines = [f"relations: {self.n}, max time offset {self.max_time_offset:.6f} s"]
+        left_out = f" ({self.skipped} left out: no pose within the time tolerance)" if self.skipped else ""
+        lines = [f"relations: {self.n}{left_out}, max time offset {self.max_time_offset:.6f} s"]
         for name, s in rows:
             lines.append(f"{name:<22} {s.mean:.6f} +- {s.std:.6f}  [min {s.min:.6f}, max {s.max:.6f}]")
         return "\n".join(lines)
@@ -135,6 +139,7 @@ def relations_error(
     *,
     odometry: tuple[Any, Any] | None = None,
     max_gap: float = 0.1,
+    max_time_difference: float | None = None,
 ) -> RelationsError:
     """Score a trajectory with the Kümmerle et al. 2009 relations metric.
 
@@ -148,6 +153,9 @@ def relations_error(
             odometry increment between the two times, as the benchmark's evaluator does for
             trajectories with fewer poses than scans (e.g. keyframes only).
         max_gap: see ``odometry`` (s).
+        max_time_difference: when given (s), relations with a stamp farther than this from
+            the nearest pose (with ``odometry``: the nearest odometry reading) are left out
+            and counted in ``skipped``, as evo leaves unmatched poses out.
 
     Each relation stamp takes the pose nearest in time. Returns a :class:`RelationsError`
     with mean and sample std of translational (m) and rotational (deg) errors and of their
@@ -168,6 +176,19 @@ def relations_error(
         rel = as_float_array(relations, "relations", 2)
         if rel.shape[1] != 5 or rel.shape[0] == 0:
             raise InvalidInputError(f"relations must have shape (M, 5), got {rel.shape}")
+    skipped = 0
+    if max_time_difference is not None:
+        tol = finite(max_time_difference, "max_time_difference", nonnegative=True)
+        clock = t if odometry is None else as_float_array(odometry[0], "odometry times", 1)
+        near = [np.abs(clock[_nearest(clock, rel[:, c])] - rel[:, c]) <= tol for c in (0, 1)]
+        keep = near[0] & near[1]
+        skipped = int((~keep).sum())
+        if not keep.any():
+            raise InvalidInputError(
+                f"no relation has poses within {tol} s at both stamps (relations span "
+                f"{rel[:, :2].min():.3f}-{rel[:, :2].max():.3f} s, poses {t[0]:.3f}-{t[-1]:.3f} s)"
+            )
+        rel = rel[keep]
     i1, i2 = _nearest(t, rel[:, 0]), _nearest(t, rel[:, 1])
     offset = max(np.abs(t[i1] - rel[:, 0]).max(), np.abs(t[i2] - rel[:, 1]).max())
     if odometry is None:
@@ -187,4 +208,5 @@ def relations_error(
         translational_errors=trans,
         rotational_errors=rot,
         max_time_offset=float(offset),
+        skipped=skipped,
     )

@@ -1,7 +1,8 @@
 """Trajectory errors against ground truth: ATE after an SE(2) alignment, and RPE.
 
-Poses are ``(N, 3)`` ``(x, y, theta)`` (m, m, rad); the estimate and the ground truth are
-paired by index (same times).
+Poses are ``(N, 3)`` ``(x, y, theta)`` (m, m, rad). The estimate and the ground truth are
+paired by timestamp when both times are given (:func:`~lidar2d.eval.associate`, as evo does),
+else by index (same times).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 from .._validate import FloatArray, as_float_array, integer, wrap_angle
 from ..errors import InvalidInputError
 from ..scan import compose
+from .associate import Association, associate
 from .relations import relative_poses
 
 
@@ -27,6 +29,7 @@ class TrajectoryError:
         translational_errors: ``(K,)`` m; rotational_errors: ``(K,)`` deg.
         alignment: the SE(2) pose ``(x, y, theta)`` applied to the estimate (ATE), or
             ``(0, 0, 0)`` (RPE, or ATE with ``align=False``).
+        association: the pose pairs when paired by timestamp, ``None`` when by index.
     """
 
     rmse: float
@@ -37,19 +40,39 @@ class TrajectoryError:
     translational_errors: FloatArray
     rotational_errors: FloatArray
     alignment: FloatArray
+    association: Association | None = None
 
 
-def _pair(estimate: Any, ground_truth: Any) -> tuple[FloatArray, FloatArray]:
+def _pair(
+    estimate: Any, ground_truth: Any, estimate_times: Any = None, ground_truth_times: Any = None,
+    max_time_difference: float = 0.01,
+) -> tuple[FloatArray, FloatArray, Association | None]:
     est = as_float_array(estimate, "estimate", 2)
     gt = as_float_array(ground_truth, "ground_truth", 2)
+    if (estimate_times is None) != (ground_truth_times is None):
+        raise InvalidInputError("give both estimate_times and ground_truth_times (pair by time) or neither (by index)")
+    if estimate_times is not None:
+        if est.ndim != 2 or est.shape[1] != 3 or gt.shape[1] != 3:
+            raise InvalidInputError(f"estimate and ground_truth must have shape (N, 3), got {est.shape} and {gt.shape}")
+        te = as_float_array(estimate_times, "estimate_times", 1)
+        tg = as_float_array(ground_truth_times, "ground_truth_times", 1)
+        if te.shape[0] != est.shape[0] or tg.shape[0] != gt.shape[0]:
+            raise InvalidInputError(
+                f"{te.shape[0]} estimate times for {est.shape[0]} poses, {tg.shape[0]} ground-truth times for {gt.shape[0]}"
+            )
+        a = associate(te, tg, max_difference=max_time_difference)
+        return est[a.estimate], gt[a.reference], a
     if est.shape[1] != 3 or est.shape != gt.shape or est.shape[0] == 0:
         raise InvalidInputError(
             f"estimate and ground_truth must both have shape (N, 3), got {est.shape} and {gt.shape}"
+            " (pass estimate_times and ground_truth_times to pair them by time)"
         )
-    return est, gt
+    return est, gt, None
 
 
-def _result(trans: np.ndarray, rot_rad: np.ndarray, alignment: np.ndarray) -> TrajectoryError:
+def _result(
+    trans: np.ndarray, rot_rad: np.ndarray, alignment: np.ndarray, association: Association | None
+) -> TrajectoryError:
     rot = np.rad2deg(np.abs(wrap_angle(rot_rad)))
     return TrajectoryError(
         rmse=float(np.sqrt(np.mean(trans**2))),
@@ -60,6 +83,7 @@ def _result(trans: np.ndarray, rot_rad: np.ndarray, alignment: np.ndarray) -> Tr
         translational_errors=trans,
         rotational_errors=rot,
         alignment=alignment,
+        association=association,
     )
 
 
@@ -79,29 +103,48 @@ def align_se2(estimate: Any, ground_truth: Any) -> FloatArray:
     return np.array([t[0], t[1], theta])
 
 
-def ate(estimate: Any, ground_truth: Any, *, align: bool = True) -> TrajectoryError:
+def ate(
+    estimate: Any,
+    ground_truth: Any,
+    *,
+    align: bool = True,
+    estimate_times: Any = None,
+    ground_truth_times: Any = None,
+    max_time_difference: float = 0.01,
+) -> TrajectoryError:
     """Absolute trajectory error: position error after the best SE(2) alignment (RMSE in m).
 
     With ``align=False`` the estimate is compared as it is (both in the same world frame).
+    With ``estimate_times`` and ``ground_truth_times`` (s) the poses are paired by time within
+    ``max_time_difference`` s (see :func:`~lidar2d.eval.associate`), else by index.
     """
-    est, gt = _pair(estimate, ground_truth)
+    est, gt, pairs = _pair(estimate, ground_truth, estimate_times, ground_truth_times, max_time_difference)
     a = align_se2(est, gt) if align else np.zeros(3)
     moved = compose(a, est)
     trans = np.hypot(*(moved[:, :2] - gt[:, :2]).T)
-    return _result(trans, moved[:, 2] - gt[:, 2], a)
+    return _result(trans, moved[:, 2] - gt[:, 2], a, pairs)
 
 
-def rpe(estimate: Any, ground_truth: Any, *, delta: int = 1) -> TrajectoryError:
+def rpe(
+    estimate: Any,
+    ground_truth: Any,
+    *,
+    delta: int = 1,
+    estimate_times: Any = None,
+    ground_truth_times: Any = None,
+    max_time_difference: float = 0.01,
+) -> TrajectoryError:
     """Relative pose error over ``delta`` steps: ``(Q_i^-1 Q_{i+d})^-1 (P_i^-1 P_{i+d})``.
 
     The translational errors (m) are the norms of that error's translation, the rotational
-    errors its angle (deg); there are ``N - delta`` of them.
+    errors its angle (deg); there are ``N - delta`` of them, ``N`` the number of pose pairs.
+    Pairs are made as in :func:`ate`; ``delta`` counts pairs.
     """
-    est, gt = _pair(estimate, ground_truth)
+    est, gt, pairs = _pair(estimate, ground_truth, estimate_times, ground_truth_times, max_time_difference)
     d = integer(delta, "delta", minimum=1)
     if d >= est.shape[0]:
         raise InvalidInputError(f"delta must be < the number of poses {est.shape[0]}, got {d}")
     e_rel = relative_poses(est[:-d], est[d:])
     g_rel = relative_poses(gt[:-d], gt[d:])
     err = relative_poses(g_rel, e_rel)
-    return _result(np.hypot(err[:, 0], err[:, 1]), err[:, 2], np.zeros(3))
+    return _result(np.hypot(err[:, 0], err[:, 1]), err[:, 2], np.zeros(3), pairs)

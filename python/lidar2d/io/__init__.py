@@ -9,7 +9,7 @@ from .dpslam import read_dpslam
 from .laserlog import LaserLog
 from .odometry import OdometryCheck, check_odometry
 from .rosbag import read_rosbag
-from .tum import read_tum, write_tum
+from .tum import read_tum, tum_has_clock, write_tum
 
 __all__ = [
     "LaserLog",
@@ -23,5 +23,6 @@ __all__ = [
     "read_rosbag",
     "read_tum",
     "sick_interlaced_beam_times",
+    "tum_has_clock",
     "write_tum",
 ]

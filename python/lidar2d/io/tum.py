@@ -1,7 +1,9 @@
 """TUM trajectory files: one pose per line, ``t x y z qx qy qz qw`` (s, m, unit quaternion).
 
 Planar poses ``(x, y, theta)`` are written with ``z = 0`` and a rotation about z; reading
-takes the yaw of the quaternion (``#`` lines are comments).
+takes the yaw of the quaternion (``#`` lines are comments). A log without a clock (DP-SLAM)
+gives a file whose ``t`` counts scans: its header says so (:data:`NO_CLOCK`), and
+:func:`tum_has_clock` reads it back.
 """
 
 from __future__ import annotations
@@ -16,9 +18,14 @@ from .._validate import FloatArray, as_float_array
 from ..errors import InvalidInputError
 from ._text import line_error, numbered_lines
 
+NO_CLOCK = "# no clock in the log: t is the scan index, not a time"
 
-def write_tum(path: str | os.PathLike[str], times: Any, poses: Any) -> None:
-    """Write ``times (N,)`` s and ``poses (N, 3)`` (world frame, m, rad) as a TUM file."""
+
+def write_tum(path: str | os.PathLike[str], times: Any, poses: Any, *, clock: bool = True) -> None:
+    """Write ``times (N,)`` s and ``poses (N, 3)`` (world frame, m, rad) as a TUM file.
+
+    ``clock=False`` says in the header that ``times`` only count scans.
+    """
     t = as_float_array(times, "times", 1)
     p = as_float_array(poses, "poses", 2)
     if p.shape != (t.shape[0], 3):
@@ -28,8 +35,21 @@ def write_tum(path: str | os.PathLike[str], times: Any, poses: Any) -> None:
     table = np.column_stack([t, p[:, 0], p[:, 1], zeros, zeros, zeros, np.sin(half), np.cos(half)])
     with Path(path).open("w", encoding="ascii") as fh:
         fh.write("# t x y z qx qy qz qw\n")
+        if not clock:
+            fh.write(NO_CLOCK + "\n")
         for row in table:
             fh.write(f"{row[0]:.6f} " + " ".join(f"{v:.9g}" for v in row[1:]) + "\n")
+
+
+def tum_has_clock(path: str | os.PathLike[str]) -> bool:
+    """False when the file's header says its ``t`` counts scans (see :func:`write_tum`)."""
+    with Path(path).open(encoding="utf-8", errors="replace") as fh:
+        for line in fh:
+            if not line.startswith("#"):
+                break
+            if line.rstrip("\n") == NO_CLOCK:
+                return False
+    return True
 
 
 def read_tum(path: str | os.PathLike[str]) -> tuple[FloatArray, FloatArray]:

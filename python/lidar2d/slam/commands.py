@@ -134,11 +134,11 @@ def _run(args: argparse.Namespace) -> int:
         grid = slam.occupancy_grid()
         grid.save_png(stage / "map.png")
         grid.save_map_server(stage / "map")
-        write_tum(stage / "trajectory.tum", log.times, slam.trajectory())
+        write_tum(stage / "trajectory.tum", log.times, slam.trajectory(), clock=log.has_clock)
         slam.pose_graph().write_g2o(stage / "graph.g2o")
         title = f"{log.name}: {len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
         save_figure(slam, stage / "slam.png", title)
-    rate = f"{log.duration / elapsed:.0f}x real time" if log.has_clock and elapsed > 0 else "no clock in the log"
+    rate = f"{log.duration / max(elapsed, 1e-9):.0f}x real time" if log.has_clock else "no clock in the log: trajectory.tum counts scans"
     dropped = f", {log.odometry_dropped} implausible odometry messages dropped" if log.odometry_dropped else ""
     print(
         f"{log.name}: {len(log)} scans in {elapsed:.2f} s ({rate}), "
