@@ -55,15 +55,19 @@ def check_output_dir(out: str | os.PathLike[str], force: bool) -> Path:
 
 
 @contextlib.contextmanager
-def staged_directory(out: str | os.PathLike[str], force: bool = False) -> Iterator[Path]:
+def staged_directory(out: str | os.PathLike[str], force: bool = False, create: bool = True) -> Iterator[Path]:
     """Yield a fresh staging directory that replaces ``out`` when the block succeeds.
 
-    On any exception (or Ctrl-C) the staging directory is removed and ``out`` is untouched.
+    With ``create=False`` the yielded path, named like ``out``, does not exist yet, for
+    writers that make their own directory and name files after it (a rosbag2 writer); the
+    block must create it. On any exception (or Ctrl-C) the staging directory is removed and
+    ``out`` is untouched.
     """
     out = check_output_dir(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    os.chmod(stage, 0o777 & ~_umask())
+    root = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    os.chmod(root, 0o777 & ~_umask())
+    stage = root if create else root / out.name
     try:
         yield stage
         if out.exists():
@@ -74,5 +78,5 @@ def staged_directory(out: str | os.PathLike[str], force: bool = False) -> Iterat
         else:
             os.replace(stage, out)
     finally:
-        if stage.exists():
-            shutil.rmtree(stage, ignore_errors=True)
+        if root.exists():
+            shutil.rmtree(root, ignore_errors=True)

@@ -27,6 +27,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-table2", action="store_true", help="skip the K-NN timing runs of Table 2")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--rosbag", action="store_true",
+        help="also write DIR/rosbag, a ROS 2 bag (MCAP) for Foxglove and RViz (pip install 'lidar2d[ros]')",
+    )
     p.set_defaults(func=_run)
 
 
@@ -43,6 +47,7 @@ def _run(args: argparse.Namespace) -> int:
         out=args.out,
         force=args.force,
         animation=not args.no_animation,
+        rosbag=args.rosbag,
     )
     m = result.metrics
     summary = {

@@ -7,7 +7,8 @@ Files (all written into a staging directory renamed into place at the end):
 - ``trajectory_slam.tum``, ``trajectory_online.tum``, ``trajectory_true.tum``,
   ``trajectory_odometry.tum`` (TUM: ``t x y z qx qy qz qw``);
 - ``detections.jsonl`` and ``tracks.jsonl``: one JSON object per frame;
-- ``metrics.json`` and ``report.md``.
+- ``metrics.json`` and ``report.md``;
+- with ``rosbag``, ``rosbag/`` (a ROS 2 bag in MCAP storage, see :mod:`lidar2d.mission.rosbag`).
 """
 
 from __future__ import annotations
@@ -73,7 +74,13 @@ def _jsonl_rows(result: MissionResult) -> tuple[str, str]:
 
 
 def write_outputs(
-    result: MissionResult, out: Path, *, force: bool = False, animation: bool = True, progress: bool = False
+    result: MissionResult,
+    out: Path,
+    *,
+    force: bool = False,
+    animation: bool = True,
+    progress: bool = False,
+    rosbag: bool = False,
 ) -> Path:
     """Write every output of ``result`` into ``out`` (see the module docstring)."""
     log = result.log
@@ -102,6 +109,10 @@ def write_outputs(
         write_text(stage / "tracks.jsonl", tracks)
         write_text(stage / "metrics.json", json.dumps(_jsonable(result.metrics), indent=2) + "\n")
         write_text(stage / "report.md", report(result))
+        if rosbag:
+            from .rosbag import write_mission_rosbag
+
+            write_mission_rosbag(result, stage / "rosbag")
     return out
 
 

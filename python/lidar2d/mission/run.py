@@ -142,6 +142,7 @@ def run_mission(
     out: str | Path | None = None,
     force: bool = False,
     animation: bool = True,
+    rosbag: bool = False,
 ) -> MissionResult:
     """Run the paper's experiment (or any scenario) end to end.
 
@@ -160,6 +161,8 @@ def run_mission(
             run leaves nothing behind).
         force: replace a non-empty ``out``.
         animation: with ``out``, also render the whole run as a GIF.
+        rosbag: with ``out``, also write the run as a ROS 2 bag (MCAP) in ``out/rosbag``
+            (needs ``pip install 'lidar2d[ros]'``).
 
     Returns:
         The :class:`MissionResult`.
@@ -173,6 +176,10 @@ def run_mission(
         from .._atomic import check_output_dir
 
         check_output_dir(out, force)  # fail before the work, not after it
+    if rosbag:
+        from ..io._rosbags import rosbags_module
+
+        rosbags_module("rosbag2")  # the extra is installed: fail before the work
 
     log, slam, online, frames, timings = _pipeline(sc, seed, clustering, k, progress)
     result = MissionResult(
@@ -190,7 +197,9 @@ def run_mission(
     if out is not None:
         from .outputs import write_outputs
 
-        result.out = write_outputs(result, Path(out), force=force, animation=animation, progress=progress)
+        result.out = write_outputs(
+            result, Path(out), force=force, animation=animation, progress=progress, rosbag=rosbag
+        )
     return result
 
 

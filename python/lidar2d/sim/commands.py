@@ -27,6 +27,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
     p.add_argument("--force", action="store_true", help="write into a non-empty DIR")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--rosbag", action="store_true",
+        help="also write DIR/rosbag, a ROS 2 bag (MCAP) for Foxglove and RViz (pip install 'lidar2d[ros]')",
+    )
     p.set_defaults(func=run)
 
 
@@ -35,6 +39,10 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_dir(args.out, args.force)
     if args.frames is not None and args.frames < 1:
         raise InvalidInputError(f"--frames must be >= 1, got {args.frames}")
+    if args.rosbag:
+        from ..io._rosbags import rosbags_module
+
+        rosbags_module("rosbag2")  # the extra is installed: fail before the work
     scenario = Scenario.load(args.scenario)
     t0 = time.perf_counter()
     log = Simulation(scenario, seed=args.seed).run(frames=args.frames, progress=not args.quiet)
@@ -44,5 +52,9 @@ def run(args: argparse.Namespace) -> int:
     from .plotting import plot_log
 
     plot_log(log, out / "simulation.png")
-    print(f"simulated {len(log)} frames of '{scenario.name}' in {elapsed:.3f} s -> {out / 'log.npz'}, {out / 'simulation.png'}")
+    written = f"{out / 'log.npz'}, {out / 'simulation.png'}"
+    if args.rosbag:
+        log.write_rosbag(out / "rosbag", force=args.force)
+        written += f", {out / 'rosbag'}"
+    print(f"simulated {len(log)} frames of '{scenario.name}' in {elapsed:.3f} s -> {written}")
     return 0

@@ -222,6 +222,25 @@ class SimulationLog:
 
         atomic_write(path, write)
 
+    def write_rosbag(self, path: str | Path, *, force: bool = False) -> Path:
+        """Write the log as a ROS 2 bag in MCAP storage (folder ``path``), atomically.
+
+        Topics (times are the frames' times, frames REP 105): ``/scan``
+        (``sensor_msgs/LaserScan``, frame ``laser``), ``/odom`` (``nav_msgs/Odometry``),
+        ``/tf`` (``map -> odom -> base_link``; without SLAM, ``map`` is the world frame and
+        ``map -> odom`` places the robot at its true pose), ``/tf_static``
+        (``base_link -> laser``), ``/path/true`` and ``/path/odometry`` (``nav_msgs/Path`` at
+        the last frame) and ``/truth`` (``visualization_msgs/MarkerArray`` per frame: walls,
+        boxes, circles and pedestrians with their velocities). ``force`` replaces an existing
+        ``path``. Needs the ``ros`` extra (``pip install 'lidar2d[ros]'``).
+        """
+        from ..io.rosbag_writer import RosbagWriter, staged_bag
+        from .rosbag import write_simulation
+
+        with staged_bag(path, force) as stage, RosbagWriter(stage) as bag:
+            write_simulation(bag, self)
+        return Path(path)
+
     @classmethod
     def load(cls, path: str | Path) -> SimulationLog:
         """Read a log written by :meth:`save` (``allow_pickle=False``)."""

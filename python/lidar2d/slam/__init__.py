@@ -5,7 +5,7 @@ from __future__ import annotations
 from .grid import OccupancyGrid
 from .icp import Alignment, IcpTarget, icp
 from .matcher import CorrelativeMatcher, Match, match_scan
-from .slam import LoopClosure, Slam, SlamWarning
+from .slam import LoopClosure, Optimization, Slam, SlamWarning
 
 __all__ = [
     "Alignment",
@@ -14,6 +14,7 @@ __all__ = [
     "LoopClosure",
     "Match",
     "OccupancyGrid",
+    "Optimization",
     "Slam",
     "SlamWarning",
     "icp",

@@ -65,6 +65,11 @@ def register(sub: Any) -> None:
     p.add_argument("--loop-closure-search-radius", type=float, default=8.0, help="m (default: 8)")
     p.add_argument("--no-loop-closure", action="store_true", help="scan matching and odometry only")
     p.add_argument("--no-deskew", action="store_true", help="ignore the sensor's beam timing")
+    p.add_argument(
+        "--rosbag", action="store_true",
+        help="also write OUT/rosbag, a ROS 2 bag (MCAP) of the scans, odometry, transforms, maps and "
+        "paths for Foxglove and RViz (pip install 'lidar2d[ros]')",
+    )
     p.set_defaults(func=_run)
 
 
@@ -116,6 +121,10 @@ def _run(args: argparse.Namespace) -> int:
     path = Path(args.log)
     out = Path(args.out)
     check_output_dir(out, args.force)  # fail before the work, not after it
+    if args.rosbag:
+        from ..io._rosbags import rosbags_module
+
+        rosbags_module("rosbag2")
     log = _read(path, args)
     slam = Slam(
         max_lidar_range=min(18.0, log.max_range) if args.max_lidar_range is None else args.max_lidar_range,
@@ -138,12 +147,17 @@ def _run(args: argparse.Namespace) -> int:
         slam.pose_graph().write_g2o(stage / "graph.g2o")
         title = f"{log.name}: {len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
         save_figure(slam, stage / "slam.png", title)
+        if args.rosbag:
+            from .rosbag import write_log_rosbag
+
+            write_log_rosbag(stage / "rosbag", log, slam, odometry=not args.no_odometry)
     rate = f"{log.duration / max(elapsed, 1e-9):.0f}x real time" if log.has_clock else "no clock in the log: trajectory.tum counts scans"
     dropped = f", {log.odometry_dropped} implausible odometry messages dropped" if log.odometry_dropped else ""
     print(
         f"{log.name}: {len(log)} scans in {elapsed:.2f} s ({rate}), "
         f"{len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures, "
         f"{fallbacks} scans on the motion prediction alone{dropped}; wrote {out}"
+        + (" (the bag's times count scans)" if args.rosbag and not log.has_clock else "")
     )
     return 0
 

@@ -67,6 +67,19 @@ class LoopClosure:
     rmse: float
 
 
+@dataclass(frozen=True)
+class Optimization:
+    """One pose-graph optimisation.
+
+    Attributes:
+        time: the time (s) of the scan that triggered it.
+        keyframe_poses: ``(K, 3)`` the poses of the keyframes then (world frame), after it.
+    """
+
+    time: float
+    keyframe_poses: FloatArray
+
+
 class Slam:
     """Online 2D graph SLAM. Parameter names follow MATLAB's ``lidarSLAM``.
 
@@ -192,6 +205,8 @@ class Slam:
         self._scan_ref: list[int] = []  # per scan: its keyframe
         self._scan_rel: list[FloatArray] = []  # per scan: pose in its keyframe's frame
         self._closures: list[LoopClosure] = []
+        self._optimizations: list[Optimization] = []
+        self._online: list[FloatArray] = []  # per scan: its pose as estimated then
         self._closure_edges: list[int] = []
         self._pending_closures = 0
         self._candidate: tuple[LoopClosure, FloatArray] | None = None
@@ -386,6 +401,7 @@ class Slam:
 
     def _advance(self, pose: FloatArray, odom: FloatArray | None, time: float) -> None:
         self._prev_pose, self._last_pose = self._last_pose, pose
+        self._online.append(pose.copy())
         self._last_time = time
         if odom is not None:
             self._last_odom = odom
@@ -553,6 +569,7 @@ class Slam:
                 self._graph.optimize(max_iterations=20, robust_kernel="cauchy", kernel_width=1.0)
         self._pending_closures = 0
         optimised = np.asarray(self._graph.poses())
+        self._optimizations.append(Optimization(float(self._last_time or 0.0), optimised.copy()))
         # Rows of the fresh array poses() returns (never written in place): no copy each.
         self._kf_poses = list(optimised)
         self._localmap.set_poses(optimised)
@@ -592,6 +609,11 @@ class Slam:
         kf = np.array(self._kf_poses)[np.array(self._scan_ref)]
         return compose(kf, np.array(self._scan_rel))
 
+    def online_trajectory(self) -> FloatArray:
+        """``(N, 3)`` the world-frame pose of every scan as estimated when it was added, before
+        later loop closures moved it (what a live system published)."""
+        return np.array(self._online).reshape(-1, 3)
+
     def pose_graph(self) -> PoseGraph:
         """The pose graph (nodes are keyframes, edges odometry and loop closures)."""
         return self._graph
@@ -599,6 +621,11 @@ class Slam:
     def loop_closures(self) -> list[LoopClosure]:
         """The accepted loop closures, oldest first."""
         return list(self._closures)
+
+    def optimizations(self) -> list[Optimization]:
+        """Every pose-graph optimisation so far, oldest first (the map at each one is the
+        keyframes' scans up to then at these poses)."""
+        return list(self._optimizations)
 
     def keyframe_scans(self) -> list[Scan]:
         """The scans of the keyframes, in keyframe order."""
