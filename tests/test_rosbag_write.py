@@ -4,6 +4,7 @@ frame ids and values."""
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from pathlib import Path
 
@@ -83,6 +84,34 @@ def test_paths_are_the_bytes_rosbags_writes(frame, n, t) -> None:
     for k, ps in enumerate(msg.poses):
         assert ps.header.frame_id == frame and ps.pose.position.x == poses[k, 0]
         assert _yaw(ps.pose.orientation) == pytest.approx(poses[k, 2])
+
+
+@settings(max_examples=30, deadline=None)
+@given(frame=st.text(max_size=9), child=st.text(max_size=9), n=st.integers(1, 4), beams=st.integers(1, 5),
+       intensities=st.booleans(), t=st.floats(0, 2e9))
+def test_scans_odometry_and_transforms_are_the_bytes_rosbags_writes(frame, child, n, beams, intensities, t) -> None:
+    rng = np.random.default_rng(n * 10 + beams)
+    times = t + 0.1 * np.arange(n)
+    ranges = rng.uniform(0, 5, (n, beams)).astype(np.float32)
+    ranges[0, 0] = -np.inf
+    inten = rng.uniform(0, 9, (n, beams)).astype(np.float32) if intensities else None
+    poses, twists = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    cases = [
+        ("sensor_msgs/msg/LaserScan", _cdr.laser_scans(times, ranges, frame, (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7), inten)),
+        ("nav_msgs/msg/Odometry", _cdr.odometries(times, poses, twists, frame, child)),
+        ("tf2_msgs/msg/TFMessage", _cdr.tf_messages(times, [(frame, child, poses), (child, "x", twists)])),
+    ]
+    for msgtype, datas in cases:
+        assert len(datas) == n
+        for data in datas:
+            msg = TS.deserialize_cdr(data, msgtype)
+            assert bytes(TS.serialize_cdr(msg, msgtype)) == data, msgtype
+    scan = TS.deserialize_cdr(cases[0][1][-1], "sensor_msgs/msg/LaserScan")
+    np.testing.assert_array_equal(scan.ranges, ranges[-1])
+    assert scan.header.frame_id == frame and scan.range_max == pytest.approx(0.7)
+    odom = TS.deserialize_cdr(cases[1][1][0], "nav_msgs/msg/Odometry")
+    assert odom.child_frame_id == child and _yaw(odom.pose.pose.orientation) == pytest.approx(math.remainder(poses[0, 2], 2 * math.pi))
+    assert odom.twist.twist.angular.z == twists[0, 2]
 
 
 # -- the mission ----------------------------------------------------------------------------------
@@ -240,19 +269,18 @@ def test_slam_bag_restores_rep117_and_reads_back(tmp_path) -> None:
 
 
 def test_map_at_each_optimisation(data_root, tmp_path) -> None:
-    from lidar2d.cli import main
     from lidar2d.io import read_dpslam
     from lidar2d.slam.commands import run_log
-    from lidar2d.slam.rosbag import map_at
+    from lidar2d.slam.rosbag import map_at, write_log_rosbag
 
-    log_path = data_root / "dpslam-loop5" / "loop5.log"
-    assert main(["slam", str(log_path), "--out", str(tmp_path / "o"), "--no-progress", "--rosbag"]) == 0
-    log = read_dpslam(log_path)
+    log = read_dpslam(data_root / "dpslam-loop5" / "loop5.log")
     slam = lidar2d.Slam(max_lidar_range=min(18.0, log.max_range))
     run_log(log, slam, progress=False)
     opts = slam.optimizations()
-    assert len(opts) >= 2
-    _, msgs, _ = _read(tmp_path / "o" / "rosbag")
+    assert len(opts) >= 2 and all(a.time < b.time for a, b in itertools.pairwise(opts))
+    counts = write_log_rosbag(tmp_path / "bag", log, slam)
+    assert counts["/map"] == len(opts) + 1 and counts["/scan"] == len(log)
+    _, msgs, _ = _read(tmp_path / "bag")
     maps = msgs["/map"]
     assert len(maps) == len(opts) + 1
     for (t, grid), opt in zip(maps, opts):

@@ -1,9 +1,12 @@
-"""CDR (little-endian) encodings of the two message types a run writes by the thousand:
-``visualization_msgs/MarkerArray`` and ``nav_msgs/Path`` (ROS 2 Humble definitions).
+"""CDR (little-endian) encodings of the messages a run writes by the thousand (ROS 2 Humble
+definitions): ``sensor_msgs/LaserScan``, ``nav_msgs/Odometry``, ``tf2_msgs/TFMessage`` and
+``nav_msgs/Path`` as numpy records (every message of a run has the same layout),
+``visualization_msgs/MarkerArray`` with one ``struct`` per marker.
 
-rosbags serialises them from nested Python objects, 0.25 ms per marker on this machine (the
-paper mission has 30 markers a frame, 45,000 in all: 11 s); packing the bytes directly takes
-a few microseconds a marker. The tests check every byte against rosbags' ``serialize_cdr``.
+rosbags serialises from nested Python objects: 0.25 ms per marker and about 0.5 ms per
+odometry message on this machine (the paper mission writes 45,000 markers and 1485 messages
+on each of five topics: over 10 s, five times its whole pipeline). Packed here, the bag costs
+a fraction of that. The tests check every byte against rosbags' ``serialize_cdr``.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from __future__ import annotations
 import functools
 import math
 import struct
-from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -21,8 +24,7 @@ ARROW, CUBE, CYLINDER, LINE_STRIP, TEXT_VIEW_FACING = 0, 1, 3, 4, 9
 ADD, DELETEALL = 0, 3
 
 
-@dataclass(frozen=True)
-class Marker:
+class Marker(NamedTuple):
     """One ``visualization_msgs/Marker`` (planar: z and the roll/pitch are fixed).
 
     Attributes:
@@ -42,46 +44,9 @@ class Marker:
     pose: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
     color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
-    points: tuple[tuple[float, float, float], ...] = field(default_factory=tuple)
+    points: tuple[tuple[float, float, float], ...] = ()
     text: str = ""
     action: int = ADD
-
-
-class _Buffer:
-    """Bytes after the encapsulation header, aligned as CDR wants (offsets from its end)."""
-
-    def __init__(self) -> None:
-        self.parts: list[bytes] = [_HEADER]
-        self.size = 0
-
-    def _put(self, data: bytes) -> None:
-        self.parts.append(data)
-        self.size += len(data)
-
-    def align(self, n: int) -> None:
-        pad = -self.size % n
-        if pad:
-            self._put(b"\x00" * pad)
-
-    def pack(self, fmt: str, *values: float | int, align: int) -> None:
-        self.align(align)
-        self._put(struct.pack("<" + fmt, *values))
-
-    def string(self, text: str) -> None:
-        data = text.encode("utf-8") + b"\x00"
-        self.pack("I", len(data), align=4)
-        self._put(data)
-
-    def raw(self, data: bytes, align: int) -> None:
-        self.align(align)
-        self._put(data)
-
-    def header(self, sec: int, nanosec: int, frame: str) -> None:
-        self.pack("iI", sec, nanosec, align=4)
-        self.string(frame)
-
-    def bytes(self) -> bytes:
-        return b"".join(self.parts)
 
 
 def stamp(t: float) -> tuple[int, int]:
@@ -155,30 +120,159 @@ def marker_array(markers: list[Marker], t: float, frame: str) -> bytes:
     return b"".join(parts)
 
 
+class Layout:
+    """The fixed layout of a message whose strings and sequences have the same length in
+    every message: numpy record fields with CDR's alignment padding (offsets count from the
+    end of the 4-byte encapsulation header)."""
+
+    def __init__(self) -> None:
+        self.fields: list[tuple[str, Any]] = []
+        self.constants: dict[str, bytes] = {}
+        self.size = 0
+
+    def add(self, name: str, dtype: str, count: int | None = None) -> None:
+        """A field of ``dtype`` (e.g. ``"<f8"``), an array of ``count`` when given, aligned to
+        the size of one value."""
+        item = np.dtype(dtype).itemsize
+        pad = -self.size % item
+        if pad:
+            self.fields.append((f"_pad{len(self.fields)}", f"V{pad}"))
+        self.fields.append((name, dtype if count is None else (dtype, (count,))))
+        self.size += pad + item * (1 if count is None else count)
+
+    def string(self, name: str, text: str) -> None:
+        """A string field holding ``text`` in every message."""
+        data = text.encode("utf-8") + b"\x00"
+        self.add(f"{name}_len", "<u4")
+        self.constants[f"{name}_len"] = struct.pack("<I", len(data))
+        self.fields.append((name, f"V{len(data)}"))
+        self.constants[name] = data
+        self.size += len(data)
+
+    def header(self, name: str, frame: str) -> None:
+        """A ``std_msgs/Header``: ``<name>_sec``, ``<name>_nanosec`` and the frame."""
+        self.add(f"{name}_sec", "<i4")
+        self.add(f"{name}_nanosec", "<u4")
+        self.string(f"{name}_frame", frame)
+
+    def records(self, n: int) -> np.ndarray:
+        """``n`` zeroed records with the constant fields filled."""
+        rows = np.zeros(n, dtype=np.dtype(self.fields))
+        for name, data in self.constants.items():
+            rows[name] = np.frombuffer(data, dtype=rows.dtype[name])[0]
+        return rows
+
+
+def messages(rows: np.ndarray) -> list[bytes]:
+    """The CDR bytes of each record."""
+    blob = rows.tobytes()
+    size = rows.dtype.itemsize
+    return [_HEADER + blob[i * size : (i + 1) * size] for i in range(rows.shape[0])]
+
+
+def set_stamps(rows: np.ndarray, name: str, times: np.ndarray) -> None:
+    """Fill ``<name>_sec`` and ``<name>_nanosec`` from ``times`` (s, ns rounded)."""
+    ns = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
+    rows[f"{name}_sec"] = ns // 1_000_000_000
+    rows[f"{name}_nanosec"] = ns % 1_000_000_000
+
+
+def _quaternions(yaw: np.ndarray) -> np.ndarray:
+    """``(N, 4)`` (x, y, z, w) of rotations about z."""
+    half = 0.5 * np.asarray(yaw, dtype=np.float64)
+    z = np.zeros_like(half)
+    return np.column_stack([z, z, np.sin(half), np.cos(half)])
+
+
+def laser_scans(
+    times: np.ndarray, ranges: np.ndarray, frame: str, geometry: tuple[float, ...], intensities: np.ndarray | None
+) -> list[bytes]:
+    """``sensor_msgs/LaserScan`` per row of ``ranges (N, B)`` (float32) stamped ``times``;
+    ``geometry`` is (angle_min, angle_max, angle_increment, time_increment, scan_time,
+    range_min, range_max); ``intensities`` ``(N, B)`` or None (empty)."""
+    n, beams = ranges.shape
+    lay = Layout()
+    lay.header("h", frame)
+    lay.add("geometry", "<f4", 7)
+    lay.add("n", "<u4")
+    lay.add("ranges", "<f4", beams)
+    lay.add("m", "<u4")
+    m = 0 if intensities is None else beams
+    if m:
+        lay.add("intensities", "<f4", m)
+    rows = lay.records(n)
+    set_stamps(rows, "h", times)
+    rows["geometry"] = geometry
+    rows["n"] = beams
+    rows["ranges"] = ranges
+    rows["m"] = m
+    if m:
+        rows["intensities"] = intensities
+    return messages(rows)
+
+
+def odometries(times: np.ndarray, poses: np.ndarray, twists: np.ndarray, frame: str, child: str) -> list[bytes]:
+    """``nav_msgs/Odometry`` per row of ``poses (N, 3)`` and body-frame ``twists (N, 3)``
+    ``(vx, vy, wz)``, zero covariances."""
+    lay = Layout()
+    lay.header("h", frame)
+    lay.string("child", child)
+    lay.add("pose", "<f8", 7)
+    lay.add("pose_cov", "<f8", 36)
+    lay.add("twist", "<f8", 6)
+    lay.add("twist_cov", "<f8", 36)
+    rows = lay.records(len(times))
+    set_stamps(rows, "h", times)
+    rows["pose"][:, :2] = poses[:, :2]
+    rows["pose"][:, 3:] = _quaternions(poses[:, 2])
+    rows["twist"][:, :2] = twists[:, :2]
+    rows["twist"][:, 5] = twists[:, 2]
+    return messages(rows)
+
+
+def tf_messages(times: np.ndarray, chain: list[tuple[str, str, np.ndarray]]) -> list[bytes]:
+    """``tf2_msgs/TFMessage`` per time holding one transform per ``(parent, child, poses
+    (N, 3))`` of ``chain``, each stamped with the message's time."""
+    lay = Layout()
+    lay.add("count", "<u4")
+    for k, (parent, child, _) in enumerate(chain):
+        lay.header(f"h{k}", parent)
+        lay.string(f"child{k}", child)
+        lay.add(f"tf{k}", "<f8", 7)
+    rows = lay.records(len(times))
+    rows["count"] = len(chain)
+    for k, (_, _, poses) in enumerate(chain):
+        set_stamps(rows, f"h{k}", times)
+        rows[f"tf{k}"][:, :2] = poses[:, :2]
+        rows[f"tf{k}"][:, 3:] = _quaternions(poses[:, 2])
+    return messages(rows)
+
+
 def path(times: np.ndarray, poses: np.ndarray, t: float, frame: str) -> bytes:
     """A ``nav_msgs/Path`` in ``frame`` stamped ``t`` s: a ``PoseStamped`` per row of
     ``poses (N, 3)`` ``(x, y, yaw)`` at ``times (N,)`` s."""
-    sec, nsec = stamp(t)
-    buf = _Buffer()
-    buf.header(sec, nsec, frame)
-    buf.pack("I", len(times), align=4)
-    if len(times) == 0:
-        return buf.bytes()
-    ns = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
-    half = 0.5 * np.asarray(poses[:, 2], dtype=np.float64)
-    quat = np.column_stack([poses[:, 0], poses[:, 1], np.zeros((len(ns), 3)), np.sin(half), np.cos(half)])
-    buf.header(int(ns[0] // 1_000_000_000), int(ns[0] % 1_000_000_000), frame)
-    buf.pack("7d", *quat[0], align=8)
-    # The first record ends 8-aligned, so every later one has the same layout (one frame
-    # name): int32 sec, uint32 nanosec, the string, padding to 8, 7 float64.
-    name = frame.encode("utf-8") + b"\x00"
-    pad = -(12 + len(name)) % 8
-    fields = [("sec", "<i4"), ("nanosec", "<u4"), ("len", "<u4"), ("name", f"V{len(name)}")]
-    rows = np.zeros(len(ns) - 1, dtype=np.dtype([*fields, *([("pad", f"V{pad}")] if pad else []), ("pose", "<f8", 7)]))
-    rows["sec"] = ns[1:] // 1_000_000_000
-    rows["nanosec"] = ns[1:] % 1_000_000_000
-    rows["len"] = len(name)
-    rows["name"] = np.frombuffer(name, dtype=f"V{len(name)}")[0]
-    rows["pose"] = quat[1:]
-    buf.raw(rows.tobytes(), align=1)
-    return buf.bytes()
+    head = Layout()
+    head.header("h", frame)
+    head.add("count", "<u4")
+    first = head.records(1)
+    set_stamps(first, "h", np.array([t]))
+    first["count"] = len(times)
+    out = [_HEADER, first.tobytes()]
+    if len(times):
+        # Each PoseStamped: a header, then 7 float64 aligned to 8. The first starts where the
+        # path's header ended (4-aligned); it ends 8-aligned, and so does every one after it.
+        lead = Layout()
+        lead.size = head.size
+        lead.header("h", frame)
+        lead.add("pose", "<f8", 7)
+        rest = Layout()
+        rest.header("h", frame)
+        rest.add("pose", "<f8", 7)
+        quat = _quaternions(poses[:, 2])
+        for lay, sl in ((lead, slice(0, 1)), (rest, slice(1, None))):
+            rows = lay.records(len(times[sl]))
+            set_stamps(rows, "h", times[sl])
+            rows["pose"][:, :2] = poses[sl, :2]
+            rows["pose"][:, 3:] = quat[sl]
+            out.append(rows.tobytes())
+    return b"".join(out)

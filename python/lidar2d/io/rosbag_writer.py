@@ -124,18 +124,6 @@ class RosbagWriter:
             orientation=g["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw)),
         )
 
-    def _transform(self, t: float, parent: str, child: str, pose: np.ndarray) -> Any:
-        g = self._T
-        x, y, yaw = (float(v) for v in pose)
-        return g["geometry_msgs/msg/TransformStamped"](
-            header=self._header(t, parent),
-            child_frame_id=child,
-            transform=g["geometry_msgs/msg/Transform"](
-                translation=g["geometry_msgs/msg/Vector3"](x=x, y=y, z=0.0),
-                rotation=g["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw)),
-            ),
-        )
-
     # -- topics --------------------------------------------------------------------------------
 
     def scans(
@@ -172,46 +160,21 @@ class RosbagWriter:
                 increment = float(bt[1] - bt[0])
         period = float(np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
         inten = None if intensities is None else np.asarray(intensities, dtype=np.float32)
-        empty = np.zeros(0, dtype=np.float32)
-        cls = self._T[LASER_SCAN]
-        for k in range(t.shape[0]):
-            msg = cls(
-                header=self._header(t[k], self.frames.laser),
-                angle_min=float(a[0]),
-                angle_max=float(a[-1]),
-                angle_increment=step,
-                time_increment=increment,
-                scan_time=period,
-                range_min=float(min_range),
-                range_max=float(max_range),
-                ranges=r[k],
-                intensities=empty if inten is None else inten[k],
-            )
-            self._write(topic, LASER_SCAN, t[k], msg)
+        geometry = (float(a[0]), float(a[-1]), step, increment, period, float(min_range), float(max_range))
+        for k, data in enumerate(_cdr.laser_scans(t, r, self.frames.laser, geometry, inten)):
+            self.write_raw(topic, LASER_SCAN, t[k], data)
 
     def odometry(self, times: Any, poses: Any, *, topic: str = "/odom") -> None:
         """``nav_msgs/Odometry`` of the base frame in the odom frame; the twist (base frame) is
         the difference of consecutive poses."""
         t = as_float_array(times, "times", 1)
         p = as_float_array(poses, "poses", 2)
-        g = self._T
         step = compose(_inverse(p[:-1]), p[1:])
         dt = np.diff(t)
         vel = np.vstack([np.zeros(3), step / np.where(dt > 0, dt, np.inf)[:, None]])
-        zero36 = np.zeros(36)
-        for k in range(t.shape[0]):
-            v = vel[k]
-            twist = g["geometry_msgs/msg/Twist"](
-                linear=g["geometry_msgs/msg/Vector3"](x=float(v[0]), y=float(v[1]), z=0.0),
-                angular=g["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=float(v[2])),
-            )
-            msg = g[ODOMETRY](
-                header=self._header(t[k], self.frames.odom),
-                child_frame_id=self.frames.base,
-                pose=g["geometry_msgs/msg/PoseWithCovariance"](pose=self._pose(*p[k]), covariance=zero36),
-                twist=g["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=zero36),
-            )
-            self._write(topic, ODOMETRY, t[k], msg)
+        f = self.frames
+        for k, data in enumerate(_cdr.odometries(t, p, vel, f.odom, f.base)):
+            self.write_raw(topic, ODOMETRY, t[k], data)
 
     def transforms(self, times: Any, base_in_odom: Any, odom_in_map: Any = None) -> None:
         """``/tf`` at each time: ``odom -> base_link`` and, when given, ``map -> odom``."""
@@ -219,17 +182,15 @@ class RosbagWriter:
         base = as_float_array(base_in_odom, "base_in_odom", 2)
         odom = None if odom_in_map is None else as_float_array(odom_in_map, "odom_in_map", 2)
         f = self.frames
-        cls = self._T[TF_MESSAGE]
-        for k in range(t.shape[0]):
-            trs = [self._transform(t[k], f.odom, f.base, base[k])]
-            if odom is not None:
-                trs.insert(0, self._transform(t[k], f.map, f.odom, odom[k]))
-            self._write("/tf", TF_MESSAGE, t[k], cls(transforms=trs))
+        chain = [(f.odom, f.base, base)] if odom is None else [(f.map, f.odom, odom), (f.odom, f.base, base)]
+        for k, data in enumerate(_cdr.tf_messages(t, chain)):
+            self.write_raw("/tf", TF_MESSAGE, t[k], data)
 
     def mount(self, t: float, mount: Any) -> None:
         """``/tf_static``: ``base_link -> laser`` (latched)."""
-        tr = self._transform(t, self.frames.base, self.frames.laser, np.asarray(mount, dtype=np.float64))
-        self._write("/tf_static", TF_MESSAGE, t, self._T[TF_MESSAGE](transforms=[tr]), latched=True)
+        pose = np.asarray(mount, dtype=np.float64).reshape(1, 3)
+        data = _cdr.tf_messages(np.array([t]), [(self.frames.base, self.frames.laser, pose)])[0]
+        self.write_raw("/tf_static", TF_MESSAGE, t, data, latched=True)
 
     def path(self, topic: str, t: float, times: Any, poses: Any, frame: str) -> None:
         """A ``nav_msgs/Path`` stamped ``t``: a pose per row of ``poses`` at ``times``."""

@@ -3,6 +3,7 @@ paths, and the ground truth as markers (``/truth``)."""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -32,7 +33,7 @@ def shape_marker(ns: str, id_: int, kind: str, center: Any, size: Any, angle: fl
     r, g, b = COLORS.get(kind, (1.0, 1.0, 1.0))
     x, y = float(center[0]), float(center[1])
     if kind == "wall":
-        dx, dy = 0.5 * float(size[0]) * np.cos(angle), 0.5 * float(size[0]) * np.sin(angle)
+        dx, dy = 0.5 * float(size[0]) * math.cos(angle), 0.5 * float(size[0]) * math.sin(angle)
         pts = ((x - dx, y - dy, 0.0), (x + dx, y + dy, 0.0))
         return Marker(ns, id_, LINE_STRIP, scale=(0.03, 0.0, 0.0), color=(r, g, b, alpha), points=pts)
     if kind in ("box", "square"):
@@ -55,18 +56,19 @@ def label_marker(ns: str, id_: int, position: Any, text: str) -> Marker:
                   (0.0, 0.0, 0.15), (1.0, 1.0, 1.0, 1.0), text=text)
 
 
-def truth_markers(log: SimulationLog, k: int) -> list[Marker]:
+def truth_markers(log: SimulationLog, k: int, objects: Any = None) -> list[Marker]:
     """Frame ``k``'s ground truth (world = map frame): every object's shape, the pedestrians'
-    velocities, a label per object that is not a wall; a DELETEALL first."""
-    out = [Marker("truth", 0, 0, action=DELETEALL)]
-    for j, (oid, kind, role) in enumerate(zip(log.object_ids, log.object_kinds, log.object_roles)):
+    velocities, a label per object that is not a wall; a DELETEALL first. ``objects``
+    limits it to those indices (of ``log.object_ids``)."""
+    out = []
+    for j in range(len(log.object_ids)) if objects is None else objects:
+        oid, kind, role = int(log.object_ids[j]), log.object_kinds[j], log.object_roles[j]
         pose, size = log.object_poses[k, j], log.object_sizes[j]
-        angle = float(pose[2])
-        out.append(shape_marker("truth", int(oid), kind, pose, size, angle, 0.8))
+        out.append(shape_marker("truth", oid, kind, pose, size, float(pose[2]), 0.8))
         if kind == "pedestrian":
-            out.append(velocity_marker("truth_velocity", int(oid), pose, log.object_velocities[k, j], COLORS[kind]))
+            out.append(velocity_marker("truth_velocity", oid, pose, log.object_velocities[k, j], COLORS[kind]))
         if kind != "wall":
-            out.append(label_marker("truth_labels", int(oid), pose, f"{role} {int(oid)}"))
+            out.append(label_marker("truth_labels", oid, pose, f"{role} {oid}"))
     return out
 
 
@@ -85,5 +87,9 @@ def write_simulation(bag: RosbagWriter, log: SimulationLog, *, base_in_map: Any 
     end = float(t[-1])
     bag.path("/path/true", end, t, log.true_poses, f.map)
     bag.path("/path/odometry", end, t, compose(om[0], log.odometry_poses), f.map)
+    # Static objects keep their markers; the pedestrians' are made per frame.
+    moving = [j for j, kind in enumerate(log.object_kinds) if kind == "pedestrian"]
+    static = [Marker("truth", 0, 0, action=DELETEALL)]
+    static += truth_markers(log, 0, [j for j in range(len(log.object_ids)) if j not in moving])
     for k in range(len(t)):
-        bag.markers("/truth", float(t[k]), truth_markers(log, k), f.map)
+        bag.markers("/truth", float(t[k]), static + truth_markers(log, k, moving), f.map)
