@@ -12,6 +12,7 @@ a fraction of that. The tests check every byte against rosbags' ``serialize_cdr`
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import struct
 from typing import Any, NamedTuple
@@ -97,22 +98,27 @@ def _marker_layout(offset: int, frame: int, ns: int, points: int, text: int) -> 
     return struct.Struct("".join(fmt)), pos % 8
 
 
+@functools.lru_cache(maxsize=65536)
+def _cstring(text: str) -> bytes:
+    """A string's CDR bytes after its length: UTF-8 and a NUL (names and labels repeat)."""
+    return text.encode("utf-8") + b"\x00"
+
+
 def marker_array(markers: list[Marker], t: float, frame: str) -> bytes:
     """A ``visualization_msgs/MarkerArray`` of ``markers``, all stamped ``t`` s in ``frame``."""
     sec, nsec = stamp(t)
-    name = frame.encode("utf-8") + b"\x00"
+    name = _cstring(frame)
     parts = [_HEADER, struct.pack("<I", len(markers))]
     pos = 4
     empty = b"\x00"
     for m in markers:
-        ns = m.ns.encode("utf-8") + b"\x00"
-        text = m.text.encode("utf-8") + b"\x00"
+        ns, text = _cstring(m.ns), _cstring(m.text)
         layout, end = _marker_layout(pos, len(name), len(ns), len(m.points), len(text))
         x, y, z, yaw = m.pose
         parts.append(layout.pack(
             sec, nsec, len(name), name, len(ns), ns, m.id, m.type, m.action,
             x, y, z, 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw), *m.scale, *m.color,
-            0, 0, False, len(m.points), *(v for pt in m.points for v in pt), 0,
+            0, 0, False, len(m.points), *itertools.chain.from_iterable(m.points), 0,
             1, empty, 0, 0, 1, empty, 1, empty, 0, 0,
             len(text), text, 1, empty, 1, empty, 0, False,
         ))
