@@ -45,7 +45,7 @@ def write_bags(log, folder: Path) -> dict[str, Path]:
     """The log's scans and odometry as ROS 1, MCAP and sqlite3 bags (rosbags, not lidar2d)."""
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     out = {}
     for kind in ("ros1", "mcap", "sqlite3"):
