@@ -41,60 +41,65 @@ def median_times(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
     return statistics.median(wall), statistics.median(cpu)
 
 
-def write_bags(log, folder: Path) -> dict[str, Path]:
-    """The log's scans and odometry as ROS 1, MCAP and sqlite3 bags (rosbags, not lidar2d)."""
+def write_bag(log, path: Path, kind: str) -> Path:
+    """The log's scans and odometry as a ROS 1 ("ros1") or ROS 2 ("mcap", "sqlite3") bag,
+    written by rosbags (not by lidar2d)."""
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    out = {}
-    for kind in ("ros1", "mcap", "sqlite3"):
-        ros1 = kind == "ros1"
-        ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
-        if ros1:
-            ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
-        T = ts.types
-        path = folder / ("csail.bag" if ros1 else f"csail_{kind}")
-        writer = Writer1(path) if ros1 else Writer(path, version=9, storage_plugin=StoragePlugin.MCAP if kind == "mcap" else StoragePlugin.SQLITE3)
-        ser = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+    ros1 = kind == "ros1"
+    ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if ros1:  # the noetic store has no tf2_msgs
+        ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
+    T = ts.types
+    plugin = StoragePlugin.MCAP if kind == "mcap" else StoragePlugin.SQLITE3
+    writer = Writer1(path) if ros1 else Writer(path, version=9, storage_plugin=plugin)
+    ser = ts.serialize_ros1 if ros1 else ts.serialize_cdr
+    seq = {"seq": 0} if ros1 else {}
 
-        def header(t: float, frame: str):
-            sec = math.floor(t)
-            kw = {"seq": 0} if ros1 else {}
-            return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=round((t - sec) * 1e9) % 1_000_000_000), frame_id=frame, **kw)
+    def header(t: float, frame: str):
+        ns = round(t * 1e9)
+        stamp = T["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame, **seq)
 
-        def quat(yaw: float):
-            return T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+    def quat(yaw: float):
+        return T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
-        with writer:
-            c_scan = writer.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
-            c_odom = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
-            c_tf = writer.add_connection("/tf_static", "tf2_msgs/msg/TFMessage", typestore=ts)
-            m = log.mount
-            tr = T["geometry_msgs/msg/TransformStamped"](
-                header=header(log.times[0], "base_link"), child_frame_id="laser",
-                transform=T["geometry_msgs/msg/Transform"](translation=T["geometry_msgs/msg/Vector3"](x=m[0], y=m[1], z=0.0), rotation=quat(m[2])),
+    with writer:
+        c_scan = writer.add_connection("/scan", "sensor_msgs/msg/LaserScan", typestore=ts)
+        c_odom = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
+        c_tf = writer.add_connection("/tf_static", "tf2_msgs/msg/TFMessage", typestore=ts)
+        m = log.mount
+        tr = T["geometry_msgs/msg/TransformStamped"](
+            header=header(log.times[0], "base_link"), child_frame_id="laser",
+            transform=T["geometry_msgs/msg/Transform"](
+                translation=T["geometry_msgs/msg/Vector3"](x=m[0], y=m[1], z=0.0), rotation=quat(m[2])
+            ),
+        )
+        writer.write(c_tf, round(log.times[0] * 1e9), ser(T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
+        zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+        inc = float(log.angles[1] - log.angles[0])
+        for k in range(len(log)):
+            t = float(log.times[k])
+            x, y, yaw = log.odometry[k]
+            pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0), orientation=quat(yaw))
+            odom = T["nav_msgs/msg/Odometry"](
+                header=header(t, "odom"), child_frame_id="base_link",
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+                twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)
+                ),
             )
-            writer.write(c_tf, round(log.times[0] * 1e9), ser(T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
-            zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
-            inc = float(log.angles[1] - log.angles[0])
-            for k in range(len(log)):
-                t = float(log.times[k])
-                x, y, yaw = log.odometry[k]
-                odom = T["nav_msgs/msg/Odometry"](
-                    header=header(t, "odom"), child_frame_id="base_link",
-                    pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0), orientation=quat(yaw)), covariance=np.zeros(36)),
-                    twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36)),
-                )
-                writer.write(c_odom, round(t * 1e9), ser(odom, "nav_msgs/msg/Odometry"))
-                scan = T["sensor_msgs/msg/LaserScan"](
-                    header=header(t, "laser"), angle_min=float(log.angles[0]), angle_max=float(log.angles[-1]),
-                    angle_increment=inc, time_increment=0.0, scan_time=0.0, range_min=0.0, range_max=float(log.max_range),
-                    ranges=log.ranges[k].astype(np.float32), intensities=np.zeros(0, np.float32),
-                )
-                writer.write(c_scan, round(t * 1e9) + 1, ser(scan, "sensor_msgs/msg/LaserScan"))
-        out[kind] = path
-    return out
+            writer.write(c_odom, round(t * 1e9), ser(odom, "nav_msgs/msg/Odometry"))
+            scan = T["sensor_msgs/msg/LaserScan"](
+                header=header(t, "laser"), angle_min=float(log.angles[0]), angle_max=float(log.angles[-1]),
+                angle_increment=inc, time_increment=0.0, scan_time=0.0, range_min=0.0,
+                range_max=float(log.max_range), ranges=log.ranges[k].astype(np.float32),
+                intensities=np.zeros(0, np.float32),
+            )
+            writer.write(c_scan, round(t * 1e9) + 1, ser(scan, "sensor_msgs/msg/LaserScan"))
+    return path
 
 
 def main() -> int:
@@ -115,7 +120,7 @@ def main() -> int:
     log = read_carmen(clf)
     tmp = Path(tempfile.mkdtemp())
     try:
-        bags = write_bags(log, tmp)
+        bags = {k: write_bag(log, tmp / ("csail.bag" if k == "ros1" else f"csail_{k}"), k) for k in ("ros1", "mcap", "sqlite3")}
         carmen = median_time(lambda: read_carmen(clf), args.repeat)
         print(f"\n| reader ({len(log)} scans x {log.angles.shape[0]} beams + odometry) | median (s) | vs CARMEN |")
         print("|---|---|---|")
