@@ -79,7 +79,7 @@ def write_simulation(bag: RosbagWriter, log: SimulationLog, *, base_in_map: Any 
     t = log.times
     f = bag.frames
     bag.mount(float(t[0]), log.mount)
-    bag.scans(t, log.ranges, log.angles, min_range=log.min_range, max_range=log.max_range)
+    bag.scans(t, log.ranges, log.angles, min_range=log.min_range, max_range=log.max_range, beam_times=log.beam_times)
     bag.odometry(t, log.odometry_poses)
     placed = log.true_poses if base_in_map is None else np.asarray(base_in_map)
     om = odom_in_map(placed, log.odometry_poses)
