@@ -22,7 +22,7 @@ import numpy as np
 
 from lidar2d import PoseGraph
 from lidar2d.eval import ate, relative_poses
-from lidar2d.scan import compose
+from lidar2d.se2 import compose
 
 SIGMA = np.array([0.05, 0.05, 0.01])
 

@@ -35,7 +35,7 @@ from lidar2d import Slam
 from lidar2d.eval import relations_error
 from lidar2d.eval.trajectory import ate
 from lidar2d.io import LaserLog, read_breezyslam, read_carmen, read_dpslam
-from lidar2d.scan import compose
+from lidar2d.se2 import compose
 from lidar2d.slam.commands import run_log
 
 PUBLISHED = {

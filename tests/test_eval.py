@@ -12,7 +12,7 @@ import lidar2d
 from lidar2d.cli import main
 from lidar2d.eval import align_se2, ate, read_relations, relations_error, relative_poses, rpe
 from lidar2d.io import write_tum
-from lidar2d.scan import compose
+from lidar2d.se2 import compose
 
 
 def _trajectory(rng, n=200):

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import lidar2d
-from lidar2d.scan import compose, transform_points
+from lidar2d.se2 import compose, inverse, transform_points
 from lidar2d.slam import IcpTarget
 
 
@@ -23,11 +23,6 @@ def _room(n: int = 150) -> np.ndarray:
     return transform_points((0.3, -0.2, 0.4), np.concatenate(walls))
 
 
-def _inverse(p: np.ndarray) -> np.ndarray:
-    c, s = np.cos(p[2]), np.sin(p[2])
-    return np.array([-(c * p[0] + s * p[1]), s * p[0] - c * p[1], -p[2]])
-
-
 @settings(max_examples=25, deadline=None)
 @given(
     dx=st.floats(-0.2, 0.2),
@@ -37,7 +32,7 @@ def _inverse(p: np.ndarray) -> np.ndarray:
 def test_point_to_line_recovers_known_transform(dx: float, dy: float, dth: float) -> None:
     target = _room()
     truth = np.array([dx, dy, dth])
-    source = transform_points(_inverse(truth), target)
+    source = transform_points(inverse(truth), target)
     a = lidar2d.icp(source, target, max_iterations=60)
     np.testing.assert_allclose(a.pose, truth, atol=1e-6)
     assert a.converged
@@ -50,7 +45,7 @@ def test_coarse_start_reaches_the_full_path_solution() -> None:
     # (exact) solution as the full-resolution path; a close start or a sparse source skips it.
     target = _room()
     truth = np.array([0.15, -0.1, 0.06])
-    source = transform_points(_inverse(truth), target)
+    source = transform_points(inverse(truth), target)
     full = lidar2d.icp(source, target, coarse_stride=1, max_iterations=60)
     for stride in (3, 6):
         a = lidar2d.icp(source, target, coarse_stride=stride, max_iterations=60)
@@ -66,7 +61,7 @@ def test_coarse_start_reaches_the_full_path_solution() -> None:
 def test_point_to_point_recovers_small_transform() -> None:
     target = _room()
     truth = np.array([0.01, -0.008, 0.004])
-    source = transform_points(_inverse(truth), target)
+    source = transform_points(inverse(truth), target)
     a = lidar2d.icp(source, target, method="point_to_point", kernel=None, max_iterations=100)
     np.testing.assert_allclose(a.pose, truth, atol=1e-6)
 
@@ -76,7 +71,7 @@ def test_noisy_alignment_matches_least_squares_oracle(rng: np.random.Generator) 
     # (Kabsch/Umeyama); point-to-point ICP with small motion must find the same one.
     target = _room(300)
     truth = np.array([0.004, 0.003, 0.002])
-    source = transform_points(_inverse(truth), target) + rng.normal(0, 0.002, target.shape)
+    source = transform_points(inverse(truth), target) + rng.normal(0, 0.002, target.shape)
     a = lidar2d.icp(source, target, method="point_to_point", kernel=None, max_iterations=100)
     ms, mt = source.mean(0), target.mean(0)
     h = (source - ms).T @ (target - mt)
@@ -109,7 +104,7 @@ def test_target_reuse_and_input_not_modified() -> None:
     assert len(tgt) == target.shape[0]
     n = tgt.normals
     np.testing.assert_allclose(np.linalg.norm(n[np.any(n != 0, axis=1)], axis=1), 1.0)
-    a = lidar2d.icp(transform_points(_inverse(np.array([0.05, 0, 0])), target), tgt)
+    a = lidar2d.icp(transform_points(inverse(np.array([0.05, 0, 0])), target), tgt)
     np.testing.assert_allclose(a.pose, [0.05, 0, 0], atol=1e-6)
     np.testing.assert_array_equal(target, before)
 
@@ -142,8 +137,8 @@ def test_real_scan_recovers_known_transform(data_root) -> None:
     log = read_carmen(data_root / "mit-csail" / "mit-csail.clf")
     pts = log[500].points("robot")
     truth = np.array([0.15, -0.1, 0.05])
-    a = lidar2d.icp(transform_points(_inverse(truth), pts), pts)
+    a = lidar2d.icp(transform_points(inverse(truth), pts), pts)
     np.testing.assert_allclose(a.pose, truth, atol=1e-3)
     # Consecutive real scans, from the odometry increment: most points match, small residual.
-    b = lidar2d.icp(log[501].points("robot"), pts, initial=compose(_inverse(log.odometry[500]), log.odometry[501]))
+    b = lidar2d.icp(log[501].points("robot"), pts, initial=compose(inverse(log.odometry[500]), log.odometry[501]))
     assert b.rmse < 0.05 and b.inliers > 0.8 * log[501].points().shape[0]

@@ -5,7 +5,7 @@ import pytest
 
 import lidar2d
 from lidar2d import Lidar, World
-from lidar2d.scan import compose
+from lidar2d.se2 import compose
 
 
 def _room() -> World:

@@ -7,7 +7,7 @@ import pytest
 
 import lidar2d
 from lidar2d import _core
-from lidar2d.scan import transform_points
+from lidar2d.se2 import transform_points
 from lidar2d.slam.icp import IcpTarget
 from lidar2d.slam.slam import _voxel_mean
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import lidar2d
-from lidar2d.scan import transform_points
+from lidar2d.se2 import transform_points
 from lidar2d.slam import CorrelativeMatcher, match_scan
 from lidar2d.slam.matcher import SCORE_BEAMS
 

@@ -11,7 +11,7 @@ from scipy.optimize import least_squares
 import lidar2d
 from lidar2d import PoseGraph
 from lidar2d.eval import ate, relative_poses
-from lidar2d.scan import compose
+from lidar2d.se2 import compose
 
 
 def _edge_error(xi, xj, z):

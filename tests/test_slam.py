@@ -10,7 +10,7 @@ import pytest
 
 import lidar2d
 from lidar2d import Scan, Slam
-from lidar2d.scan import compose
+from lidar2d.se2 import compose
 from lidar2d.slam import SlamWarning
 
 ANGLES = np.linspace(-math.pi, math.pi, 360, endpoint=False)
@@ -239,20 +239,11 @@ def test_voxel_mean_matches_a_numpy_oracle(rng: np.random.Generator) -> None:
     assert _voxel_mean(np.zeros((0, 2)), 0.05).shape == (0, 2)
 
 
-def test_relative_pose_matches_homogeneous_matrices():
-    from lidar2d.slam.slam import _between, _eig2
-
-    def mat(p):
-        c, s = math.cos(p[2]), math.sin(p[2])
-        return np.array([[c, -s, p[0]], [s, c, p[1]], [0.0, 0.0, 1.0]])
+def test_eig2_matches_lapack():
+    from lidar2d.slam.slam import _eig2
 
     rng = np.random.default_rng(3)
     for _ in range(200):
-        a, b = rng.normal(size=3) * [20, 20, 3], rng.normal(size=3) * [20, 20, 3]
-        m = np.linalg.inv(mat(a)) @ mat(b)
-        rel = _between(a, b)
-        np.testing.assert_allclose(rel[:2], m[:2, 2], atol=1e-9)
-        assert abs(math.remainder(rel[2] - math.atan2(m[1, 0], m[0, 0]), math.tau)) < 1e-12
         # The closed-form 2x2 eigen decomposition against LAPACK.
         q = rng.normal(size=(2, 2))
         cov = q @ q.T * 10.0 ** rng.uniform(-6, 0)

@@ -14,7 +14,7 @@ point arrays are ``(N, 2)`` float64 with their frame named in each docstring.
 
 from __future__ import annotations
 
-from . import eval, io
+from . import eval, io, se2
 from ._core import __version__
 from .errors import CollisionError, DegenerateError, InvalidInputError, Lidar2dError
 from .perception.classify import Detection, classify
@@ -82,4 +82,5 @@ __all__ = [
     "knn_clusters",
     "match_scan",
     "run_perception",
+    "se2",
 ]

@@ -81,8 +81,3 @@ def integer(value: Any, name: str, *, minimum: int | None = None) -> int:
     if minimum is not None and n < minimum:
         raise InvalidInputError(f"{name} must be >= {minimum}, got {n}")
     return n
-
-
-def wrap_angle(theta: Any) -> Any:
-    """Wrap angles (rad) into [-pi, pi)."""
-    return (np.asarray(theta) + np.pi) % (2 * np.pi) - np.pi

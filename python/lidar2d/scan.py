@@ -6,7 +6,6 @@ counter-clockwise from the sensor's x axis. Poses are ``(x, y, theta)`` in m, m,
 
 from __future__ import annotations
 
-import math
 from typing import Any, Literal
 
 import numpy as np
@@ -14,6 +13,7 @@ from numpy.typing import NDArray
 
 from ._validate import FloatArray, as_float_array, as_pose, finite
 from .errors import InvalidInputError
+from .se2 import transform_points
 
 IntArray = NDArray[np.int64]
 
@@ -21,46 +21,6 @@ IntArray = NDArray[np.int64]
 def _readonly(arr: np.ndarray) -> np.ndarray:
     arr.setflags(write=False)
     return arr
-
-
-def compose(pose: Any, other: Any) -> FloatArray:
-    """SE(2) composition ``pose ⊕ other`` of ``(x, y, theta)`` poses; ``other`` may be (N, 3)."""
-    a, b = _pose_values(pose), _pose_values(other)
-    if a is not None and b is not None:
-        # One pose with another (SLAM's bookkeeping): scalar math, the same values as below
-        # (math.sin/cos agree with numpy's; the angle wrap keeps numpy's arctan2).
-        px, py, pt = a
-        ox, oy, ot = b
-        t = pt + ot
-        if math.isfinite(t):  # math.sin raises on inf, numpy gives nan
-            c, s = math.cos(pt), math.sin(pt)
-            return np.array([px + c * ox - s * oy, py + s * ox + c * oy, np.arctan2(math.sin(t), math.cos(t))])
-    p = np.asarray(pose, dtype=np.float64)
-    o = np.asarray(other, dtype=np.float64)
-    cos, sin = np.cos(p[..., 2]), np.sin(p[..., 2])
-    x = p[..., 0] + cos * o[..., 0] - sin * o[..., 1]
-    y = p[..., 1] + sin * o[..., 0] + cos * o[..., 1]
-    th = np.arctan2(np.sin(p[..., 2] + o[..., 2]), np.cos(p[..., 2] + o[..., 2]))
-    return np.stack([x, y, th], axis=-1)
-
-
-def _pose_values(v: Any) -> list[float] | None:
-    """The three numbers of a single ``(3,)`` real pose (a 1-d array, tuple or list), else None."""
-    if type(v) is np.ndarray:
-        return v.tolist() if v.shape == (3,) and v.dtype.kind in "fiu" else None
-    if type(v) in (tuple, list) and len(v) == 3 and all(type(x) in (int, float) for x in v):
-        return [float(x) for x in v]
-    return None
-
-
-def transform_points(pose: Any, points: FloatArray) -> FloatArray:
-    """Map ``(N, 2)`` points from a frame into its parent, the frame's pose being ``pose``."""
-    x, y, th = (float(v) for v in pose)
-    c, s = np.cos(th), np.sin(th)
-    out = np.empty_like(points)
-    out[:, 0] = x + c * points[:, 0] - s * points[:, 1]
-    out[:, 1] = y + s * points[:, 0] + c * points[:, 1]
-    return out
 
 
 def beam_times_of(value: Any, beams: int) -> FloatArray | None:

@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_float_array, finite, wrap_angle
+from .._validate import FloatArray, as_float_array, finite
 from ..errors import InvalidInputError
 from ..io._text import line_error, numbered_lines
-from ..scan import compose
+from ..se2 import between, compose, wrap
 
 
 @dataclass(frozen=True)
@@ -99,9 +99,7 @@ def read_relations(path: str | os.PathLike[str]) -> FloatArray:
 
 def relative_poses(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     """``(N, 3)`` relative poses ``first^-1 · second`` of ``(N, 3)`` poses (in the first's frame)."""
-    c, s = np.cos(first[:, 2]), np.sin(first[:, 2])
-    dx, dy = second[:, 0] - first[:, 0], second[:, 1] - first[:, 1]
-    return np.column_stack([c * dx + s * dy, -s * dx + c * dy, wrap_angle(second[:, 2] - first[:, 2])])
+    return between(first, second)
 
 
 def _nearest(times: np.ndarray, stamps: np.ndarray) -> np.ndarray:
@@ -177,7 +175,7 @@ def relations_error(
         p2 = _shift_by_odometry(t, p, i2, rel[:, 1], odometry, gap)
     delta = relative_poses(p1, p2) - rel[:, 2:5]
     trans = np.hypot(delta[:, 0], delta[:, 1])
-    rot = np.rad2deg(np.abs(wrap_angle(delta[:, 2])))
+    rot = np.rad2deg(np.abs(wrap(delta[:, 2])))
     return RelationsError(
         n=int(rel.shape[0]),
         translation=ErrorStats.of(trans),

@@ -11,10 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_float_array, integer, wrap_angle
+from .._validate import FloatArray, as_float_array, integer
 from ..errors import InvalidInputError
-from ..scan import compose
-from .relations import relative_poses
+from ..se2 import between, compose, wrap
 
 
 @dataclass(frozen=True)
@@ -50,7 +49,7 @@ def _pair(estimate: Any, ground_truth: Any) -> tuple[FloatArray, FloatArray]:
 
 
 def _result(trans: np.ndarray, rot_rad: np.ndarray, alignment: np.ndarray) -> TrajectoryError:
-    rot = np.rad2deg(np.abs(wrap_angle(rot_rad)))
+    rot = np.rad2deg(np.abs(wrap(rot_rad)))
     return TrajectoryError(
         rmse=float(np.sqrt(np.mean(trans**2))),
         mean=float(trans.mean()),
@@ -101,7 +100,7 @@ def rpe(estimate: Any, ground_truth: Any, *, delta: int = 1) -> TrajectoryError:
     d = integer(delta, "delta", minimum=1)
     if d >= est.shape[0]:
         raise InvalidInputError(f"delta must be < the number of poses {est.shape[0]}, got {d}")
-    e_rel = relative_poses(est[:-d], est[d:])
-    g_rel = relative_poses(gt[:-d], gt[d:])
-    err = relative_poses(g_rel, e_rel)
+    e_rel = between(est[:-d], est[d:])
+    g_rel = between(gt[:-d], gt[d:])
+    err = between(g_rel, e_rel)
     return _result(np.hypot(err[:, 0], err[:, 1]), err[:, 2], np.zeros(3))

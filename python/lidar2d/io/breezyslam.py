@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validate import wrap_angle
+from ..se2 import wrap
 from ._text import line_error, numbered_lines
 from .laserlog import LaserLog, check_on_error
 
@@ -51,7 +51,7 @@ def wheel_odometry(left_ticks: np.ndarray, right_ticks: np.ndarray) -> np.ndarra
     mid = theta[:-1] + 0.5 * dth
     x = np.concatenate([[0.0], np.cumsum(ds * np.cos(mid))])
     y = np.concatenate([[0.0], np.cumsum(ds * np.sin(mid))])
-    return np.column_stack([x, y, wrap_angle(theta)])
+    return np.column_stack([x, y, wrap(theta)])
 
 
 def read_breezyslam(path: str | os.PathLike[str], *, on_error: str = "raise") -> LaserLog:

@@ -15,14 +15,13 @@ Other message types (``NEFF``, ``SYNC``, ``PARAM`` of other names, ...) are igno
 
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 
 import numpy as np
 
-from .._validate import wrap_angle
 from ..errors import InvalidInputError
+from ..se2 import between
 from ._text import LineError, line_error, numbered_lines
 from .laserlog import LaserLog, check_on_error
 
@@ -169,9 +168,7 @@ def read_carmen(
                     raise LineError("ROBOTLASER1 beam geometry differs from earlier messages")
                 laser, robot = v[0:3], v[3:6]
                 if rl_mount is None:
-                    c, s = math.cos(robot[2]), math.sin(robot[2])
-                    dx, dy = laser[0] - robot[0], laser[1] - robot[1]
-                    rl_mount = np.array([c * dx + s * dy, -s * dx + c * dy, float(wrap_angle(laser[2] - robot[2]))])
+                    rl_mount = between(robot, laser)
                 scans["ROBOTLASER1"].append((r, robot, v[6], v[7], laser))
             elif kind == "ODOM":
                 if len(tok) != 10:

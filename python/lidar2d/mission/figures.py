@@ -14,7 +14,7 @@ import numpy as np
 from .._atomic import atomic_write
 from ..perception.classify import Detection
 from ..perception.clustering import euclidean_clusters, knn_clusters
-from ..scan import transform_points
+from ..se2 import transform_points
 from ..sim.world import World
 
 if TYPE_CHECKING:

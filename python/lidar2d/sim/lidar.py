@@ -13,7 +13,8 @@ import numpy as np
 
 from .._validate import FloatArray, as_float_array, as_pose, finite, integer
 from ..errors import InvalidInputError
-from ..scan import IntArray, Scan, compose
+from ..scan import IntArray, Scan
+from ..se2 import compose
 from .world import World, _ids
 
 

@@ -31,8 +31,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._validate import FloatArray, as_float_array, as_points, as_pose, finite, wrap_angle
+from .._validate import FloatArray, as_float_array, as_points, as_pose, finite
 from ..errors import InvalidInputError
+from ..se2 import between, wrap
 
 Model = Literal["dynamic", "kinematic"]
 
@@ -214,7 +215,7 @@ class DiffDriveRobot:
         x += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
         y += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
         th += h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        self.pose = np.array([x, y, float(wrap_angle(th))])
+        self.pose = np.array([x, y, wrap(th)])
         self.velocity = np.array([v, w])
 
     def _rk4_dynamic(self, v_cmd: float, w_cmd: float, tau: tuple[float, float] | None, h: float) -> None:
@@ -239,7 +240,7 @@ class DiffDriveRobot:
         k3 = f(th + 0.5 * h * k2[2], v0 + 0.5 * h * k2[3], w0 + 0.5 * h * k2[4])
         k4 = f(th + h * k3[2], v0 + h * k3[3], w0 + h * k3[4])
         inc = [h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]) for i in range(5)]
-        self.pose = np.array([x + inc[0], y + inc[1], float(wrap_angle(th + inc[2]))])
+        self.pose = np.array([x + inc[0], y + inc[1], wrap(th + inc[2])])
         self.velocity = np.array([v0 + inc[3], w0 + inc[4]])
 
 
@@ -377,11 +378,7 @@ class WheelOdometry:
             raise InvalidInputError(f"true_poses must have shape (F, 3), got {p.shape}")
         if p.shape[0] < 2:
             return p.copy()
-        d = np.diff(p, axis=0)
-        c, s = np.cos(p[:-1, 2]), np.sin(p[:-1, 2])
-        dx = c * d[:, 0] + s * d[:, 1]
-        dy = -s * d[:, 0] + c * d[:, 1]
-        dth = wrap_angle(d[:, 2])
+        dx, dy, dth = between(p[:-1], p[1:]).T
         dist = np.hypot(dx, dy)
         n = len(dx)
         rng = self._rng
@@ -393,7 +390,7 @@ class WheelOdometry:
         cth, sth = np.cos(th[:-1]), np.sin(th[:-1])
         x = p[0, 0] + np.concatenate([[0.0], np.cumsum(cth * dx - sth * dy)])
         y = p[0, 1] + np.concatenate([[0.0], np.cumsum(sth * dx + cth * dy)])
-        return np.column_stack([x, y, wrap_angle(th)])
+        return np.column_stack([x, y, wrap(th)])
 
 
 __all__ = ["DiffDriveRobot", "PathFollower", "WheelOdometry"]

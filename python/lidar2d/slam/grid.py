@@ -17,7 +17,8 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import FloatArray, as_points, as_pose, finite
 from ..errors import InvalidInputError
-from ..scan import Scan, compose, transform_points
+from ..scan import Scan
+from ..se2 import compose, transform_points
 
 
 class OccupancyGrid:

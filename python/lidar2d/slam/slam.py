@@ -18,7 +18,8 @@ import numpy as np
 from .. import _core
 from .._validate import FloatArray, as_pose, finite, integer
 from ..errors import InvalidInputError
-from ..scan import Scan, compose, transform_points
+from ..scan import Scan
+from ..se2 import compose, inverse, transform_points, wrap
 from .grid import OccupancyGrid
 from .icp import Alignment, IcpTarget
 from .matcher import CorrelativeMatcher, match_scan
@@ -29,24 +30,10 @@ class SlamWarning(UserWarning):
     """SLAM fell back on its prediction (odometry or constant velocity) for a scan."""
 
 
-def _inverse(p: FloatArray) -> FloatArray:
-    c, s = math.cos(p[2]), math.sin(p[2])
-    return np.array([-(c * p[0] + s * p[1]), s * p[0] - c * p[1], -p[2]])
-
-
-def _between(a: FloatArray, b: FloatArray) -> FloatArray:
-    """``a^-1 b``: pose ``b`` expressed in the frame of pose ``a``."""
-    if type(a) is np.ndarray and type(b) is np.ndarray and a.shape == b.shape == (3,):
-        # ``compose(_inverse(a), b)`` in scalars, the same operations in the same order.
-        ax, ay, at = a.tolist()
-        bx, by, bt = b.tolist()
-        c, s = math.cos(at), math.sin(at)
-        ix, iy, it = -(c * ax + s * ay), s * ax - c * ay, -at
-        t = it + bt
-        if math.isfinite(t):
-            c, s = math.cos(it), math.sin(it)
-            return np.array([ix + c * bx - s * by, iy + s * bx + c * by, np.arctan2(math.sin(t), math.cos(t))])
-    return compose(_inverse(a), b)
+def _relative(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Pose ``b`` in the frame of pose ``a``, composed as ``inverse(a) ⊕ b`` (see
+    :mod:`lidar2d.se2` for why not ``between``)."""
+    return compose(inverse(a), b)
 
 
 @dataclass(frozen=True)
@@ -246,7 +233,7 @@ class Slam:
         self._advance(pose, odom, scan.time)
         if not keyframe:
             self._scan_ref.append(len(self._kf_poses) - 1)
-            self._scan_rel.append(_between(self._kf_poses[-1], pose))
+            self._scan_rel.append(_relative(self._kf_poses[-1], pose))
             return False
         # 7. Add the keyframe: graph node, odometry edge, local map, occupancy grid.
         self._add_keyframe(scan, points, pose)
@@ -286,7 +273,7 @@ class Slam:
         dt = scan.time - self._last_time
         if not dt > 0.0:
             return None
-        step = _between(self._last_pose, predicted)
+        step = _relative(self._last_pose, predicted)
         vx, vy, w = step[0] / dt, step[1] / dt, step[2] / dt
         if math.hypot(vx, vy) > _MAX_DESKEW_SPEED[0] or abs(w) > _MAX_DESKEW_SPEED[1]:
             return None
@@ -300,9 +287,9 @@ class Slam:
             return [np.zeros(3)]
         guesses = []
         if odom is not None and self._last_odom is not None:
-            guesses.append(compose(self._last_pose, _between(self._last_odom, odom)))
+            guesses.append(compose(self._last_pose, _relative(self._last_odom, odom)))
         if self._prev_pose is not None:
-            guesses.append(compose(self._last_pose, _between(self._prev_pose, self._last_pose)))
+            guesses.append(compose(self._last_pose, _relative(self._prev_pose, self._last_pose)))
         guesses.append(self._last_pose.copy())
         return guesses
 
@@ -327,12 +314,12 @@ class Slam:
         best: tuple[int, FloatArray, str | None] | None = None
         # When the guesses disagree (odometry stalled or jumped), a clean-looking match from
         # the first one may still be a wrong local minimum: let them all compete.
-        spread = _between(guesses[0], guesses[-2]) if len(guesses) > 2 else np.zeros(3)
+        spread = _relative(guesses[0], guesses[-2]) if len(guesses) > 2 else np.zeros(3)
         compete = math.hypot(spread[0], spread[1]) > self.max_correction[0] or abs(spread[2]) > self.max_correction[1]
         last = self._last_pose if self._last_pose is not None else guesses[-1]
         for guess in guesses:
             start = guess
-            turn = abs(_between(last, guess)[2])
+            turn = abs(_relative(last, guess)[2])
             if compete or turn > math.radians(5.0):
                 # A fast turn moves far points beyond the gate: a coarse pass with a wide gate
                 # brings them in before the fine one.
@@ -348,7 +335,7 @@ class Slam:
             if a.inliers < max(_MIN_POINTS, points.shape[0] // 2) or not _finite_pose(a.pose):
                 reason = f"{a.inliers} of {points.shape[0]} points matched"
                 continue
-            jump = _between(guess, a.pose)
+            jump = _relative(guess, a.pose)
             if math.hypot(jump[0], jump[1]) > self.max_correction[0] or abs(jump[2]) > self.max_correction[1]:
                 reason = f"ICP moved {math.hypot(jump[0], jump[1]):.2f} m / {math.degrees(abs(jump[2])):.1f} deg from the prediction"
                 continue
@@ -381,7 +368,7 @@ class Slam:
         warnings.warn(f"scan {len(self._scan_ref)}: {reason}", SlamWarning, stacklevel=3)
 
     def _moved_enough(self, pose: FloatArray) -> bool:
-        rel = _between(self._kf_poses[-1], pose)
+        rel = _relative(self._kf_poses[-1], pose)
         return bool(math.hypot(rel[0], rel[1]) >= self.movement_threshold[0] or abs(rel[2]) >= self.movement_threshold[1])
 
     def _advance(self, pose: FloatArray, odom: FloatArray | None, time: float) -> None:
@@ -395,7 +382,7 @@ class Slam:
         # calls (the core still rejects non-finite values).
         k = self._graph._add_node(pose.tolist())
         if k > 0:
-            meas = _between(self._kf_poses[-1], pose)
+            meas = _relative(self._kf_poses[-1], pose)
             self._graph._add_edge(k - 1, k, meas.tolist(), _odometry_information(meas).tolist(), "odometry")
         self._localmap.push(points, (float(pose[0]), float(pose[1]), float(pose[2])))
         self._kf_scans.append(scan)
@@ -508,17 +495,17 @@ class Slam:
         if np.linalg.norm(a.pose[:2] - found.pose[:2]) > 0.3:
             return
         # The correction must be one that the drift since the last closure can explain.
-        fix = _between(pose, a.pose)
+        fix = _relative(pose, a.pose)
         if math.hypot(fix[0], fix[1]) > reach:
             return
-        closure = LoopClosure(ref, k, _between(self._kf_poses[ref], a.pose), found.score, a.rmse)
+        closure = LoopClosure(ref, k, _relative(self._kf_poses[ref], a.pose), found.score, a.rmse)
         # A single match can be a look-alike place; two successive matches that ask for the
         # same correction of the trajectory (a world-frame transform) are accepted together.
-        correction = compose(a.pose, _inverse(pose))
+        correction = compose(a.pose, inverse(pose))
         previous, self._candidate = self._candidate, (closure, correction)
         if previous is None or k - previous[0].current > 3 * self.loop_closure_interval:
             return
-        diff = _between(previous[1], correction)
+        diff = _relative(previous[1], correction)
         if math.hypot(diff[0], diff[1]) > 0.3 or abs(diff[2]) > math.radians(3.0):
             return
         for c in (previous[0], closure):
@@ -560,17 +547,17 @@ class Slam:
         # The last pose follows its keyframe, keeping its velocity; the local map and the grid
         # follow the graph.
         last = self._last_pose if self._last_pose is not None else np.zeros(3)
-        step = None if self._prev_pose is None else _between(self._prev_pose, last)
+        step = None if self._prev_pose is None else _relative(self._prev_pose, last)
         self._last_pose = compose(self._kf_poses[self._scan_ref[-1]], self._scan_rel[-1])
-        self._prev_pose = None if step is None else compose(self._last_pose, _inverse(step))
+        self._prev_pose = None if step is None else compose(self._last_pose, inverse(step))
         self._rebuild_local_map()
         self._submaps.clear()
         self._grid_dirty = True
 
     @staticmethod
     def _closure_chi2(poses: np.ndarray, c: LoopClosure) -> float:
-        e = _between(c.measurement, _between(poses[c.reference], poses[c.current]))
-        e[2] = (e[2] + math.pi) % (2 * math.pi) - math.pi
+        e = _relative(c.measurement, _relative(poses[c.reference], poses[c.current]))
+        e[2] = wrap(float(e[2]))
         return float(e @ _LOOP_INFORMATION @ e)
 
     # -- results -----------------------------------------------------------------------------

@@ -13,11 +13,11 @@
 //! by iteratively reweighted least squares: each linearisation weighs an edge by
 //! `rho'(chi2)`.
 
+use crate::se2::wrap;
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
-use std::f64::consts::PI;
 
 const NONE: usize = usize::MAX;
 
@@ -152,15 +152,6 @@ pub struct PoseGraph {
     /// The last elimination order (free node ids) and, for when to redo it, the node count
     /// when minimum degree last ran.
     ordering: Option<(Vec<usize>, usize)>,
-}
-
-fn wrap(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w >= PI {
-        -PI
-    } else {
-        w
-    }
 }
 
 fn finite3(v: &[f64; 3], name: &str) -> Result<()> {
@@ -839,17 +830,10 @@ impl PoseGraph {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::se2::compose;
+    use std::f64::consts::PI;
 
     const EYE: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-
-    fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-        let (s, c) = a[2].sin_cos();
-        [
-            a[0] + c * b[0] - s * b[1],
-            a[1] + s * b[0] + c * b[1],
-            wrap(a[2] + b[2]),
-        ]
-    }
 
     #[test]
     fn jacobians_match_finite_differences_on_the_manifold() {

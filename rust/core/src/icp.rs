@@ -21,6 +21,7 @@
 
 #[cfg(test)]
 use crate::knn::KdTree;
+use crate::se2::{floor_i64, wrap};
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
 use std::collections::HashMap;
@@ -563,16 +564,6 @@ fn normal_of(points: &[[f64; 2]], nb: &[(f64, usize)]) -> [f64; 2] {
     [nx / n, ny / n]
 }
 
-fn wrap(a: f64) -> f64 {
-    let w =
-        (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-    if w.is_finite() {
-        w
-    } else {
-        0.0
-    }
-}
-
 fn weight(kernel: Kernel, c: f64, r: f64) -> f64 {
     match kernel {
         Kernel::None => 1.0,
@@ -809,14 +800,6 @@ pub fn align(
     })
 }
 
-/// `x.floor() as i64` (the same value, saturating alike, NaN to 0) without the libm call
-/// that `floor` is without SSE4.1.
-#[inline]
-fn floor_i64(x: f64) -> i64 {
-    let t = x as i64;
-    t.saturating_sub(((t as f64) > x) as i64)
-}
-
 /// A multiplicative hash for cell keys (the default SipHash is several times slower).
 #[derive(Default)]
 struct KeyHasher(u64);
@@ -893,6 +876,7 @@ pub fn icp(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::se2::{inverse, transform};
 
     /// A closed room with a few boxes, sampled densely: well conditioned in x, y and theta.
     fn room() -> Vec<[f64; 2]> {
@@ -908,18 +892,6 @@ mod tests {
             pts.push([1.0, 1.0 + 0.5 * t]);
         }
         pts
-    }
-
-    fn transform(pose: [f64; 3], pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
-        let (c, s) = (pose[2].cos(), pose[2].sin());
-        pts.iter()
-            .map(|p| [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]])
-            .collect()
-    }
-
-    fn inverse(p: [f64; 3]) -> [f64; 3] {
-        let (c, s) = (p[2].cos(), p[2].sin());
-        [-(c * p[0] + s * p[1]), s * p[0] - c * p[1], -p[2]]
     }
 
     #[test]
@@ -1095,31 +1067,6 @@ mod tests {
         assert!(voxel_mean(&[], 0.1).unwrap().is_empty());
         assert!(voxel_mean(&pts, 0.0).is_err());
         assert!(voxel_mean(&[[f64::NAN, 0.0]], 0.1).is_err());
-    }
-
-    #[test]
-    fn fast_floor_equals_floor_cast() {
-        let xs = [
-            0.0,
-            -0.0,
-            0.5,
-            -0.5,
-            1.0,
-            -1.0,
-            2.999_999,
-            -2.000_001,
-            1e15 + 0.5,
-            -1e15 - 0.5,
-            1e300,
-            -1e300,
-            f64::NAN,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::MIN_POSITIVE,
-        ];
-        for x in xs {
-            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
-        }
     }
 
     #[test]

@@ -13,6 +13,7 @@ pub mod icp;
 pub mod knn;
 pub mod localmap;
 pub mod matcher;
+pub mod se2;
 pub mod shapes;
 pub mod track;
 pub mod world;

@@ -5,6 +5,7 @@
 //! [`LocalMap::set_poses`]) with the same operations as `lidar2d.scan.transform_points`.
 
 use crate::icp::{self, Target};
+use crate::se2::transform;
 use crate::{invalid, Result};
 use std::sync::Arc;
 
@@ -136,17 +137,6 @@ fn check_pose(p: &[f64; 3]) -> Result<()> {
     } else {
         Err(invalid!("pose must be finite, got {p:?}"))
     }
-}
-
-/// `points` mapped from a frame into its parent by the frame's `pose`: the operations of
-/// `lidar2d.scan.transform_points`, in its order (no fused multiply-add), so the same values.
-pub fn transform(pose: [f64; 3], points: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let (x, y) = (pose[0], pose[1]);
-    let (c, s) = (pose[2].cos(), pose[2].sin());
-    points
-        .iter()
-        .map(|p| [x + c * p[0] - s * p[1], y + s * p[0] + c * p[1]])
-        .collect()
 }
 
 #[cfg(test)]

@@ -18,6 +18,7 @@
 //! the memory of `f32`. Only the poses of the base level that pass their bound are scored
 //! with the `f32` table itself (summed in `f64` in point order): the reported score.
 
+use crate::se2::{floor_i64, wrap};
 use crate::{invalid, Result};
 
 /// A submap prepared for matching: the lookup table and its max-pooled pyramid.
@@ -571,10 +572,6 @@ pub fn match_scan(
     }))
 }
 
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
-}
-
 /// The largest integer bound sum at which `rot` cannot score above `bar`.
 fn prune_limit(bar: f64, rot: &Rotated) -> f64 {
     (bar - MARGIN) * rot.flat.len() as f64 * QUANTUM
@@ -684,17 +681,10 @@ fn quantise(v: f32) -> u16 {
     t + ((t as f64) < x) as u16
 }
 
-/// `x.floor() as i64` (the same value, saturating alike, NaN to 0) without the libm call
-/// that `floor` is without SSE4.1.
-#[inline]
-fn floor_i64(x: f64) -> i64 {
-    let t = x as i64;
-    t.saturating_sub(((t as f64) > x) as i64)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::se2::to_frame;
 
     fn room() -> Vec<[f64; 2]> {
         let mut pts = Vec::new();
@@ -710,22 +700,12 @@ mod tests {
         pts
     }
 
-    fn to_robot(pose: [f64; 3], pts: &[[f64; 2]]) -> Vec<[f64; 2]> {
-        let (c, s) = (pose[2].cos(), pose[2].sin());
-        pts.iter()
-            .map(|p| {
-                let (dx, dy) = (p[0] - pose[0], p[1] - pose[1]);
-                [c * dx + s * dy, -s * dx + c * dy]
-            })
-            .collect()
-    }
-
     #[test]
     fn finds_true_pose_and_equals_brute_force() {
         let map = room();
         let sub = Submap::new(&map, 10.0, 0.1, 6).unwrap();
         let truth = [0.8, -0.5, 0.1];
-        let scan: Vec<[f64; 2]> = to_robot(truth, &map).into_iter().step_by(7).collect();
+        let scan: Vec<[f64; 2]> = to_frame(truth, &map).into_iter().step_by(7).collect();
         let w = Window {
             linear: 1.5,
             angular: 0.2,
@@ -826,7 +806,7 @@ mod tests {
             .filter(|p| p[0] < -1.0 && p[1] < 0.5)
             .collect();
         let truth = [-0.3, 0.4, -0.05];
-        let mut scan: Vec<[f64; 2]> = to_robot(truth, &room()).into_iter().step_by(11).collect();
+        let mut scan: Vec<[f64; 2]> = to_frame(truth, &room()).into_iter().step_by(11).collect();
         scan.push([1e7, -3e6]);
         scan.push([-1e300, 1e300]);
         for depth in [0, 2, 3, 5] {

@@ -16,11 +16,12 @@
 //! `max_range` gets range `+inf` and id `-1`; two shapes hit at exactly the same distance
 //! report the smaller id.
 
+use crate::se2::wrap;
 use crate::{invalid, Result};
 use nalgebra::{Isometry2, Point2, Vector2};
 use parry2d_f64::query::{Ray, RayCast};
 use parry2d_f64::shape::{Ball, Cuboid, Segment};
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 /// Padding (rad) of each shape's angular interval: beams at its very edge are still tested
 /// by the exact ray cast, so a few extra candidates cost nothing in accuracy.
@@ -93,10 +94,6 @@ enum Span {
 
 fn finite2(p: [f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
-}
-
-fn wrap_pi(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
 }
 
 impl Shape {
@@ -259,7 +256,7 @@ impl Shape {
                 if dx == 0.0 && dy == 0.0 {
                     return Span::Full;
                 }
-                let d = wrap_pi(dy.atan2(dx) - c);
+                let d = wrap(dy.atan2(dx) - c);
                 lo = lo.min(d);
                 hi = hi.max(d);
             }
@@ -722,7 +719,7 @@ impl World {
         let mut moving: Vec<Shape> = Vec::with_capacity(d);
         for k in 0..f {
             let (p0, p1) = (poses[k], poses[k + 1]);
-            let turn = wrap_pi(p1[2] - p0[2]);
+            let turn = wrap(p1[2] - p0[2]);
             let (c0, c1) = (
                 &dynamic[k * d..(k + 1) * d],
                 &dynamic[(k + 1) * d..(k + 2) * d],
@@ -810,6 +807,7 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     fn room() -> World {
         let seg = |a: [f64; 2], b: [f64; 2]| ShapeSpec::Segment { a, b };
@@ -1066,7 +1064,7 @@ mod tests {
                 let s = fractions[j];
                 let (p0, p1) = (poses[k], poses[k + 1]);
                 let o = [p0[0] + s * (p1[0] - p0[0]), p0[1] + s * (p1[1] - p0[1])];
-                let th = p0[2] + s * wrap_pi(p1[2] - p0[2]) + angles[j];
+                let th = p0[2] + s * wrap(p1[2] - p0[2]) + angles[j];
                 let (c0, c1) = (circles[k].center, circles[k + 1].center);
                 let c = Circle {
                     id: 99,

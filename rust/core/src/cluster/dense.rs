@@ -13,7 +13,8 @@
 //! stopping at the first linked pair.
 
 use super::union_find::UnionFind;
-use super::{finite, floor_i64, SizeLimits};
+use super::{finite, SizeLimits};
+use crate::se2::floor_i64;
 
 /// Forward half of the 5 x 5 cell neighbourhood: each unordered pair of cells is visited once.
 const FORWARD_5X5: [(i64, i64); 12] = [

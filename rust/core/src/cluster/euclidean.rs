@@ -2,7 +2,8 @@
 
 use super::dense::dense_labels;
 use super::union_find::UnionFind;
-use super::{check_input, finite, floor_i64, relabel, SizeLimits};
+use super::{check_input, finite, relabel, SizeLimits};
+use crate::se2::floor_i64;
 use crate::Result;
 
 /// Euclidean clustering: single linkage at `tolerance` (m). Two points are linked when

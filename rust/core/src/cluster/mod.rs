@@ -101,18 +101,6 @@ fn relabel(roots: &[u32], limits: SizeLimits) -> Vec<i64> {
         .collect()
 }
 
-/// `t.floor() as i64` without the libm call (the x86-64 baseline has no rounding
-/// instruction): exact for every finite `t`, saturating beyond the i64 range like `as`.
-#[inline]
-fn floor_i64(t: f64) -> i64 {
-    let i = t as i64;
-    if (i as f64) > t {
-        i - 1
-    } else {
-        i
-    }
-}
-
 fn finite(p: &[f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
 }
