@@ -13,7 +13,7 @@ from lidar2d.cli import main
 from lidar2d.errors import InvalidInputError
 from lidar2d.eval import associate, ate, relations_error, relative_poses, rpe
 from lidar2d.io import tum_has_clock, write_tum
-from lidar2d.scan import compose
+from lidar2d.se2 import compose
 
 
 def _brute_force(te, tr, tol):

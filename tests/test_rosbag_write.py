@@ -20,7 +20,8 @@ import lidar2d
 from lidar2d.errors import InvalidInputError
 from lidar2d.io import _cdr, read_rosbag, read_tum
 from lidar2d.mission import run_mission
-from lidar2d.scan import BeamStatus, compose
+from lidar2d.scan import BeamStatus
+from lidar2d.se2 import compose
 
 TS = get_typestore(Stores.ROS2_HUMBLE)
 

@@ -12,11 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_float_array, integer, wrap_angle
+from .._validate import FloatArray, as_float_array, integer
 from ..errors import InvalidInputError
-from ..scan import compose
+from ..se2 import between, compose, wrap
 from .associate import Association, associate
-from .relations import relative_poses
 
 
 @dataclass(frozen=True)
@@ -73,7 +72,7 @@ def _pair(
 def _result(
     trans: np.ndarray, rot_rad: np.ndarray, alignment: np.ndarray, association: Association | None
 ) -> TrajectoryError:
-    rot = np.rad2deg(np.abs(wrap_angle(rot_rad)))
+    rot = np.rad2deg(np.abs(wrap(rot_rad)))
     return TrajectoryError(
         rmse=float(np.sqrt(np.mean(trans**2))),
         mean=float(trans.mean()),
@@ -144,7 +143,7 @@ def rpe(
     d = integer(delta, "delta", minimum=1)
     if d >= est.shape[0]:
         raise InvalidInputError(f"delta must be < the number of poses {est.shape[0]}, got {d}")
-    e_rel = relative_poses(est[:-d], est[d:])
-    g_rel = relative_poses(gt[:-d], gt[d:])
-    err = relative_poses(g_rel, e_rel)
+    e_rel = between(est[:-d], est[d:])
+    g_rel = between(gt[:-d], gt[d:])
+    err = between(g_rel, e_rel)
     return _result(np.hypot(err[:, 0], err[:, 1]), err[:, 2], np.zeros(3), pairs)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .._validate import FloatArray
 from ..errors import InvalidInputError
-from ..scan import compose
+from ..se2 import compose
 
 #: A laser plane tilted more than this from the base frame's (deg) is not a 2D scan in it.
 MAX_TILT_DEG = 10.0

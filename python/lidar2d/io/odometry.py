@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import FloatArray, as_float_array, finite, wrap_angle
+from .._validate import FloatArray, as_float_array, finite
 from ..errors import InvalidInputError
-from ..scan import compose
+from ..se2 import compose, inverse, wrap
 
 #: |x| or |y| beyond this (m) is a corrupt value, not a place (1000 km).
 MAX_POSITION = 1e6
@@ -107,17 +107,17 @@ def check_odometry(
     def too_fast(a: int, b: int) -> bool:
         dt = abs(t[b] - t[a])
         d = math.hypot(p[b, 0] - p[a, 0], p[b, 1] - p[a, 1])
-        turn = abs(float(wrap_angle(p[b, 2] - p[a, 2])))
+        turn = abs(float(wrap(p[b, 2] - p[a, 2])))
         return d > vmax * dt + _STEP_FLOOR[0] or turn > wmax * dt + _STEP_FLOOR[1]
 
     def comes_back(a: int, i: int, later: list[int]) -> bool:
         d = math.hypot(p[i, 0] - p[a, 0], p[i, 1] - p[a, 1])
-        turn = abs(float(wrap_angle(p[i, 2] - p[a, 2])))
+        turn = abs(float(wrap(p[i, 2] - p[a, 2])))
         for j in later:
             if t[j] - t[i] > _SPIKE_LOOKAHEAD[1]:
                 break
             back = math.hypot(p[j, 0] - p[a, 0], p[j, 1] - p[a, 1])
-            back_turn = abs(float(wrap_angle(p[j, 2] - p[a, 2])))
+            back_turn = abs(float(wrap(p[j, 2] - p[a, 2])))
             if (d > spike_m and back < 0.5 * d) or (turn > spike_rad and back_turn < 0.5 * turn):
                 return True
         return False
@@ -161,10 +161,8 @@ def odometry_at(times: FloatArray, poses: FloatArray, check: OdometryCheck, stam
         if j == 0:
             continue
         # correction ⊕ p[j] = p[j - 1]: every later pose is moved by the same correction.
-        c, s = math.cos(p[j, 2]), math.sin(p[j, 2])
-        inv = np.array([-(c * p[j, 0] + s * p[j, 1]), s * p[j, 0] - c * p[j, 1], -p[j, 2]])
-        p[j:] = compose(compose(p[j - 1], inv), p[j:])
+        p[j:] = compose(compose(p[j - 1], inverse(p[j])), p[j:])
     heading = np.unwrap(p[:, 2])
     out = np.column_stack([np.interp(stamps, t, p[:, 0]), np.interp(stamps, t, p[:, 1]), np.interp(stamps, t, heading)])
-    out[:, 2] = wrap_angle(out[:, 2])
+    out[:, 2] = wrap(out[:, 2])
     return out

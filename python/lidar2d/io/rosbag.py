@@ -23,7 +23,8 @@ import numpy as np
 
 from .._validate import as_pose
 from ..errors import InputWarning, InvalidInputError, Lidar2dError
-from ..scan import BeamStatus, beam_status_of, check_angle_max, compose
+from ..scan import BeamStatus, beam_status_of, check_angle_max
+from ..se2 import compose
 from ._rosbags import rosbags_module, stamp_seconds
 from ._tf import TransformTree, yaw_of
 from .laserlog import LaserLog

@@ -19,7 +19,8 @@ import numpy as np
 
 from .._validate import FloatArray, as_float_array
 from ..errors import InvalidInputError
-from ..scan import BeamStatus, compose
+from ..scan import BeamStatus
+from ..se2 import between, compose, inverse
 from . import _cdr
 from ._rosbags import rosbags_module
 
@@ -41,18 +42,12 @@ class Frames:
     laser: str = "laser"
 
 
-def _inverse(p: np.ndarray) -> np.ndarray:
-    """Inverse of ``(N, 3)`` planar poses."""
-    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
-    return np.column_stack([-(c * p[:, 0] + s * p[:, 1]), s * p[:, 0] - c * p[:, 1], -p[:, 2]])
-
-
 def odom_in_map(base_in_map: Any, base_in_odom: Any) -> FloatArray:
     """``(N, 3)`` poses of the odom frame in the map frame: ``map_T_base ⊕ (odom_T_base)^-1``,
     the transform a SLAM node publishes (REP 105)."""
     m = as_float_array(base_in_map, "base_in_map", 2)
     o = as_float_array(base_in_odom, "base_in_odom", 2)
-    return compose(m, _inverse(o))
+    return compose(m, inverse(o))
 
 
 class RosbagWriter:
@@ -169,7 +164,7 @@ class RosbagWriter:
         the difference of consecutive poses."""
         t = as_float_array(times, "times", 1)
         p = as_float_array(poses, "poses", 2)
-        step = compose(_inverse(p[:-1]), p[1:])
+        step = between(p[:-1], p[1:])
         dt = np.diff(t)
         vel = np.vstack([np.zeros(3), step / np.where(dt > 0, dt, np.inf)[:, None]])
         f = self.frames

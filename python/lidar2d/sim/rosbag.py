@@ -10,7 +10,7 @@ import numpy as np
 
 from ..io._cdr import ARROW, CUBE, CYLINDER, DELETEALL, LINE_STRIP, TEXT_VIEW_FACING, Marker
 from ..io.rosbag_writer import RosbagWriter, odom_in_map
-from ..scan import compose
+from ..se2 import compose
 
 if TYPE_CHECKING:
     from .simulation import SimulationLog

@@ -38,7 +38,7 @@ def write_log_rosbag(path: Any, log: Any, slam: Slam, *, odometry: bool = True) 
     is ``map`` and ``odom -> base_link`` is that estimate), ``/tf_static``, and what
     :func:`write_slam` writes. Returns the messages per topic."""
     from ..io.rosbag_writer import odom_in_map
-    from ..scan import compose
+    from ..se2 import compose
 
     t = log.times
     online = slam.online_trajectory()
