@@ -29,7 +29,7 @@ def cluster() -> Iterator[str]:
 
 def metric_columns(row: dict) -> dict:
     # Everything but what measures time or names the worker process.
-    return {k: v for k, v in row.items() if not k.startswith("timings_s.") and k not in ("wall_s", "worker_pid")}
+    return {k: v for k, v in row.items() if not k.startswith("timings_s.") and k not in ("wall_s", "cpu_s", "worker_pid")}
 
 
 def test_one_and_two_workers_give_identical_metrics(cluster: str) -> None:

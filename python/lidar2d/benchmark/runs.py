@@ -116,7 +116,7 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     from ..mission.run import run_mission
 
     row: dict[str, Any] = {**spec.identity(), "status": "ok", "error": "", "lidar2d": __version__}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         sc = spec.scenario()
         row.update(scene_columns(sc))
@@ -127,6 +127,8 @@ def execute(spec: RunSpec) -> dict[str, Any]:
         row["error"] = f"{type(exc).__name__}: {exc}"
         row["traceback"] = "".join(traceback.format_exception(exc)[-3:])[-2000:]
     row["wall_s"] = round(time.perf_counter() - t0, 3)
+    # CPU time of the worker process: what the run costs on an idle core, whatever the load.
+    row["cpu_s"] = round(time.process_time() - c0, 3)
     row["worker_pid"] = os.getpid()
     return row
 

@@ -49,7 +49,7 @@ STANDARD_SEEDS = 4
 
 #: Columns of runs.csv that come first, in this order; the metrics follow sorted, then timings.
 _FIRST = ("run_id", "kind", "sensor", "seed", "frames", "pedestrians", "odometry", "status", "error", "lidar2d")
-_LAST = ("wall_s", "worker_pid")
+_LAST = ("wall_s", "cpu_s", "worker_pid")
 _IDENTITY = ("kind", "sensor", "seed", "frames", "pedestrians", "odometry")
 
 

@@ -44,6 +44,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("perception.fit.motp", "MOTP", 100, "cm"),
     Metric("perception.fit.id_switches", "ID switches"),
     Metric("timings_s.total", "pipeline time", 1, "s"),
+    Metric("cpu_s", "run CPU time", 1, "s"),
 )
 
 
