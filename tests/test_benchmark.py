@@ -77,6 +77,7 @@ def test_cli_small_suite_and_bad_input_leave_nothing_behind(
         (["--seeds", "-2"], "seeds must be >= 1, got -2"),
         (["--frames", "-5"], "frames must be >= 1, got -5"),
         (["--workers", "0"], "workers must be >= 1, got 0"),
+        (["--pedestrians", "13"], "pedestrians must be in 0..12, got 13"),
         (["--scheduler", "tcp://127.0.0.1:9"], "cannot reach the Dask scheduler at tcp://127.0.0.1:9"),
     )):
         target = tmp_path / f"bad{i}"

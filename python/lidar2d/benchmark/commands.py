@@ -39,7 +39,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default one per core)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="an existing Dask scheduler, e.g. tcp://host:8786, instead of a local cluster")
-    p.add_argument("--out", required=True, type=Path, help="output directory (an existing suite is resumed)")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (an existing suite is resumed)")
     p.add_argument("--force", action="store_true", help="start afresh, replacing DIR once the new suite is complete")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

@@ -34,7 +34,7 @@ from .. import __version__
 from .._atomic import staged_directory, write_text
 from .._validate import integer
 from ..errors import InvalidInputError, Lidar2dError
-from ..sim.generate import ODOMETRY
+from ..sim.generate import MAX_PEDESTRIANS, ODOMETRY
 from ..sim.layouts import KINDS
 from ..sim.sensors import SENSORS
 from .runs import PAPER_RUN, RunSpec, execute
@@ -80,6 +80,8 @@ def suite_runs(
         frames = integer(frames, "frames", minimum=1)
     if pedestrians is not None:
         pedestrians = integer(pedestrians, "pedestrians", minimum=0)
+        if pedestrians > MAX_PEDESTRIANS:
+            raise InvalidInputError(f"pedestrians must be in 0..{MAX_PEDESTRIANS}, got {pedestrians}")
     if odometry not in ODOMETRY:
         raise InvalidInputError(f"unknown odometry preset {odometry!r}; presets are {', '.join(ODOMETRY)}")
     runs = [RunSpec(k, s, i, frames, pedestrians, odometry) for k in dict.fromkeys(kinds)
