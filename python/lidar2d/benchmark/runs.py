@@ -12,6 +12,7 @@ import math
 import os
 import time
 import traceback
+import warnings
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -118,10 +119,16 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     row: dict[str, Any] = {**spec.identity(), "status": "ok", "error": "", "lidar2d": __version__}
     t0, c0 = time.perf_counter(), time.process_time()
     try:
-        sc = spec.scenario()
-        row.update(scene_columns(sc))
-        result = run_mission(sc, progress=False, animation=False)
-        row.update(flatten(result.metrics))
+        # The pipeline's warnings (e.g. SLAM falling back on odometry) are counted in the
+        # row, not printed by the workers over the suite's progress bar.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sc = spec.scenario()
+            row.update(scene_columns(sc))
+            result = run_mission(sc, progress=False, animation=False)
+            row.update(flatten(result.metrics))
+        row["warnings"] = len(caught)
+        row["first_warning"] = str(caught[0].message) if caught else ""
     except Exception as exc:  # a failed run is a result: recorded, never raised
         row["status"] = "error"
         row["error"] = f"{type(exc).__name__}: {exc}"

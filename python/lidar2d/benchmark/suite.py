@@ -48,7 +48,8 @@ STANDARD_SENSORS: tuple[str, ...] = ("paper", "rplidar-a2")
 STANDARD_SEEDS = 4
 
 #: Columns of runs.csv that come first, in this order; the metrics follow sorted, then timings.
-_FIRST = ("run_id", "kind", "sensor", "seed", "frames", "pedestrians", "odometry", "status", "error", "lidar2d")
+_FIRST = ("run_id", "kind", "sensor", "seed", "frames", "pedestrians", "odometry", "status", "error", "lidar2d",
+          "warnings", "first_warning")
 _LAST = ("wall_s", "cpu_s", "worker_pid")
 _IDENTITY = ("kind", "sensor", "seed", "frames", "pedestrians", "odometry")
 
