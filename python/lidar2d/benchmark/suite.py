@@ -180,8 +180,13 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         with client:
             yield client
         return
+    import dask
+
     n = workers or os.cpu_count() or 1
-    with LocalCluster(
+    # One task at a time per single-threaded worker (Dask's default queues a second one on
+    # it): a worker that is done takes the next run instead of idling at the suite's end
+    # while another still holds two.
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), LocalCluster(
         n_workers=n,
         threads_per_worker=1,
         processes=True,
