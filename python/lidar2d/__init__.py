@@ -16,7 +16,7 @@ point arrays are ``(N, 2)`` float64 with their frame named in each docstring.
 
 from __future__ import annotations
 
-from . import eval, io
+from . import eval, io, se2
 from ._core import __version__
 from .errors import CollisionError, DegenerateError, InvalidInputError, Lidar2dError
 from .localization import Localization, Localizer, LocalizerConfig
@@ -26,7 +26,7 @@ from .perception.config import ClassifierConfig
 from .perception.evaluation import evaluate_perception, run_perception
 from .perception.neighbors import knn
 from .perception.tracking import Track, Tracker
-from .scan import Scan
+from .scan import BeamStatus, Scan
 from .sim.lidar import Lidar
 from .sim.pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
 from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
@@ -40,6 +40,7 @@ __all__ = [
     # SLAM
     "Alignment",
     # simulation
+    "BeamStatus",
     "Behavior",
     "ClassifierConfig",
     "CollisionError",
@@ -88,4 +89,5 @@ __all__ = [
     "knn_clusters",
     "match_scan",
     "run_perception",
+    "se2",
 ]

@@ -12,6 +12,7 @@ import math
 import os
 import time
 import traceback
+import warnings
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -116,17 +117,25 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     from ..mission.run import run_mission
 
     row: dict[str, Any] = {**spec.identity(), "status": "ok", "error": "", "lidar2d": __version__}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
-        sc = spec.scenario()
-        row.update(scene_columns(sc))
-        result = run_mission(sc, progress=False, animation=False)
-        row.update(flatten(result.metrics))
+        # The pipeline's warnings (e.g. SLAM falling back on odometry) are counted in the
+        # row, not printed by the workers over the suite's progress bar.
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            sc = spec.scenario()
+            row.update(scene_columns(sc))
+            result = run_mission(sc, progress=False, animation=False)
+            row.update(flatten(result.metrics))
+        row["warnings"] = len(caught)
+        row["first_warning"] = str(caught[0].message) if caught else ""
     except Exception as exc:  # a failed run is a result: recorded, never raised
         row["status"] = "error"
         row["error"] = f"{type(exc).__name__}: {exc}"
         row["traceback"] = "".join(traceback.format_exception(exc)[-3:])[-2000:]
     row["wall_s"] = round(time.perf_counter() - t0, 3)
+    # CPU time of the worker process: what the run costs on an idle core, whatever the load.
+    row["cpu_s"] = round(time.process_time() - c0, 3)
     row["worker_pid"] = os.getpid()
     return row
 

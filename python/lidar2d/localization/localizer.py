@@ -18,9 +18,9 @@ import numpy as np
 
 from .._validate import FloatArray, as_pose
 from ..errors import InvalidInputError
-from ..scan import Scan, compose
+from ..scan import Scan
+from ..se2 import between, compose, inverse
 from ..slam.grid import OccupancyGrid
-from ..slam.slam import _between, _inverse
 from .config import LocalizerConfig
 from .known_map import Fit, KnownMap
 
@@ -129,7 +129,7 @@ class Localizer:
             raise InvalidInputError(f"unknown Localizer setting(s): {', '.join(unknown)}")
         self.config = dataclasses.replace(base, **settings) if settings else base
         self._map = KnownMap(map, self.config)
-        self._to_cells = _inverse(self._map.frame)
+        self._to_cells = inverse(self._map.frame)
         self._mode: Literal["searching", "tracking"] = "searching"
         self._fit: Fit | None = None  # the last trusted fit (cell frame) and its time
         self._fit_time = 0.0
@@ -237,12 +237,12 @@ class Localizer:
         return np.array(guesses)
 
     def _near(self, a: FloatArray, b: FloatArray) -> bool:
-        d = _between(a, b)
+        d = between(a, b)
         return math.hypot(d[0], d[1]) <= self.config.local_window and abs(d[2]) <= self.config.local_angular_window
 
     def _trusted(self, fit: Fit, time: float) -> Localization:
         if self._fit is not None and time > self._fit_time:
-            self._velocity = (_between(self._fit.pose, fit.pose), time - self._fit_time)
+            self._velocity = (between(self._fit.pose, fit.pose), time - self._fit_time)
         self._mode, self._fit, self._fit_time, self._pose, self._bad = "tracking", fit, time, fit.pose, 0
         self._covariance = fit.covariance
         return self._report("tracking", fit, time)
@@ -331,7 +331,7 @@ class Localizer:
         return best, found[1], ambiguous
 
     def _same_place(self, a: FloatArray, b: FloatArray) -> bool:
-        d = _between(a, b)
+        d = between(a, b)
         return math.hypot(d[0], d[1]) <= self.config.merge_distance and abs(d[2]) <= self.config.merge_angle
 
     # -- helpers -------------------------------------------------------------------------------
@@ -339,7 +339,7 @@ class Localizer:
     def _motion(self, odom: FloatArray | None) -> FloatArray | None:
         """The odometry increment since the last scan (robot frame), if there is odometry."""
         if odom is not None and self._last_odom is not None:
-            return _between(self._last_odom, odom)
+            return between(self._last_odom, odom)
         return None
 
     def _constant_velocity(self) -> FloatArray | None:

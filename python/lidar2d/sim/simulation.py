@@ -17,7 +17,8 @@ import numpy as np
 from .._atomic import atomic_write
 from .._validate import FloatArray, integer
 from ..errors import CollisionError, InvalidInputError
-from ..scan import IntArray, Scan, beam_times_of, compose
+from ..scan import IntArray, Scan, per_beam
+from ..se2 import compose, inverse
 from .lidar import Lidar
 from .pedestrians import Behavior, Crowd, Pedestrian, Pursuer, Wander, Waypoints
 from .placement import random_free_pose
@@ -150,7 +151,7 @@ class SimulationLog:
         self.object_poses = object_poses
         self.object_velocities = object_velocities
         self.world = world
-        self.beam_times = beam_times_of(beam_times, len(angles))
+        self.beam_times = per_beam(beam_times, "beam_times", len(angles))
         self.kidnap_frame = None if kidnap_frame is None else integer(kidnap_frame, "kidnap_frame", minimum=1)
         for arr in (times, true_poses, odometry_poses, robot_velocities, ranges, hit_ids, angles, mount,
                     object_ids, object_sizes, object_poses, object_velocities):
@@ -230,6 +231,25 @@ class SimulationLog:
                 save(fh, **arrays)
 
         atomic_write(path, write)
+
+    def write_rosbag(self, path: str | Path, *, force: bool = False) -> Path:
+        """Write the log as a ROS 2 bag in MCAP storage (folder ``path``), atomically.
+
+        Topics (times are the frames' times, frames REP 105): ``/scan``
+        (``sensor_msgs/LaserScan``, frame ``laser``), ``/odom`` (``nav_msgs/Odometry``),
+        ``/tf`` (``map -> odom -> base_link``; without SLAM, ``map`` is the world frame and
+        ``map -> odom`` places the robot at its true pose), ``/tf_static``
+        (``base_link -> laser``), ``/path/true`` and ``/path/odometry`` (``nav_msgs/Path`` at
+        the last frame) and ``/truth`` (``visualization_msgs/MarkerArray`` per frame: walls,
+        boxes, circles and pedestrians with their velocities). ``force`` replaces an existing
+        ``path``. Needs the ``ros`` extra (``pip install 'lidar2d[ros]'``).
+        """
+        from ..io.rosbag_writer import RosbagWriter, staged_bag
+        from .rosbag import write_simulation
+
+        with staged_bag(path, force) as stage, RosbagWriter(stage) as bag:
+            write_simulation(bag, self)
+        return Path(path)
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationLog:
@@ -529,13 +549,8 @@ def _felt(poses: FloatArray, kidnap_frame: int | None) -> FloatArray:
     if k is None or k >= len(poses):
         return poses
     felt = poses.copy()
-    felt[k:] = compose(poses[k - 1], compose(_inverse(poses[k]), poses[k:]))
+    felt[k:] = compose(poses[k - 1], compose(inverse(poses[k]), poses[k:]))
     return felt
-
-
-def _inverse(p: FloatArray) -> FloatArray:
-    c, s = np.cos(p[2]), np.sin(p[2])
-    return np.array([-(c * p[0] + s * p[1]), s * p[0] - c * p[1], -p[2]])
 
 
 __all__ = ["Frame", "ObjectState", "Simulation", "SimulationLog"]

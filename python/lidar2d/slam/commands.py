@@ -5,16 +5,27 @@ from __future__ import annotations
 import argparse
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._atomic import check_output_dir, staged_directory
-from ..io import LaserLog, read_breezyslam, read_carmen, read_dpslam, read_log, write_tum
+from ..errors import InvalidInputError
+from ..io import (
+    LaserLog,
+    read_breezyslam,
+    read_carmen,
+    read_dpslam,
+    read_log,
+    read_rosbag,
+    write_tum,
+)
+from ..io.rosbag import is_rosbag
 from .slam import Slam, SlamWarning
 
-_READERS = {"carmen": read_carmen, "breezyslam": read_breezyslam, "dpslam": read_dpslam}
+_READERS: dict[str, Callable[..., LaserLog]] = {"carmen": read_carmen, "breezyslam": read_breezyslam, "dpslam": read_dpslam, "rosbag": read_rosbag}
 
 
 def register(sub: Any) -> None:
@@ -22,15 +33,30 @@ def register(sub: Any) -> None:
     p = sub.add_parser(
         "slam",
         help="run SLAM on a recorded laser log",
-        description="Run graph SLAM on a CARMEN, BreezySLAM or DP-SLAM log. Writes map.png, "
-        "map.pgm + map.yaml (ROS map_server), trajectory.tum (a pose per scan), graph.g2o and "
-        "slam.png (map, trajectory and loop closures) into --out.",
+        description="Run graph SLAM on a ROS bag or a CARMEN, BreezySLAM or DP-SLAM log. Writes "
+        "map.png, map.pgm + map.yaml (ROS map_server), trajectory.tum (a pose per scan), graph.g2o "
+        "and slam.png (map, trajectory and loop closures) into --out.",
     )
-    p.add_argument("log", help="the log file (CARMEN .clf/.log[.gz], BreezySLAM .dat, DP-SLAM .log)")
+    p.add_argument(
+        "log",
+        help="the log: a ROS 1 .bag, a ROS 2 bag folder or .mcap/.db3 file, CARMEN .clf/.log[.gz], "
+        "BreezySLAM .dat, DP-SLAM .log",
+    )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--format", choices=sorted(_READERS), help="log format (default: recognised from the first line)")
     p.add_argument("--force", action="store_true", help="replace a non-empty --out directory")
     p.add_argument("--no-odometry", action="store_true", help="ignore the log's odometry")
+    ros = p.add_argument_group("ROS bags")
+    ros.add_argument("--scan-topic", help="sensor_msgs/LaserScan topic (default: the bag's only one)")
+    ros.add_argument(
+        "--odom-topic",
+        help="nav_msgs/Odometry topic, or /tf (default: the bag's only Odometry topic, else /tf, else none)",
+    )
+    ros.add_argument("--base-frame", default="base_link", help="the robot frame (default: base_link)")
+    ros.add_argument(
+        "--mount", nargs=3, type=float, metavar=("X", "Y", "THETA"),
+        help="the laser's pose on the robot (m, m, rad), for bags whose transforms lack it",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     # The paper's parameters under MATLAB lidarSLAM's names, and the switches users ask for.
     p.add_argument("--max-lidar-range", type=float, help="m (default: 18, or the sensor's range if shorter)")
@@ -39,6 +65,11 @@ def register(sub: Any) -> None:
     p.add_argument("--loop-closure-search-radius", type=float, default=8.0, help="m (default: 8)")
     p.add_argument("--no-loop-closure", action="store_true", help="scan matching and odometry only")
     p.add_argument("--no-deskew", action="store_true", help="ignore the sensor's beam timing")
+    p.add_argument(
+        "--rosbag", action="store_true",
+        help="also write OUT/rosbag, a ROS 2 bag (MCAP) of the scans, odometry, transforms, maps and "
+        "paths for Foxglove and RViz (pip install 'lidar2d[ros]')",
+    )
     p.set_defaults(func=_run)
 
 
@@ -90,7 +121,11 @@ def _run(args: argparse.Namespace) -> int:
     path = Path(args.log)
     out = Path(args.out)
     check_output_dir(out, args.force)  # fail before the work, not after it
-    log = _READERS[args.format](path) if args.format else read_log(path)
+    if args.rosbag:
+        from ..io._rosbags import rosbags_module
+
+        rosbags_module("rosbag2")
+    log = _read(path, args)
     slam = Slam(
         max_lidar_range=min(18.0, log.max_range) if args.max_lidar_range is None else args.max_lidar_range,
         map_resolution=args.map_resolution,
@@ -108,14 +143,39 @@ def _run(args: argparse.Namespace) -> int:
         grid = slam.occupancy_grid()
         grid.save_png(stage / "map.png")
         grid.save_map_server(stage / "map")
-        write_tum(stage / "trajectory.tum", log.times, slam.trajectory())
+        write_tum(stage / "trajectory.tum", log.times, slam.trajectory(), clock=log.has_clock)
         slam.pose_graph().write_g2o(stage / "graph.g2o")
         title = f"{log.name}: {len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
         save_figure(slam, stage / "slam.png", title)
-    rate = f"{log.duration / elapsed:.0f}x real time" if log.has_clock and elapsed > 0 else "no clock in the log"
+        if args.rosbag:
+            from .rosbag import write_log_rosbag
+
+            write_log_rosbag(stage / "rosbag", log, slam, odometry=not args.no_odometry)
+    rate = f"{log.duration / max(elapsed, 1e-9):.0f}x real time" if log.has_clock else "no clock in the log: trajectory.tum counts scans"
+    dropped = f", {log.odometry_dropped} implausible odometry messages dropped" if log.odometry_dropped else ""
     print(
         f"{log.name}: {len(log)} scans in {elapsed:.2f} s ({rate}), "
         f"{len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures, "
-        f"{fallbacks} scans on the motion prediction alone; wrote {out}"
+        f"{fallbacks} scans on the motion prediction alone{dropped}; wrote {out}"
+        + (" (the bag's times count scans)" if args.rosbag and not log.has_clock else "")
     )
     return 0
+
+
+def _read(path: Path, args: argparse.Namespace) -> LaserLog:
+    """The log, read by ``--format`` or recognised; the ROS options go to bags only."""
+    ros = {
+        k: v
+        for k, v in (("scan_topic", args.scan_topic), ("odom_topic", args.odom_topic), ("mount", args.mount))
+        if v is not None
+    }
+    if args.base_frame != "base_link":
+        ros["base_frame"] = args.base_frame
+    if args.no_odometry:
+        ros["odometry"] = False
+    if args.format == "rosbag" or (args.format is None and is_rosbag(path)):
+        return read_rosbag(path, **ros)
+    if ros.keys() - {"odometry"}:
+        names = ", ".join("--" + k.replace("_", "-") for k in sorted(ros.keys() - {"odometry"}))
+        raise InvalidInputError(f"{path} is not a ROS bag; {names}: for ROS bags only")
+    return _READERS[args.format](path) if args.format else read_log(path)
