@@ -1007,7 +1007,7 @@ mod tests {
         let map = room();
         let sub = Submap::new(&map, 10.0, 0.1, 6).unwrap();
         let truth = [0.8, -0.5, 0.1];
-        let scan: Vec<[f64; 2]> = to_robot(truth, &map).into_iter().step_by(7).collect();
+        let scan: Vec<[f64; 2]> = to_frame(truth, &map).into_iter().step_by(7).collect();
         let initial = [0.05, 0.02, 0.04];
         let w = Window {
             linear: 1.5,

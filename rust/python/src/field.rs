@@ -116,13 +116,11 @@ impl DistanceFieldCore {
         let pts = points(py, "points", &points_)?;
         let g = guesses.as_array();
         if g.ncols() != 3 {
-            return Err(PyErr::from(crate::convert::to_pyerr(
+            let msg = format!("guesses must have shape (K, 3), got {:?}", g.shape());
+            return Err(crate::convert::to_pyerr(
                 py,
-                lidar2d_core::Error::InvalidInput(format!(
-                    "guesses must have shape (K, 3), got {:?}",
-                    g.shape()
-                )),
-            )));
+                lidar2d_core::Error::InvalidInput(msg),
+            ));
         }
         let guesses: Vec<[f64; 3]> = g.outer_iter().map(|r| [r[0], r[1], r[2]]).collect();
         let t = py

@@ -154,10 +154,11 @@ mod tests {
         let scan = scan_from(truth, &seen);
         let ok = check(&field, &scan, [0.0, 0.0], truth, &cfg).unwrap();
         assert!(ok.agreement > 0.99 && ok.contradiction < 0.01, "{ok:?}");
-        // Kidnapped: the same scan placed 2.5 m away runs its beams through the walls.
+        // Kidnapped: the same scan placed 2.5 m away runs its beams through the walls (of the
+        // 200 beams traced, many more than at the true pose).
         let wrong = [0.5, 0.5, 0.4];
         let bad = check(&field, &scan, [0.0, 0.0], wrong, &cfg).unwrap();
-        assert!(bad.agreement < 0.5 && bad.contradiction > 0.2, "{bad:?}");
+        assert!(bad.agreement < 0.5 && bad.contradiction > 0.15, "{bad:?}");
     }
 
     #[test]

@@ -87,14 +87,7 @@ mod tests {
     fn the_first_guess_that_fits_is_kept() {
         let (field, surface) = room();
         let truth = [-2.0, -1.5, 0.2];
-        let (c, s) = (truth[2].cos(), truth[2].sin());
-        let scan: Vec<[f64; 2]> = surface
-            .iter()
-            .map(|p| {
-                let (dx, dy) = (p[0] - truth[0], p[1] - truth[1]);
-                [c * dx + s * dy, -s * dx + c * dy]
-            })
-            .collect();
+        let scan = crate::se2::to_frame(truth, &surface);
         let config = TrackConfig {
             fit: FitConfig::default(),
             // The whole room's surface is no real scan: no beam is checked.
