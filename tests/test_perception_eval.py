@@ -7,7 +7,8 @@ import pytest
 
 import lidar2d
 from lidar2d import Detection, Scenario, Simulation, Track
-from lidar2d.perception.evaluation import PerceptionFrame, evaluate_perception, run_perception
+from lidar2d.perception.pipeline import PerceptionFrame, run_perception
+from lidar2d.perception.scores import evaluate_perception
 
 CLASS = {"wall": "wall", "box": "square", "circle": "circle", "pedestrian": "circle"}
 
@@ -108,9 +109,10 @@ def test_timings_are_accumulated_per_stage(log: lidar2d.SimulationLog) -> None:
         assert [(d.kind, d.size) for d in a.detections] == [(d.kind, d.size) for d in b.detections]
 
 
-def test_fast_pipeline_equals_the_public_steps(log: lidar2d.SimulationLog) -> None:
-    # run_perception's one-call-per-frame path against the documented steps done by hand.
-    frames = run_perception(log)
+def test_pipeline_equals_the_documented_steps(log: lidar2d.SimulationLog) -> None:
+    # run_perception (the per-frame chain in the core, frames over threads) against the
+    # documented public steps done by hand.
+    frames = run_perception(log, workers=2)
     tracker = lidar2d.Tracker()
     for i, (scan, pf) in enumerate(zip(log.scans, frames, strict=True)):
         pts = scan.points("robot")
@@ -132,3 +134,17 @@ def test_fast_pipeline_equals_the_public_steps(log: lidar2d.SimulationLog) -> No
             (t.id, t.kind, t.size, t.hits, t.confirmed, t.moving, t.detection) for t in tracks]
         for a, b in zip(pf.tracks, tracks, strict=True):
             assert np.array_equal(a.position, b.position) and np.array_equal(a.covariance, b.covariance)
+
+
+@pytest.mark.parametrize("clustering", ["knn", "jump"])
+def test_other_clusterings_equal_their_public_functions(log: lidar2d.SimulationLog, clustering: str) -> None:
+    frames = run_perception(log, clustering=clustering, method="paper", k=50, workers=1)
+    for scan, pf in list(zip(log.scans, frames))[::10]:
+        pts = scan.points("robot")
+        if clustering == "knn":
+            labels_v = lidar2d.knn_clusters(pts, 50, 0.15, 3)
+        else:
+            labels_v = lidar2d.jump_segments(scan, sigma=0.01, min_size=3)[scan.valid]
+        assert np.array_equal(pf.labels[scan.valid], labels_v)
+        det = lidar2d.classify(pts, labels_v, "paper", frame="robot")
+        assert [(d.kind, d.size, d.extra) for d in pf.detections] == [(d.kind, d.size, d.extra) for d in det]

@@ -144,3 +144,24 @@ def test_bad_update() -> None:
         tracker.update([], (0.0, 0.0), 2.0)
     with pytest.raises(lidar2d.InvalidInputError, match="finite"):
         tracker.update([circle(np.nan, 0.0)], (0.0, 0.0, 0.0), 3.0)
+    with pytest.raises(lidar2d.InvalidInputError, match=r"detections\[0\]"):
+        tracker.update([1, 2], (0.0, 0.0, 0.0), 4.0)  # type: ignore[list-item]
+
+
+def test_tracks_are_arrays_and_records() -> None:
+    # The arrays of Tracks (the tracker's output for other components, e.g. a moving mask)
+    # agree with its Track records, and a frame's Detections feed the tracker as a list does.
+    from lidar2d.perception.detections import Detections
+
+    by_list, by_arrays = Tracker(), Tracker()
+    for k in range(12):
+        dets = [circle(0.3 * k * 0.1, 1.0, frame="robot"), circle(-2.0, 0.5, r=0.4, frame="robot")]
+        a = by_list.update(dets, (0.5, 0.0, 0.3), 0.1 * k)
+        b = by_arrays.update(Detections.from_list(dets), (0.5, 0.0, 0.3), 0.1 * k)
+    assert [(t.id, t.size, t.moving) for t in a] == [(t.id, t.size, t.moving) for t in b]
+    np.testing.assert_array_equal(a.positions, np.array([t.position for t in a]))
+    np.testing.assert_array_equal(a.moving, [t.moving for t in a])
+    np.testing.assert_array_equal(a.confirmed, [True, True])
+    assert a.ids.tolist() == [t.id for t in a] and a.detections.tolist() == [0, 1]
+    assert a[0].moving and not a[1].moving
+    assert "2 live" in repr(a)

@@ -20,8 +20,9 @@ from .errors import CollisionError, DegenerateError, InvalidInputError, Lidar2dE
 from .perception.classify import Detection, classify
 from .perception.clustering import euclidean_clusters, jump_segments, knn_clusters
 from .perception.config import ClassifierConfig
-from .perception.evaluation import evaluate_perception, run_perception
 from .perception.neighbors import knn
+from .perception.pipeline import run_perception
+from .perception.scores import evaluate_perception
 from .perception.tracking import Track, Tracker
 from .scan import BeamStatus, Scan
 from .sim.lidar import Lidar

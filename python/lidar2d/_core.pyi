@@ -20,14 +20,14 @@ __all__ = [
     "TrackerCore",
     "World",
     "__version__",
-    "classify_shapes",
+    "classify_clusters",
     "euclidean_clusters",
     "free_ends",
     "jump_segments",
     "knn",
     "knn_clusters",
     "linear_assignment",
-    "perceive_fit",
+    "perceive_frames",
     "voxel_mean",
 ]
 
@@ -77,35 +77,41 @@ class _ClassifierSettings(Protocol):
     def min_box_side(self) -> float: ...
     @property
     def square(self) -> bool: ...
+    @property
+    def free_end_margin(self) -> float: ...
 
-def classify_shapes(
+_DetectionArrays = tuple[
+    NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.int64], NDArray[np.int64],
+    NDArray[np.bool_],
+]
+
+def classify_clusters(
     points_: NDArray[np.float64],
     labels: NDArray[np.int64],
     origin: tuple[float, float],
     beam_step: float,
-    config: _ClassifierSettings,
+    config: _ClassifierSettings | None,
     free_ends: NDArray[np.int64] | None = None,
-) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64]]:
-    """Fits and class decision per cluster: ``(choice (C,), rows (C, 8), n_size (C,))``; rows
-    hold centre x, y, three size values, residual, angle and the rectangle's faces."""
+) -> _DetectionArrays:
+    """Every cluster classified (``config=None``: the paper's Algorithm 1): ``(kind (C,),
+    rows (C, 7) of centre x, y, three size values, residual, angle; extra (C,), n_size (C,),
+    n_points (C,), occluded (C,))``."""
 
-def perceive_fit(
+def perceive_frames(
     ranges: NDArray[np.float64],
-    cos_a: NDArray[np.float64],
-    sin_a: NDArray[np.float64],
-    range_limits: tuple[float, float],
-    mount: tuple[float, float, float, float],
-    tolerance: float,
+    sensor: tuple[
+        NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], tuple[float, float],
+        tuple[float, float, float, float], float,
+    ],
+    clustering_: tuple[str, float, int, float, float, bool],
     min_size: int,
-    margin: float,
-    beam_step: float,
-    config: _ClassifierSettings,
-) -> tuple[
-    NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64],
-    NDArray[np.int64], float,
-]:
-    """One frame with the fitted classifier: ``(labels (B,) per beam, free_ends (C,),
-    counts (C,), choice, rows, n_size, fit_seconds)``; ``mount`` is ``(x, y, cos, sin)``."""
+    classifier_: _ClassifierSettings | None,
+    threads: int,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], _DetectionArrays, NDArray[np.float64]]:
+    """Frames ``ranges (F, B)`` through the per-frame chain: ``(labels (F, B), offsets
+    (F + 1,), detection arrays of all frames, seconds (F, 2))``; ``sensor`` is ``(angles,
+    cos, sin, (min_range, max_range), (x, y, cos, sin) of the mount, beam_step)``,
+    ``clustering_`` is ``(method, tolerance, k, lambda, sigma, wrap)``."""
 
 def linear_assignment(cost: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Minimum-cost assignment ``(rows, cols)`` sorted by row; ``inf`` entries forbidden."""

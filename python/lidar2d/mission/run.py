@@ -20,7 +20,8 @@ import numpy as np
 from .._validate import FloatArray, integer
 from ..errors import InvalidInputError
 from ..eval.trajectory import ate
-from ..perception.evaluation import PerceptionFrame, evaluate_perception, run_perception
+from ..perception.pipeline import PerceptionFrame, run_perception
+from ..perception.scores import evaluate_perception
 from ..sim.scenario import Scenario
 from ..sim.simulation import Simulation, SimulationLog
 from ..slam.slam import Slam

@@ -3,12 +3,12 @@
 Both take the points and the cluster labels of one frame and return one :class:`Detection`
 per cluster, in label order. Detections are in the frame of the points (``frame`` names
 it); the fitted classifier needs the sensor origin in that frame, because a LIDAR sees only
-the faces of a box that face it and at most half of a circle.
+the faces of a box that face it and at most half of a circle. Both run in the Rust core
+(``lidar2d-core`` ``perceive::classify``), the same code as the per-frame pipeline's.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -18,51 +18,13 @@ from .. import _core
 from .._validate import FloatArray, as_float_array, as_points, finite
 from ..errors import InvalidInputError
 from .config import ClassifierConfig
+from .detections import KINDS, Detection, Detections, Kind
 
-Kind = Literal["wall", "square", "circle", "empty"]
-KINDS: tuple[Kind, ...] = ("wall", "square", "circle", "empty")
+__all__ = ["KINDS", "Detection", "Kind", "classify", "paper_features"]
 
-# Class of each decision code of the fitted classifier (lidar2d-core shapes::Choice).
-_CHOICE_KIND: tuple[Kind, ...] = ("empty", "wall", "square", "circle", "circle")
-
-
-@dataclass(frozen=True)
-class Detection:
-    """One classified cluster.
-
-    Attributes:
-        kind: ``"wall"``, ``"square"`` (a box), ``"circle"`` or ``"empty"`` (no points).
-        center: ``(2,)`` centre (m) in ``frame``: wall segment midpoint, box centre, circle
-            centre.
-        size: wall ``(length,)``; box ``(width, height, angle)`` (m, m, rad; ``width`` along
-            ``angle``); circle ``(radius,)``, all in m.
-        n_points: points in the cluster.
-        residual: RMS distance (m) of the points to the chosen shape (0 when not fitted).
-        frame: the frame of ``center`` and ``angle`` (``"sensor"``, ``"robot"``, ``"world"``).
-        label: the cluster label the detection comes from.
-        angle: direction (rad) of a wall or of a box's first side, NaN for circles.
-        occluded: an end of the cluster's outline is hidden behind something closer (from
-            ``free_ends`` given to :func:`classify`), so its size and centre are partial.
-    """
-
-    kind: Kind
-    center: FloatArray
-    size: tuple[float, ...]
-    n_points: int
-    residual: float
-    frame: str = "sensor"
-    label: int = -1
-    angle: float = float("nan")
-    occluded: bool = False
-    extra: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
-
-
-def _grouped(points: FloatArray, labels: NDArray[np.int64]) -> tuple[FloatArray, NDArray[np.int64], int]:
-    """Clustered points grouped by label, each cluster in input order, and the cluster count."""
-    keep = labels >= 0
-    n_clusters = int(labels.max()) + 1 if keep.any() else 0
-    order = np.argsort(np.where(keep, labels, n_clusters), kind="stable")[: int(keep.sum())]
-    return points[order], labels[order], n_clusters
+#: The name of each classifier's own figure in :attr:`Detection.extra`, and the kind that
+#: carries it (``None``: every detection).
+EXTRA: dict[str, tuple[str, Kind | None]] = {"fit": ("faces", "square"), "paper": ("total_angle", None)}
 
 
 def _check(points: Any, labels: Any) -> tuple[FloatArray, NDArray[np.int64]]:
@@ -91,100 +53,11 @@ def paper_features(points: Any, labels: Any) -> tuple[FloatArray, NDArray[np.int
     ``total_angle`` is eq. 21, the sum over a cluster of the angles (eq. 20) between
     consecutive normalised gradients (eq. 18-19) of its points, taken in input order;
     ``count`` is eq. 22. Zero-length gradients (repeated points) are dropped before eq. 19,
-    since they have no direction. Vectorised over all clusters of a frame.
+    since they have no direction.
     """
     pts, lab = _check(points, labels)
-    p, lab, c = _grouped(pts, lab)
-    count = np.bincount(lab, minlength=c).astype(np.int64)
-    g = np.diff(p, axis=0)  # eq. 18
-    g_lab = lab[:-1]
-    norm = np.hypot(g[:, 0], g[:, 1])
-    ok = (lab[1:] == g_lab) & (norm > 0)
-    nrm, g_lab = g[ok] / norm[ok, None], g_lab[ok]  # eq. 19
-    same = g_lab[1:] == g_lab[:-1]
-    dots = np.clip(np.sum(nrm[1:] * nrm[:-1], axis=1), -1.0, 1.0)
-    a = np.arccos(dots[same])  # eq. 20
-    total = np.bincount(g_lab[1:][same], weights=a, minlength=c).astype(np.float64)  # eq. 21
+    _, _, total, _, count, _ = _core.classify_clusters(pts, lab, (0.0, 0.0), 0.0, None)
     return total, count
-
-
-def _classify_paper(pts: FloatArray, lab: NDArray[np.int64], frame: str) -> list[Detection]:
-    total, count = paper_features(pts, lab)
-    p, gl, c = _grouped(pts, lab)
-    if c == 0:
-        return []
-    safe = np.maximum(count, 1)
-    mean = np.stack([np.bincount(gl, p[:, k], c) / safe for k in range(2)], axis=1)
-    ext = np.zeros((c, 2))
-    has = count > 0
-    if p.shape[0]:
-        starts = np.r_[0, np.cumsum(count)[:-1]][has]
-        ext[has] = np.maximum.reduceat(p, starts, axis=0) - np.minimum.reduceat(p, starts, axis=0)
-    dist = np.hypot(*(p - mean[gl]).T)
-    mean_radius = (np.bincount(gl, dist, c) / safe).tolist()
-    wall = (np.abs(total - np.pi / 2) < 0.1) | (count >= 10)
-    diag = np.hypot(ext[:, 0], ext[:, 1]).tolist()
-    diag_angle = np.arctan2(ext[:, 1], ext[:, 0]).tolist()
-    ext_l, count_l, wall_l, total_l = ext.tolist(), count.tolist(), wall.tolist(), total.tolist()
-    out = []
-    for i in range(c):
-        n = count_l[i]
-        centre = mean[i]
-        size: tuple[float, ...]
-        kind: Kind
-        if n > 1:
-            if wall_l[i]:
-                size, kind, angle = (diag[i],), "wall", diag_angle[i]
-            else:
-                size, kind, angle = (ext_l[i][0], ext_l[i][1], 0.0), "square", 0.0
-        elif n == 1:
-            size, kind, angle = (mean_radius[i],), "circle", float("nan")
-        else:
-            size, kind, angle, centre = (), "empty", float("nan"), np.full(2, np.nan)
-        out.append(Detection(kind, centre, size, n, 0.0, frame, i, angle, extra={"total_angle": total_l[i]}))
-    return out
-
-
-def _fit_detections(
-    counts_arr: NDArray[np.int64],
-    frame: str,
-    ends: NDArray[np.int64] | None,
-    choice: NDArray[np.int64],
-    rows: FloatArray,
-    n_size: NDArray[np.int64],
-) -> list[Detection]:
-    """Detections from the arrays of ``_core.classify_shapes`` and the cluster sizes."""
-    n = len(choice)
-    counts = counts_arr.tolist()
-    occluded = (ends[:n] < 2).tolist() if ends is not None else [False] * n
-    centers = rows[:, :2]
-    vals, ch, ns = rows.tolist(), choice.tolist(), n_size.tolist()
-    # Trusted values: fill each frozen dataclass's __dict__ without its (slow) __init__.
-    new, set_dict, kinds = object.__new__, object.__setattr__, _CHOICE_KIND
-    out = []
-    for i, (k, r) in enumerate(zip(ch, vals)):
-        d = new(Detection)
-        set_dict(d, "__dict__", {
-            "kind": kinds[k], "center": centers[i], "size": tuple(r[2 : 2 + ns[i]]), "n_points": counts[i],
-            "residual": r[5], "frame": frame, "label": i, "angle": r[6], "occluded": occluded[i],
-            "extra": {"faces": r[7]} if k == 2 else {},
-        })
-        out.append(d)
-    return out
-
-
-def _classify_fit(
-    pts: FloatArray,
-    lab: NDArray[np.int64],
-    frame: str,
-    origin: FloatArray,
-    beam_step: float,
-    config: ClassifierConfig,
-    ends: NDArray[np.int64] | None,
-) -> list[Detection]:
-    fit = _core.classify_shapes(pts, lab, (float(origin[0]), float(origin[1])), beam_step, config, ends)
-    counts = np.bincount(lab[lab >= 0], minlength=len(fit[0]))
-    return _fit_detections(counts, frame, ends, *fit)
 
 
 def classify(
@@ -263,23 +136,20 @@ def classify(
         One :class:`Detection` per label ``0..max(labels)``, in label order.
     """
     pts, lab = _check(points, labels)
-    if method == "paper":
-        return _classify_paper(pts, lab, frame)
-    if method != "fit":
+    if method not in EXTRA:
         raise InvalidInputError(f"method must be 'fit' or 'paper', got {method!r}")
     origin = as_float_array(sensor_origin, "sensor_origin", 1)
     if origin.shape != (2,):
         raise InvalidInputError(f"sensor_origin must be (x, y), got shape {origin.shape}")
-    settings = (ClassifierConfig() if config is None else config).replace(
-        range_noise=range_noise, max_box_side=max_box_side, max_radius=max_radius, min_box_side=min_box_side,
-        square=square,
+    settings = None
+    if method == "fit":
+        settings = (ClassifierConfig() if config is None else config).replace(
+            range_noise=range_noise, max_box_side=max_box_side, max_radius=max_radius, min_box_side=min_box_side,
+            square=square,
+        )
+    ends = None if free_ends is None or method == "paper" else np.asarray(free_ends, dtype=np.int64).reshape(-1)
+    arrays = _core.classify_clusters(
+        pts, lab, (float(origin[0]), float(origin[1])), finite(beam_step, "beam_step", nonnegative=True), settings,
+        ends,
     )
-    return _classify_fit(
-        pts,
-        lab,
-        frame,
-        origin,
-        finite(beam_step, "beam_step", nonnegative=True),
-        settings,
-        None if free_ends is None else np.asarray(free_ends, dtype=np.int64).reshape(-1),
-    )
+    return list(Detections.from_arrays(arrays, frame, *EXTRA[method]))

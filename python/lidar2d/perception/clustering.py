@@ -20,6 +20,19 @@ from ..scan import Scan
 
 IntArray = NDArray[np.int64]
 
+#: Worst incidence angle (rad) of a surface still seen as continuous by
+#: :func:`jump_segments`: 10 degrees, the value of Borges and Aldon (2004).
+DEFAULT_JUMP_INCIDENCE = float(np.deg2rad(10.0))
+
+
+def full_turn(angles: Any) -> bool:
+    """Whether beam ``angles`` (rad) cover a full turn, so that the last and first beams are
+    neighbours: the span plus one step reaches 2 pi."""
+    a = np.asarray(angles, dtype=np.float64)
+    span = float(a.max() - a.min()) if a.size > 1 else 0.0
+    step = span / (a.size - 1) if a.size > 1 else 0.0
+    return bool(a.size > 2 and span + step >= 2 * np.pi - 1e-9)
+
 
 def _sizes(min_size: Any, max_size: Any) -> tuple[int, int | None]:
     lo = integer(min_size, "min_size", minimum=1)
@@ -85,7 +98,7 @@ def jump_segments(
     ranges: Any,
     angles: Any = None,
     *,
-    lam: float = float(np.deg2rad(10.0)),
+    lam: float = DEFAULT_JUMP_INCIDENCE,
     sigma: float = 0.01,
     wrap: bool | None = None,
     min_size: int = 1,
@@ -134,9 +147,7 @@ def jump_segments(
     sig = finite(sigma, "sigma", nonnegative=True)
     lo, hi = _sizes(min_size, max_size)
     if wrap is None:
-        span = float(a.max() - a.min()) if a.size > 1 else 0.0
-        step = span / (a.size - 1) if a.size > 1 else 0.0
-        wrap = a.size > 2 and span + step >= 2 * np.pi - 1e-9
+        wrap = full_turn(a)
     return _core.jump_segments(r, a, lam_, sig, bool(wrap), lo, hi)
 
 

@@ -13,8 +13,9 @@ not tracked: only squares and circles are.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,9 +23,10 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import FloatArray, as_pose, finite, integer
 from ..errors import InvalidInputError
-from .classify import Detection, Kind
+from .detections import KINDS, Detection, Detections, Kind
 
 _TRACKED: tuple[Kind, ...] = ("square", "circle")
+_SQUARE, _CIRCLE = KINDS.index("square"), KINDS.index("circle")
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,86 @@ class Track:
     def speed(self) -> float:
         """Speed (m/s) of the filtered velocity."""
         return float(np.hypot(*self.velocity))
+
+
+class Tracks(Sequence[Track]):
+    """The live tracks after an update, in id order: a read-only sequence of :class:`Track`
+    backed by arrays, one row per track (what ``Tracker.update`` computes); the records are
+    made on first access. The arrays are the tracker's output for other components, e.g. the
+    moving/static mask that keeps walkers out of SLAM.
+
+    Attributes:
+        ids: ``(T,)`` int64 track ids.
+        kind_codes: ``(T,)`` int64, 0 for ``"square"`` and 1 for ``"circle"``.
+        positions: ``(T, 2)`` filtered positions (m), world frame.
+        velocities: ``(T, 2)`` filtered velocities (m/s), world frame.
+        covariances: ``(T, 4, 4)`` covariances of ``(x, y, vx, vy)``.
+        sizes: ``(T, 3)`` mean sizes (a circle's radius in the first column).
+        hits, misses, ages: ``(T,)`` int64, see :class:`Track`.
+        confirmed, moving: ``(T,)`` bool, see :class:`Track`.
+        detections: ``(T,)`` int64 index of the detection matched in this update, -1 if none.
+    """
+
+    __slots__ = (
+        "_items", "ages", "confirmed", "covariances", "detections", "hits", "ids", "kind_codes", "misses", "moving",
+        "positions", "sizes", "velocities",
+    )
+
+    def __init__(
+        self,
+        ids: NDArray[np.int64],
+        states: FloatArray,
+        covariances: FloatArray,
+        ints: NDArray[np.int64],
+        flags: NDArray[np.bool_],
+        sizes: FloatArray,
+        detections: NDArray[np.int64],
+    ) -> None:
+        self.ids, self.positions, self.velocities = ids, states[:, :2], states[:, 2:]
+        self.covariances, self.sizes, self.detections = covariances, sizes, detections
+        self.hits, self.misses, self.ages, self.kind_codes = ints[:, 0], ints[:, 1], ints[:, 2], ints[:, 3]
+        self.moving, self.confirmed = flags[:, 0], flags[:, 1]
+        self._items: list[Track] | None = None
+
+    def _records(self) -> list[Track]:
+        if self._items is None:
+            ids, sizes, det = self.ids.tolist(), self.sizes.tolist(), self.detections.tolist()
+            hits, misses, ages = self.hits.tolist(), self.misses.tolist(), self.ages.tolist()
+            kinds = [_TRACKED[k] for k in self.kind_codes.tolist()]
+            moving, confirmed = self.moving.tolist(), self.confirmed.tolist()
+            self._items = [
+                Track(
+                    ids[i], kinds[i], self.positions[i], self.velocities[i], self.covariances[i],
+                    tuple(sizes[i][: 3 if kinds[i] == "square" else 1]), hits[i], misses[i], ages[i], confirmed[i],
+                    moving[i], det[i],
+                )
+                for i in range(len(ids))
+            ]
+        return self._items
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    @overload
+    def __getitem__(self, index: int) -> Track: ...
+    @overload
+    def __getitem__(self, index: slice) -> list[Track]: ...
+    def __getitem__(self, index: int | slice) -> Track | list[Track]:
+        return self._records()[index]
+
+    def __iter__(self) -> Iterator[Track]:
+        return iter(self._records())
+
+    def __eq__(self, other: object) -> bool:
+        """Equal to a sequence of the same records, as a list would be."""
+        if not isinstance(other, Sequence) or isinstance(other, str):
+            return NotImplemented
+        return self._records() == list(other)
+
+    __hash__ = None  # type: ignore[assignment]  # mutable-looking, as a list
+
+    def __repr__(self) -> str:
+        return f"Tracks({len(self)} live, {int(self.confirmed.sum())} confirmed, {int(self.moving.sum())} moving)"
 
 
 class Tracker:
@@ -126,95 +208,49 @@ class Tracker:
     def __len__(self) -> int:
         return len(self._core)
 
-    def update(self, detections: Sequence[Detection], robot_pose: object, time: float) -> list[Track]:
+    def update(self, detections: Sequence[Detection], robot_pose: object, time: float) -> Tracks:
         """Advance to ``time`` (s) and fold in one frame's detections.
 
         Args:
-            detections: the frame's :class:`Detection` list (any kinds; walls and empties are
-                ignored). Centres in frame ``"world"`` are used as they are; any other frame
-                (``"robot"``, or ``"sensor"`` with the sensor at the robot origin) is lifted
-                to the world frame with ``robot_pose``.
+            detections: the frame's :class:`Detection` list, or its
+                :class:`~lidar2d.perception.detections.Detections` as the pipeline gives them
+                (any kinds; walls and empties are ignored). Centres in frame ``"world"`` are
+                used as they are; any other frame (``"robot"``, or ``"sensor"`` with the
+                sensor at the robot origin) is lifted to the world frame with ``robot_pose``.
             robot_pose: the robot pose estimate ``(x, y, theta)`` (m, m, rad), world frame.
             time: time of the frame (s); must not decrease.
 
         Returns:
-            Every live track (tentative ones included; see :attr:`Track.confirmed`), in id order.
+            Every live track (tentative ones included; see :attr:`Track.confirmed`), in id
+            order, as :class:`Tracks`.
         """
         pose = as_pose(robot_pose, "robot_pose")
         t = finite(time, "time")
         if self._time is not None and t < self._time:
             raise InvalidInputError(f"time must not decrease: {t} after {self._time}")
-        keep = [i for i, d in enumerate(detections) if d.kind in _TRACKED]
-        m = len(keep)
-        z = np.zeros((m, 2))
-        zkind = np.zeros(m, dtype=np.int64)
-        zsize = np.zeros((m, 3))
-        zocc = np.zeros(m, dtype=bool)
-        world = np.zeros(m, dtype=bool)
-        for row, i in enumerate(keep):
-            d = detections[i]
-            z[row] = d.center
-            zkind[row] = _TRACKED.index(d.kind)
-            zsize[row, : len(d.size)] = d.size
-            zocc[row] = d.occluded
-            world[row] = d.frame == "world"
-        return self._update_arrays(z, zkind, zsize, zocc, world, np.asarray(keep, dtype=np.int64), pose, t)
-
-    def _update_arrays(
-        self,
-        z: FloatArray,
-        zkind: NDArray[np.int64],
-        zsize: FloatArray,
-        zocc: NDArray[np.bool_],
-        world: NDArray[np.bool_] | None,
-        keep: NDArray[np.int64],
-        pose: FloatArray,
-        t: float,
-    ) -> list[Track]:
-        """:meth:`update` on the tracked detections given as arrays (centres ``z``, class
-        index into ``("square", "circle")``, sizes padded with zeros, occluded flags, frame
-        ``"world"`` flags or ``None`` for none, their indices ``keep`` in the frame's
-        detection list), with ``pose`` and ``t`` already validated."""
-        if self._time is not None and t < self._time:
-            raise InvalidInputError(f"time must not decrease: {t} after {self._time}")
-        m = len(keep)
+        if isinstance(detections, Detections):
+            dets, world = detections, None if detections.frame != "world" else np.ones(len(detections), dtype=bool)
+        else:
+            items = list(detections)
+            dets = Detections.from_list(items)
+            world = np.array([d.frame == "world" for d in items], dtype=bool)
+        keep = np.flatnonzero((dets.kind_codes == _SQUARE) | (dets.kind_codes == _CIRCLE))
+        z = dets.centers[keep]
         if not np.isfinite(z).all():
             raise InvalidInputError("detections must have finite centres")
         c, s = np.cos(pose[2]), np.sin(pose[2])
-        lifted = np.empty((m, 2))
+        lifted = np.empty((len(keep), 2))
         lifted[:, 0] = pose[0] + c * z[:, 0] - s * z[:, 1]
         lifted[:, 1] = pose[1] + s * z[:, 0] + c * z[:, 1]
-        z = lifted if world is None else np.where(world[:, None], z, lifted)
+        if world is not None:
+            lifted = np.where(world[keep, None], z, lifted)
+        zsize = dets.sizes[keep]
         if not np.isfinite(zsize).all():
             zsize = np.nan_to_num(zsize)
-        ids, x, p, ints, flags, size, det = self._core.update(z, zkind, zsize, zocc, t)
+        zkind = (dets.kind_codes[keep] == _CIRCLE).astype(np.int64)
+        ids, x, p, ints, flags, size, det = self._core.update(
+            lifted, zkind, np.ascontiguousarray(zsize), np.ascontiguousarray(dets.occluded[keep]), t
+        )
         self._time = t
-        det = np.where(det >= 0, keep[np.maximum(det, 0)] if m else -1, -1)
-        return self._tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)
-
-    def _tracks(
-        self,
-        ids: NDArray[np.int64],
-        x: FloatArray,
-        p: FloatArray,
-        ints: NDArray[np.int64],
-        flags: NDArray[np.bool_],
-        size: FloatArray,
-        det: NDArray[np.int64],
-    ) -> list[Track]:
-        ids_l, ints_l, flags_l, size_l, det_l = ids.tolist(), ints.tolist(), flags.tolist(), size.tolist(), det.tolist()
-        out = []
-        new, set_dict = object.__new__, object.__setattr__
-        for i in range(len(ids_l)):
-            hits, misses, age, kind_i = ints_l[i]
-            kind = _TRACKED[kind_i]
-            moving, confirmed = flags_l[i][0], flags_l[i][1]
-            tr = new(Track)
-            # Trusted values: fill the frozen dataclass's __dict__ without its (slow) __init__.
-            set_dict(tr, "__dict__", {
-                "id": ids_l[i], "kind": kind, "position": x[i, :2], "velocity": x[i, 2:], "covariance": p[i],
-                "size": tuple(size_l[i][: 3 if kind == "square" else 1]), "hits": hits, "misses": misses,
-                "age": age, "confirmed": confirmed, "moving": moving, "detection": det_l[i],
-            })
-            out.append(tr)
-        return out
+        det = np.where(det >= 0, keep[np.maximum(det, 0)] if len(keep) else -1, -1)
+        return Tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)

@@ -13,6 +13,8 @@ pub mod icp;
 pub mod knn;
 pub mod localmap;
 pub mod matcher;
+pub mod paper;
+pub mod perceive;
 pub mod se2;
 pub mod shapes;
 pub mod track;

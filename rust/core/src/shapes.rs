@@ -606,7 +606,7 @@ pub fn fit_shapes(
 }
 
 /// The points of each cluster `0..=max(labels)`, in their given order.
-fn members(points: &[[f64; 2]], labels: &[i64]) -> Result<Vec<Vec<[f64; 2]>>> {
+pub fn members(points: &[[f64; 2]], labels: &[i64]) -> Result<Vec<Vec<[f64; 2]>>> {
     let n_clusters = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0)) as usize;
     if n_clusters > points.len() {
         return Err(invalid!("labels must be < the number of points"));

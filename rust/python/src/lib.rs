@@ -10,7 +10,7 @@ mod icp;
 mod knn;
 mod localmap;
 mod matcher;
-mod shapes;
+mod perceive;
 mod track;
 mod world;
 
@@ -37,7 +37,7 @@ mod _core {
     #[pymodule_export]
     use super::matcher::SubmapCore;
     #[pymodule_export]
-    use super::shapes::{classify_shapes, perceive_fit};
+    use super::perceive::{classify_clusters, perceive_frames};
     #[pymodule_export]
     use super::track::TrackerCore;
     #[pymodule_export]

@@ -1,8 +1,8 @@
-"""Perception against the simulator's ground truth: the pipeline over a log, and its scores.
+"""Perception scored against the simulator's ground truth.
 
-:func:`run_perception` clusters, classifies and tracks every frame of a
-:class:`~lidar2d.sim.simulation.SimulationLog`; :func:`evaluate_perception` scores the result
-(or runs it first) with the log's per-beam hit ids, object poses and sizes:
+:func:`evaluate_perception` scores per-frame results (or runs
+:func:`~lidar2d.run_perception` first) with the log's per-beam hit ids, object poses and
+sizes:
 
 - clustering: purity, over-segmentation (objects split over several clusters) and
   under-segmentation (clusters mixing objects);
@@ -19,180 +19,21 @@ Only objects with at least ``min_hits`` beams in a frame are scored in that fram
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .. import _core
 from .._validate import FloatArray, finite, integer
 from ..errors import InvalidInputError
-from .classify import Detection, _fit_detections, classify
-from .clustering import euclidean_clusters, free_ends, jump_segments, knn_clusters
-from .config import ClassifierConfig
-from .tracking import Track, Tracker
+from .pipeline import PerceptionFrame, run_perception
 
 if TYPE_CHECKING:
     from ..sim.simulation import SimulationLog
 
 TRUE_CLASS = {"wall": "wall", "box": "square", "circle": "circle", "pedestrian": "circle"}
 CLASSES = ("wall", "square", "circle")
-
-
-@dataclass(frozen=True)
-class PerceptionFrame:
-    """The perception output of one frame.
-
-    Attributes:
-        labels: ``(B,)`` int64 cluster label per beam (``-1``: invalid beam or no cluster).
-        detections: the frame's detections in the robot frame.
-        tracks: the tracker's live tracks after this frame (world frame).
-    """
-
-    labels: NDArray[np.int64]
-    detections: list[Detection]
-    tracks: list[Track] = field(default_factory=list)
-
-
-def _cluster(
-    scan: Any, pts: FloatArray, clustering: str, tolerance: float, k: int, min_size: int, noise: float
-) -> NDArray[np.int64]:
-    if clustering == "euclidean":
-        return euclidean_clusters(pts, tolerance, min_size)
-    if clustering == "knn":
-        return knn_clusters(pts, k, tolerance, min_size)
-    if clustering == "jump":
-        return jump_segments(scan, sigma=noise, min_size=min_size)[scan.valid]
-    raise InvalidInputError(f"clustering must be 'euclidean', 'knn' or 'jump', got {clustering!r}")
-
-
-def _track_fit(trk: Tracker, fit: Any, ends: NDArray[np.int64], pose: FloatArray, t: float) -> list[Track]:
-    """``trk.update`` with the robot-frame detections of ``classify(..., "fit")`` given as
-    its arrays ``(choice, rows, n_size)``: squares (choice 2) and circles (3, 4) only."""
-    choice, rows, n_size = fit
-    keep = np.flatnonzero(choice >= 2)
-    zsize = rows[keep, 2:5].copy()
-    zsize[np.arange(3) >= n_size[keep, None]] = 0.0
-    zkind = (choice[keep] != 2).astype(np.int64)
-    zocc = ends[keep] < 2
-    return trk._update_arrays(rows[keep, :2], zkind, zsize, zocc, None, keep, pose, t)
-
-
-def run_perception(
-    log: SimulationLog,
-    *,
-    method: Literal["fit", "paper"] = "fit",
-    poses: Any = None,
-    clustering: Literal["euclidean", "knn", "jump"] = "euclidean",
-    tolerance: float = 0.15,
-    k: int = 100,
-    min_size: int = 3,
-    range_noise: float | None = None,
-    classifier: ClassifierConfig | None = None,
-    tracker: Tracker | None = None,
-    timings: dict[str, float] | None = None,
-) -> list[PerceptionFrame]:
-    """Cluster, classify and track every frame of ``log``.
-
-    Per frame: the scan's valid returns in the robot frame are clustered; for ``"fit"``,
-    each cluster's free ends (:func:`~lidar2d.perception.clustering.free_ends`) tell boxes
-    from wall pieces between occluders and mark partial outlines; the detections go to the
-    tracker with the frame's pose.
-
-    Args:
-        log: a simulation log (any log with ``scans``, ``times``, ``true_poses``).
-        method: the classifier, ``"fit"`` or ``"paper"`` (see :func:`~lidar2d.classify`).
-        poses: ``(F, 3)`` robot pose estimates (world frame) given to the tracker, e.g. SLAM's;
-            the true poses by default.
-        clustering: ``"euclidean"`` (:func:`~lidar2d.euclidean_clusters`), ``"knn"``
-            (:func:`~lidar2d.knn_clusters` with ``k``) or ``"jump"``
-            (:func:`~lidar2d.jump_segments`).
-        tolerance: clustering distance (m).
-        k: neighbours for ``clustering="knn"``.
-        min_size: smallest cluster kept (points).
-        range_noise: the LIDAR's range noise (m) for the classifier; replaces
-            ``classifier.range_noise`` when given.
-        classifier: the fitted classifier's settings (``ClassifierConfig()`` by default),
-            also the free-end margin.
-        tracker: a configured :class:`~lidar2d.Tracker` (a default one otherwise).
-        timings: when given, wall seconds (``time.perf_counter``) spent in each stage are
-            added to its keys ``"clustering"`` (scan points, clustering and free ends),
-            ``"classification"`` and ``"tracking"``, created as needed.
-
-    Returns:
-        One :class:`PerceptionFrame` per frame.
-    """
-    f = len(log.scans)
-    est = np.asarray(log.true_poses if poses is None else poses, dtype=np.float64)
-    if est.shape != (f, 3):
-        raise InvalidInputError(f"poses must have shape ({f}, 3), got {est.shape}")
-    tol = finite(tolerance, "tolerance", positive=True)
-    config = (ClassifierConfig() if classifier is None else classifier).replace(range_noise=range_noise)
-    kk = integer(k, "k", minimum=1)
-    ms = integer(min_size, "min_size", minimum=1)
-    trk = Tracker() if tracker is None else tracker
-    out = []
-    t_clu = t_cls = t_trk = 0.0
-    clock = time.perf_counter
-    fast = method == "fit" and clustering == "euclidean"
-    trig_of: Any = None
-    cos_a = sin_a = np.zeros(0)
-    mount_of: Any = None
-    mount_cs = (0.0, 0.0, 1.0, 0.0)
-    for i, scan in enumerate(log.scans):
-        t0 = clock()
-        if not fast:
-            pts = scan.points("robot")
-            labels_v = _cluster(scan, pts, clustering, tol, kk, ms, config.range_noise)
-            angles = scan.angles
-            step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
-            labels = np.full(len(scan.ranges), -1, dtype=np.int64)
-            labels[scan.valid] = labels_v
-            if method == "fit":
-                ends = free_ends(np.where(scan.valid, scan.ranges, np.inf), labels, config.free_end_margin)
-                t1 = clock()
-                det = classify(
-                    pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2], beam_step=step,
-                    free_ends=ends, config=config,
-                )
-            else:
-                t1 = clock()
-                det = classify(pts, labels_v, "paper", frame="robot")
-            t2 = clock()
-            tracks = trk.update(det, est[i], float(log.times[i]))
-        else:
-            # The same steps in one Rust call on the scan's already validated arrays, the
-            # tracker fed from the classifier's arrays.
-            ranges, angles, mount = scan.ranges, scan.angles, scan.mount
-            if angles is not trig_of:
-                # Scans of one sensor share their angle array: its cosines and sines once.
-                trig_of, cos_a, sin_a = angles, np.cos(angles), np.sin(angles)
-            if mount is not mount_of:
-                th = float(mount[2])
-                mount_of, mount_cs = mount, (float(mount[0]), float(mount[1]), float(np.cos(th)), float(np.sin(th)))
-            step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
-            labels, ends, counts, choice, rows, n_size, fit_s = _core.perceive_fit(
-                ranges, cos_a, sin_a, (scan.min_range, scan.max_range), mount_cs, tol, ms,
-                config.free_end_margin, step, config,
-            )
-            fit = (choice, rows, n_size)
-            # The Rust call's fitting time counts as classification.
-            t1 = clock() - fit_s
-            det = _fit_detections(counts, "robot", ends, *fit)
-            t2 = clock()
-            tracks = _track_fit(trk, fit, ends, est[i], float(log.times[i]))
-        t3 = clock()
-        t_clu += t1 - t0
-        t_cls += t2 - t1
-        t_trk += t3 - t2
-        out.append(PerceptionFrame(labels, det, tracks))
-    if timings is not None:
-        for key, val in (("clustering", t_clu), ("classification", t_cls), ("tracking", t_trk)):
-            timings[key] = timings.get(key, 0.0) + val
-    return out
 
 
 def _to_robot(pose: FloatArray, xy: FloatArray) -> FloatArray:

@@ -1,0 +1,212 @@
+"""The perception pipeline over a log: cluster, classify and track every frame.
+
+The per-frame chain (valid returns in the robot frame, clusters, free ends, classification)
+runs in the Rust core, all frames of a sensor in one call spread over the cores
+(``lidar2d-core`` ``perceive::perceive_frames``); the tracker then folds the frames in, in
+order, with the robot's pose estimate of each.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import _core
+from .._validate import finite, integer
+from ..errors import InvalidInputError
+from .classify import EXTRA
+from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
+from .config import ClassifierConfig
+from .detections import Detection, Detections
+from .tracking import Track, Tracker
+
+if TYPE_CHECKING:
+    from ..scan import Scan
+    from ..sim.simulation import SimulationLog
+
+Clustering = Literal["euclidean", "knn", "jump"]
+
+
+@dataclass(frozen=True)
+class PerceptionFrame:
+    """The perception output of one frame.
+
+    Attributes:
+        labels: ``(B,)`` int64 cluster label per beam (``-1``: invalid beam or no cluster).
+        detections: the frame's detections in the robot frame (from :func:`run_perception`
+            a :class:`~lidar2d.perception.detections.Detections`, whose arrays are there
+            too; any sequence of :class:`~lidar2d.Detection` otherwise).
+        tracks: the tracker's live tracks after this frame (world frame; from
+            :func:`run_perception` a :class:`~lidar2d.perception.tracking.Tracks`).
+    """
+
+    labels: NDArray[np.int64]
+    detections: Sequence[Detection]
+    tracks: Sequence[Track] = field(default_factory=list)
+
+
+def workers_default() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _same_sensor(a: Scan, b: Scan) -> bool:
+    """Whether two scans share angles, range limits and mount (one batch of the core)."""
+    return (
+        (a.angles is b.angles or np.array_equal(a.angles, b.angles))
+        and (a.min_range, a.max_range) == (b.min_range, b.max_range)
+        and np.array_equal(a.mount, b.mount)
+    )
+
+
+def _sensor_runs(scans: Sequence[Scan]) -> list[range]:
+    """Consecutive frames that share their sensor."""
+    runs, start = [], 0
+    for i in range(1, len(scans)):
+        if not _same_sensor(scans[i], scans[start]):
+            runs.append(range(start, i))
+            start = i
+    if scans:
+        runs.append(range(start, len(scans)))
+    return runs
+
+
+def _sensor(scan: Scan) -> tuple[Any, ...]:
+    """The core's sensor tuple: angles with their cosines and sines, range limits, mount
+    ``(x, y, cos, sin)`` and the beam step."""
+    angles = np.ascontiguousarray(scan.angles, dtype=np.float64)
+    th = float(scan.mount[2])
+    mount = (float(scan.mount[0]), float(scan.mount[1]), float(np.cos(th)), float(np.sin(th)))
+    step = float(abs(angles[1] - angles[0])) if len(angles) > 1 else 0.0
+    return angles, np.cos(angles), np.sin(angles), (scan.min_range, scan.max_range), mount, step
+
+
+def perceive_scans(
+    scans: Sequence[Scan],
+    *,
+    method: Literal["fit", "paper"] = "fit",
+    clustering: Clustering = "euclidean",
+    tolerance: float = 0.15,
+    k: int = 100,
+    min_size: int = 3,
+    classifier: ClassifierConfig | None = None,
+    workers: int | None = None,
+    timings: dict[str, float] | None = None,
+) -> list[tuple[NDArray[np.int64], Detections]]:
+    """The per-frame chain on every scan, without tracking: per frame the beam labels and
+    the robot-frame :class:`~lidar2d.perception.detections.Detections`. Arguments as
+    :func:`run_perception`; ``timings`` gets the seconds of ``"clustering"`` and
+    ``"classification"`` summed over frames (and so over worker threads)."""
+    if method not in EXTRA:
+        raise InvalidInputError(f"method must be 'fit' or 'paper', got {method!r}")
+    if clustering not in ("euclidean", "knn", "jump"):
+        raise InvalidInputError(f"clustering must be 'euclidean', 'knn' or 'jump', got {clustering!r}")
+    tol = finite(tolerance, "tolerance", positive=True)
+    kk = integer(k, "k", minimum=1)
+    ms = integer(min_size, "min_size", minimum=1)
+    threads = workers_default() if workers is None else integer(workers, "workers", minimum=1)
+    config = ClassifierConfig() if classifier is None else classifier
+    extra_key, extra_kind = EXTRA[method]
+    out: list[tuple[NDArray[np.int64], Detections]] = []
+    t_clu = t_cls = 0.0
+    for run in _sensor_runs(scans):
+        first = scans[run.start]
+        sensor = _sensor(first)
+        wrap = full_turn(sensor[0])
+        spec = (clustering, tol, kk, DEFAULT_JUMP_INCIDENCE, config.range_noise, wrap)
+        ranges = np.stack([scans[i].ranges for i in run]) if len(run) else np.zeros((0, len(first)))
+        labels, offsets, arrays, seconds = _core.perceive_frames(
+            ranges, sensor, spec, ms, config if method == "fit" else None, threads
+        )
+        t0 = time.perf_counter()
+        bounds = offsets.tolist()
+        for f in range(len(run)):
+            a, b = bounds[f], bounds[f + 1]
+            rows = tuple(col[a:b] for col in arrays)
+            out.append((labels[f], Detections.from_arrays(rows, "robot", extra_key, extra_kind)))
+        t_clu += float(seconds[:, 0].sum())
+        t_cls += float(seconds[:, 1].sum()) + time.perf_counter() - t0
+    if timings is not None:
+        timings["clustering"] = timings.get("clustering", 0.0) + t_clu
+        timings["classification"] = timings.get("classification", 0.0) + t_cls
+    return out
+
+
+def run_perception(
+    log: SimulationLog,
+    *,
+    method: Literal["fit", "paper"] = "fit",
+    poses: Any = None,
+    clustering: Clustering = "euclidean",
+    tolerance: float = 0.15,
+    k: int = 100,
+    min_size: int = 3,
+    range_noise: float | None = None,
+    classifier: ClassifierConfig | None = None,
+    tracker: Tracker | None = None,
+    workers: int | None = None,
+    timings: dict[str, float] | None = None,
+) -> list[PerceptionFrame]:
+    """Cluster, classify and track every frame of ``log``.
+
+    Per frame: the scan's valid returns in the robot frame are clustered; for ``"fit"``,
+    each cluster's free ends (:func:`~lidar2d.perception.clustering.free_ends`) tell boxes
+    from wall pieces between occluders and mark partial outlines; the detections go to the
+    tracker with the frame's pose. The frames are clustered and classified on ``workers``
+    threads (independent frames: the result does not depend on their number), then tracked
+    in order.
+
+    Args:
+        log: a simulation log (any log with ``scans``, ``times``, ``true_poses``).
+        method: the classifier, ``"fit"`` or ``"paper"`` (see :func:`~lidar2d.classify`).
+        poses: ``(F, 3)`` robot pose estimates (world frame) given to the tracker, e.g. SLAM's;
+            the true poses by default.
+        clustering: ``"euclidean"`` (:func:`~lidar2d.euclidean_clusters`), ``"knn"``
+            (:func:`~lidar2d.knn_clusters` with ``k``) or ``"jump"``
+            (:func:`~lidar2d.jump_segments`, with the range noise as its ``sigma``).
+        tolerance: clustering distance (m).
+        k: neighbours for ``clustering="knn"``.
+        min_size: smallest cluster kept (points).
+        range_noise: the LIDAR's range noise (m) for the classifier; replaces
+            ``classifier.range_noise`` when given.
+        classifier: the fitted classifier's settings (``ClassifierConfig()`` by default),
+            also the free-end margin.
+        tracker: a configured :class:`~lidar2d.Tracker` (a default one otherwise).
+        workers: threads for clustering and classification (default: the cores this
+            process may use).
+        timings: when given, seconds spent in each stage are added to its keys
+            ``"clustering"`` (scan points, clustering and free ends) and
+            ``"classification"`` (both summed over frames, so over the worker threads), and
+            ``"tracking"`` (wall time), created as needed.
+
+    Returns:
+        One :class:`PerceptionFrame` per frame.
+    """
+    f = len(log.scans)
+    est = np.asarray(log.true_poses if poses is None else poses, dtype=np.float64)
+    if est.shape != (f, 3):
+        raise InvalidInputError(f"poses must have shape ({f}, 3), got {est.shape}")
+    config = (ClassifierConfig() if classifier is None else classifier).replace(range_noise=range_noise)
+    perceived = perceive_scans(
+        log.scans, method=method, clustering=clustering, tolerance=tolerance, k=k, min_size=min_size,
+        classifier=config, workers=workers, timings=timings,
+    )
+    trk = Tracker() if tracker is None else tracker
+    t0 = time.perf_counter()
+    times = np.asarray(log.times, dtype=np.float64).tolist()
+    out = [
+        PerceptionFrame(labels, dets, trk.update(dets, est[i], times[i]))
+        for i, (labels, dets) in enumerate(perceived)
+    ]
+    if timings is not None:
+        timings["tracking"] = timings.get("tracking", 0.0) + time.perf_counter() - t0
+    return out

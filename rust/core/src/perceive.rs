@@ -1,0 +1,398 @@
+//! The per-frame perception chain, one call per frame: the scan's valid returns in the robot
+//! frame, their clusters, each cluster's free ends and one classified [`Detection`] per
+//! cluster ([`perceive_frame`]); the frames of a log on several threads ([`perceive_frames`]).
+//! Frames are independent, so the result does not depend on the number of threads.
+
+use crate::cluster::{self, JumpParams, SizeLimits};
+use crate::shapes::{self, Choice, ClassifierConfig, View};
+use crate::{invalid, paper, Result};
+use std::time::Instant;
+
+/// The class of a detection, in the order of `lidar2d.perception.classify.KINDS`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// A wall (straight runs, corners, polylines).
+    Wall = 0,
+    /// A box ("square" in the paper's words).
+    Square = 1,
+    /// A circle (a pole, a pedestrian's legs or body).
+    Circle = 2,
+    /// A cluster without points.
+    Empty = 3,
+}
+
+/// One classified cluster, whichever the classifier.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    /// The class.
+    pub kind: Kind,
+    /// Centre (m), NaN when empty: wall segment midpoint, box centre, circle centre.
+    pub center: [f64; 2],
+    /// Wall `(length)`, box `(width, height, angle)`, circle `(radius)`; zeros after `n_size`.
+    pub size: [f64; 3],
+    /// Entries of `size` in use.
+    pub n_size: usize,
+    /// RMS residual (m) of the chosen shape (0 when nothing is fitted).
+    pub residual: f64,
+    /// Direction (rad) of a wall or of a box's first side, NaN for circles.
+    pub angle: f64,
+    /// Points in the cluster.
+    pub n_points: usize,
+    /// An end of the outline is hidden behind something closer (fewer than two free ends).
+    pub occluded: bool,
+    /// The classifier's own figure: the fitted rectangle's faces seen (1 or 2) for the fit,
+    /// eq. 21's total angle for the paper's Algorithm 1.
+    pub extra: f64,
+}
+
+/// How clusters are classified.
+#[derive(Debug, Clone, Copy)]
+pub enum Classifier {
+    /// The fitted classifier ([`shapes`]); in the chain, free ends are taken at
+    /// `free_end_margin` (m, see [`cluster::free_ends`]).
+    Fit {
+        /// Its settings.
+        config: ClassifierConfig,
+        /// Depth jump (m) that frees a cluster's end.
+        free_end_margin: f64,
+    },
+    /// The paper's Algorithm 1 ([`paper`]).
+    Paper,
+}
+
+/// Classifies every cluster `0..=max(labels)` of `points` seen from `view`. `free_ends`
+/// (one per cluster, fitted classifier only) tells wall pieces between occluders from objects.
+pub fn classify(
+    points: &[[f64; 2]],
+    labels: &[i64],
+    classifier: &Classifier,
+    view: View,
+    free_ends: Option<&[i64]>,
+) -> Result<Vec<Detection>> {
+    match classifier {
+        Classifier::Fit { config, .. } => {
+            let fits = shapes::fit_shapes(points, labels, view, config)?;
+            let decisions = shapes::decide(&fits, free_ends, view.origin, config)?;
+            Ok(fits
+                .iter()
+                .zip(&decisions)
+                .enumerate()
+                .map(|(i, (f, d))| Detection {
+                    kind: match d.choice {
+                        Choice::Empty => Kind::Empty,
+                        Choice::Wall => Kind::Wall,
+                        Choice::Square => Kind::Square,
+                        Choice::Circle | Choice::EndCircle => Kind::Circle,
+                    },
+                    center: d.center,
+                    size: d.size,
+                    n_size: d.n_size,
+                    residual: d.residual,
+                    angle: d.angle,
+                    n_points: f.n,
+                    occluded: free_ends.is_some_and(|e| e[i] < 2),
+                    extra: f.rect_faces as f64,
+                })
+                .collect())
+        }
+        Classifier::Paper => Ok(shapes::members(points, labels)?
+            .iter()
+            .map(|pts| paper::classify_cluster(pts))
+            .collect()),
+    }
+}
+
+/// How a frame's points are clustered.
+#[derive(Debug, Clone, Copy)]
+pub enum Clustering {
+    /// [`cluster::euclidean_clusters`] at `tolerance` (m).
+    Euclidean {
+        /// Linking distance (m).
+        tolerance: f64,
+    },
+    /// [`cluster::knn_clusters`]: links to the `k` nearest points within `tolerance` (m).
+    Knn {
+        /// Neighbours per point.
+        k: usize,
+        /// Linking distance (m).
+        tolerance: f64,
+    },
+    /// [`cluster::jump_segments`] of the ordered scan.
+    Jump(JumpParams),
+}
+
+/// The settings of the chain, the same for every frame.
+#[derive(Debug, Clone, Copy)]
+pub struct PerceptionConfig {
+    /// The clustering method.
+    pub clustering: Clustering,
+    /// Smallest kept cluster (points).
+    pub min_size: usize,
+    /// The classifier.
+    pub classifier: Classifier,
+}
+
+/// The scanner of a run of frames: beam angles with their cosines and sines (computed once
+/// by the caller), the valid range interval and the mount.
+#[derive(Debug, Clone, Copy)]
+pub struct Sensor<'a> {
+    /// Beam angles (rad, sensor frame).
+    pub angles: &'a [f64],
+    /// Their cosines.
+    pub cos: &'a [f64],
+    /// Their sines.
+    pub sin: &'a [f64],
+    /// Returns in `[min_range, max_range]` (m) are valid.
+    pub min_range: f64,
+    /// See `min_range`.
+    pub max_range: f64,
+    /// Sensor pose on the robot: `x`, `y` (m) and the cosine and sine of its angle.
+    pub mount: [f64; 4],
+    /// Angular step between beams (rad), for the end-point correction of the fits.
+    pub beam_step: f64,
+}
+
+/// What the chain found in one frame.
+#[derive(Debug, Clone)]
+pub struct Perceived {
+    /// Cluster label per beam (-1: invalid return or no cluster).
+    pub labels: Vec<i64>,
+    /// One detection per cluster, in label order, in the robot frame.
+    pub detections: Vec<Detection>,
+    /// Seconds spent on the points, the clusters and their free ends.
+    pub clustering_seconds: f64,
+    /// Seconds spent classifying.
+    pub classification_seconds: f64,
+}
+
+/// One frame of `ranges` (one per beam of `sensor`) through the chain.
+pub fn perceive_frame(
+    ranges: &[f64],
+    sensor: &Sensor,
+    config: &PerceptionConfig,
+) -> Result<Perceived> {
+    let t0 = Instant::now();
+    let (pts, beams) = cluster::scan_points(
+        ranges,
+        sensor.cos,
+        sensor.sin,
+        sensor.min_range,
+        sensor.max_range,
+        sensor.mount,
+    )?;
+    let limits = SizeLimits {
+        min_size: config.min_size,
+        max_size: usize::MAX,
+    };
+    // Invalid returns masked as "no return", as the ordered-scan steps expect.
+    let mut masked = vec![f64::INFINITY; ranges.len()];
+    for &b in &beams {
+        masked[b] = ranges[b];
+    }
+    let point_labels = match config.clustering {
+        Clustering::Euclidean { tolerance } => {
+            cluster::euclidean_clusters(&pts, tolerance, limits)?
+        }
+        Clustering::Knn { k, tolerance } => cluster::knn_clusters(&pts, k, tolerance, limits)?,
+        Clustering::Jump(params) => {
+            let per_beam = cluster::jump_segments(&masked, sensor.angles, params, limits)?;
+            beams.iter().map(|&b| per_beam[b]).collect()
+        }
+    };
+    let mut labels = vec![-1i64; ranges.len()];
+    for (&b, &l) in beams.iter().zip(&point_labels) {
+        labels[b] = l;
+    }
+    let ends = match config.classifier {
+        Classifier::Fit {
+            free_end_margin, ..
+        } => Some(cluster::free_ends(&masked, &labels, free_end_margin)?),
+        Classifier::Paper => None,
+    };
+    let t1 = Instant::now();
+    let view = View {
+        origin: [sensor.mount[0], sensor.mount[1]],
+        beam_step: sensor.beam_step,
+    };
+    let detections = classify(
+        &pts,
+        &point_labels,
+        &config.classifier,
+        view,
+        ends.as_deref(),
+    )?;
+    Ok(Perceived {
+        labels,
+        detections,
+        clustering_seconds: (t1 - t0).as_secs_f64(),
+        classification_seconds: t1.elapsed().as_secs_f64(),
+    })
+}
+
+/// Every frame of `ranges` (`frames x beams`, row-major) through the chain on up to
+/// `threads` threads (each takes a contiguous block of frames), in frame order.
+pub fn perceive_frames(
+    ranges: &[f64],
+    sensor: &Sensor,
+    config: &PerceptionConfig,
+    threads: usize,
+) -> Result<Vec<Perceived>> {
+    let beams = sensor.angles.len();
+    if beams == 0 || ranges.len() % beams != 0 {
+        return Err(invalid!(
+            "ranges must hold whole frames of {beams} beams, got {} values",
+            ranges.len()
+        ));
+    }
+    let frames: Vec<&[f64]> = ranges.chunks_exact(beams).collect();
+    // A thread per block of at least a few frames: starting one costs tens of microseconds.
+    const MIN_FRAMES_PER_THREAD: usize = 16;
+    let threads = threads
+        .clamp(1, frames.len().div_ceil(MIN_FRAMES_PER_THREAD).max(1))
+        .min(frames.len().max(1));
+    if threads <= 1 {
+        return frames
+            .iter()
+            .map(|r| perceive_frame(r, sensor, config))
+            .collect();
+    }
+    let block = frames.len().div_ceil(threads);
+    let parts: Vec<Result<Vec<Perceived>>> = std::thread::scope(|s| {
+        let handles: Vec<_> = frames
+            .chunks(block)
+            .map(|chunk| {
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|r| perceive_frame(r, sensor, config))
+                        .collect::<Result<Vec<_>>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a perception thread panicked"))
+            .collect()
+    });
+    let mut out = Vec::with_capacity(frames.len());
+    for part in parts {
+        out.extend(part?);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// A 360-beam scan of a 6 m x 4 m room with a pole of radius 0.2 m, `offset` m along x.
+    fn room(offset: f64) -> Vec<f64> {
+        (0..360)
+            .map(|i| {
+                let a = -PI + i as f64 * PI / 180.0;
+                let (c, s) = (a.cos(), a.sin());
+                let wall = ((3.0 / c.abs()).min(2.0 / s.abs())).min(10.0);
+                let d = [1.5 + offset, 0.5];
+                let b = d[0] * c + d[1] * s;
+                let disc = b * b - (d[0] * d[0] + d[1] * d[1] - 0.04);
+                let pole = if disc >= 0.0 && b > 0.0 {
+                    b - disc.sqrt()
+                } else {
+                    f64::INFINITY
+                };
+                wall.min(pole)
+            })
+            .collect()
+    }
+
+    fn run(clustering: Clustering, classifier: Classifier, threads: usize) -> Vec<Perceived> {
+        let angles: Vec<f64> = (0..360).map(|i| -PI + i as f64 * PI / 180.0).collect();
+        let cos: Vec<f64> = angles.iter().map(|a| a.cos()).collect();
+        let sin: Vec<f64> = angles.iter().map(|a| a.sin()).collect();
+        let sensor = Sensor {
+            angles: &angles,
+            cos: &cos,
+            sin: &sin,
+            min_range: 0.1,
+            max_range: 8.0,
+            mount: [0.0, 0.0, 1.0, 0.0],
+            beam_step: PI / 180.0,
+        };
+        let config = PerceptionConfig {
+            clustering,
+            min_size: 3,
+            classifier,
+        };
+        let ranges: Vec<f64> = (0..40).flat_map(|f| room(0.01 * f as f64)).collect();
+        perceive_frames(&ranges, &sensor, &config, threads).unwrap()
+    }
+
+    const FIT: Classifier = Classifier::Fit {
+        config: ClassifierConfig {
+            range_noise: 0.01,
+            max_box_side: 1.5,
+            max_radius: 0.5,
+            min_box_side: 0.4,
+            square: true,
+        },
+        free_end_margin: 0.1,
+    };
+
+    #[test]
+    fn the_pole_is_a_circle_and_threads_change_nothing() {
+        let euclid = Clustering::Euclidean { tolerance: 0.15 };
+        let one = run(euclid, FIT, 1);
+        let three = run(euclid, FIT, 3);
+        assert_eq!(one.len(), 40);
+        for (a, b) in one.iter().zip(&three) {
+            // Debug text compares NaN angles as equal.
+            assert_eq!(a.labels, b.labels);
+            assert_eq!(format!("{:?}", a.detections), format!("{:?}", b.detections));
+        }
+        let circles: Vec<&Detection> = one[0]
+            .detections
+            .iter()
+            .filter(|d| d.kind == Kind::Circle)
+            .collect();
+        assert_eq!(circles.len(), 1);
+        assert!((circles[0].size[0] - 0.2).abs() < 0.01, "{:?}", circles[0]);
+        // The same clusters with K-NN over every neighbour and with jump segments; the
+        // paper's rule on the same clusters.
+        let knn = run(
+            Clustering::Knn {
+                k: 360,
+                tolerance: 0.15,
+            },
+            FIT,
+            2,
+        );
+        assert_eq!(knn[5].labels, one[5].labels);
+        let paper = run(euclid, Classifier::Paper, 1);
+        assert_eq!(paper[5].labels, one[5].labels);
+        assert!(paper[5].detections.iter().all(|d| d.kind != Kind::Empty));
+    }
+
+    #[test]
+    fn rejects_partial_frames() {
+        let angles = [0.0, 1.0];
+        let sensor = Sensor {
+            angles: &angles,
+            cos: &angles,
+            sin: &angles,
+            min_range: 0.0,
+            max_range: 1.0,
+            mount: [0.0, 0.0, 1.0, 0.0],
+            beam_step: 1.0,
+        };
+        let config = PerceptionConfig {
+            clustering: Clustering::Euclidean { tolerance: 0.1 },
+            min_size: 1,
+            classifier: Classifier::Paper,
+        };
+        assert!(perceive_frames(&[1.0, 1.0, 1.0], &sensor, &config, 1).is_err());
+        assert!(perceive_frames(&[], &sensor, &config, 4)
+            .unwrap()
+            .is_empty());
+    }
+}
