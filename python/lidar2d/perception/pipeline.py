@@ -52,11 +52,14 @@ class PerceptionFrame:
 
 
 def workers_default() -> int:
-    """The cores this process may use."""
+    """The cores this process may use, at most ``OMP_NUM_THREADS`` when that is set (as in
+    the worker processes of dask.distributed, which run one task per core already)."""
     try:
-        return len(os.sched_getaffinity(0))
+        cores = len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+        cores = os.cpu_count() or 1
+    cap = os.environ.get("OMP_NUM_THREADS", "")
+    return max(1, min(cores, int(cap))) if cap.isdigit() else cores
 
 
 def _same_sensor(a: Scan, b: Scan) -> bool:
@@ -181,8 +184,8 @@ def run_perception(
         classifier: the fitted classifier's settings (``ClassifierConfig()`` by default),
             also the free-end margin.
         tracker: a configured :class:`~lidar2d.Tracker` (a default one otherwise).
-        workers: threads for clustering and classification (default: the cores this
-            process may use).
+        workers: threads for clustering and classification (default
+            :func:`workers_default`: the cores this process may use).
         timings: when given, seconds spent in each stage are added to its keys
             ``"clustering"`` (scan points, clustering and free ends) and
             ``"classification"`` (both summed over frames, so over the worker threads), and
