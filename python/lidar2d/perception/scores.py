@@ -20,20 +20,27 @@ Only objects with at least ``min_hits`` beams in a frame are scored in that fram
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import _core
 from .._validate import FloatArray, finite, integer
 from ..errors import InvalidInputError
+from .detections import KINDS, Detections, as_detections
 from .pipeline import PerceptionFrame, run_perception
+from .tracking import Track, Tracks
 
 if TYPE_CHECKING:
     from ..sim.simulation import SimulationLog
 
 TRUE_CLASS = {"wall": "wall", "box": "square", "circle": "circle", "pedestrian": "circle"}
 CLASSES = ("wall", "square", "circle")
+
+
+_TRACKED_CODES = (KINDS.index("square"), KINDS.index("circle"))
 
 
 def _to_robot(pose: FloatArray, xy: FloatArray) -> FloatArray:
@@ -47,7 +54,263 @@ def _match(cost: FloatArray, gate: float) -> list[tuple[int, int]]:
     if cost.size == 0:
         return []
     rows, cols = _core.linear_assignment(np.where(cost <= gate, cost, 1e6 * gate))
-    return [(int(r), int(c)) for r, c in zip(rows, cols) if cost[r, c] <= gate]
+    return [(int(r), int(c)) for r, c in zip(rows.tolist(), cols.tolist()) if cost[r, c] <= gate]
+
+
+def _ratio(a: float, b: float) -> float:
+    return float(a) / float(b) if b else float("nan")
+
+
+def _mean(v: list[FloatArray]) -> float:
+    return float(np.mean(np.concatenate(v))) if v and sum(len(x) for x in v) else float("nan")
+
+
+@dataclass
+class _Truth:
+    """The log's objects: ids, kinds and sizes, with what scoring derives from them."""
+
+    ids: NDArray[np.int64]
+    kinds: list[str]
+    sizes: FloatArray
+    is_wall: NDArray[np.bool_] = field(init=False)
+    true_class: NDArray[np.int64] = field(init=False)
+    _sorted_ids: NDArray[np.int64] = field(init=False)
+    _order: NDArray[np.int64] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.is_wall = np.array([k == "wall" for k in self.kinds], dtype=bool)
+        self.true_class = np.array([CLASSES.index(TRUE_CLASS[k]) for k in self.kinds], dtype=np.int64)
+        self._order = np.argsort(self.ids, kind="stable").astype(np.int64)
+        self._sorted_ids = self.ids[self._order]
+
+    def columns(self, hit_ids: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The object column of each beam's hit id, -1 for none or an unknown id."""
+        if self.ids.size == 0:
+            return np.full(hit_ids.shape, -1, dtype=np.int64)
+        pos = np.minimum(np.searchsorted(self._sorted_ids, hit_ids), self.ids.size - 1)
+        return np.where(self._sorted_ids[pos] == hit_ids, self._order[pos], -1)
+
+
+@dataclass
+class _Frame:
+    """One frame's results beside its ground truth: the contingency table of clusters x
+    objects over the valid beams, the hits per object and which objects are scored."""
+
+    index: int
+    detections: Detections
+    tracks: Sequence[Track]
+    table: NDArray[np.int64]
+    hits: NDArray[np.int64]
+    scored: NDArray[np.bool_]
+
+
+def _frame(fi: int, scan: Any, pf: PerceptionFrame, truth: _Truth, min_hits: int) -> _Frame:
+    hit = np.asarray(scan.hit_ids, dtype=np.int64)
+    hcol = truth.columns(hit)
+    labels = np.asarray(pf.labels)
+    if labels.shape != hit.shape:
+        raise InvalidInputError(f"frames[{fi}].labels must have shape {hit.shape}, got {labels.shape}")
+    dets = as_detections(pf.detections)
+    n_obj = truth.ids.size
+    valid = np.asarray(scan.valid) & (hcol >= 0)
+    cl, ob = labels[valid], hcol[valid]
+    rows = max(len(dets), int(cl.max(initial=-1)) + 1)
+    inc = cl >= 0
+    table = np.bincount(cl[inc] * n_obj + ob[inc], minlength=rows * n_obj).reshape(rows, n_obj)
+    hits = np.bincount(ob, minlength=n_obj)
+    return _Frame(fi, dets, pf.tracks, table, hits, hits >= min_hits)
+
+
+class _Clustering:
+    """Purity, over- and under-segmentation."""
+
+    def __init__(self, truth: _Truth) -> None:
+        self.truth = truth
+        self.purity = [0, 0]
+        self.over = [0, 0]
+        self.under = [0, 0]
+
+    def add(self, f: _Frame) -> None:
+        t = f.table
+        self.purity[0] += int(t.max(axis=1).sum()) if t.size else 0
+        self.purity[1] += int(t.sum())
+        present = t >= 2
+        n_present = present.sum(axis=1)
+        with_object = (present & ~self.truth.is_wall).any(axis=1)
+        self.under[0] += int(np.count_nonzero((n_present >= 2) & with_object))
+        self.under[1] += int(np.count_nonzero(n_present))
+        objects = np.flatnonzero(f.scored & ~self.truth.is_wall)
+        self.over[0] += int(np.count_nonzero(np.count_nonzero(t[:, objects], axis=0) > 1))
+        self.over[1] += objects.size
+
+    def result(self) -> dict[str, Any]:
+        return {
+            "purity": _ratio(*self.purity),
+            "over_segmentation": _ratio(*self.over),
+            "under_segmentation": _ratio(*self.under),
+        }
+
+
+class _Detection:
+    """Precision and recall of square/circle detections against the objects, robot frame."""
+
+    def __init__(self, truth: _Truth, object_poses: FloatArray, true_poses: FloatArray, gate: float) -> None:
+        self.truth, self.object_poses, self.true_poses, self.gate = truth, object_poses, true_poses, gate
+        self.tp = self.n_det = self.n_truth = 0
+
+    def add(self, f: _Frame) -> None:
+        # Objects with fewer than min_hits hits are "don't care": matching one is neither a
+        # hit nor a false positive.
+        seen = np.flatnonzero((f.hits > 0) & ~self.truth.is_wall)
+        codes = f.detections.kind_codes
+        tracked = (codes == _TRACKED_CODES[0]) | (codes == _TRACKED_CODES[1])
+        self.n_det += int(np.count_nonzero(tracked))
+        self.n_truth += int(np.count_nonzero(f.scored & ~self.truth.is_wall))
+        if tracked.any() and seen.size:
+            truth_xy = _to_robot(self.true_poses[f.index], self.object_poses[f.index][seen, :2])
+            det_xy = f.detections.centers[tracked]
+            cost = np.linalg.norm(det_xy[:, None, :] - truth_xy[None, :, :], axis=2)
+            for _, b in _match(cost, self.gate):
+                if f.scored[seen[b]]:
+                    self.tp += 1
+                else:
+                    self.n_det -= 1
+
+    def result(self) -> dict[str, Any]:
+        return {"precision": _ratio(self.tp, self.n_det), "recall": _ratio(self.tp, self.n_truth)}
+
+
+class _Classification:
+    """Confusion over scored object-frames, each object judged by its majority cluster's
+    detection; and the size errors of the correctly classified ones."""
+
+    def __init__(self, truth: _Truth) -> None:
+        self.truth = truth
+        self.confusion = np.zeros((3, 5), dtype=np.int64)
+        self.confusion_objects = np.zeros((3, 5), dtype=np.int64)
+        self.errors: dict[str, list[FloatArray]] = {"circle_radius": [], "box_side": [], "wall_length": []}
+
+    def add(self, f: _Frame) -> None:
+        js = np.flatnonzero(f.scored)
+        t = self.truth.true_class[js]
+        n_c = len(f.detections)
+        if f.table.shape[0]:
+            col = f.table[:, js]
+            c = col.argmax(axis=0)
+            found = col.max(axis=0) > 0
+        else:
+            c, found = np.zeros(js.size, dtype=np.int64), np.zeros(js.size, dtype=bool)
+        has_det = found & (c < n_c)
+        # Predicted column: the detection's kind (wall, square, circle, empty), else missed.
+        p = np.full(js.size, 4, dtype=np.int64)
+        p[has_det] = f.detections.kind_codes[c[has_det]]
+        np.add.at(self.confusion, (t, p), 1)
+        objects = ~self.truth.is_wall[js]
+        np.add.at(self.confusion_objects, (t[objects], p[objects]), 1)
+        ok = has_det & (p == t)
+        d, j = c[ok], js[ok]
+        size, n_size, true_size = f.detections.sizes[d], f.detections.size_len[d], self.truth.sizes[j]
+        kind = t[ok]
+        circle = (kind == 2) & (n_size >= 1)
+        self.errors["circle_radius"].append(np.abs(size[circle, 0] - true_size[circle, 0]))
+        box = (kind == 1) & (n_size >= 2)
+        sides = np.abs(np.sort(size[box, :2], axis=1) - np.sort(true_size[box, :2], axis=1))
+        self.errors["box_side"].append(sides.ravel())
+        wall = (kind == 0) & (n_size >= 1)
+        self.errors["wall_length"].append(np.abs(size[wall, 0] - true_size[wall, 0]))
+
+    def result(self) -> dict[str, Any]:
+        cm, co = self.confusion, self.confusion_objects
+        out: dict[str, Any] = {
+            "class_accuracy": _ratio(np.trace(cm[:, :3]), cm.sum()),
+            "class_accuracy_objects": _ratio(np.trace(co[:, :3]), co.sum()),
+            "confusion": cm.tolist(),
+            "confusion_labels": {"rows": list(CLASSES), "cols": [*CLASSES, "empty", "missed"]},
+        }
+        for name, errs in self.errors.items():
+            out[f"{name}_error"] = _mean(errs)
+            out[f"{name}_error_count"] = sum(len(e) for e in errs)
+        return out
+
+
+def _track_arrays(tracks: Sequence[Track]) -> tuple[list[int], FloatArray, list[bool]]:
+    """Ids, positions and moving flags of the confirmed tracks."""
+    if isinstance(tracks, Tracks):
+        keep = np.flatnonzero(tracks.confirmed)
+        return tracks.ids[keep].tolist(), tracks.positions[keep], tracks.moving[keep].tolist()
+    conf = [t for t in tracks if t.confirmed]
+    pos = np.array([t.position for t in conf], dtype=np.float64).reshape(len(conf), 2)
+    return [t.id for t in conf], pos, [bool(t.moving) for t in conf]
+
+
+class _Tracking:
+    """Moving/static accuracy and CLEAR-MOT over confirmed tracks against every non-wall
+    object (a track may coast over an occluded one), world frame; only scored objects
+    count as ground truth."""
+
+    def __init__(self, truth: _Truth, object_poses: FloatArray, gate: float) -> None:
+        self.truth, self.object_poses, self.gate = truth, object_poses, gate
+        self.pedestrian = np.array([k == "pedestrian" for k in truth.kinds], dtype=bool)
+        self.candidates = np.flatnonzero(~truth.is_wall)
+        self.gt = self.fp = self.misses = self.switches = 0
+        self.moving_ok = self.moving_n = 0
+        self.dist: list[FloatArray] = []
+        self.last_match: dict[int, int] = {}  # object column -> track id
+
+    def _pairs(self, cost: FloatArray, tid: list[int]) -> dict[int, int]:
+        """Candidate -> track pairs: last frame's correspondences still within the gate
+        kept (CLEAR-MOT), the rest assigned at minimum cost."""
+        pairs: dict[int, int] = {}
+        index = {t: b for b, t in reversed(list(enumerate(tid)))}
+        for a, cj in enumerate(self.candidates.tolist()):
+            prev = self.last_match.get(cj)
+            if prev is not None and prev in index:
+                b = index[prev]
+                if cost[a, b] <= self.gate and b not in pairs.values():
+                    pairs[a] = b
+        rest_a = [a for a in range(len(self.candidates)) if a not in pairs]
+        taken = set(pairs.values())
+        rest_b = [b for b in range(len(tid)) if b not in taken]
+        for ra, rb in _match(cost[np.ix_(rest_a, rest_b)], self.gate):
+            pairs[rest_a[ra]] = rest_b[rb]
+        return pairs
+
+    def add(self, f: _Frame) -> None:
+        tid, tr_xy, moving = _track_arrays(f.tracks)
+        cand = self.candidates
+        scored = f.scored
+        self.gt += int(np.count_nonzero(scored & ~self.truth.is_wall))
+        pairs: dict[int, int] = {}
+        cost = np.zeros((0, 0))
+        if tid and cand.size:
+            truth_w = self.object_poses[f.index][cand, :2]
+            cost = np.linalg.norm(truth_w[:, None, :] - tr_xy[None, :, :], axis=2)
+            pairs = self._pairs(cost, tid)
+        matched = []
+        for a, b in pairs.items():
+            obj = int(cand[a])
+            if scored[obj]:
+                matched.append(cost[a, b])
+                if obj in self.last_match and self.last_match[obj] != tid[b]:
+                    self.switches += 1
+                self.moving_n += 1
+                self.moving_ok += int(moving[b] == bool(self.pedestrian[obj]))
+            self.last_match[obj] = tid[b]
+        self.dist.append(np.array(matched, dtype=np.float64))
+        self.fp += len(tid) - len(pairs)
+        self.misses += int(np.count_nonzero(scored & ~self.truth.is_wall)) - len(matched)
+
+    def result(self) -> dict[str, Any]:
+        return {
+            "moving_accuracy": _ratio(self.moving_ok, self.moving_n),
+            "moving_count": self.moving_n,
+            "mota": 1.0 - _ratio(self.misses + self.fp + self.switches, self.gt),
+            "motp": _mean(self.dist),
+            "id_switches": self.switches,
+            "false_positives": self.fp,
+            "misses": self.misses,
+            "ground_truth": self.gt,
+        }
 
 
 def evaluate_perception(
@@ -96,162 +359,33 @@ def evaluate_perception(
         raise InvalidInputError(f"pipeline options {sorted(pipeline)} need frames=None")
     if len(frames) != len(log.scans):
         raise InvalidInputError(f"frames must have one entry per frame ({len(log.scans)}), got {len(frames)}")
-    ids = np.asarray(log.object_ids)
-    kinds = list(log.object_kinds)
-    sizes = np.asarray(log.object_sizes)
-    col = {int(o): j for j, o in enumerate(ids)}
-    is_wall = np.array([k == "wall" for k in kinds])
-    true_cls = [CLASSES.index(TRUE_CLASS[k]) for k in kinds]
-    pred_index = {"wall": 0, "square": 1, "circle": 2, "empty": 3}
-    n_obj = len(ids)
-
-    purity_num = purity_den = 0
-    over_num = over_den = 0
-    under_num = under_den = 0
-    tp = n_det = n_gt_det = 0
-    confusion = np.zeros((3, 5), dtype=np.int64)
-    confusion_objects = np.zeros((3, 5), dtype=np.int64)
-    radius_err: list[float] = []
-    side_err: list[float] = []
-    wall_err: list[float] = []
-    moving_ok = moving_n = 0
-    mot_gt = mot_fp = mot_miss = mot_sw = 0
-    mot_dist: list[float] = []
-    last_match: dict[int, int] = {}  # object column -> track id
-
+    truth = _Truth(np.asarray(log.object_ids, dtype=np.int64), list(log.object_kinds), np.asarray(log.object_sizes))
+    object_poses = np.asarray(log.object_poses)
+    true_poses = np.asarray(log.true_poses)
+    families = (
+        _Clustering(truth),
+        _Detection(truth, object_poses, true_poses, g),
+        _Classification(truth),
+        _Tracking(truth, object_poses, g),
+    )
     for fi, (scan, pf) in enumerate(zip(log.scans, frames)):
-        pose = np.asarray(log.true_poses[fi])
-        hit = np.asarray(scan.hit_ids)
-        hcol = np.array([col.get(int(h), -1) for h in hit]) if hit.size else np.zeros(0, int)
-        labels = np.asarray(pf.labels)
-        if labels.shape != hit.shape:
-            raise InvalidInputError(f"frames[{fi}].labels must have shape {hit.shape}, got {labels.shape}")
-        valid = np.asarray(scan.valid) & (hcol >= 0)
-        n_c = len(pf.detections)
-        # Contingency table clusters x objects over valid beams.
-        cl = labels[valid]
-        ob = hcol[valid]
-        table = np.zeros((max(n_c, int(cl.max(initial=-1)) + 1), n_obj), dtype=np.int64)
-        inc = cl >= 0
-        np.add.at(table, (cl[inc], ob[inc]), 1)
-        hits_per_obj = np.bincount(ob, minlength=n_obj)
-        scored = hits_per_obj >= mh
-        # Clustering.
-        purity_num += int(table.max(axis=1).sum()) if table.size else 0
-        purity_den += int(table.sum())
-        for c in range(table.shape[0]):
-            present = np.flatnonzero(table[c] >= 2)
-            if present.size:
-                under_den += 1
-                if present.size >= 2 and not np.all(is_wall[present]):
-                    under_num += 1
-        for j in np.flatnonzero(scored & ~is_wall):
-            over_den += 1
-            over_num += int(np.count_nonzero(table[:, j]) > 1)
-        # Classification and sizes, per scored object via its majority cluster.
-        for j in np.flatnonzero(scored):
-            t = true_cls[j]
-            if table.shape[0] == 0 or table[:, j].max() == 0:
-                confusion[t, 4] += 1
-                if not is_wall[j]:
-                    confusion_objects[t, 4] += 1
-                continue
-            c = int(np.argmax(table[:, j]))
-            d = pf.detections[c] if c < n_c else None
-            p = 4 if d is None else pred_index[d.kind]
-            confusion[t, p] += 1
-            if not is_wall[j]:
-                confusion_objects[t, p] += 1
-            if d is None or p != t:
-                continue
-            if t == 2 and len(d.size) >= 1:
-                radius_err.append(abs(d.size[0] - sizes[j, 0]))
-            elif t == 1 and len(d.size) >= 2:
-                side_err.extend(np.abs(np.sort(d.size[:2]) - np.sort(sizes[j, :2])).tolist())
-            elif t == 0 and len(d.size) >= 1:
-                wall_err.append(abs(d.size[0] - sizes[j, 0]))
-        # Detection: square/circle detections vs non-wall objects, robot frame. Objects with
-        # fewer than min_hits hits are "don't care": matching one is neither a hit nor a
-        # false positive.
-        seen = np.flatnonzero((hits_per_obj > 0) & ~is_wall)
-        objs = np.flatnonzero(scored & ~is_wall)
-        dets = [d for d in pf.detections if d.kind in ("square", "circle")]
-        n_det += len(dets)
-        n_gt_det += len(objs)
-        if dets and seen.size:
-            truth_xy = _to_robot(pose, np.asarray(log.object_poses[fi])[seen, :2])
-            det_xy = np.array([d.center for d in dets])
-            cost = np.linalg.norm(det_xy[:, None, :] - truth_xy[None, :, :], axis=2)
-            for _, b in _match(cost, g):
-                if scored[seen[b]]:
-                    tp += 1
-                else:
-                    n_det -= 1
-        # Tracking: confirmed tracks vs every non-wall object (a track may coast over an
-        # occluded one), world frame; only scored objects count as ground truth.
-        conf = [t for t in pf.tracks if t.confirmed]
-        cand = np.flatnonzero(~is_wall)
-        truth_w = np.asarray(log.object_poses[fi])[cand, :2]
-        mot_gt += len(objs)
-        pairs: dict[int, int] = {}
-        if conf and cand.size:
-            tr_xy = np.array([t.position for t in conf])
-            cost = np.linalg.norm(truth_w[:, None, :] - tr_xy[None, :, :], axis=2)
-            tid = [t.id for t in conf]
-            # CLEAR-MOT: keep last frame's correspondences that are still within the gate.
-            for a, cj in enumerate(cand):
-                prev = last_match.get(int(cj))
-                if prev is not None and prev in tid:
-                    b = tid.index(prev)
-                    if cost[a, b] <= g and b not in pairs.values():
-                        pairs[a] = b
-            rest_a = [a for a in range(len(cand)) if a not in pairs]
-            rest_b = [b for b in range(len(conf)) if b not in pairs.values()]
-            for ra, rb in _match(cost[np.ix_(rest_a, rest_b)], g):
-                pairs[rest_a[ra]] = rest_b[rb]
-        matched_scored = 0
-        for a, b in pairs.items():
-            obj = int(cand[a])
-            if scored[obj]:
-                matched_scored += 1
-                if obj in last_match and last_match[obj] != tid[b]:
-                    mot_sw += 1
-                mot_dist.append(float(cost[a, b]))
-                moving_n += 1
-                moving_ok += int(conf[b].moving == (kinds[obj] == "pedestrian"))
-            last_match[obj] = tid[b]
-        mot_fp += len(conf) - len(pairs)
-        mot_miss += len(objs) - matched_scored
+        f = _frame(fi, scan, pf, truth, mh)
+        for family in families:
+            family.add(f)
+    out: dict[str, Any] = {"frames": len(frames)}
+    for family in families:
+        out.update(family.result())
+    return _ordered(out)
 
-    def ratio(a: float, b: float) -> float:
-        return float(a) / float(b) if b else float("nan")
 
-    def mean(v: list[float]) -> float:
-        return float(np.mean(v)) if v else float("nan")
+#: The keys of :func:`evaluate_perception`'s result, in their documented order.
+_KEYS = (
+    "frames", "purity", "over_segmentation", "under_segmentation", "precision", "recall", "class_accuracy",
+    "class_accuracy_objects", "confusion", "confusion_labels", "circle_radius_error", "circle_radius_error_count",
+    "box_side_error", "box_side_error_count", "wall_length_error", "wall_length_error_count", "moving_accuracy",
+    "moving_count", "mota", "motp", "id_switches", "false_positives", "misses", "ground_truth",
+)
 
-    return {
-        "frames": len(frames),
-        "purity": ratio(purity_num, purity_den),
-        "over_segmentation": ratio(over_num, over_den),
-        "under_segmentation": ratio(under_num, under_den),
-        "precision": ratio(tp, n_det),
-        "recall": ratio(tp, n_gt_det),
-        "class_accuracy": ratio(np.trace(confusion[:, :3]), confusion.sum()),
-        "class_accuracy_objects": ratio(np.trace(confusion_objects[:, :3]), confusion_objects.sum()),
-        "confusion": confusion.tolist(),
-        "confusion_labels": {"rows": list(CLASSES), "cols": [*CLASSES, "empty", "missed"]},
-        "circle_radius_error": mean(radius_err),
-        "circle_radius_error_count": len(radius_err),
-        "box_side_error": mean(side_err),
-        "box_side_error_count": len(side_err),
-        "wall_length_error": mean(wall_err),
-        "wall_length_error_count": len(wall_err),
-        "moving_accuracy": ratio(moving_ok, moving_n),
-        "moving_count": moving_n,
-        "mota": 1.0 - ratio(mot_miss + mot_fp + mot_sw, mot_gt),
-        "motp": mean(mot_dist),
-        "id_switches": mot_sw,
-        "false_positives": mot_fp,
-        "misses": mot_miss,
-        "ground_truth": mot_gt,
-    }
+
+def _ordered(out: dict[str, Any]) -> dict[str, Any]:
+    return {k: out[k] for k in _KEYS}
