@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from lidar2d import InvalidInputError, Scenario, Simulation, Slam
-from lidar2d.mission.run import MISSION_SLAM
+from lidar2d.mission.result import MISSION_SLAM
 from lidar2d.sim import KINDS, ODOMETRY, SENSORS, generate_scenario
 
 shapely = pytest.importorskip("shapely")

@@ -9,7 +9,7 @@ import pytest
 
 import lidar2d
 from lidar2d.mission import run_mission
-from lidar2d.mission.run import STAGES
+from lidar2d.mission.result import STAGES
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 """The paper's Figures 4-8 and an animation of the whole run, drawn with matplotlib (Agg).
 
-Every function takes the :class:`~lidar2d.mission.run.MissionResult` and a path, and writes
-the file atomically.
+Every function takes the :class:`~lidar2d.mission.result.MissionResult` and a path, draws
+what the run computed (nothing is computed here) and writes the file atomically.
 """
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .._atomic import atomic_write
+from ..errors import InvalidInputError
 from ..perception.classify import Detection
-from ..perception.clustering import euclidean_clusters, knn_clusters
 from ..se2 import transform_points
 from ..sim.world import World
 
 if TYPE_CHECKING:
-    from .run import MissionResult
+    from .result import MissionResult
 
 KIND_COLORS = {"wall": "tab:gray", "square": "tab:orange", "circle": "tab:green", "empty": "k"}
 
@@ -112,22 +112,18 @@ def _draw_detections(ax: Any, result: MissionResult, frame: int) -> None:
         _detection_artists(ax, det, pose, moving.get(j) if det.kind != "wall" else None)
 
 
-def fig4_pose_graph(result: MissionResult, path: Path, scans: int = 10) -> None:
-    """Fig. 4: the pose graph and map of the first ``scans`` scans."""
-    from ..slam.slam import Slam
-    from .run import MISSION_SLAM
-
+def fig4_pose_graph(result: MissionResult, path: Path) -> None:
+    """Fig. 4: the pose graph and map of the first scans (:attr:`MissionResult.initial_graph`)."""
     plt = _pyplot()
-    log = result.log
-    slam = Slam(**MISSION_SLAM, movement_threshold=(0.0, 0.0), initial_pose=log.odometry_poses[0])
-    for i in range(min(scans, len(log))):
-        slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
+    graph = result.initial_graph
+    if graph is None:
+        raise InvalidInputError("the result has no initial pose graph (run_mission computes it)")
     fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
-    _show_map(ax, slam.occupancy_grid())
-    poses = slam.poses()
+    _show_map(ax, graph.grid)
+    poses = graph.poses
     ax.plot(*poses[:, :2].T, "-", color="tab:blue", lw=1)
     ax.plot(*poses[:, :2].T, "o", color="tab:blue", ms=5, label=f"pose-graph nodes ({len(poses)})")
-    ax.set_title(f"Fig. 4: pose graph of the first {scans} scans")
+    ax.set_title(f"Fig. 4: pose graph of the first {graph.scans} scans")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend(loc="upper right", fontsize=8)
@@ -184,18 +180,18 @@ def fig_detections(result: MissionResult, frame: int, path: Path, title: str) ->
     _save(fig, path)
 
 
-def fig8_clustering(result: MissionResult, frame: int, path: Path, tolerance: float = 0.15, k: int = 100) -> None:
-    """Fig. 8: K-NN clustering (a) beside Euclidean clustering (b) on the same frame."""
+def fig8_clustering(result: MissionResult, path: Path) -> None:
+    """Fig. 8: K-NN clustering (a) beside Euclidean clustering (b) on the same frame
+    (:attr:`MissionResult.clustering_comparison`)."""
     plt = _pyplot()
-    scan = result.log.scans[frame]
-    pts = scan.points("robot")
+    cmp = result.clustering_comparison
+    if cmp is None:
+        raise InvalidInputError("the result has no clustering comparison (run_mission computes it)")
+    pts = cmp.points
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.5), dpi=110, sharex=True, sharey=True)
     for ax, (name, labels) in zip(
         axes,
-        [
-            (f"(a) K-NN clustering, K = {k}", knn_clusters(pts, k, tolerance, 3)),
-            ("(b) Euclidean clustering", euclidean_clusters(pts, tolerance, 3)),
-        ],
+        [(f"(a) K-NN clustering, K = {cmp.k}", cmp.knn_labels), ("(b) Euclidean clustering", cmp.euclidean_labels)],
     ):
         ax.scatter(*pts[labels < 0].T, s=2, color="0.7")
         ax.scatter(*pts[labels >= 0].T, s=3, c=labels[labels >= 0] % 10, cmap="tab10")
@@ -203,7 +199,7 @@ def fig8_clustering(result: MissionResult, frame: int, path: Path, tolerance: fl
         ax.set_xlabel("x (m, robot frame)")
         ax.set_aspect("equal")
     axes[0].set_ylabel("y (m, robot frame)")
-    fig.suptitle(f"Fig. 8: clustering methods on frame {frame} (tolerance {tolerance} m)")
+    fig.suptitle(f"Fig. 8: clustering methods on frame {cmp.frame} (tolerance {cmp.tolerance} m)")
     _save(fig, path)
 
 

@@ -24,7 +24,7 @@ from ..io.tum import write_tum
 from . import figures
 
 if TYPE_CHECKING:
-    from .run import MissionResult
+    from .result import MissionResult
 
 
 def _jsonable(value: Any) -> Any:
@@ -90,7 +90,7 @@ def write_outputs(
         for n, frame in ((6, 230), (7, 700)):
             if frame < len(log):
                 figures.fig_detections(result, frame, stage / f"fig{n}_frame{frame}.png", f"Fig. {n}")
-        figures.fig8_clustering(result, min(230, len(log) - 1), stage / "fig8_clustering.png")
+        figures.fig8_clustering(result, stage / "fig8_clustering.png")
         if animation:
             figures.animation(result, stage / "mission.gif", progress=progress)
         grid = result.slam.occupancy_grid()

@@ -11,72 +11,32 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from .._validate import FloatArray, integer
 from ..errors import InvalidInputError
 from ..eval.trajectory import ate
+from ..perception.clustering import euclidean_clusters, knn_clusters
 from ..perception.pipeline import PerceptionFrame, run_perception
 from ..perception.scores import evaluate_perception
 from ..sim.scenario import Scenario
 from ..sim.simulation import Simulation, SimulationLog
 from ..slam.slam import Slam
+from .result import (
+    MISSION_SLAM,
+    PAPER_FRAMES,
+    PAPER_TABLE2,
+    Clustering,
+    ClusteringComparison,
+    InitialGraph,
+    MissionResult,
+)
 
-Clustering = Literal["euclidean", "knn"]
-
-#: The paper's Table 2 (s): the whole 1485-frame mission in MATLAB.
-PAPER_TABLE2 = {"euclidean": 443.1677, "knn_100": 11256.0, "knn_200": 16542.0}
-
-#: SLAM parameters of the paper's section 3.
-PAPER_SLAM = {
-    "max_lidar_range": 18.0,
-    "map_resolution": 20.0,
-    "loop_closure_threshold": 320.0,
-    "loop_closure_search_radius": 8.0,
-}
-
-#: The SLAM configuration of the mission: the paper's parameters, and loop-closure candidates
-#: once the robot has travelled 10 m past a keyframe (the paper's route is a 14 m lap; the
-#: default of 16 m suits long real logs).
-MISSION_SLAM: dict[str, Any] = {**PAPER_SLAM, "loop_closure_min_travel": 10.0}
-
-STAGES = ("simulation", "slam", "clustering", "classification", "tracking")
-
-
-@dataclass
-class MissionResult:
-    """Everything a mission produced.
-
-    Attributes:
-        scenario: the scenario run.
-        log: the simulation (ground truth, odometry, scans).
-        slam: the SLAM instance after the last scan (graph, map, loop closures).
-        online_poses: ``(F, 3)`` SLAM's pose estimate of each frame as it was known at that
-            frame (world frame); the tracker used these.
-        trajectory: ``(F, 3)`` SLAM's final trajectory, after the last optimisation.
-        perception: per frame, cluster labels, robot-frame detections and world-frame tracks
-            (the fitted classifier, ``clustering`` method).
-        timings: seconds per stage (:data:`STAGES`) and ``total``, figures aside.
-        metrics: SLAM, perception and timing metrics (the content of ``metrics.json``).
-        table2: the paper's Table 2 measured in this run (``None`` unless asked).
-        out: the output directory, when outputs were written.
-    """
-
-    scenario: Scenario
-    log: SimulationLog
-    slam: Slam
-    online_poses: FloatArray
-    trajectory: FloatArray
-    perception: list[PerceptionFrame]
-    timings: dict[str, float]
-    metrics: dict[str, Any] = field(default_factory=dict)
-    table2: dict[str, Any] | None = None
-    out: Path | None = None
-
+#: The frame of Fig. 8 (the paper's frame 230, or the last one of a shorter run).
+FIG8_FRAME = 230
 
 def _scenario(scenario: Scenario | str | Path) -> Scenario:
     if isinstance(scenario, Scenario):
@@ -192,6 +152,8 @@ def run_mission(
         perception=frames,
         timings=timings,
     )
+    result.initial_graph = initial_graph(log)
+    result.clustering_comparison = clustering_comparison(log, min(FIG8_FRAME, len(log) - 1), k=k)
     if table2:
         result.table2 = measure_table2(sc, seed, progress, euclidean=timings if clustering == "euclidean" else None)
     result.metrics = mission_metrics(result)
@@ -202,6 +164,31 @@ def run_mission(
             result, Path(out), force=force, animation=animation, progress=progress, rosbag=rosbag
         )
     return result
+
+
+def initial_graph(log: SimulationLog, scans: int = 10) -> InitialGraph:
+    """Fig. 4: SLAM (the mission's configuration) over the first ``scans`` scans with every
+    scan a keyframe."""
+    slam = Slam(**MISSION_SLAM, movement_threshold=(0.0, 0.0), initial_pose=log.odometry_poses[0])
+    n = min(scans, len(log))
+    for i in range(n):
+        slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
+    return InitialGraph(scans=scans, poses=slam.poses(), grid=slam.occupancy_grid())
+
+
+def clustering_comparison(
+    log: SimulationLog, frame: int, tolerance: float = 0.15, k: int = 100, min_size: int = 3
+) -> ClusteringComparison:
+    """Fig. 8: K-NN and Euclidean clustering of frame ``frame``'s points (robot frame)."""
+    pts = log.scans[frame].points("robot")
+    return ClusteringComparison(
+        frame=frame,
+        points=pts,
+        knn_labels=knn_clusters(pts, k, tolerance, min_size),
+        euclidean_labels=euclidean_clusters(pts, tolerance, min_size),
+        tolerance=tolerance,
+        k=k,
+    )
 
 
 def measure_table2(
@@ -272,13 +259,6 @@ def mission_metrics(result: MissionResult) -> dict[str, Any]:
     if result.table2 is not None:
         metrics["table2"] = result.table2
     return metrics
-
-
-#: What the paper reports at its frames 230 and 700 (radii and square sizes, m).
-PAPER_FRAMES = {
-    230: {"circle_radii": [0.16, 0.20], "square_sizes": [1.14, 0.78]},
-    700: {"circle_radii": [0.13, 0.14], "square_sizes": [0.75, 1.0]},
-}
 
 
 def paper_frame_comparison(result: MissionResult) -> dict[str, Any]:
