@@ -3,15 +3,16 @@ one frame's detections as arrays (what the Rust core computes) and as records.""
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, overload
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import FloatArray
 from ..errors import InvalidInputError
+from ._records import RecordArrays
 
 Kind = Literal["wall", "square", "circle", "empty"]
 KINDS: tuple[Kind, ...] = ("wall", "square", "circle", "empty")
@@ -51,7 +52,7 @@ class Detection:
     extra: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
 
-class Detections(Sequence[Detection]):
+class Detections(RecordArrays[Detection]):
     """One frame's detections in label order: a read-only sequence of :class:`Detection`
     backed by arrays, one row per detection. The arrays are what the pipeline computes (and
     what the tracker and the scores read); the records are made on first access.
@@ -71,7 +72,7 @@ class Detections(Sequence[Detection]):
     """
 
     __slots__ = (
-        "_items", "angles", "centers", "extra", "extra_key", "extra_mask", "frame", "kind_codes", "n_points",
+        "angles", "centers", "extra", "extra_key", "extra_mask", "frame", "kind_codes", "n_points",
         "occluded", "residuals", "size_len", "sizes",
     )
 
@@ -90,13 +91,13 @@ class Detections(Sequence[Detection]):
         extra: FloatArray | None = None,
         extra_mask: NDArray[np.bool_] | None = None,
     ) -> None:
+        super().__init__()
         n = len(kind_codes)
         self.kind_codes, self.centers, self.sizes, self.size_len = kind_codes, centers, sizes, size_len
         self.residuals, self.angles, self.n_points, self.occluded = residuals, angles, n_points, occluded
         self.frame, self.extra_key = frame, extra_key
         self.extra = np.zeros(n) if extra is None else extra
         self.extra_mask = np.zeros(n, dtype=bool) if extra_mask is None else extra_mask
-        self._items: list[Detection] | None = None
 
     @classmethod
     def from_arrays(
@@ -143,43 +144,23 @@ class Detections(Sequence[Detection]):
         out._items = items
         return out
 
-    def _records(self) -> list[Detection]:
-        if self._items is None:
-            kinds = [KINDS[k] for k in self.kind_codes.tolist()]
-            sizes, lens = self.sizes.tolist(), self.size_len.tolist()
-            extra, mask, key = self.extra.tolist(), self.extra_mask.tolist(), self.extra_key
-            residuals, angles, n_points, occluded = (
-                self.residuals.tolist(), self.angles.tolist(), self.n_points.tolist(), self.occluded.tolist(),
+    def _make_records(self) -> list[Detection]:
+        kinds = [KINDS[k] for k in self.kind_codes.tolist()]
+        sizes, lens = self.sizes.tolist(), self.size_len.tolist()
+        extra, mask, key = self.extra.tolist(), self.extra_mask.tolist(), self.extra_key
+        residuals, angles, n_points, occluded = (
+            self.residuals.tolist(), self.angles.tolist(), self.n_points.tolist(), self.occluded.tolist(),
+        )
+        return [
+            Detection(
+                kinds[i], self.centers[i], tuple(sizes[i][: lens[i]]), n_points[i], residuals[i], self.frame, i,
+                angles[i], occluded[i], {key: extra[i]} if key is not None and mask[i] else {},
             )
-            self._items = [
-                Detection(
-                    kinds[i], self.centers[i], tuple(sizes[i][: lens[i]]), n_points[i], residuals[i], self.frame, i,
-                    angles[i], occluded[i], {key: extra[i]} if key is not None and mask[i] else {},
-                )
-                for i in range(len(kinds))
-            ]
-        return self._items
+            for i in range(len(kinds))
+        ]
 
     def __len__(self) -> int:
         return len(self.kind_codes)
-
-    @overload
-    def __getitem__(self, index: int) -> Detection: ...
-    @overload
-    def __getitem__(self, index: slice) -> list[Detection]: ...
-    def __getitem__(self, index: int | slice) -> Detection | list[Detection]:
-        return self._records()[index]
-
-    def __iter__(self) -> Iterator[Detection]:
-        return iter(self._records())
-
-    def __eq__(self, other: object) -> bool:
-        """Equal to a sequence of the same records, as a list would be."""
-        if not isinstance(other, Sequence) or isinstance(other, str):
-            return NotImplemented
-        return self._records() == list(other)
-
-    __hash__ = None  # type: ignore[assignment]  # mutable-looking, as a list
 
     def __repr__(self) -> str:
         counts = {k: int(np.count_nonzero(self.kind_codes == i)) for i, k in enumerate(KINDS)}

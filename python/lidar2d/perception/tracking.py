@@ -13,9 +13,8 @@ not tracked: only squares and circles are.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,6 +22,7 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import FloatArray, as_pose, finite, integer
 from ..errors import InvalidInputError
+from ._records import RecordArrays
 from .detections import KINDS, Detection, Detections, Kind
 
 _TRACKED: tuple[Kind, ...] = ("square", "circle")
@@ -66,7 +66,7 @@ class Track:
         return float(np.hypot(*self.velocity))
 
 
-class Tracks(Sequence[Track]):
+class Tracks(RecordArrays[Track]):
     """The live tracks after an update, in id order: a read-only sequence of :class:`Track`
     backed by arrays, one row per track (what ``Tracker.update`` computes); the records are
     made on first access. The arrays are the tracker's output for other components, e.g. the
@@ -85,7 +85,7 @@ class Tracks(Sequence[Track]):
     """
 
     __slots__ = (
-        "_items", "ages", "confirmed", "covariances", "detections", "hits", "ids", "kind_codes", "misses", "moving",
+        "ages", "confirmed", "covariances", "detections", "hits", "ids", "kind_codes", "misses", "moving",
         "positions", "sizes", "velocities",
     )
 
@@ -99,48 +99,28 @@ class Tracks(Sequence[Track]):
         sizes: FloatArray,
         detections: NDArray[np.int64],
     ) -> None:
+        super().__init__()
         self.ids, self.positions, self.velocities = ids, states[:, :2], states[:, 2:]
         self.covariances, self.sizes, self.detections = covariances, sizes, detections
         self.hits, self.misses, self.ages, self.kind_codes = ints[:, 0], ints[:, 1], ints[:, 2], ints[:, 3]
         self.moving, self.confirmed = flags[:, 0], flags[:, 1]
-        self._items: list[Track] | None = None
 
-    def _records(self) -> list[Track]:
-        if self._items is None:
-            ids, sizes, det = self.ids.tolist(), self.sizes.tolist(), self.detections.tolist()
-            hits, misses, ages = self.hits.tolist(), self.misses.tolist(), self.ages.tolist()
-            kinds = [_TRACKED[k] for k in self.kind_codes.tolist()]
-            moving, confirmed = self.moving.tolist(), self.confirmed.tolist()
-            self._items = [
-                Track(
-                    ids[i], kinds[i], self.positions[i], self.velocities[i], self.covariances[i],
-                    tuple(sizes[i][: 3 if kinds[i] == "square" else 1]), hits[i], misses[i], ages[i], confirmed[i],
-                    moving[i], det[i],
-                )
-                for i in range(len(ids))
-            ]
-        return self._items
+    def _make_records(self) -> list[Track]:
+        ids, sizes, det = self.ids.tolist(), self.sizes.tolist(), self.detections.tolist()
+        hits, misses, ages = self.hits.tolist(), self.misses.tolist(), self.ages.tolist()
+        kinds = [_TRACKED[k] for k in self.kind_codes.tolist()]
+        moving, confirmed = self.moving.tolist(), self.confirmed.tolist()
+        return [
+            Track(
+                ids[i], kinds[i], self.positions[i], self.velocities[i], self.covariances[i],
+                tuple(sizes[i][: 3 if kinds[i] == "square" else 1]), hits[i], misses[i], ages[i], confirmed[i],
+                moving[i], det[i],
+            )
+            for i in range(len(ids))
+        ]
 
     def __len__(self) -> int:
         return len(self.ids)
-
-    @overload
-    def __getitem__(self, index: int) -> Track: ...
-    @overload
-    def __getitem__(self, index: slice) -> list[Track]: ...
-    def __getitem__(self, index: int | slice) -> Track | list[Track]:
-        return self._records()[index]
-
-    def __iter__(self) -> Iterator[Track]:
-        return iter(self._records())
-
-    def __eq__(self, other: object) -> bool:
-        """Equal to a sequence of the same records, as a list would be."""
-        if not isinstance(other, Sequence) or isinstance(other, str):
-            return NotImplemented
-        return self._records() == list(other)
-
-    __hash__ = None  # type: ignore[assignment]  # mutable-looking, as a list
 
     def __repr__(self) -> str:
         return f"Tracks({len(self)} live, {int(self.confirmed.sum())} confirmed, {int(self.moving.sum())} moving)"

@@ -6,7 +6,7 @@
 //! zero-length gradients are dropped, dimensions are the extents of the axis-aligned bounding
 //! box, the circle radius is the mean distance to the centroid. Sums run in point order.
 
-use crate::perceive::{Detection, Kind};
+use crate::detection::{Detection, Kind};
 
 /// `|total_angle - pi/2|` below which a cluster is a wall (eq. 21's test).
 pub const RIGHT_ANGLE_TOLERANCE: f64 = 0.1;

@@ -4,46 +4,10 @@
 //! Frames are independent, so the result does not depend on the number of threads.
 
 use crate::cluster::{self, JumpParams, SizeLimits};
-use crate::shapes::{self, Choice, ClassifierConfig, View};
+pub use crate::detection::{Detection, Kind};
+use crate::shapes::{self, ClassifierConfig, View};
 use crate::{invalid, paper, Result};
 use std::time::Instant;
-
-/// The class of a detection, in the order of `lidar2d.perception.classify.KINDS`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    /// A wall (straight runs, corners, polylines).
-    Wall = 0,
-    /// A box ("square" in the paper's words).
-    Square = 1,
-    /// A circle (a pole, a pedestrian's legs or body).
-    Circle = 2,
-    /// A cluster without points.
-    Empty = 3,
-}
-
-/// One classified cluster, whichever the classifier.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Detection {
-    /// The class.
-    pub kind: Kind,
-    /// Centre (m), NaN when empty: wall segment midpoint, box centre, circle centre.
-    pub center: [f64; 2],
-    /// Wall `(length)`, box `(width, height, angle)`, circle `(radius)`; zeros after `n_size`.
-    pub size: [f64; 3],
-    /// Entries of `size` in use.
-    pub n_size: usize,
-    /// RMS residual (m) of the chosen shape (0 when nothing is fitted).
-    pub residual: f64,
-    /// Direction (rad) of a wall or of a box's first side, NaN for circles.
-    pub angle: f64,
-    /// Points in the cluster.
-    pub n_points: usize,
-    /// An end of the outline is hidden behind something closer (fewer than two free ends).
-    pub occluded: bool,
-    /// The classifier's own figure: the fitted rectangle's faces seen (1 or 2) for the fit,
-    /// eq. 21's total angle for the paper's Algorithm 1.
-    pub extra: f64,
-}
 
 /// How clusters are classified.
 #[derive(Debug, Clone, Copy)]
@@ -72,28 +36,7 @@ pub fn classify(
     match classifier {
         Classifier::Fit { config, .. } => {
             let fits = shapes::fit_shapes(points, labels, view, config)?;
-            let decisions = shapes::decide(&fits, free_ends, view.origin, config)?;
-            Ok(fits
-                .iter()
-                .zip(&decisions)
-                .enumerate()
-                .map(|(i, (f, d))| Detection {
-                    kind: match d.choice {
-                        Choice::Empty => Kind::Empty,
-                        Choice::Wall => Kind::Wall,
-                        Choice::Square => Kind::Square,
-                        Choice::Circle | Choice::EndCircle => Kind::Circle,
-                    },
-                    center: d.center,
-                    size: d.size,
-                    n_size: d.n_size,
-                    residual: d.residual,
-                    angle: d.angle,
-                    n_points: f.n,
-                    occluded: free_ends.is_some_and(|e| e[i] < 2),
-                    extra: f.rect_faces as f64,
-                })
-                .collect())
+            shapes::decide(&fits, free_ends, view.origin, config)
         }
         Classifier::Paper => Ok(shapes::members(points, labels)?
             .iter()

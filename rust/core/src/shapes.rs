@@ -6,6 +6,7 @@
 //! Every fit knows the sensor origin in the points' frame: a LIDAR sees the faces of a box
 //! that face it and at most half of a circle.
 
+use crate::detection::{Detection, Kind};
 use crate::{invalid, Result};
 use nalgebra::{Matrix3, Vector3};
 
@@ -677,7 +678,7 @@ fn fit_cluster(pts: &[[f64; 2]], view: &View, config: &ClassifierConfig) -> Shap
 
 /// The class chosen for a cluster by [`decide`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Choice {
+enum Choice {
     /// No points.
     Empty = 0,
     /// A wall: the line fit.
@@ -688,23 +689,6 @@ pub enum Choice {
     Circle = 3,
     /// A circle through the ends of a short segment, behind it (no circle fit).
     EndCircle = 4,
-}
-
-/// One decided cluster: class, centre, size (`n_size` values used), residual, angle.
-#[derive(Debug, Clone, Copy)]
-pub struct Decision {
-    /// The class.
-    pub choice: Choice,
-    /// Centre (m), NaN when empty.
-    pub center: [f64; 2],
-    /// Wall `(length)`, box `(width, height, angle)`, circle `(radius)`.
-    pub size: [f64; 3],
-    /// Entries of `size` in use.
-    pub n_size: usize,
-    /// RMS residual of the chosen shape (m).
-    pub residual: f64,
-    /// Direction of a wall or box (rad), NaN for circles.
-    pub angle: f64,
 }
 
 /// Chooses each cluster's class from its fits (the rules of `lidar2d.classify`,
@@ -721,7 +705,7 @@ pub fn decide(
     free_ends: Option<&[i64]>,
     origin: [f64; 2],
     p: &ClassifierConfig,
-) -> Result<Vec<Decision>> {
+) -> Result<Vec<Detection>> {
     p.check()?;
     let tol = p.residual_tolerance();
     if let Some(e) = free_ends {
@@ -738,87 +722,98 @@ pub fn decide(
         .enumerate()
         .map(|(i, f)| {
             let ends = free_ends.map(|e| e[i]);
-            let side = f.rect_size[0].max(f.rect_size[1]);
-            let boxy = side >= p.min_box_side
-                && side <= p.max_box_side * BOX_SIDE_SLACK
-                && ends.is_none_or(|e| e > 0);
-            let rect_ok = f.rect_rms <= tol && boxy;
-            let circ_ok = f.circle_rms <= tol && f.circle_radius <= p.max_radius;
-            let tiny = f.n < 3 || (f.line_length < p.min_box_side && !rect_ok);
-            let choice = if f.n == 0 {
-                Choice::Empty
-            } else if tiny {
-                if ends == Some(0) {
-                    Choice::Wall
-                } else if circ_ok && f.n >= 3 {
-                    Choice::Circle
-                } else {
-                    Choice::EndCircle
-                }
-            } else if rect_ok {
-                if circ_ok && f.circle_rms < f.rect_rms {
-                    Choice::Circle
-                } else {
-                    Choice::Square
-                }
-            } else if circ_ok {
-                Choice::Circle
-            } else {
-                Choice::Wall
-            };
-            let nan = f64::NAN;
-            match choice {
-                Choice::Empty => Decision {
-                    choice,
-                    center: [nan; 2],
-                    size: [0.0; 3],
-                    n_size: 0,
-                    residual: 0.0,
-                    angle: nan,
-                },
-                Choice::Wall => Decision {
-                    choice,
-                    center: f.line_center,
-                    size: [f.line_length, 0.0, 0.0],
-                    n_size: 1,
-                    residual: f.line_rms,
-                    angle: f.line_angle,
-                },
-                Choice::Square => Decision {
-                    choice,
-                    center: f.rect_center,
-                    size: [f.rect_size[0], f.rect_size[1], f.rect_angle],
-                    n_size: 3,
-                    residual: f.rect_rms,
-                    angle: f.rect_angle,
-                },
-                Choice::Circle => Decision {
-                    choice,
-                    center: f.circle_center,
-                    size: [f.circle_radius, 0.0, 0.0],
-                    n_size: 1,
-                    residual: f.circle_rms,
-                    angle: nan,
-                },
-                Choice::EndCircle => {
-                    let half = 0.5 * f.line_length;
-                    let away = sub(f.line_center, origin);
-                    let d = norm(away).max(1e-12);
-                    Decision {
-                        choice,
-                        center: [
-                            f.line_center[0] + half * away[0] / d,
-                            f.line_center[1] + half * away[1] / d,
-                        ],
-                        size: [half, 0.0, 0.0],
-                        n_size: 1,
-                        residual: f.line_rms,
-                        angle: nan,
-                    }
-                }
-            }
+            detection(choose(f, ends, p, tol), f, origin, ends)
         })
         .collect())
+}
+
+/// The class of one cluster from its fits and free ends (`None`: unknown), by the rules of
+/// [`decide`].
+fn choose(f: &ShapeFit, ends: Option<i64>, p: &ClassifierConfig, tol: f64) -> Choice {
+    let side = f.rect_size[0].max(f.rect_size[1]);
+    let boxy = side >= p.min_box_side
+        && side <= p.max_box_side * BOX_SIDE_SLACK
+        && ends.is_none_or(|e| e > 0);
+    let rect_ok = f.rect_rms <= tol && boxy;
+    let circ_ok = f.circle_rms <= tol && f.circle_radius <= p.max_radius;
+    let tiny = f.n < 3 || (f.line_length < p.min_box_side && !rect_ok);
+    if f.n == 0 {
+        Choice::Empty
+    } else if tiny {
+        if ends == Some(0) {
+            Choice::Wall
+        } else if circ_ok && f.n >= 3 {
+            Choice::Circle
+        } else {
+            Choice::EndCircle
+        }
+    } else if rect_ok {
+        if circ_ok && f.circle_rms < f.rect_rms {
+            Choice::Circle
+        } else {
+            Choice::Square
+        }
+    } else if circ_ok {
+        Choice::Circle
+    } else {
+        Choice::Wall
+    }
+}
+
+/// The detection of one cluster of class `choice` from its fits; `origin` is the sensor's,
+/// `ends` the cluster's free ends (fewer than two: occluded). Its `extra` is the number of
+/// faces of the rectangle fit.
+fn detection(choice: Choice, f: &ShapeFit, origin: [f64; 2], ends: Option<i64>) -> Detection {
+    let nan = f64::NAN;
+    let (kind, center, size, n_size, residual, angle) = match choice {
+        Choice::Empty => (Kind::Empty, [nan; 2], [0.0; 3], 0, 0.0, nan),
+        Choice::Wall => (
+            Kind::Wall,
+            f.line_center,
+            [f.line_length, 0.0, 0.0],
+            1,
+            f.line_rms,
+            f.line_angle,
+        ),
+        Choice::Square => (
+            Kind::Square,
+            f.rect_center,
+            [f.rect_size[0], f.rect_size[1], f.rect_angle],
+            3,
+            f.rect_rms,
+            f.rect_angle,
+        ),
+        Choice::Circle => (
+            Kind::Circle,
+            f.circle_center,
+            [f.circle_radius, 0.0, 0.0],
+            1,
+            f.circle_rms,
+            nan,
+        ),
+        Choice::EndCircle => {
+            // A circle through the ends of the segment, its centre behind it.
+            let half = 0.5 * f.line_length;
+            let away = sub(f.line_center, origin);
+            let d = norm(away).max(1e-12);
+            let center = [
+                f.line_center[0] + half * away[0] / d,
+                f.line_center[1] + half * away[1] / d,
+            ];
+            (Kind::Circle, center, [half, 0.0, 0.0], 1, f.line_rms, nan)
+        }
+    };
+    Detection {
+        kind,
+        center,
+        size,
+        n_size,
+        residual,
+        angle,
+        n_points: f.n,
+        occluded: ends.is_some_and(|e| e < 2),
+        extra: f.rect_faces as f64,
+    }
 }
 
 #[cfg(test)]

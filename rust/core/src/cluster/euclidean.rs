@@ -46,21 +46,7 @@ fn sorted_cell_labels(
     let mut uf = UnionFind::new(cells.len());
     // Bounding box of each cell's points: cell pairs farther apart than the tolerance are
     // rejected without testing their points.
-    let boxes: Vec<[f64; 4]> = cells
-        .iter()
-        .map(|&(_, _, s, e)| {
-            pts[s..e]
-                .iter()
-                .fold([f64::MAX, f64::MIN, f64::MAX, f64::MIN], |b, p| {
-                    [
-                        b[0].min(p[0]),
-                        b[1].max(p[0]),
-                        b[2].min(p[1]),
-                        b[3].max(p[1]),
-                    ]
-                })
-        })
-        .collect();
+    let boxes = cell_boxes(&pts, &cells);
     let linked = |a: usize, b: usize| {
         let (ba, bb) = (boxes[a], boxes[b]);
         let gx = (bb[0] - ba[1]).max(ba[0] - bb[1]).max(0.0);
@@ -109,21 +95,46 @@ fn sorted_cell_labels(
             }
         }
     }
-    // Every point takes its cell's root, keyed by the smallest original index of the set.
+    let roots = point_roots(points.len(), &order, &cells, &mut uf);
+    relabel(&roots, limits)
+}
+
+/// The bounding box `[x0, x1, y0, y1]` of each cell's points.
+fn cell_boxes(pts: &[[f64; 2]], cells: &[Cell]) -> Vec<[f64; 4]> {
+    cells
+        .iter()
+        .map(|&(_, _, s, e)| {
+            pts[s..e]
+                .iter()
+                .fold([f64::MAX, f64::MIN, f64::MAX, f64::MIN], |b, p| {
+                    [
+                        b[0].min(p[0]),
+                        b[1].max(p[0]),
+                        b[2].min(p[1]),
+                        b[3].max(p[1]),
+                    ]
+                })
+        })
+        .collect()
+}
+
+/// The root key of each of `n` points from the sets of their cells: the smallest original
+/// index in the set (`u32::MAX` for points in no cell).
+fn point_roots(n: usize, order: &[u32], cells: &[Cell], uf: &mut UnionFind) -> Vec<u32> {
     let mut min_index = vec![u32::MAX; cells.len()];
     for (c, &(_, _, s, e)) in cells.iter().enumerate() {
         let r = uf.find(c as u32) as usize;
         let m = order[s..e].iter().copied().min().unwrap_or(u32::MAX);
         min_index[r] = min_index[r].min(m);
     }
-    let mut roots = vec![u32::MAX; points.len()];
+    let mut roots = vec![u32::MAX; n];
     for (c, &(_, _, s, e)) in cells.iter().enumerate() {
         let key = min_index[uf.find(c as u32) as usize];
         for &i in &order[s..e] {
             roots[i as usize] = key;
         }
     }
-    relabel(&roots, limits)
+    roots
 }
 
 /// An occupied grid cell: its coordinates `(cx, cy)` and the range `start..end` of its
