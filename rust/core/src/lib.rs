@@ -6,6 +6,7 @@
 
 pub mod assign;
 pub mod cluster;
+pub mod detection;
 pub mod error;
 pub mod field;
 pub mod graph;
@@ -14,6 +15,8 @@ pub mod icp;
 pub mod knn;
 pub mod localmap;
 pub mod matcher;
+pub mod paper;
+pub mod perceive;
 pub mod se2;
 pub mod shapes;
 pub mod track;

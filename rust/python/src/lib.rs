@@ -11,7 +11,7 @@ mod icp;
 mod knn;
 mod localmap;
 mod matcher;
-mod shapes;
+mod perceive;
 mod track;
 mod world;
 
@@ -40,7 +40,7 @@ mod _core {
     #[pymodule_export]
     use super::matcher::{RegionCore, SubmapCore};
     #[pymodule_export]
-    use super::shapes::{classify_shapes, perceive_fit};
+    use super::perceive::{classify_clusters, perceive_frames};
     #[pymodule_export]
     use super::track::TrackerCore;
     #[pymodule_export]
