@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from _bags import LASER_SCAN, TF, Msgs, write_bag
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -187,9 +188,10 @@ def test_mission_bag_stamps_frames_and_values(mission) -> None:
     data = np.asarray(grid.data, dtype=np.int8).reshape(grid.info.height, grid.info.width)
     expect = np.where(pgm == 0, 100, np.where(pgm == 254, 0, -1))
     np.testing.assert_array_equal(data, expect)
-    yaml = (out / "map.yaml").read_text()
-    assert f"resolution: {grid.info.resolution:.6f}" in yaml and grid.header.frame_id == "map"
-    assert f"origin: [{grid.info.origin.position.x:.6f}, {grid.info.origin.position.y:.6f}, 0.0]" in yaml
+    meta = yaml.safe_load((out / "map.yaml").read_text())
+    assert grid.header.frame_id == "map"
+    assert meta["resolution"] == pytest.approx(grid.info.resolution)
+    assert meta["origin"] == pytest.approx([grid.info.origin.position.x, grid.info.origin.position.y, 0.0])
 
 
 def test_mission_bag_markers(mission) -> None:
