@@ -25,10 +25,6 @@ from pathlib import Path
 import numpy as np
 
 
-def median_time(fn: Callable[[], object], repeat: int) -> float:
-    return median_times(fn, repeat)[0]
-
-
 def median_times(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
     """Median wall and CPU (this process) seconds of ``fn``. On a shared machine the CPU time
     is the figure an idle one would show as wall time for single-threaded work."""
@@ -121,18 +117,18 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp())
     try:
         bags = {k: write_bag(log, tmp / ("csail.bag" if k == "ros1" else f"csail_{k}"), k) for k in ("ros1", "mcap", "sqlite3")}
-        carmen = median_time(lambda: read_carmen(clf), args.repeat)
-        print(f"\n| reader ({len(log)} scans x {log.angles.shape[0]} beams + odometry) | median (s) | vs CARMEN |")
-        print("|---|---|---|")
-        print(f"| read_carmen (text, {clf.stat().st_size / 1e6:.1f} MB) | {carmen:.3f} | 1.00 |")
+        carmen, carmen_cpu = median_times(lambda: read_carmen(clf), args.repeat)
+        print(f"\n| reader ({len(log)} scans x {log.angles.shape[0]} beams + odometry) | wall (s) | CPU (s) | vs CARMEN (wall) |")
+        print("|---|---|---|---|")
+        print(f"| read_carmen (text, {clf.stat().st_size / 1e6:.1f} MB) | {carmen:.3f} | {carmen_cpu:.3f} | 1.00 |")
         for kind, path in bags.items():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", InputWarning)
                 got = read_rosbag(path)
                 np.testing.assert_array_equal(got.ranges, np.where(np.isfinite(log.ranges), log.ranges.astype(np.float32), np.inf))
-                sec = median_time(lambda p=path: read_rosbag(p), args.repeat)
+                sec, cpu = median_times(lambda p=path: read_rosbag(p), args.repeat)
             size = sum(f.stat().st_size for f in ([path] if path.is_file() else path.iterdir()))
-            print(f"| read_rosbag, {kind} ({size / 1e6:.1f} MB) | {sec:.3f} | {sec / carmen:.2f} |")
+            print(f"| read_rosbag, {kind} ({size / 1e6:.1f} MB) | {sec:.3f} | {cpu:.3f} | {sec / carmen:.2f} |")
 
         from lidar2d.mission import run_mission
         from lidar2d.mission.rosbag import write_mission_rosbag

@@ -254,18 +254,22 @@ def test_real_bags_read(bags) -> None:
 def test_real_bags_as_ros2_sqlite3_and_mcap(bags, tmp_path) -> None:
     from rosbags.convert import convert
 
-    src = bags / "oko-real-lidar-odom.bag"
-    ref = _read(src, mount=(0, 0, 0))
-    for storage in ("sqlite3", "mcap"):
-        dst = tmp_path / storage
-        convert([src], dst, dst_storage=storage, dst_version=9, compress=None, compress_mode="file",
-                default_typestore=None, typestore=None, exclude_topics=[], include_topics=[],
-                exclude_msgtypes=[], include_msgtypes=[])
-        got = _read(dst, mount=(0, 0, 0))
-        np.testing.assert_array_equal(got.times, ref.times)
-        np.testing.assert_array_equal(got.ranges, ref.ranges)
-        np.testing.assert_array_equal(got.odometry, ref.odometry)
-        assert got.odometry_dropped == ref.odometry_dropped
+    for name, kw in (("oko-real-lidar-odom.bag", {"mount": (0, 0, 0)}), ("oko-gazebo-tb3-scan.bag", {})):
+        src = bags / name
+        ref = _read(src, **kw)
+        for storage in ("sqlite3", "mcap"):
+            dst = tmp_path / f"{src.stem}_{storage}"
+            convert([src], dst, dst_storage=storage, dst_version=9, compress=None, compress_mode="file",
+                    default_typestore=None, typestore=None, exclude_topics=[], include_topics=[],
+                    exclude_msgtypes=[], include_msgtypes=[])
+            got = _read(dst, **kw)
+            np.testing.assert_array_equal(got.times, ref.times)
+            np.testing.assert_array_equal(got.ranges, ref.ranges)
+            if ref.odometry is None:
+                assert got.odometry is None
+            else:
+                np.testing.assert_array_equal(got.odometry, ref.odometry)
+            assert got.odometry_dropped == ref.odometry_dropped
 
 
 def _map_consistency(slam: Slam, log) -> float:
