@@ -34,7 +34,7 @@ from .. import __version__
 from .._atomic import staged_directory, write_text
 from .._validate import integer
 from ..errors import InvalidInputError, Lidar2dError
-from ..sim.generate import ODOMETRY
+from ..sim.generate import MAX_PEDESTRIANS, ODOMETRY
 from ..sim.layouts import KINDS
 from ..sim.sensors import SENSORS
 from .runs import PAPER_RUN, RunSpec, execute
@@ -48,8 +48,9 @@ STANDARD_SENSORS: tuple[str, ...] = ("paper", "rplidar-a2")
 STANDARD_SEEDS = 4
 
 #: Columns of runs.csv that come first, in this order; the metrics follow sorted, then timings.
-_FIRST = ("run_id", "kind", "sensor", "seed", "frames", "pedestrians", "odometry", "status", "error", "lidar2d")
-_LAST = ("wall_s", "worker_pid")
+_FIRST = ("run_id", "kind", "sensor", "seed", "frames", "pedestrians", "odometry", "status", "error", "lidar2d",
+          "warnings", "first_warning")
+_LAST = ("wall_s", "cpu_s", "worker_pid")
 _IDENTITY = ("kind", "sensor", "seed", "frames", "pedestrians", "odometry")
 
 
@@ -80,6 +81,8 @@ def suite_runs(
         frames = integer(frames, "frames", minimum=1)
     if pedestrians is not None:
         pedestrians = integer(pedestrians, "pedestrians", minimum=0)
+        if pedestrians > MAX_PEDESTRIANS:
+            raise InvalidInputError(f"pedestrians must be in 0..{MAX_PEDESTRIANS}, got {pedestrians}")
     if odometry not in ODOMETRY:
         raise InvalidInputError(f"unknown odometry preset {odometry!r}; presets are {', '.join(ODOMETRY)}")
     runs = [RunSpec(k, s, i, frames, pedestrians, odometry) for k in dict.fromkeys(kinds)
@@ -177,8 +180,13 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         with client:
             yield client
         return
+    import dask
+
     n = workers or os.cpu_count() or 1
-    with LocalCluster(
+    # One task at a time per single-threaded worker (Dask's default queues a second one on
+    # it): a worker that is done takes the next run instead of idling at the suite's end
+    # while another still holds two.
+    with dask.config.set({"distributed.scheduler.worker-saturation": 1.0}), LocalCluster(
         n_workers=n,
         threads_per_worker=1,
         processes=True,
