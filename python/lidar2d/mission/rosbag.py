@@ -3,8 +3,9 @@ the perception's detections and tracks as markers. Written by ``lidar2d mission 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from ..io._cdr import DELETEALL, Marker
 from ..io.rosbag_writer import RosbagWriter
@@ -12,10 +13,12 @@ from ..sim.rosbag import COLORS, label_marker, shape_marker, velocity_marker, wr
 from ..slam.rosbag import write_slam
 
 if TYPE_CHECKING:
+    from ..perception.detections import Detection
+    from ..perception.tracking import Track
     from .run import MissionResult
 
 
-def detection_markers(detections: list[Any]) -> list[Marker]:
+def detection_markers(detections: Sequence[Detection]) -> list[Marker]:
     """A frame's detections (robot frame: ``base_link``): walls as lines, squares as boxes,
     circles as cylinders, coloured by class; a DELETEALL first."""
     out = [Marker("detections", 0, 0, action=DELETEALL)]
@@ -27,7 +30,7 @@ def detection_markers(detections: list[Any]) -> list[Marker]:
     return out
 
 
-def track_markers(tracks: list[Any]) -> list[Marker]:
+def track_markers(tracks: Sequence[Track]) -> list[Marker]:
     """A frame's tracks (map frame): the shape of their class (solid when moving, faint when
     static, fainter when not yet confirmed), a velocity arrow when moving, the id and state as
     text; a DELETEALL first."""
