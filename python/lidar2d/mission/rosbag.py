@@ -15,7 +15,7 @@ from ..slam.rosbag import write_slam
 if TYPE_CHECKING:
     from ..perception.detections import Detection
     from ..perception.tracking import Track
-    from .run import MissionResult
+    from .result import MissionResult
 
 
 def detection_markers(detections: Sequence[Detection]) -> list[Marker]:
