@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .grid import OccupancyGrid
 from .icp import Alignment, IcpTarget, icp
-from .matcher import CorrelativeMatcher, Match, match_scan
+from .matcher import CorrelativeMatcher, Match, SearchRegion, match_scan
 from .slam import LoopClosure, Optimization, Slam, SlamWarning
 
 __all__ = [
@@ -15,6 +15,7 @@ __all__ = [
     "Match",
     "OccupancyGrid",
     "Optimization",
+    "SearchRegion",
     "Slam",
     "SlamWarning",
     "icp",

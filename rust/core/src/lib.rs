@@ -8,6 +8,7 @@ pub mod assign;
 pub mod cluster;
 pub mod detection;
 pub mod error;
+pub mod field;
 pub mod graph;
 pub mod grid;
 pub mod icp;
