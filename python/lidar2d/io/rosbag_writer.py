@@ -201,13 +201,13 @@ class RosbagWriter:
         data = np.full(img.shape, -1, dtype=np.int8)
         data[img == 0] = 100
         data[img == 254] = 0
-        x0, y0 = (float(v) for v in grid.origin)
+        x0, y0, yaw0 = (float(v) for v in grid.origin_pose)
         info = g["nav_msgs/msg/MapMetaData"](
             map_load_time=self._header(t, "").stamp,
             resolution=float(np.float32(1.0 / grid.resolution)),
             width=int(img.shape[1]),
             height=int(img.shape[0]),
-            origin=self._pose(x0, y0, 0.0),
+            origin=self._pose(x0, y0, yaw0),
         )
         msg = g[OCCUPANCY_GRID](header=self._header(t, self.frames.map), info=info, data=data.reshape(-1))
         self._write(topic, OCCUPANCY_GRID, t, msg, latched=True)
