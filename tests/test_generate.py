@@ -67,7 +67,7 @@ def test_every_kind_closes_a_loop_in_its_default_length(kind: str) -> None:
     travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
     back = np.hypot(*(p - p[0]).T) < 0.3
     assert (back & (travelled > 10.0)).any()  # returns to its start after a lap
-    slam = Slam(**MISSION_SLAM, initial_pose=log.odometry_poses[0])
+    slam = Slam(MISSION_SLAM, initial_pose=log.odometry_poses[0])
     for scan, odom in zip(log.scans, log.odometry_poses):
         slam.add_scan(scan, odometry=odom)
     assert len(slam.loop_closures()) >= 1

@@ -8,8 +8,6 @@ import pytest
 import lidar2d
 from lidar2d import _core
 from lidar2d.se2 import transform_points
-from lidar2d.slam.icp import IcpTarget
-from lidar2d.slam.slam import _voxel_mean
 
 
 def _keyframes(rng: np.random.Generator, n: int) -> tuple[list[np.ndarray], np.ndarray]:
@@ -28,13 +26,8 @@ def test_world_points_and_local_map_match_the_numpy_path(rng: np.random.Generato
     for k in range(12):
         np.testing.assert_array_equal(m.world(k), world[k])
     np.testing.assert_array_equal(m.points(3, 9), np.concatenate(world[3:9]))
-    built = m.build(2, 12)
-    assert built is not None
-    target, pts = built
-    want = _voxel_mean(np.concatenate(world[2:12]), 0.05)
-    np.testing.assert_array_equal(pts, want)
-    # The same target as the Python constructor builds on those points.
-    np.testing.assert_array_equal(target.normals(), IcpTarget(want).normals)
+    want = _core.voxel_mean(np.concatenate(world[2:12]), 0.05)
+    np.testing.assert_array_equal(m.voxel_means(2, 12), want)
     # New poses move every keyframe.
     moved = poses + [1.0, -2.0, 0.5]
     m.set_poses(moved)
@@ -44,7 +37,7 @@ def test_world_points_and_local_map_match_the_numpy_path(rng: np.random.Generato
 def test_empty_and_bad_input() -> None:
     m = _core.LocalMapCore(0.1)
     m.push(np.zeros((0, 2)), (0.0, 0.0, 0.0))
-    assert m.build(0, 1) is None
+    assert m.voxel_means(0, 1).shape == (0, 2)
     assert m.points(0, 0).shape == (0, 2)
     with pytest.raises(lidar2d.InvalidInputError, match="voxel"):
         _core.LocalMapCore(0.0)
@@ -53,7 +46,7 @@ def test_empty_and_bad_input() -> None:
     with pytest.raises(lidar2d.InvalidInputError, match="finite"):
         m.push(np.zeros((1, 2)), (0.0, np.inf, 0.0))
     with pytest.raises(lidar2d.InvalidInputError, match="out of range"):
-        m.build(0, 2)
+        m.voxel_means(0, 2)
     with pytest.raises(lidar2d.InvalidInputError, match="out of range"):
         m.world(1)
     with pytest.raises(lidar2d.InvalidInputError, match="one per keyframe"):

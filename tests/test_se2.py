@@ -76,5 +76,8 @@ def test_wrap_edges() -> None:
     assert math.isnan(wrap(math.inf)) and math.isnan(wrap(math.nan))
     with np.errstate(invalid="ignore"):  # numpy's remainder warns on inf, as for any array
         assert np.isnan(wrap(np.array([np.inf, -np.inf, np.nan]))).all()
+    np.testing.assert_array_equal(compose(np.array([1, 2, 0]), (1.0, 0.0, 0.5)), [2.0, 2.0, 0.5])
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(compose((0.0, 0.0, 0.0), (1.0, 0.0, math.inf))[2])
     # compose wraps with atan2: its angle stays in (-pi, pi].
     assert compose((0.0, 0.0, math.pi / 2), (0.0, 0.0, math.pi / 2))[2] == pytest.approx(math.pi)

@@ -167,13 +167,14 @@ def test_bad_arguments() -> None:
 
 
 def test_loop_closure_reach_grows_with_the_drift_since_the_last_one() -> None:
-    from lidar2d.slam.slam import _drift_reach
+    from lidar2d.slam import LoopClosureConfig
 
     # 0.5 m of slack plus 10 % of the path: 20 m of travel explain up to 2.5 m, while just
     # after a closure a look-alike 3 m along a corridor is out of reach.
-    assert _drift_reach(20.0, 0.1) == pytest.approx(2.5)
-    assert _drift_reach(5.0, 0.1) < 3.0
-    assert _drift_reach(0.0, 0.0) == 0.5
+    cfg = LoopClosureConfig(max_drift=0.1)
+    assert cfg.drift_reach(20.0) == pytest.approx(2.5)
+    assert cfg.drift_reach(5.0) < 3.0
+    assert LoopClosureConfig(max_drift=0.0).drift_reach(0.0) == 0.5
 
 
 def test_paper_mission_ate_within_two_centimetres() -> None:
@@ -205,50 +206,28 @@ def test_initial_pose_anchors_the_map_frame() -> None:
     assert np.max(np.hypot(*(traj[:, :2] - log.true_poses[:, :2]).T)) < 0.05
 
 
-def test_compose_of_single_poses_matches_homogeneous_matrices(rng: np.random.Generator) -> None:
-    """The scalar path for single poses (arrays, tuples, lists) against 3x3 matrix products,
-    and bit for bit against the (N, 3) path."""
-
-    def matrix(p: np.ndarray) -> np.ndarray:
-        c, s = math.cos(p[2]), math.sin(p[2])
-        return np.array([[c, -s, p[0]], [s, c, p[1]], [0.0, 0.0, 1.0]])
-
-    a, b = rng.normal(0, 3, (200, 3)), rng.normal(0, 3, (200, 3))
-    batch = compose(a, b)
-    for p, q, want in zip(a, b, batch):
-        for got in (compose(p, q), compose(tuple(p), list(q)), compose(list(p), q)):
-            assert got.shape == (3,)
-            np.testing.assert_array_equal(got, want)
-        m = matrix(p) @ matrix(q)
-        np.testing.assert_allclose(want[:2], m[:2, 2], atol=1e-12)
-        assert abs(math.remainder(want[2] - math.atan2(m[1, 0], m[0, 0]), 2 * math.pi)) < 1e-12
-    np.testing.assert_array_equal(compose(np.array([1, 2, 0]), (1.0, 0.0, 0.5)), [2.0, 2.0, 0.5])
-    with np.errstate(invalid="ignore"):
-        assert np.isnan(compose((0.0, 0.0, 0.0), (1.0, 0.0, math.inf))[2])
-
-
 def test_voxel_mean_matches_a_numpy_oracle(rng: np.random.Generator) -> None:
-    from lidar2d.slam.slam import _voxel_mean
+    from lidar2d._core import voxel_mean
 
     pts = np.concatenate([rng.normal(0, 0.3, (2000, 2)), rng.uniform(-30, 30, (2000, 2))])
     cells = np.floor(pts / 0.05).astype(np.int64)
     key = (cells[:, 0] << 32) + cells[:, 1]
     _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     want = np.column_stack([np.bincount(inverse, pts[:, 0]) / counts, np.bincount(inverse, pts[:, 1]) / counts])
-    np.testing.assert_array_equal(_voxel_mean(pts, 0.05), want)
-    assert _voxel_mean(np.zeros((0, 2)), 0.05).shape == (0, 2)
+    np.testing.assert_array_equal(voxel_mean(pts, 0.05), want)
+    assert voxel_mean(np.zeros((0, 2)), 0.05).shape == (0, 2)
 
 
-def test_eig2_matches_lapack():
-    from lidar2d.slam.slam import _eig2
-
+def test_translation_axes_match_lapack() -> None:
     rng = np.random.default_rng(3)
     for _ in range(200):
         # The closed-form 2x2 eigen decomposition against LAPACK.
         q = rng.normal(size=(2, 2))
-        cov = q @ q.T * 10.0 ** rng.uniform(-6, 0)
-        small, big, vec = _eig2(cov)
-        evals, evecs = np.linalg.eigh(cov)
+        cov = np.eye(3)
+        cov[:2, :2] = q @ q.T * 10.0 ** rng.uniform(-6, 0)
+        a = lidar2d.Alignment(np.zeros(3), cov, 0.0, 100, 1, True)
+        small, big, vec = a.translation_axes()
+        evals, evecs = np.linalg.eigh(cov[:2, :2])
         np.testing.assert_allclose([small, big], evals, rtol=1e-9, atol=1e-15 * evals[-1])
         assert abs(abs(float(np.dot(vec, evecs[:, -1]))) - 1.0) < 1e-9
 

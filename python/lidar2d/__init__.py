@@ -7,8 +7,8 @@ point arrays are ``(N, 2)`` float64 with their frame named in each docstring.
   :class:`DiffDriveRobot`, :class:`Pedestrian` and its behaviours.
 - Perception: :func:`euclidean_clusters`, :func:`knn_clusters`, :func:`jump_segments`,
   :func:`knn`, :func:`classify` (:class:`ClassifierConfig`), :class:`Tracker`, :func:`evaluate_perception`.
-- SLAM: :func:`icp`, :func:`match_scan`, :class:`PoseGraph`, :class:`OccupancyGrid`,
-  :class:`Slam`.
+- SLAM: :func:`icp` (:class:`IcpConfig`), :func:`match_scan`, :class:`PoseGraph`,
+  :class:`OccupancyGrid`, :class:`Slam` (:class:`SlamConfig`).
 - Localization in a known map: :class:`Localizer`, :class:`Localization`,
   :class:`LocalizerConfig`.
 - Real logs and metrics: :mod:`lidar2d.io`, :mod:`lidar2d.eval`.
@@ -34,7 +34,16 @@ from .sim.robot import DiffDriveRobot, PathFollower, WheelOdometry
 from .sim.scenario import Scenario
 from .sim.simulation import Frame, ObjectState, Simulation, SimulationLog
 from .sim.world import World
-from .slam import Alignment, CorrelativeMatcher, OccupancyGrid, Slam, icp, match_scan
+from .slam import (
+    Alignment,
+    CorrelativeMatcher,
+    IcpConfig,
+    OccupancyGrid,
+    Slam,
+    SlamConfig,
+    icp,
+    match_scan,
+)
 from .slam.pose_graph import PoseGraph
 
 __all__ = [
@@ -53,6 +62,7 @@ __all__ = [
     "Detection",
     "DiffDriveRobot",
     "Frame",
+    "IcpConfig",
     "InvalidInputError",
     "Lidar",
     "Lidar2dError",
@@ -71,6 +81,7 @@ __all__ = [
     "Simulation",
     "SimulationLog",
     "Slam",
+    "SlamConfig",
     "Track",
     "Tracker",
     "Wander",

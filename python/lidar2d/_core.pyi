@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 __version__: str
 __all__ = [
     "DistanceFieldCore",
+    "IcpConfig",
     "IcpTarget",
     "LocalMapCore",
     "OccupancyGridCore",
@@ -241,6 +242,47 @@ class TrackerCore:
 def voxel_mean(points_: NDArray[np.float64], size: float) -> NDArray[np.float64]:
     """``(M, 2)`` one point per ``size`` m square cell, the mean of those in it (key order)."""
 
+class _IcpSettings(Protocol):
+    """What the extension reads of ``lidar2d.IcpConfig``."""
+
+    @property
+    def method(self) -> str: ...
+    @property
+    def kernel(self) -> str | None: ...
+    @property
+    def kernel_width(self) -> float: ...
+    @property
+    def max_correspondence_distance(self) -> float: ...
+    @property
+    def max_iterations(self) -> int: ...
+    @property
+    def tolerance(self) -> float: ...
+    @property
+    def coarse_stride(self) -> int: ...
+
+@final
+class IcpConfig:
+    """The core ``icp::Config``, read once from a ``lidar2d.IcpConfig``'s attributes."""
+
+    def __new__(cls, config: _IcpSettings) -> IcpConfig: ...
+    @staticmethod
+    def default() -> IcpConfig:
+        """The core's defaults (``icp::Config::default()``)."""
+    @property
+    def method(self) -> str: ...
+    @property
+    def kernel(self) -> str | None: ...
+    @property
+    def kernel_width(self) -> float: ...
+    @property
+    def max_correspondence_distance(self) -> float: ...
+    @property
+    def max_iterations(self) -> int: ...
+    @property
+    def tolerance(self) -> float: ...
+    @property
+    def coarse_stride(self) -> int: ...
+
 @final
 class IcpTarget:
     """A target cloud prepared for repeated ICP: its bucket grid and normals."""
@@ -253,13 +295,7 @@ class IcpTarget:
         self,
         source: NDArray[np.float64],
         initial: tuple[float, float, float],
-        method: str,
-        kernel: str,
-        kernel_width: float,
-        max_correspondence_distance: float,
-        max_iterations: int,
-        tolerance: float,
-        coarse_stride: int,
+        config: IcpConfig,
     ) -> tuple[tuple[float, float, float], NDArray[np.float64], float, int, int, bool]:
         """``(pose, covariance (3, 3), rmse, inliers, iterations, converged)``."""
 
@@ -299,9 +335,8 @@ class LocalMapCore:
         """Keyframe ``k``'s points in the world frame, ``(N, 2)``."""
     def points(self, first: int, end: int) -> NDArray[np.float64]:
         """The world-frame points of keyframes ``first..end`` together, ``(N, 2)``."""
-    def build(self, first: int, end: int) -> tuple[IcpTarget, NDArray[np.float64]] | None:
-        """The voxel-mean ICP target of keyframes ``first..end``: ``(target, points (M, 2))``,
-        None when empty."""
+    def voxel_means(self, first: int, end: int) -> NDArray[np.float64]:
+        """The voxel means ``(M, 2)`` of the world points of keyframes ``first..end``."""
 
 @final
 class SubmapCore:

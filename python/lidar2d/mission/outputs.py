@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from .._atomic import atomic_write, staged_directory, write_text
 from ..io.tum import write_tum
+from ..slam.config import SlamConfig
 from . import figures
 
 if TYPE_CHECKING:
@@ -159,7 +160,7 @@ def report(result: MissionResult) -> str:
             )
         lines.append("")
     lines += [
-        "## SLAM (paper parameters: max range 18 m, 20 cells/m, loop closure threshold 320, radius 8 m)",
+        f"## SLAM (paper parameters: {_paper_parameters()})",
         "",
         "| | value |",
         "|---|---|",
@@ -217,3 +218,12 @@ def report(result: MissionResult) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _paper_parameters() -> str:
+    """The paper's SLAM parameters in words, from :meth:`SlamConfig.paper`."""
+    p = SlamConfig.paper()
+    return (
+        f"max range {p.max_lidar_range:g} m, {p.map_resolution:g} cells/m, "
+        f"loop closure threshold {p.loop_closure.threshold:g}, radius {p.loop_closure.search_radius:g} m"
+    )

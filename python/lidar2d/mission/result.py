@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validate import FloatArray
+from ..slam.config import PAPER_OPTIONS, SlamConfig
 
 if TYPE_CHECKING:
     from ..perception.pipeline import PerceptionFrame
@@ -27,18 +28,12 @@ Clustering = Literal["euclidean", "knn"]
 #: The paper's Table 2 (s): the whole 1485-frame mission in MATLAB.
 PAPER_TABLE2 = {"euclidean": 443.1677, "knn_100": 11256.0, "knn_200": 16542.0}
 
-#: SLAM parameters of the paper's section 3.
-PAPER_SLAM = {
-    "max_lidar_range": 18.0,
-    "map_resolution": 20.0,
-    "loop_closure_threshold": 320.0,
-    "loop_closure_search_radius": 8.0,
-}
-
-#: The SLAM configuration of the mission: the paper's parameters, and loop-closure candidates
-#: once the robot has travelled 10 m past a keyframe (the paper's route is a 14 m lap; the
-#: default of 16 m suits long real logs).
-MISSION_SLAM: dict[str, Any] = {**PAPER_SLAM, "loop_closure_min_travel": 10.0}
+#: The SLAM configuration of the mission: the paper's parameters (:meth:`SlamConfig.paper`),
+#: and loop-closure candidates once the robot has travelled 10 m past a keyframe (the paper's
+#: route is a 14 m lap; the default of 16 m suits long real logs).
+MISSION_SLAM = SlamConfig.paper().replace(loop_closure_min_travel=10.0)
+#: The settings the mission reports, by their option names.
+MISSION_SLAM_OPTIONS = (*PAPER_OPTIONS, "loop_closure_min_travel")
 
 #: What the paper reports at its frames 230 and 700 (radii and square sizes, m).
 PAPER_FRAMES = {

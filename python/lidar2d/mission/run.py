@@ -27,6 +27,7 @@ from ..sim.simulation import Simulation, SimulationLog
 from ..slam.slam import Slam
 from .result import (
     MISSION_SLAM,
+    MISSION_SLAM_OPTIONS,
     PAPER_FRAMES,
     PAPER_TABLE2,
     Clustering,
@@ -77,7 +78,7 @@ def _pipeline(
     t0 = time.perf_counter()
     log = _timed(timings, "simulation", lambda: Simulation(scenario, seed=seed).run(progress=progress))
     # The first odometry pose anchors the map, so SLAM, odometry and truth share one frame.
-    slam = Slam(**MISSION_SLAM, initial_pose=log.odometry_poses[0])
+    slam = Slam(MISSION_SLAM, initial_pose=log.odometry_poses[0])
     online = _timed(timings, "slam", lambda: _slam_pass(log, slam, progress))
     frames = run_perception(
         log,
@@ -169,7 +170,7 @@ def run_mission(
 def initial_graph(log: SimulationLog, scans: int = 10) -> InitialGraph:
     """Fig. 4: SLAM (the mission's configuration) over the first ``scans`` scans with every
     scan a keyframe."""
-    slam = Slam(**MISSION_SLAM, movement_threshold=(0.0, 0.0), initial_pose=log.odometry_poses[0])
+    slam = Slam(MISSION_SLAM, movement_threshold=(0.0, 0.0), initial_pose=log.odometry_poses[0])
     n = min(scans, len(log))
     for i in range(n):
         slam.add_scan(log.scans[i], odometry=log.odometry_poses[i])
@@ -243,7 +244,7 @@ def mission_metrics(result: MissionResult) -> dict[str, Any]:
             "keyframes": len(slam.poses()),
             "loop_closures": len(slam.loop_closures()),
             "fallbacks": int(slam.fallbacks),
-            "parameters": dict(MISSION_SLAM),
+            "parameters": {k: MISSION_SLAM.option(k) for k in MISSION_SLAM_OPTIONS},
         },
         "perception": {
             "fit": evaluate_perception(log, result.perception),

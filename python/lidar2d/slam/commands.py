@@ -23,6 +23,7 @@ from ..io import (
     write_tum,
 )
 from ..io.rosbag import is_rosbag
+from .config import SlamConfig
 from .slam import Slam, SlamWarning
 
 _READERS: dict[str, Callable[..., LaserLog]] = {"carmen": read_carmen, "breezyslam": read_breezyslam, "dpslam": read_dpslam, "rosbag": read_rosbag}
@@ -59,10 +60,19 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     # The paper's parameters under MATLAB lidarSLAM's names, and the switches users ask for.
-    p.add_argument("--max-lidar-range", type=float, help="m (default: 18, or the sensor's range if shorter)")
-    p.add_argument("--map-resolution", type=float, default=20.0, help="cells per m (default: 20)")
-    p.add_argument("--loop-closure-threshold", type=float, default=320.0, help="0-720 score (default: 320)")
-    p.add_argument("--loop-closure-search-radius", type=float, default=8.0, help="m (default: 8)")
+    paper = SlamConfig.paper()
+    p.add_argument(
+        "--max-lidar-range",
+        type=float,
+        help=f"m (default: {paper.max_lidar_range:g}, or the sensor's range if shorter)",
+    )
+    p.add_argument("--map-resolution", type=float, help=f"cells per m (default: {paper.map_resolution:g})")
+    p.add_argument(
+        "--loop-closure-threshold", type=float, help=f"0-720 score (default: {paper.loop_closure.threshold:g})"
+    )
+    p.add_argument(
+        "--loop-closure-search-radius", type=float, help=f"m (default: {paper.loop_closure.search_radius:g})"
+    )
     p.add_argument("--no-loop-closure", action="store_true", help="scan matching and odometry only")
     p.add_argument("--no-deskew", action="store_true", help="ignore the sensor's beam timing")
     p.add_argument(
@@ -126,13 +136,18 @@ def _run(args: argparse.Namespace) -> int:
 
         rosbags_module("rosbag2")
     log = _read(path, args)
+    paper = SlamConfig.paper()
+    given = {
+        "map_resolution": args.map_resolution,
+        "loop_closure_threshold": args.loop_closure_threshold,
+        "loop_closure_search_radius": args.loop_closure_search_radius,
+    }
     slam = Slam(
-        max_lidar_range=min(18.0, log.max_range) if args.max_lidar_range is None else args.max_lidar_range,
-        map_resolution=args.map_resolution,
-        loop_closure_threshold=args.loop_closure_threshold,
-        loop_closure_search_radius=args.loop_closure_search_radius,
-        loop_closure_max_attempts=0 if args.no_loop_closure else 1,
+        paper,
+        max_lidar_range=min(paper.max_lidar_range, log.max_range) if args.max_lidar_range is None else args.max_lidar_range,
+        **{k: v for k, v in given.items() if v is not None},
         deskew=not args.no_deskew,
+        **({"loop_closure_max_attempts": 0} if args.no_loop_closure else {}),
     )
     t0 = time.perf_counter()
     fallbacks = run_log(log, slam, odometry=not args.no_odometry, progress=not args.no_progress)

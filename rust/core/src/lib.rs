@@ -20,6 +20,7 @@ pub mod perceive;
 pub mod se2;
 pub mod shapes;
 pub mod track;
+pub mod voxel;
 pub mod world;
 
 #[cfg(test)]

@@ -1,11 +1,11 @@
 //! The local map of SLAM: the keyframes' points, each kept in the robot frame with its world
-//! pose, and the voxel-mean cloud of a run of consecutive keyframes prepared as an ICP target.
+//! pose, and the voxel-mean cloud of a run of consecutive keyframes (the local ICP target).
 //!
 //! World-frame points are computed once per keyframe and pose (lazily, again after
 //! [`LocalMap::set_poses`]) with the same operations as `lidar2d.scan.transform_points`.
 
-use crate::icp::{self, Target};
 use crate::se2::transform;
+use crate::voxel::voxel_mean;
 use crate::{invalid, Result};
 use std::sync::Arc;
 
@@ -118,17 +118,11 @@ impl LocalMap {
     }
 }
 
-/// The voxel means (`size` m squares) of the clouds taken together, in order, as
-/// [`icp::voxel_mean`] of their concatenation; with the ICP target built on them, `None`
-/// when there is no point.
-pub fn build(clouds: &[Cloud], size: f64) -> Result<(Vec<[f64; 2]>, Option<Target>)> {
+/// The voxel means (`size` m squares) of the clouds taken together, in order: the
+/// [`voxel_mean`] of their concatenation.
+pub fn voxel_means(clouds: &[Cloud], size: f64) -> Result<Vec<[f64; 2]>> {
     let all: Vec<[f64; 2]> = clouds.iter().flat_map(|c| c.iter().copied()).collect();
-    let means = icp::voxel_mean(&all, size)?;
-    if means.is_empty() {
-        return Ok((means, None));
-    }
-    let target = Target::new(&means, icp::NORMAL_NEIGHBORS)?;
-    Ok((means, Some(target)))
+    voxel_mean(&all, size)
 }
 
 fn check_pose(p: &[f64; 3]) -> Result<()> {
@@ -153,7 +147,7 @@ mod tests {
     }
 
     #[test]
-    fn clouds_follow_poses_and_build_matches_voxel_mean() {
+    fn clouds_follow_poses_and_voxel_means_match_voxel_mean() {
         let mut map = LocalMap::new(0.05).unwrap();
         let poses = [[0.0, 0.0, 0.0], [0.3, -0.1, 0.2], [0.5, 0.2, -0.4]];
         for p in poses {
@@ -162,10 +156,9 @@ mod tests {
         let clouds = map.clouds(1, 3).unwrap();
         assert_eq!(clouds.len(), 2);
         assert_eq!(*clouds[0], transform(poses[1], &square(100)));
-        let (means, target) = build(&clouds, 0.05).unwrap();
+        let means = voxel_means(&clouds, 0.05).unwrap();
         let all: Vec<[f64; 2]> = clouds.iter().flat_map(|c| c.iter().copied()).collect();
-        assert_eq!(means, icp::voxel_mean(&all, 0.05).unwrap());
-        assert_eq!(target.unwrap().len(), means.len());
+        assert_eq!(means, voxel_mean(&all, 0.05).unwrap());
         // New poses move the clouds.
         let moved = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         map.set_poses(&moved).unwrap();
@@ -188,7 +181,8 @@ mod tests {
         assert!(map.clouds(1, 0).is_err());
         assert!(map.set_poses(&[]).is_err());
         assert!(map.set_poses(&[[f64::NAN, 0.0, 0.0]]).is_err());
-        let (means, target) = build(&map.clouds(0, 1).unwrap(), 0.1).unwrap();
-        assert!(means.is_empty() && target.is_none());
+        assert!(voxel_means(&map.clouds(0, 1).unwrap(), 0.1)
+            .unwrap()
+            .is_empty());
     }
 }

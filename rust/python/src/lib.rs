@@ -32,7 +32,7 @@ mod _core {
     #[pymodule_export]
     use super::grid::OccupancyGridCore;
     #[pymodule_export]
-    use super::icp::{voxel_mean, IcpTarget};
+    use super::icp::{voxel_mean, IcpTarget, PyIcpConfig};
     #[pymodule_export]
     use super::knn::knn;
     #[pymodule_export]

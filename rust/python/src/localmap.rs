@@ -1,14 +1,10 @@
 //! Bindings of `lidar2d_core::localmap`.
 
 use crate::convert::{array2, points, IntoPyResult};
-use crate::icp::IcpTarget;
 use lidar2d_core::localmap::{self, LocalMap};
 use lidar2d_core::Error;
 use numpy::{PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
-
-/// `(target, points (M, 2))` of a local map, or None for an empty one.
-type Built<'py> = Option<(IcpTarget, Bound<'py, PyArray2<f64>>)>;
 
 /// The keyframes of a SLAM run.
 #[pyclass(module = "lidar2d._core")]
@@ -80,17 +76,18 @@ impl LocalMapCore {
         array2(py, flat, n, 2)
     }
 
-    /// The local map of keyframes `first..end`: `(target, points (M, 2))`, the voxel means
-    /// of their world points as an ICP target, or None for an empty map.
-    fn build<'py>(&mut self, py: Python<'py>, first: usize, end: usize) -> PyResult<Built<'py>> {
+    /// The local map of keyframes `first..end`: the voxel means `(M, 2)` of their world
+    /// points, in order.
+    fn voxel_means<'py>(
+        &mut self,
+        py: Python<'py>,
+        first: usize,
+        end: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let clouds = self.inner.clouds(first, end).py(py)?;
         let voxel = self.inner.voxel();
-        let (means, target) = py.detach(|| localmap::build(&clouds, voxel)).py(py)?;
-        let Some(inner) = target else {
-            return Ok(None);
-        };
+        let means = py.detach(|| localmap::voxel_means(&clouds, voxel)).py(py)?;
         let n = means.len();
-        let pts = array2(py, means.into_iter().flatten().collect(), n, 2)?;
-        Ok(Some((IcpTarget { inner }, pts)))
+        array2(py, means.into_iter().flatten().collect(), n, 2)
     }
 }
