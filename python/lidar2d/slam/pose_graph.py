@@ -99,17 +99,6 @@ class PoseGraph:
         """Add a node at ``pose`` ``(x, y, theta)`` (world frame) and return its id."""
         return int(self._inner.add_node(as_pose(pose).tolist()))
 
-    def _add_node(self, pose: list[float]) -> int:
-        """:meth:`add_node` without the Python-side checks, for callers whose pose is a list of
-        three floats (SLAM); the core still rejects a non-finite one."""
-        return int(self._inner.add_node(pose))
-
-    def _add_edge(self, i: int, j: int, measurement: list[float], information: list[list[float]], kind: str) -> int:
-        """:meth:`add_edge` without the Python-side checks, for callers whose node ids, measurement
-        (three floats), 3x3 information (nested lists) and kind are valid (SLAM); the core
-        still checks the ids, finiteness and the information."""
-        return int(self._inner.add_edge(i, j, measurement, information, kind))
-
     def set_pose(self, i: int, pose: Any) -> None:
         """Move node ``i`` to ``pose`` (world frame), e.g. an initial guess."""
         self._inner.set_pose(self._node(i, "i"), as_pose(pose).tolist())
