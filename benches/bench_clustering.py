@@ -1,21 +1,15 @@
-"""Clustering: lidar2d.euclidean_clusters on a paper scan and on 100k uniform points against
-scipy (cKDTree.query_pairs + connected_components) and sklearn DBSCAN(min_samples=1); then
-the Table 2 stand-in: per-frame cost over the paper mission, Euclidean vs K-NN (k = 100, 200)
-and jump segmentation, and the per-frame cost of the perception stages. All in one run.
+"""Clustering: lidar2d.euclidean_clusters against scipy (cKDTree.query_pairs + connected
+components) and sklearn DBSCAN(min_samples=1), one group per input; then the paper's Table 2
+stand-in (the whole mission, one method per row) and the perception pipeline.
 
-    python benches/bench_clustering.py
+    pytest benches/bench_clustering.py --benchmark-only
 """
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
-from _timing import fmt, median_time, timings
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
-from sklearn.cluster import DBSCAN
+import pytest
+from _common import peer
 
 import lidar2d
 
@@ -23,71 +17,76 @@ TOL = 0.15
 
 
 def scipy_clusters(pts: np.ndarray, tol: float) -> np.ndarray:
+    peer("scipy")
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
     pairs = cKDTree(pts).query_pairs(tol, output_type="ndarray")
     n = len(pts)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     return connected_components(graph, directed=False)[1]
 
 
-def main() -> None:
-    log = lidar2d.Simulation(lidar2d.Scenario.paper(), seed=0).run(progress=False)
-    scans = [s.points("robot") for s in log.scans]
+def sklearn_clusters(pts: np.ndarray, tol: float) -> np.ndarray:
+    peer("sklearn")
+    from sklearn.cluster import DBSCAN
 
-    print("== one 720-beam paper scan (frame 230), tolerance 0.15 m ==")
-    p = scans[230]
-    ours, ours_b = timings(lambda: lidar2d.euclidean_clusters(p, TOL))
-    core, core_b = timings(lambda: lidar2d._core.euclidean_clusters(p, TOL, 1, None))
-    sp = median_time(lambda: scipy_clusters(p, TOL))
-    sk = median_time(lambda: DBSCAN(eps=TOL, min_samples=1).fit(p), repeat=5)
-    print(f"lidar2d median {fmt(ours)} best {fmt(ours_b)} (extension call alone median {fmt(core)} "
-          f"best {fmt(core_b)}); scipy {fmt(sp)} ({sp / ours:.1f}x); sklearn {fmt(sk)} ({sk / ours:.1f}x)")
+    return DBSCAN(eps=tol, min_samples=1).fit(pts).labels_
 
-    print("== 100k uniform points in 100 m x 100 m, tolerance 0.3 m ==")
-    rng = np.random.default_rng(0)
-    u = rng.uniform(0, 100, (100_000, 2))
-    ours, ours_b = timings(lambda: lidar2d.euclidean_clusters(u, 0.3), repeat=7)
-    sp, sp_b = timings(lambda: scipy_clusters(u, 0.3), repeat=7)
-    sk, sk_b = timings(lambda: DBSCAN(eps=0.3, min_samples=1).fit(u), repeat=3, min_time=0)
-    print(f"lidar2d median {fmt(ours)} best {fmt(ours_b)}; scipy median {fmt(sp)} best {fmt(sp_b)} "
-          f"({sp / ours:.1f}x median, {sp_b / ours_b:.1f}x best); sklearn median {fmt(sk)} "
-          f"({sk / ours:.1f}x median, {sk_b / ours_b:.1f}x best)")
 
-    print(f"== Table 2 stand-in: all {len(scans)} frames of the paper mission, tolerance {TOL} m ==")
-    methods = {
-        "euclidean": lambda q: lidar2d.euclidean_clusters(q, TOL),
-        "knn k=100": lambda q: lidar2d.knn_clusters(q, 100, TOL),
-        "knn k=200": lambda q: lidar2d.knn_clusters(q, 200, TOL),
-        "jump": None,
-    }
-    totals = {}
-    for name, fn in methods.items():
-        t0 = time.perf_counter()
-        if fn is None:
-            for s in log.scans:
-                lidar2d.jump_segments(s)
-        else:
-            for q in scans:
-                fn(q)
-        totals[name] = time.perf_counter() - t0
-    base = totals["euclidean"]
-    for name, tot in totals.items():
-        print(f"{name:<10} total {fmt(tot)}  per frame {fmt(tot / len(scans))}  ratio {tot / base:6.1f}x")
+METHODS = {
+    "lidar2d": lambda p, tol: lidar2d.euclidean_clusters(p, tol),
+    "scipy cKDTree + connected_components": scipy_clusters,
+    "sklearn DBSCAN(min_samples=1)": sklearn_clusters,
+}
 
-    print("== per-frame cost of the perception pipeline (run_perception, fit classifier) ==")
-    runs = []
-    for _ in range(5):
-        stages: dict[str, float] = {}
-        t0 = time.perf_counter()
-        lidar2d.run_perception(log, timings=stages)
-        runs.append((time.perf_counter() - t0, stages))
-    runs.sort(key=lambda r: r[0])
-    tot, stages = runs[len(runs) // 2]
-    print(f"run_perception over {len(scans)} frames, median of 5: {fmt(tot)} ({fmt(tot / len(scans))} per frame; "
-          f"best {fmt(runs[0][0])}); stages " + ", ".join(f"{k} {fmt(v)}" for k, v in stages.items()))
+
+@pytest.fixture(scope="module")
+def uniform() -> np.ndarray:
+    return np.random.default_rng(0).uniform(0, 100, (100_000, 2))
+
+
+@pytest.mark.benchmark(group="clustering: one 720-beam paper scan (frame 230), 0.15 m")
+@pytest.mark.parametrize("method", list(METHODS))
+def test_paper_scan(benchmark, paper_log, method: str) -> None:
+    p = paper_log.scans[230].points("robot")
+    benchmark(METHODS[method], p, TOL)
+
+
+@pytest.mark.benchmark(group="clustering: 100k uniform points in 100 m x 100 m, 0.3 m")
+@pytest.mark.parametrize("method", list(METHODS))
+def test_uniform(benchmark, uniform, method: str) -> None:
+    fn = METHODS[method]
+    if method.startswith("sklearn"):
+        benchmark.pedantic(fn, args=(uniform, 0.3), rounds=3)
+    else:
+        benchmark(fn, uniform, 0.3)
+
+
+TABLE2 = {
+    "euclidean": lambda s, q: lidar2d.euclidean_clusters(q, TOL),
+    "knn k=100": lambda s, q: lidar2d.knn_clusters(q, 100, TOL),
+    "knn k=200": lambda s, q: lidar2d.knn_clusters(q, 200, TOL),
+    "jump segments": lambda s, q: lidar2d.jump_segments(s),
+}
+
+
+@pytest.mark.benchmark(group="clustering: every frame of the paper mission (Table 2 stand-in)")
+@pytest.mark.parametrize("method", list(TABLE2))
+def test_mission_frames(benchmark, paper_log, method: str) -> None:
+    scans = [(s, s.points("robot")) for s in paper_log.scans]
+    fn = TABLE2[method]
+    benchmark.pedantic(lambda: [fn(s, q) for s, q in scans], rounds=3)
+
+
+@pytest.mark.benchmark(group="perception: the paper mission, fitted classifier")
+def test_run_perception(benchmark, paper_log) -> None:
+    benchmark.pedantic(lambda: lidar2d.run_perception(paper_log), rounds=5)
+
+
+@pytest.mark.benchmark(group="perception: classify one paper scan (frame 230)")
+def test_classify(benchmark, paper_log) -> None:
+    p = paper_log.scans[230].points("robot")
     labels = lidar2d.euclidean_clusters(p, TOL)
-    cl = median_time(lambda: lidar2d.classify(p, labels, range_noise=0.01))
-    print(f"classify (fit) on frame 230: {fmt(cl)}")
-
-
-if __name__ == "__main__":
-    main()
+    benchmark(lidar2d.classify, p, labels, range_noise=0.01)

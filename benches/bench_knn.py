@@ -1,30 +1,42 @@
-"""k-NN: lidar2d.knn against scipy's cKDTree (workers=1), both building the tree and
-querying every point, in one run.
+"""k-NN: lidar2d.knn against scipy's cKDTree (workers=1), both building the tree and querying,
+one group per (N, k).
 
-    python benches/bench_knn.py
+    pytest benches/bench_knn.py --benchmark-only
+
+Queries: every point for 1k and 10k points; 10k random points of the 100k (the same for both).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from _timing import fmt, timings
-from scipy.spatial import cKDTree
+import pytest
+from _common import peer
 
 import lidar2d
 
 
-def main() -> None:
+def _points(n: int) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(0)
-    print(f"{'N':>7} {'k':>4} {'lidar2d':>12} {'cKDTree':>12} {'ratio':>7} {'best/best':>9}")
-    for n in (1_000, 10_000, 100_000):
-        pts = rng.uniform(0, 100, (n, 2))
-        # Queries: every point for 1k/10k; 10k random points for 100k (same for both).
-        qs = pts if n <= 10_000 else pts[rng.choice(n, 10_000, replace=False)]
-        for k in (1, 10, 100, 200):
-            ours, ours_b = timings(lambda pts=pts, qs=qs, k=k: lidar2d.knn(pts, qs, k), repeat=5)
-            ref, ref_b = timings(lambda pts=pts, qs=qs, k=k: cKDTree(pts).query(qs, k=k, workers=1), repeat=5)
-            print(f"{n:>7} {k:>4} {fmt(ours):>12} {fmt(ref):>12} {ref / ours:6.2f}x {ref_b / ours_b:8.2f}x")
+    pts = rng.uniform(0, 100, (n, 2))
+    qs = pts if n <= 10_000 else pts[rng.choice(n, 10_000, replace=False)]
+    return pts, qs
 
 
-if __name__ == "__main__":
-    main()
+def _ckdtree(pts: np.ndarray, qs: np.ndarray, k: int):
+    peer("scipy")
+    from scipy.spatial import cKDTree
+
+    return cKDTree(pts).query(qs, k=k, workers=1)
+
+
+@pytest.mark.parametrize("library", ["lidar2d", "scipy cKDTree"])
+@pytest.mark.parametrize("k", [1, 10, 100, 200])
+@pytest.mark.parametrize("n", [1_000, 10_000, 100_000])
+def test_knn(benchmark, n: int, k: int, library: str) -> None:
+    benchmark.group = f"knn: N = {n}, k = {k}"
+    pts, qs = _points(n)
+    fn = (lambda: lidar2d.knn(pts, qs, k)) if library == "lidar2d" else (lambda: _ckdtree(pts, qs, k))
+    if n * k >= 10_000_000:
+        benchmark.pedantic(fn, rounds=5)
+    else:
+        benchmark(fn)

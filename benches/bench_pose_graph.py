@@ -1,30 +1,34 @@
-"""Pose-graph optimization: lidar2d.PoseGraph against GTSAM on the same synthetic graph.
+"""Pose-graph optimisation: lidar2d.PoseGraph against GTSAM on the same graphs, one group each.
 
-The graph is a Manhattan-like world of CSAIL size: a robot walks a 1 m grid for 2000 poses
-(turning by +-90 deg at random), odometry edges carry noise (sigma 0.05 m, 0.05 m, 0.01 rad),
-and a loop edge joins a pose to the earliest pose on the same grid point when at least 20 steps
-lie between them. Both optimizers start from the composed odometry, run Levenberg-Marquardt
-to convergence, and are scored on both cost functions (g2o's chi2 sum and GTSAM's error).
+    pip install -e ".[bench]"          # gtsam
+    pytest benches/bench_pose_graph.py --benchmark-only
+    pytest benches/bench_pose_graph.py -m accuracy
 
-    python benches/bench_pose_graph.py [--nodes 2000] [--repeats 5]
-
-GTSAM (``pip install gtsam``) is a bench-only dependency; without it only lidar2d runs.
+Graphs: a Manhattan-like world of CSAIL size (a robot walks a 1 m grid for 2000 poses, turning
+by +-90 deg at random; odometry edges carry noise sigma 0.05 m, 0.05 m, 0.01 rad; a loop edge
+joins a pose to an earlier one on the same grid point at least 20 steps before), and, with the
+real logs, the raw CSAIL odometry chain plus one loop edge per benchmark relation. Both
+optimisers start from the composed odometry and run Levenberg-Marquardt to convergence
+(relative tolerance 1e-9); the timed call is the optimisation alone, each round from a fresh
+graph. ``incremental``: the graph grown node by node with an optimisation (at most 5
+iterations) every 10 nodes, as SLAM uses it. The accuracy table scores both results on both
+cost functions (g2o's chi2 sum and GTSAM's error) and by ATE against the truth.
 """
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import time
 from pathlib import Path
 
 import numpy as np
+import pytest
+from _common import peer
 
 from lidar2d import PoseGraph
-from lidar2d.eval import ate, relative_poses
-from lidar2d.se2 import compose
+from lidar2d.eval import ate
+from lidar2d.se2 import between, compose
 
 SIGMA = np.array([0.05, 0.05, 0.01])
+INFO = np.diag(1.0 / SIGMA**2)
 
 
 def manhattan(nodes: int, seed: int = 0, grid: int = 10, min_gap: int = 20, max_loops: int = 1000):
@@ -50,12 +54,12 @@ def manhattan(nodes: int, seed: int = 0, grid: int = 10, min_gap: int = 20, max_
             cand = compose(compose(prev, np.array([0.0, 0.0, np.pi])), np.array([1.0, 0.0, 0.0]))
         truth.append(cand)
         cell = (round(cand[0]), round(cand[1]))
-        z = relative_poses(truth[k - 1][None], cand[None])[0] + rng.normal(0, SIGMA)
+        z = between(truth[k - 1], cand) + rng.normal(0, SIGMA)
         edges.append((k - 1, k, z, "odometry"))
         earlier = [i for i in cells.get(cell, []) if k - i >= min_gap]
         if earlier and loops < max_loops:
             i = earlier[int(rng.integers(len(earlier)))]
-            zl = relative_poses(truth[i][None], cand[None])[0] + rng.normal(0, SIGMA)
+            zl = between(truth[i], cand) + rng.normal(0, SIGMA)
             edges.append((i, k, zl, "loop"))
             loops += 1
         cells.setdefault(cell, []).append(k)
@@ -74,7 +78,7 @@ def csail_relations(root: Path):
 
     log = read_carmen(root / "mit-csail" / "mit-csail.clf")
     odo = log.odometry
-    edges = [(k, k + 1, relative_poses(odo[k][None], odo[k + 1][None])[0], "odometry") for k in range(len(odo) - 1)]
+    edges = [(k, k + 1, between(odo[k], odo[k + 1]), "odometry") for k in range(len(odo) - 1)]
     rel = np.loadtxt(root / "mit-csail" / "mit-csail.relations")
     i1 = np.abs(log.times[None, :] - rel[:, 0:1]).argmin(axis=1)
     i2 = np.abs(log.times[None, :] - rel[:, 1:2]).argmin(axis=1)
@@ -84,21 +88,17 @@ def csail_relations(root: Path):
     return None, odo - odo[0], edges
 
 
-def run_lidar2d(init, edges, info):
-    t0 = time.perf_counter()
+def lidar2d_graph(init, edges) -> PoseGraph:
     g = PoseGraph()
     for p in init:
         g.add_node(p)
     for i, j, z, kind in edges:
-        g.add_edge(i, j, z, info, kind)
-    t1 = time.perf_counter()
-    res = g.optimize(max_iterations=100)
-    t2 = time.perf_counter()
-    return g, res, t1 - t0, t2 - t1
+        g.add_edge(i, j, z, INFO, kind)
+    return g
 
 
 def gtsam_graph(edges, info):
-    import gtsam
+    gtsam = peer("gtsam")
 
     graph = gtsam.NonlinearFactorGraph()
     noise = gtsam.noiseModel.Gaussian.Information(info)
@@ -110,7 +110,7 @@ def gtsam_graph(edges, info):
 
 
 def gtsam_values(poses):
-    import gtsam
+    gtsam = peer("gtsam")
 
     v = gtsam.Values()
     for k, p in enumerate(poses):
@@ -118,134 +118,90 @@ def gtsam_values(poses):
     return v
 
 
-def run_gtsam(init, edges, info):
-    import gtsam
-
-    t0 = time.perf_counter()
-    graph = gtsam_graph(edges, info)
-    values = gtsam_values(init)
-    t1 = time.perf_counter()
+def gtsam_optimize(graph, values):
+    gtsam = peer("gtsam")
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(100)
     params.setRelativeErrorTol(1e-9)
     params.setAbsoluteErrorTol(1e-12)
-    result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
-    t2 = time.perf_counter()
-    poses = np.array([[result.atPose2(k).x(), result.atPose2(k).y(), result.atPose2(k).theta()] for k in range(len(init))])
-    return graph, poses, t1 - t0, t2 - t1
+    return gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
 
 
-def run_incremental(init, edges, info, every):
-    """SLAM-like use: add the nodes one by one with their edges, optimize every ``every``
+def _graph(name: str):
+    if name == "manhattan-2000":
+        return manhattan(2000)
+    from _common import data_root
+
+    root = data_root()
+    if not (root / "mit-csail").is_dir():
+        pytest.skip("real logs not found: set LIDAR2D_DATA or place them in ../shared/data")
+    return csail_relations(root)
+
+
+GRAPHS = ["manhattan-2000", "csail-relations"]
+
+
+@pytest.mark.parametrize("graph", GRAPHS)
+def test_lidar2d(benchmark, graph: str) -> None:
+    benchmark.group = f"pose graph: {graph}"
+    _, init, edges = _graph(graph)
+    res = benchmark.pedantic(
+        lambda g: g.optimize(max_iterations=100),
+        setup=lambda: ((lidar2d_graph(init, edges),), {}),
+        rounds=7,
+    )
+    benchmark.extra_info.update(iterations=res.iterations, final_chi2=res.final_error)
+    assert res.converged
+
+
+@pytest.mark.parametrize("graph", GRAPHS)
+def test_gtsam(benchmark, graph: str) -> None:
+    benchmark.group = f"pose graph: {graph}"
+    _, init, edges = _graph(graph)
+    graph_g = gtsam_graph(edges, INFO)
+    benchmark.pedantic(lambda v: gtsam_optimize(graph_g, v), setup=lambda: ((gtsam_values(init),), {}), rounds=7)
+
+
+def incremental(init, edges, every: int = 10) -> PoseGraph:
+    """SLAM-like use: add the nodes one by one with their edges, optimise every ``every``
     (at most 5 iterations), each new node starting from the current estimate + odometry."""
     by_last: dict[int, list] = {}
     for e in edges:
         by_last.setdefault(max(e[0], e[1]), []).append(e)
     g = PoseGraph()
     g.add_node(init[0])
-    calls, spent = 0, 0.0
     last = np.asarray(init[0], dtype=float)
     for k in range(1, len(init)):
-        # A new node starts at the latest estimate of its predecessor plus odometry.
-        step = relative_poses(np.asarray(init[k - 1])[None], np.asarray(init[k])[None])[0]
-        g.add_node(compose(last, step))
+        g.add_node(compose(last, between(init[k - 1], init[k])))
         for i, j, z, kind in by_last.get(k, []):
-            g.add_edge(i, j, z, info, kind)
+            g.add_edge(i, j, z, INFO, kind)
         if k % every == 0:
-            t0 = time.perf_counter()
             g.optimize(max_iterations=5)
-            spent += time.perf_counter() - t0
-            calls += 1
         last = g.poses()[k]
-    return g, calls, spent
+    return g
 
 
-def chi2_of(poses, edges, info):
-    g = PoseGraph()
-    for p in poses:
-        g.add_node(p)
-    for i, j, z, kind in edges:
-        g.add_edge(i, j, z, info, kind)
-    return float(np.nansum(g.edge_errors()))
+@pytest.mark.benchmark(group="pose graph: incremental, optimise every 10 nodes")
+def test_lidar2d_incremental(benchmark) -> None:
+    _, init, edges = manhattan(2000)
+    benchmark.pedantic(incremental, args=(init, edges), rounds=3)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--nodes", type=int, default=2000)
-    ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--write-g2o", help="also write the initial graph to this g2o file")
-    ap.add_argument(
-        "--csail",
-        metavar="DATA_ROOT",
-        help="instead: the raw CSAIL odometry plus its relations as loop edges (e.g. ../shared/data)",
-    )
-    ap.add_argument("--incremental", type=int, metavar="K", help="instead: grow the graph, optimize every K nodes")
-    args = ap.parse_args()
-    info = np.diag(1.0 / SIGMA**2)
-    if args.csail:
-        truth, init, edges = csail_relations(Path(args.csail))
-    else:
-        truth, init, edges = manhattan(args.nodes)
-    n_loops = sum(kind == "loop" for *_, kind in edges)
-    print(f"graph: {len(init)} nodes, {len(edges)} edges ({n_loops} loop closures)")
-    if args.write_g2o:
-        g0 = PoseGraph()
-        for p in init:
-            g0.add_node(p)
-        for i, j, z, kind in edges:
-            g0.add_edge(i, j, z, info, kind)
-        g0.write_g2o(args.write_g2o)
-
-    if args.incremental:
-        g, calls, spent = run_incremental(init, edges, info, args.incremental)
-        res = g.optimize()
-        print(
-            f"lidar2d incremental: {calls} optimize calls (<= 5 iterations each) took {1e3 * spent:.0f} ms, "
-            f"{1e3 * spent / calls:.2f} ms per call; final chi2 {res.final_error:.9g}"
-        )
-        return
-    try:
-        import gtsam  # noqa: F401
-
-        have_gtsam = True
-    except ImportError:
-        have_gtsam = False
-    # The two libraries alternate, so that both see the same load on a shared machine.
-    lt, lb, gt, gb, ratios = [], [], [], [], []
-    for _ in range(args.repeats):
-        g, res, build, opt = run_lidar2d(init, edges, info)
-        lb.append(build)
-        lt.append(opt)
-        if have_gtsam:
-            graph, theirs, build, opt_g = run_gtsam(init, edges, info)
-            gb.append(build)
-            gt.append(opt_g)
-            ratios.append(opt_g / opt)
+@pytest.mark.accuracy
+@pytest.mark.parametrize("graph", GRAPHS)
+def test_both_costs(table, graph: str) -> None:
+    truth, init, edges = _graph(graph)
+    g = lidar2d_graph(init, edges)
+    res = g.optimize(max_iterations=100)
     ours = g.poses()
-    print(
-        f"lidar2d  optimize median {1e3 * statistics.median(lt):8.2f} ms (build {1e3 * statistics.median(lb):.1f} ms), "
-        f"{res.iterations} iterations, converged={res.converged}, chi2 {res.initial_error:.6g} -> {res.final_error:.9g}, "
-        + (f"ATE {ate(ours, truth).rmse:.4f} m" if truth is not None else "")
-    )
-    if not have_gtsam:
-        print("gtsam: not installed (pip install gtsam); no comparison")
-        return
-    gtsam_err_ours = graph.error(gtsam_values(ours))
-    gtsam_err_theirs = graph.error(gtsam_values(theirs))
-    print(
-        f"gtsam    optimize median {1e3 * statistics.median(gt):8.2f} ms (build {1e3 * statistics.median(gb):.1f} ms), "
-        f"chi2 of its result {chi2_of(theirs, edges, info):.9g}, "
-        + (f"ATE {ate(theirs, truth).rmse:.4f} m" if truth is not None else "")
-    )
-    print(
-        f"GTSAM error (0.5 sum |Log|^2): lidar2d's result {gtsam_err_ours:.9g}, GTSAM's result {gtsam_err_theirs:.9g}"
-    )
-    print(f"max pose difference: {np.abs(ours[:, :2] - theirs[:, :2]).max():.2e} m")
-    print(
-        f"speed ratio gtsam/lidar2d (optimize): median of medians {statistics.median(gt) / statistics.median(lt):.2f}x, "
-        f"per-pair median {statistics.median(ratios):.2f}x (min {min(ratios):.2f}x, max {max(ratios):.2f}x)"
-    )
-
-
-if __name__ == "__main__":
-    main()
+    table.row(f"graph {graph}: {len(init)} nodes, {len(edges)} edges ({sum(k == 'loop' for *_, k in edges)} loops)")
+    table.row(f"lidar2d: {res.iterations} iterations, chi2 {res.initial_error:.6g} -> {res.final_error:.9g}"
+              + (f", ATE {ate(ours, truth).rmse:.4f} m" if truth is not None else ""))
+    graph_g = gtsam_graph(edges, INFO)
+    result = gtsam_optimize(graph_g, gtsam_values(init))
+    theirs = np.array([[result.atPose2(k).x(), result.atPose2(k).y(), result.atPose2(k).theta()] for k in range(len(init))])
+    theirs_chi2 = float(np.nansum(lidar2d_graph(theirs, edges).edge_errors()))
+    table.row(f"gtsam: chi2 of its result {theirs_chi2:.9g}" + (f", ATE {ate(theirs, truth).rmse:.4f} m" if truth is not None else ""))
+    table.row(f"GTSAM error (0.5 sum |Log|^2): lidar2d's result {graph_g.error(gtsam_values(ours)):.9g}, "
+              f"GTSAM's result {graph_g.error(gtsam_values(theirs)):.9g}")
+    table.row(f"max pose difference: {np.abs(ours[:, :2] - theirs[:, :2]).max():.2e} m")

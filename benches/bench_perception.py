@@ -1,13 +1,14 @@
-"""Perception scores on the paper scenario (Scenario.paper(), seed 0, all 1485 frames) for
-the fitted classifier and the paper's Algorithm 1, each with Euclidean clustering; then the
-sizes at the paper's frames 230 and 700 (its Fig. 6 and 7) against the truth.
+"""Perception scores on the paper scenario (Scenario.paper(), seed 0, all 1485 frames): the
+fitted classifier and the paper's Algorithm 1 with each clustering; then the sizes at the
+paper's frames 230 and 700 (its Fig. 6 and 7) against the truth. Accuracy tables only.
 
-    python benches/eval_perception.py
+    pytest benches/bench_perception.py -m accuracy
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import lidar2d
 
@@ -16,8 +17,9 @@ KEYS = ("class_accuracy", "class_accuracy_objects", "circle_radius_error", "box_
         "over_segmentation", "under_segmentation", "wall_length_error")
 
 
-def main() -> None:
-    log = lidar2d.Simulation(lidar2d.Scenario.paper(), seed=0).run(progress=False)
+@pytest.mark.accuracy
+def test_scores(paper_log, table) -> None:
+    log = paper_log
     runs = {
         "fit, euclidean 0.15 m, true poses": dict(method="fit"),
         "fit, jump segments, true poses": dict(method="fit", clustering="jump"),
@@ -27,16 +29,17 @@ def main() -> None:
     }
     for name, kw in runs.items():
         m = lidar2d.evaluate_perception(log, **kw)
-        print(f"== {name}")
-        print("   " + ", ".join(f"{k}={m[k]:.4g}" if isinstance(m[k], float) else f"{k}={m[k]}" for k in KEYS))
-        print(f"   confusion (rows true wall/square/circle; cols wall/square/circle/empty/missed): {m['confusion']}")
-    paper_frames(log)
+        table.row(f"== {name}")
+        table.row("   " + ", ".join(f"{k}={m[k]:.4g}" if isinstance(m[k], float) else f"{k}={m[k]}" for k in KEYS))
+        table.row(f"   confusion (rows true wall/square/circle; cols wall/square/circle/empty/missed): {m['confusion']}")
 
 
-def paper_frames(log: lidar2d.SimulationLog) -> None:
+@pytest.mark.accuracy
+def test_paper_frames(paper_log, table) -> None:
+    log = paper_log
     results = {m: lidar2d.run_perception(log, method=m) for m in ("fit", "paper")}
     for fi in (230, 700):
-        print(f"== frame {fi}: object, true size, fitted classifier, paper's Algorithm 1")
+        table.row(f"== frame {fi}: object, true size, fitted classifier, paper's Algorithm 1")
         hit = log.scans[fi].hit_ids
         for j, kind in enumerate(log.object_kinds):
             if kind == "wall":
@@ -51,8 +54,4 @@ def paper_frames(log: lidar2d.SimulationLog) -> None:
                 c = int(np.bincount(pf.labels[mask]).argmax())
                 d = pf.detections[c]
                 row.append(f"{m}: {d.kind} {tuple(round(v, 3) for v in d.size)} ({d.n_points} pts)")
-            print(" | ".join(row))
-
-
-if __name__ == "__main__":
-    main()
+            table.row(" | ".join(row))
