@@ -4,7 +4,7 @@
     pytest benches/bench_icp.py --benchmark-only
     pytest benches/bench_icp.py -m accuracy       # median errors over 60 noise draws
 
-Scans are cast in a closed room with clutter (exact ray-segment ranges + 1 cm noise) from two
+Scans are cast in a closed room with clutter (lidar2d.World ranges + 1 cm noise) from two
 poses 0.15 m / 3 deg apart; every method starts from the identity. The accuracy table scores
 each method by its error against the true transform over 60 noise draws of the same pair (one
 pair's error is partly luck: ICP has several fixed points a fraction of a millimetre apart).
@@ -38,28 +38,24 @@ from lidar2d.slam import IcpTarget  # noqa: E402
 ANGLES = np.linspace(-math.pi, math.pi, 720, endpoint=False)
 
 
-def _segments() -> np.ndarray:
-    def rect(x0: float, y0: float, x1: float, y1: float) -> list[tuple[float, float, float, float]]:
-        return [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+def _world() -> lidar2d.World:
+    """A 12 x 8 m room with an inner block, two pillars and three short walls."""
 
-    segs = rect(-6, -4, 6, 4) + rect(-2, -1, 2, 1) + rect(3.5, 2.0, 4.0, 2.5) + rect(-4.5, -3, -4.0, -2.5)
-    segs += [(-6, 0.5, -4.5, 0.5), (4.0, -4, 4.0, -2.5), (-1, 2.5, 1.5, 3.2)]
-    return np.array(segs, dtype=float)
+    def rect(x0: float, y0: float, x1: float, y1: float) -> list[list[list[float]]]:
+        return [[[x0, y0], [x1, y0]], [[x1, y0], [x1, y1]], [[x1, y1], [x0, y1]], [[x0, y1], [x0, y0]]]
+
+    walls = rect(-6, -4, 6, 4) + rect(-2, -1, 2, 1) + rect(3.5, 2.0, 4.0, 2.5) + rect(-4.5, -3, -4.0, -2.5)
+    walls += [[[-6, 0.5], [-4.5, 0.5]], [[4.0, -4], [4.0, -2.5]], [[-1, 2.5], [1.5, 3.2]]]
+    return lidar2d.World(walls=walls)
+
+
+WORLD = _world()
 
 
 def cast(pose: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Robot-frame end points of a 720-beam scan taken at ``pose``."""
-    segs = _segments()
-    th = pose[2] + ANGLES
-    d = np.c_[np.cos(th), np.sin(th)]
-    a, e = segs[:, :2], segs[:, 2:] - segs[:, :2]
-    w = a - pose[:2]
-    den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[None, :, 0] * e[None, :, 1] - w[None, :, 1] * e[None, :, 0]) / den
-        u = (w[None, :, 0] * d[:, None, 1] - w[None, :, 1] * d[:, None, 0]) / den
-    t = np.where((np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1), t, np.inf)
-    r = t.min(axis=1) + rng.normal(0, 0.01, ANGLES.shape)
+    """Robot-frame end points of a 720-beam scan taken at ``pose``, 1 cm range noise."""
+    r, _ = WORLD.raycast(np.repeat(pose[None, :2], len(ANGLES), axis=0), pose[2] + ANGLES, 18.0)
+    r = r + rng.normal(0, 0.01, ANGLES.shape)
     return np.c_[r * np.cos(ANGLES), r * np.sin(ANGLES)]
 
 
@@ -151,7 +147,10 @@ def test_icp(benchmark, method: str) -> None:
     pose = benchmark(run)
     err_m, err_deg = _errors(pose, truth)
     benchmark.extra_info.update(error_m=err_m, error_deg=err_deg)
-    assert err_m < 0.01 and err_deg < 0.5, f"{method} did not converge: {err_m:.4f} m, {err_deg:.3f} deg"
+    # A timing of ours counts only if it aligned (a peer's error is reported, not judged:
+    # small_gicp's PLANE_ICP finds no normals on a flat cloud and stays at the start).
+    if method.startswith("lidar2d"):
+        assert err_m < 0.01 and err_deg < 0.5, f"{method} did not converge: {err_m:.4f} m, {err_deg:.3f} deg"
 
 
 @pytest.mark.accuracy

@@ -350,24 +350,22 @@ class SubmapCore:
         self,
         points_: NDArray[np.float64],
         initial: tuple[float, float, float],
-        linear: float,
-        angular: float,
-        angular_step: float,
-        min_score: float,
+        window: dict[str, float],
     ) -> tuple[tuple[float, float, float], float] | None:
-        """``((x, y, theta), mean score in [0, 1])`` or None below ``min_score``."""
+        """``((x, y, theta), mean score in [0, 1])`` or None below ``min_score``; ``window``
+        holds ``linear``, ``angular``, ``angular_step`` and ``min_score``."""
     def region(self, positions: NDArray[np.float64]) -> RegionCore:
         """The table cells holding any of ``positions`` ``(N, 2)`` (world frame)."""
     def match_scan_in(
         self,
         points_: NDArray[np.float64],
         initial: tuple[float, float, float],
-        window: tuple[float, float, float, float],
+        window: dict[str, float],
         region: RegionCore | None,
         exclude: list[tuple[float, float, float]],
     ) -> tuple[tuple[float, float, float], float] | None:
-        """``match_scan`` with ``window = (linear, angular, angular_step, min_score)`` over the
-        positions in ``region`` and outside the discs ``exclude`` ``[(x, y, radius)]``."""
+        """``match_scan`` over the positions in ``region`` and outside the discs ``exclude``
+        ``[(x, y, radius)]``."""
 
 @final
 class RegionCore:

@@ -145,12 +145,13 @@ def match_scan(
     if pts.shape[0] == 0:
         return None
     start = (float(init[0]), float(init[1]), float(init[2]))
+    window = {"linear": lin, "angular": ang, "angular_step": step, "min_score": bar}
     if region is None and not len(discs):
-        found = submap._inner.match_scan(pts, start, lin, ang, step, bar)
+        found = submap._inner.match_scan(pts, start, window)
     else:
         inner = None if region is None else region._inner
         rows = [(float(x), float(y), float(r)) for x, y, r in discs.tolist()]
-        found = submap._inner.match_scan_in(pts, start, (lin, ang, step, bar), inner, rows)
+        found = submap._inner.match_scan_in(pts, start, window, inner, rows)
     if found is None:
         return None
     pose, score = found

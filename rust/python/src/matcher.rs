@@ -10,6 +10,28 @@ type Table<'py> = (Bound<'py, PyArray2<f32>>, (f64, f64));
 /// `((x, y, theta), score)` of the best match, if any.
 type Found = Option<((f64, f64, f64), f64)>;
 
+/// The search window, read from a dict by name (`linear`, `angular`, `angular_step`,
+/// `min_score`; see `matcher::Window`).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct WindowArgs {
+    linear: f64,
+    angular: f64,
+    angular_step: f64,
+    min_score: f64,
+}
+
+impl From<WindowArgs> for Window {
+    fn from(w: WindowArgs) -> Window {
+        Window {
+            linear: w.linear,
+            angular: w.angular,
+            angular_step: w.angular_step,
+            min_score: w.min_score,
+        }
+    }
+}
+
 /// Robot positions a search of one submap may return (see `SubmapCore.region`).
 #[pyclass(frozen, module = "lidar2d._core")]
 pub struct RegionCore {
@@ -46,24 +68,15 @@ impl SubmapCore {
     }
 
     /// Best pose of `points` (robot frame) around `initial`: `((x, y, theta), score)` or None.
-    #[allow(clippy::too_many_arguments)]
     fn match_scan(
         &self,
         py: Python<'_>,
         points_: PyReadonlyArray2<'_, f64>,
         initial: (f64, f64, f64),
-        linear: f64,
-        angular: f64,
-        angular_step: f64,
-        min_score: f64,
+        window: WindowArgs,
     ) -> PyResult<Found> {
         let pts = points(py, "points", &points_)?;
-        let w = Window {
-            linear,
-            angular,
-            angular_step,
-            min_score,
-        };
+        let w = Window::from(window);
         let init = [initial.0, initial.1, initial.2];
         let m = py
             .detach(|| matcher::match_scan(&self.inner, &pts, init, &w))
@@ -78,24 +91,19 @@ impl SubmapCore {
         Ok(RegionCore { inner })
     }
 
-    /// `match_scan` with `window = (linear, angular, angular_step, min_score)`, over the
-    /// positions in `region` (if any) and outside the discs `exclude` `[(x, y, radius)]`.
+    /// `match_scan` over the positions in `region` (if any) and outside the discs `exclude`
+    /// `[(x, y, radius)]`.
     fn match_scan_in(
         &self,
         py: Python<'_>,
         points_: PyReadonlyArray2<'_, f64>,
         initial: (f64, f64, f64),
-        window: (f64, f64, f64, f64),
+        window: WindowArgs,
         region: Option<PyRef<'_, RegionCore>>,
         exclude: Vec<(f64, f64, f64)>,
     ) -> PyResult<Found> {
         let pts = points(py, "points", &points_)?;
-        let w = Window {
-            linear: window.0,
-            angular: window.1,
-            angular_step: window.2,
-            min_score: window.3,
-        };
+        let w = Window::from(window);
         let init = [initial.0, initial.1, initial.2];
         let discs: Vec<([f64; 2], f64)> = exclude.iter().map(|e| ([e.0, e.1], e.2)).collect();
         let region = region.as_deref().map(|r| &r.inner);
