@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
-from .config import KeyframeConfig, LoopClosureConfig, OptimizationConfig, ScanMatchingConfig, SlamConfig
+from .config import (
+    KeyframeConfig,
+    LoopClosureConfig,
+    OptimizationConfig,
+    ScanMatchingConfig,
+    SlamConfig,
+)
 from .grid import OccupancyGrid
 from .icp import Alignment, IcpConfig, IcpTarget, icp
 from .loop_closure import LoopClosure

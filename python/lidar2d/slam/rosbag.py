@@ -14,7 +14,7 @@ from .slam import Optimization, Slam
 def map_at(slam: Slam, optimization: Optimization) -> OccupancyGrid:
     """The occupancy grid as it was right after ``optimization``: the keyframes up to then at
     the poses it gave them."""
-    grid = OccupancyGrid(slam.map_resolution, slam.max_lidar_range)
+    grid = OccupancyGrid(slam.config.map_resolution, slam.config.max_lidar_range)
     for scan, pose in zip(slam.keyframe_scans(), optimization.keyframe_poses):
         grid.insert_scan(scan, pose)
     return grid
