@@ -36,3 +36,40 @@ def test_existing_directory_needs_force(tmp_path: Path) -> None:
 def test_write_text_leaves_no_temporary(tmp_path: Path) -> None:
     write_text(tmp_path / "f.txt", "hello")
     assert [p.name for p in tmp_path.iterdir()] == ["f.txt"]
+
+
+def test_signals_are_held_until_the_block_ends() -> None:
+    import signal
+
+    from lidar2d._atomic import signals_held
+
+    done = []
+    with pytest.raises(KeyboardInterrupt), signals_held():
+        signal.raise_signal(signal.SIGINT)
+        done.append("the block ran to its end")
+    assert done == ["the block ran to its end"]
+
+
+def test_replacing_keeps_the_folder_and_leaves_nothing_hidden(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    (out / "sub").mkdir(parents=True)
+    (out / "sub" / "old.txt").write_text("old")
+    (out / ".hidden").write_text("old")
+    inode = out.stat().st_ino
+    with pytest.raises(RuntimeError), staged_directory(out, force=True) as stage:
+        write_text(stage / "new.txt", "new")
+        raise RuntimeError("interrupted")
+    assert sorted(p.name for p in out.iterdir()) == [".hidden", "sub"]  # the old content, untouched
+    with staged_directory(out, force=True) as stage:
+        write_text(stage / "new.txt", "new")
+    assert [p.name for p in out.iterdir()] == ["new.txt"]
+    assert out.stat().st_ino == inode
+
+
+def test_force_refuses_to_delete_an_input(tmp_path: Path) -> None:
+    (tmp_path / "scene.toml").write_text("x")
+    with pytest.raises(InvalidInputError, match="delete the input"), staged_directory(
+        tmp_path, force=True, inputs=[tmp_path / "scene.toml"]
+    ):
+        pass
+    assert (tmp_path / "scene.toml").exists()

@@ -57,7 +57,7 @@ def test_cli_writes_every_output(data_root, tmp_path, capsys) -> None:
 
     out = tmp_path / "out"
     log = data_root / "dpslam-loop5" / "loop5.log"
-    assert main(["slam", str(log), "--out", str(out), "--no-progress"]) == 0
+    assert main(["slam", str(log), "--out", str(out), "--quiet"]) == 0
     for name in ["map.png", "map.pgm", "map.yaml", "trajectory.tum", "graph.g2o", "slam.png"]:
         assert (out / name).stat().st_size > 0, name
     _times, poses = read_tum(out / "trajectory.tum")
@@ -65,8 +65,8 @@ def test_cli_writes_every_output(data_root, tmp_path, capsys) -> None:
     printed = capsys.readouterr().out
     assert "loop5: 551 scans" in printed and "no clock in the log" in printed  # DP-SLAM has no times
     # A second run refuses to overwrite without --force.
-    assert main(["slam", str(log), "--out", str(out), "--no-progress"]) == 1
-    assert main(["slam", str(log), "--out", str(out), "--no-progress", "--force"]) == 0
+    assert main(["slam", str(log), "--out", str(out), "--quiet"]) == 1
+    assert main(["slam", str(log), "--out", str(out), "--quiet", "--force"]) == 0
 
 
 def test_cli_slam_options(data_root, tmp_path, capsys) -> None:
@@ -75,7 +75,7 @@ def test_cli_slam_options(data_root, tmp_path, capsys) -> None:
 
     log = data_root / "dpslam-loop5" / "loop5.log"
     out = tmp_path / "out"
-    args = ["slam", str(log), "--out", str(out), "--no-progress", "--no-loop-closure", "--map-resolution", "10"]
+    args = ["slam", str(log), "--out", str(out), "--quiet", "--no-loop-closure", "--map-resolution", "10"]
     assert main(args) == 0
     assert "0 loop closures" in capsys.readouterr().out
     pgm = (out / "map.yaml").read_text()
@@ -83,5 +83,5 @@ def test_cli_slam_options(data_root, tmp_path, capsys) -> None:
     assert read_tum(out / "trajectory.tum")[1].shape == (551, 3)
     # A bad value is an error naming the option, before anything is written.
     bad = tmp_path / "bad"
-    assert main(["slam", str(log), "--out", str(bad), "--no-progress", "--map-resolution", "0"]) == 1
+    assert main(["slam", str(log), "--out", str(bad), "--quiet", "--map-resolution", "0"]) == 1
     assert "map_resolution" in capsys.readouterr().err and not bad.exists()

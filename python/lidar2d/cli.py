@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 import warnings
 from collections.abc import Sequence
 from typing import Any
@@ -39,6 +41,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(BaseException):
+    """SIGTERM as an exception, so that a terminated command cleans up as Ctrl-C does."""
+
+
+def _raise_terminated(signum: int, _frame: object) -> None:
+    raise Terminated(signum)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lidar2d`` script; returns the process exit code."""
     parser = build_parser()
@@ -46,6 +56,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "func", None) is None:
         parser.print_help()
         return 2
+    in_main_thread = threading.current_thread() is threading.main_thread()  # signals need it
+    previous = signal.signal(signal.SIGTERM, _raise_terminated) if in_main_thread else None
     with warnings.catch_warnings():
         # Suspect input is the user's business: each warning on one line, no source location.
         warnings.simplefilter("always", InputWarning)
@@ -65,7 +77,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         except KeyboardInterrupt:
             print(f"lidar2d {args.command}: interrupted", file=sys.stderr)
-            return 130
+            return 128 + signal.SIGINT
+        except Terminated:
+            print(f"lidar2d {args.command}: terminated", file=sys.stderr)
+            return 128 + signal.SIGTERM
+        finally:
+            if in_main_thread:
+                signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,8 @@ import argparse
 import json
 from typing import Any
 
+from .._cli_flags import add_output_flags, add_scenario_flag
+
 
 def register(subparsers: Any) -> None:
     """Add the ``mission`` subcommand."""
@@ -18,15 +20,13 @@ def register(subparsers: Any) -> None:
             "tracks, metrics.json and report.md into DIR."
         ),
     )
-    p.add_argument("--scenario", default="paper", help="'paper' (built in) or a scenario TOML file")
+    add_scenario_flag(p)
     p.add_argument("--clustering", choices=("euclidean", "knn"), default="euclidean")
     p.add_argument("--k", type=int, default=100, help="neighbours of the K-NN clustering (default 100)")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    p.add_argument("--out", default="out/mission", help="output directory (default out/mission)")
-    p.add_argument("--force", action="store_true", help="replace a non-empty output directory")
+    add_output_flags(p, default="out/mission")
     p.add_argument("--no-table2", action="store_true", help="skip the K-NN timing runs of Table 2")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument(
         "--rosbag", action="store_true",
         help="also write DIR/rosbag, a ROS 2 bag (MCAP) for Foxglove and RViz (pip install 'lidar2d[ros]')",

@@ -121,7 +121,8 @@ def run_mission(
         out: when given, write the figures, map, trajectories, detections, tracks,
             ``metrics.json`` and ``report.md`` into this directory (atomically: an interrupted
             run leaves nothing behind).
-        force: replace a non-empty ``out``.
+        force: replace the content of a non-empty ``out`` (the old content stays until the
+            new one is complete).
         animation: with ``out``, also render the whole run as a GIF.
         rosbag: with ``out``, also write the run as a ROS 2 bag (MCAP) in ``out/rosbag``
             (needs ``pip install 'lidar2d[ros]'``).
@@ -137,7 +138,8 @@ def run_mission(
     if out is not None:
         from .._atomic import check_output_dir
 
-        check_output_dir(out, force)  # fail before the work, not after it
+        scenario_file = [] if isinstance(scenario, Scenario) or str(scenario) in Scenario.builtins() else [scenario]
+        check_output_dir(out, force, scenario_file)  # fail before the work, not after it
     if rosbag:
         from ..io._rosbags import rosbags_module
 

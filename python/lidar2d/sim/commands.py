@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 from typing import Any
 
-from .._atomic import check_output_dir
+from .._atomic import check_output_dir, staged_directory
+from .._cli_flags import add_output_flags, add_scenario_flag
 from ..errors import InvalidInputError
 from .scenario import Scenario
 from .simulation import Simulation
@@ -21,12 +21,10 @@ def register(subparsers: Any) -> None:
         description="Simulate a scenario (the built-in 'paper' or a TOML file) and write "
         "DIR/log.npz (the SimulationLog) and DIR/simulation.png.",
     )
-    p.add_argument("--scenario", default="paper", help="'paper' or a scenario TOML file (default: paper)")
-    p.add_argument("--out", required=True, type=Path, help="output directory")
+    add_scenario_flag(p)
+    add_output_flags(p)
     p.add_argument("--frames", type=int, default=None, help="number of frames (default: the scenario's)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scenario's)")
-    p.add_argument("--force", action="store_true", help="write into a non-empty DIR")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument(
         "--rosbag", action="store_true",
         help="also write DIR/rosbag, a ROS 2 bag (MCAP) for Foxglove and RViz (pip install 'lidar2d[ros]')",
@@ -36,7 +34,6 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``lidar2d simulate``; returns the exit code."""
-    out = check_output_dir(args.out, args.force)
     if args.frames is not None and args.frames < 1:
         raise InvalidInputError(f"--frames must be >= 1, got {args.frames}")
     if args.rosbag:
@@ -44,17 +41,18 @@ def run(args: argparse.Namespace) -> int:
 
         rosbags_module("rosbag2")  # the extra is installed: fail before the work
     scenario = Scenario.load(args.scenario)
+    inputs = [] if args.scenario in Scenario.builtins() else [args.scenario]
+    out = check_output_dir(args.out, args.force, inputs)  # fail before the work, not after it
     t0 = time.perf_counter()
     log = Simulation(scenario, seed=args.seed).run(frames=args.frames, progress=not args.quiet)
     elapsed = time.perf_counter() - t0
-    out.mkdir(parents=True, exist_ok=True)
-    log.save(out / "log.npz")
     from .plotting import plot_log
 
-    plot_log(log, out / "simulation.png")
-    written = f"{out / 'log.npz'}, {out / 'simulation.png'}"
-    if args.rosbag:
-        log.write_rosbag(out / "rosbag", force=args.force)
-        written += f", {out / 'rosbag'}"
+    with staged_directory(out, args.force, inputs) as stage:
+        log.save(stage / "log.npz")
+        plot_log(log, stage / "simulation.png")
+        if args.rosbag:
+            log.write_rosbag(stage / "rosbag")
+    written = f"{out / 'log.npz'}, {out / 'simulation.png'}" + (f", {out / 'rosbag'}" if args.rosbag else "")
     print(f"simulated {len(log)} frames of '{scenario.name}' in {elapsed:.3f} s -> {written}")
     return 0

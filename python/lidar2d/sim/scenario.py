@@ -369,11 +369,18 @@ class Scenario:
     def from_toml(cls, path: str | Path) -> Scenario:
         """Read and validate a TOML scenario file."""
         p = Path(path)
+        if not p.is_file():
+            what = "is not a file" if p.exists() else "does not exist"
+            raise InvalidInputError(
+                f"scenario file {p} {what}; the built-in scenarios are {', '.join(cls.builtins())}"
+            )
         try:
             with p.open("rb") as fh:
                 data = tomllib.load(fh)
         except tomllib.TOMLDecodeError as exc:
             raise InvalidInputError(f"{p}: invalid TOML: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise InvalidInputError(f"{p}: not a UTF-8 TOML file: {exc}") from None
         return cls.from_dict(data)
 
     def to_dict(self) -> dict[str, Any]:
@@ -418,18 +425,36 @@ class Scenario:
         return write_text(path, header + tomli_w.dumps(self.to_dict()))
 
     @classmethod
-    def paper(cls) -> Scenario:
-        """The paper's experiment (built-in ``scenarios/paper.toml``; see ``docs/scenario.md``)."""
-        text = resources.files("lidar2d.sim").joinpath("scenarios/paper.toml").read_text("utf-8")
+    def builtins(cls) -> tuple[str, ...]:
+        """Names of the built-in scenarios (the TOML files shipped in ``lidar2d/sim/scenarios``)."""
+        folder = resources.files("lidar2d.sim").joinpath("scenarios")
+        return tuple(sorted(f.name[: -len(".toml")] for f in folder.iterdir() if f.name.endswith(".toml")))
+
+    @classmethod
+    def builtin(cls, name: str) -> Scenario:
+        """A built-in scenario by name (see :meth:`builtins`)."""
+        if name not in cls.builtins():
+            raise InvalidInputError(f"unknown scenario {name!r}; the built-in scenarios are {', '.join(cls.builtins())}")
+        text = resources.files("lidar2d.sim").joinpath(f"scenarios/{name}.toml").read_text("utf-8")
         return cls.from_dict(tomllib.loads(text))
 
     @classmethod
-    def load(cls, name_or_path: str | Path) -> Scenario:
-        """``"paper"`` for the built-in scenario, else a TOML file path."""
-        if str(name_or_path) == "paper":
-            return cls.paper()
-        return cls.from_toml(name_or_path)
+    def paper(cls) -> Scenario:
+        """The paper's experiment (built-in ``scenarios/paper.toml``; see ``docs/scenario.md``)."""
+        return cls.builtin("paper")
 
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> Scenario:
+        """A built-in scenario's name (see :meth:`builtins`), else a TOML file path."""
+        name = str(name_or_path)
+        if name in cls.builtins():
+            return cls.builtin(name)
+        path = Path(name_or_path)
+        if not (isinstance(name_or_path, Path) or path.suffix == ".toml" or len(path.parts) > 1 or path.exists()):
+            raise InvalidInputError(
+                f"unknown scenario {name!r}: neither a built-in scenario ({', '.join(cls.builtins())}) nor a TOML file"
+            )
+        return cls.from_toml(name_or_path)
 
 __all__ = [
     "BoxSpec",

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .._atomic import check_output_dir, staged_directory
+from .._cli_flags import add_output_flags
 from ..errors import InvalidInputError
 from ..io import (
     LaserLog,
@@ -43,9 +44,8 @@ def register(sub: Any) -> None:
         help="the log: a ROS 1 .bag, a ROS 2 bag folder or .mcap/.db3 file, CARMEN .clf/.log[.gz], "
         "BreezySLAM .dat, DP-SLAM .log",
     )
-    p.add_argument("--out", required=True, help="output folder")
+    add_output_flags(p)
     p.add_argument("--format", choices=sorted(_READERS), help="log format (default: recognised from the first line)")
-    p.add_argument("--force", action="store_true", help="replace a non-empty --out directory")
     p.add_argument("--no-odometry", action="store_true", help="ignore the log's odometry")
     ros = p.add_argument_group("ROS bags")
     ros.add_argument("--scan-topic", help="sensor_msgs/LaserScan topic (default: the bag's only one)")
@@ -58,7 +58,7 @@ def register(sub: Any) -> None:
         "--mount", nargs=3, type=float, metavar=("X", "Y", "THETA"),
         help="the laser's pose on the robot (m, m, rad), for bags whose transforms lack it",
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", dest="quiet", action="store_true", help=argparse.SUPPRESS)  # old name of --quiet
     # The paper's parameters under MATLAB lidarSLAM's names, and the switches users ask for.
     paper = SlamConfig.paper()
     p.add_argument(
@@ -66,7 +66,7 @@ def register(sub: Any) -> None:
         type=float,
         help=f"m (default: {paper.max_lidar_range:g}, or the sensor's range if shorter)",
     )
-    p.add_argument("--map-resolution", type=float, help=f"cells per m (default: {paper.map_resolution:g})")
+    p.add_argument("--map-resolution", type=float, help=f"cells per metre, as MATLAB lidarSLAM's MapResolution (default: {paper.map_resolution:g}); map.yaml holds its inverse, metres per cell, as ROS map_server")
     p.add_argument(
         "--loop-closure-threshold", type=float, help=f"0-720 score (default: {paper.loop_closure.threshold:g})"
     )
@@ -129,8 +129,7 @@ def save_figure(slam: Slam, path: Path, title: str) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     path = Path(args.log)
-    out = Path(args.out)
-    check_output_dir(out, args.force)  # fail before the work, not after it
+    out = check_output_dir(args.out, args.force, [path])  # fail before the work, not after it
     if args.rosbag:
         from ..io._rosbags import rosbags_module
 
@@ -150,11 +149,11 @@ def _run(args: argparse.Namespace) -> int:
         **({"loop_closure_max_attempts": 0} if args.no_loop_closure else {}),
     )
     t0 = time.perf_counter()
-    fallbacks = run_log(log, slam, odometry=not args.no_odometry, progress=not args.no_progress)
+    fallbacks = run_log(log, slam, odometry=not args.no_odometry, progress=not args.quiet)
     elapsed = time.perf_counter() - t0
     # Everything is written into a staging directory renamed into place at the end, so an
     # interrupted run leaves no half-written file.
-    with staged_directory(out, force=args.force) as stage:
+    with staged_directory(out, args.force, [path]) as stage:
         grid = slam.occupancy_grid()
         grid.save_png(stage / "map.png")
         grid.save_map_server(stage / "map")
