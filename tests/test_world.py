@@ -158,13 +158,16 @@ def test_bad_raycasts(origins: object, angles: object, max_range: float, match: 
 def test_bad_dynamic_circles() -> None:
     w = _room()
     with pytest.raises(lidar2d.InvalidInputError, match="same length"):
-        w.set_dynamic([1, 2], [[0.0, 0.0]], [0.1])
+        w.set_dynamic([20, 21], [[0.0, 0.0]], [0.1])
     with pytest.raises(lidar2d.InvalidInputError, match="radii must be > 0"):
-        w.set_dynamic([1], [[0.0, 0.0]], [-0.1])
+        w.set_dynamic([20], [[0.0, 0.0]], [-0.1])
     with pytest.raises(lidar2d.InvalidInputError, match="ids must be integers"):
-        w.set_dynamic([1.5], [[0.0, 0.0]], [0.1])
+        w.set_dynamic([20.5], [[0.0, 0.0]], [0.1])
     with pytest.raises(lidar2d.InvalidInputError, match="ids must be a 1-d integer array"):
         w.set_dynamic(["a"], [[0.0, 0.0]], [0.1])
+    # Static shapes own ids 0..next_id-1: a dynamic id among them would make hits ambiguous.
+    with pytest.raises(lidar2d.InvalidInputError, match="next_id"):
+        w.set_dynamic([1], [[0.0, 0.0]], [0.1])
     with pytest.raises(lidar2d.InvalidInputError, match="dynamic circles must be"):
         w._inner.raycast(np.zeros((1, 2)), np.zeros(1), 1.0, np.array([1, 2]), np.zeros((1, 3)))
 

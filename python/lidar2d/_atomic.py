@@ -79,8 +79,10 @@ def check_output_dir(
         existing = existing.parent
     if not existing.is_dir():
         raise InvalidInputError(f"cannot create output directory {out}: {existing} is not a directory")
-    if not os.access(existing, os.W_OK | os.X_OK):
-        raise InvalidInputError(f"output directory {out} cannot be written ({existing} is not writable)")
+    try:  # a real probe: permission bits do not stop root, a read-only mount does
+        os.rmdir(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=existing))
+    except OSError as exc:
+        raise InvalidInputError(f"output directory {out} cannot be written in {existing}: {exc.strerror}") from None
     return out
 
 

@@ -34,22 +34,42 @@ def as_float_array(value: Any, name: str, ndim: int, allow_nonfinite: bool = Fal
     return arr
 
 
+#: Largest magnitude (m) of a point's or a pose's coordinate. Inside it the float64 geometry
+#: of the core (squared distances, grid cells, shape fits) neither overflows nor runs out of
+#: cells, with sub-micrometre resolution left; no robot's map comes near it.
+MAX_COORDINATE = 1e9
+
+
+def _check_extent(arr: FloatArray, name: str) -> None:
+    big = np.abs(arr) > MAX_COORDINATE
+    big &= np.isfinite(arr)
+    if big.any():
+        bad = np.argwhere(big)[0]
+        raise InvalidInputError(
+            f"{name} must lie within +-{MAX_COORDINATE:g} m; {name}{list(bad)} = {arr[tuple(bad)]}"
+        )
+
+
 def as_points(value: Any, name: str = "points", allow_nonfinite: bool = False) -> FloatArray:
-    """Return ``value`` as a new ``(N, 2)`` float64 array (an empty input gives ``(0, 2)``)."""
+    """Return ``value`` as a new ``(N, 2)`` float64 array (an empty input gives ``(0, 2)``)
+    of coordinates within :data:`MAX_COORDINATE`."""
     arr = np.asarray(value)
     if arr.size == 0:
         return np.zeros((0, 2), dtype=np.float64)
     arr = as_float_array(value, name, 2, allow_nonfinite)
     if arr.shape[1] != 2:
         raise InvalidInputError(f"{name} must have shape (N, 2), got {arr.shape}")
+    _check_extent(arr, name)
     return arr
 
 
 def as_pose(value: Any, name: str = "pose") -> FloatArray:
-    """Return a finite pose ``(x, y, theta)`` (m, m, rad) as a float64 array of shape (3,)."""
+    """Return a finite pose ``(x, y, theta)`` (m, m, rad) as a float64 array of shape (3,),
+    its position within :data:`MAX_COORDINATE`."""
     arr = as_float_array(value, name, 1)
     if arr.shape != (3,):
         raise InvalidInputError(f"{name} must be (x, y, theta), got shape {arr.shape}")
+    _check_extent(arr[:2], name)
     return arr
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gzip
 import os
+import zlib
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
@@ -24,12 +25,22 @@ def open_text(path: str | os.PathLike[str]) -> IO[str]:
 
 
 def numbered_lines(path: str | os.PathLike[str]) -> Iterator[tuple[int, list[str]]]:
-    """Yield ``(line_number, tokens)`` of each non-empty, non-comment (``#``) line, 1-based."""
+    """Yield ``(line_number, tokens)`` of each non-empty, non-comment (``#``) line, 1-based.
+
+    A truncated or corrupt gzip stream raises :class:`InvalidInputError` naming the file and
+    the last line read.
+    """
+    lineno = 0
     with open_text(path) as fh:
-        for lineno, line in enumerate(fh, start=1):
-            tokens = line.split()
-            if tokens and not tokens[0].startswith("#"):
-                yield lineno, tokens
+        try:
+            for lineno, line in enumerate(fh, start=1):
+                tokens = line.split()
+                if tokens and not tokens[0].startswith("#"):
+                    yield lineno, tokens
+        except (EOFError, gzip.BadGzipFile, zlib.error) as exc:
+            raise InvalidInputError(
+                f"{Path(path).name}: truncated or corrupt gzip data after line {lineno}: {exc}"
+            ) from None
 
 
 class LineError(Exception):

@@ -64,7 +64,7 @@ def read_breezyslam(path: str | os.PathLike[str], *, on_error: str = "raise") ->
     URG error codes) become ``+inf``. ``beam_times`` follow the sweep: one mirror step
     (97.7 µs) per beam, 66.5 ms from the first beam to the last, centred on the scan's time
     (a robot at 0.3 m/s moves 2 cm during it). A line with fewer than 706 tokens or a non-numeric
-    token is malformed: ``on_error="raise"`` names it, ``"skip"`` lists it in
+    or non-finite (``nan``, ``inf``) token among them is malformed: ``on_error="raise"`` names it, ``"skip"`` lists it in
     ``log.skipped_lines``.
     """
     check_on_error(on_error)
@@ -75,6 +75,8 @@ def read_breezyslam(path: str | os.PathLike[str], *, on_error: str = "raise") ->
             if len(tok) < need:
                 raise ValueError(f"needs at least {need} fields, got {len(tok)}")
             vals = np.array(tok[:need], dtype=np.float64)
+            if not np.isfinite(vals).all():
+                raise ValueError(f"field {int(np.flatnonzero(~np.isfinite(vals))[0])} is not a finite number")
         except ValueError as exc:
             if on_error == "raise":
                 raise line_error(path, lineno, str(exc)) from None

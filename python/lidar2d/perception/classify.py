@@ -25,6 +25,8 @@ __all__ = ["KINDS", "Detection", "Kind", "classify", "paper_features"]
 #: The name of each classifier's own figure in :attr:`Detection.extra`, and the kind that
 #: carries it (``None``: every detection).
 EXTRA: dict[str, tuple[str, Kind | None]] = {"fit": ("faces", "square"), "paper": ("total_angle", None)}
+#: The frames a detection can be in (see :attr:`Detection.frame`).
+FRAMES: tuple[str, ...] = ("sensor", "robot", "world")
 
 
 def _check(points: Any, labels: Any) -> tuple[FloatArray, NDArray[np.int64]]:
@@ -120,7 +122,8 @@ def classify(
         labels: ``(N,)`` integer cluster labels (``-1``: not clustered), e.g. from
             :func:`~lidar2d.euclidean_clusters`.
         method: ``"fit"`` or ``"paper"``.
-        frame: name of the frame of ``points``, copied into each detection.
+        frame: the frame of ``points`` (``"sensor"``, ``"robot"`` or ``"world"``), copied
+            into each detection.
         sensor_origin: ``(x, y)`` of the sensor (m) in ``frame`` (``"fit"`` only).
         beam_step: angular step between beams (rad); when > 0, lengths and sides are
             extended by half a beam at each free end (the true end lies between the last
@@ -136,6 +139,8 @@ def classify(
         One :class:`Detection` per label ``0..max(labels)``, in label order.
     """
     pts, lab = _check(points, labels)
+    if frame not in FRAMES:
+        raise InvalidInputError(f"frame must be one of {', '.join(map(repr, FRAMES))}, got {frame!r}")
     if method not in EXTRA:
         raise InvalidInputError(f"method must be 'fit' or 'paper', got {method!r}")
     origin = as_float_array(sensor_origin, "sensor_origin", 1)
@@ -147,9 +152,25 @@ def classify(
             range_noise=range_noise, max_box_side=max_box_side, max_radius=max_radius, min_box_side=min_box_side,
             square=square,
         )
-    ends = None if free_ends is None or method == "paper" else np.asarray(free_ends, dtype=np.int64).reshape(-1)
+    n_clusters = int(lab.max()) + 1 if lab.size and lab.max() >= 0 else 0
+    ends = None if free_ends is None or method == "paper" else _free_ends(free_ends, n_clusters)
     arrays = _core.classify_clusters(
         pts, lab, (float(origin[0]), float(origin[1])), finite(beam_step, "beam_step", nonnegative=True), settings,
         ends,
     )
     return list(Detections.from_arrays(arrays, frame, *EXTRA[method]))
+
+
+
+def _free_ends(value: Any, n_clusters: int) -> NDArray[np.int64]:
+    """``free_ends`` as ``(C,)`` int64 counts in 0..2, one per cluster."""
+    arr = np.asarray(value)
+    if arr.size == 0:
+        arr = arr.reshape(0).astype(np.int64)
+    if arr.ndim != 1 or arr.dtype.kind not in "iu":
+        raise InvalidInputError(f"free_ends must be a 1-d integer array, got dtype {arr.dtype} shape {arr.shape}")
+    if arr.shape[0] != n_clusters:
+        raise InvalidInputError(f"free_ends must have one entry per cluster ({n_clusters}), got {arr.shape[0]}")
+    if arr.size and (arr.min() < 0 or arr.max() > 2):
+        raise InvalidInputError(f"free_ends must count 0, 1 or 2 free ends, got values from {arr.min()} to {arr.max()}")
+    return arr.astype(np.int64)

@@ -42,6 +42,28 @@ def _sizes(min_size: Any, max_size: Any) -> tuple[int, int | None]:
     return lo, hi
 
 
+#: The grid's cell coordinates ``point / tolerance`` must be exact float integers.
+_MAX_CELLS = 2.0**52
+#: Smallest tolerance whose square (the linking test) is a normal float64.
+_MIN_TOLERANCE = float(np.sqrt(np.finfo(np.float64).tiny))
+
+
+def _tolerance(tolerance: Any, pts: NDArray[np.float64]) -> float:
+    """``tolerance`` checked against the points: the linking test squares it, and the grid
+    of cells of the tolerance numbers cells by ``point / tolerance``."""
+    tol = finite(tolerance, "tolerance", positive=True)
+    if tol < _MIN_TOLERANCE:
+        raise InvalidInputError(f"tolerance must be >= {_MIN_TOLERANCE:.3g} m (its square underflows), got {tol:g}")
+    finite_pts = pts[np.isfinite(pts).all(axis=1)]
+    extent = float(np.abs(finite_pts).max()) if finite_pts.size else 0.0
+    if extent / tol >= _MAX_CELLS:
+        raise InvalidInputError(
+            f"tolerance {tol:g} m is too small for points up to {extent:g} m from the origin: "
+            "the grid needs |point| / tolerance < 2**52"
+        )
+    return tol
+
+
 def euclidean_clusters(
     points: Any, tolerance: float, min_size: int = 1, max_size: int | None = None
 ) -> IntArray:
@@ -55,14 +77,16 @@ def euclidean_clusters(
 
     Args:
         points: ``(N, 2)`` float64 points (m), any frame. NaN/inf rows get label -1.
-        tolerance: linking distance (m), > 0.
+        tolerance: linking distance (m), > 0, at least 1.5e-154 m (its square must not
+            underflow) and above ``max|point| / 2**52`` (the grid's cells are numbered by
+            ``point / tolerance``).
         min_size, max_size: kept cluster sizes in points (``max_size=None``: no limit).
 
     Returns:
         ``(N,)`` int64 labels, clusters numbered in order of their first point, -1 for none.
     """
     pts = as_points(points, "points", allow_nonfinite=True)
-    tol = finite(tolerance, "tolerance", positive=True)
+    tol = _tolerance(tolerance, pts)
     lo, hi = _sizes(min_size, max_size)
     return _core.euclidean_clusters(pts, tol, lo, hi)
 
@@ -89,7 +113,7 @@ def knn_clusters(
     """
     pts = as_points(points, "points", allow_nonfinite=True)
     kk = integer(k, "k", minimum=1)
-    tol = finite(tolerance, "tolerance", positive=True)
+    tol = _tolerance(tolerance, pts)
     lo, hi = _sizes(min_size, max_size)
     return _core.knn_clusters(pts, kk, tol, lo, hi)
 

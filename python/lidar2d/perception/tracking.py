@@ -211,7 +211,12 @@ class Tracker:
         if isinstance(detections, Detections):
             dets, world = detections, None if detections.frame != "world" else np.ones(len(detections), dtype=bool)
         else:
+            if isinstance(detections, Detection) or not isinstance(detections, Sequence):
+                raise InvalidInputError(f"detections must be a sequence of Detection, got {type(detections).__name__}")
             items = list(detections)
+            for i, d in enumerate(items):
+                if not isinstance(d, Detection):
+                    raise InvalidInputError(f"detections[{i}] must be a Detection, got {type(d).__name__}")
             dets = Detections.from_list(items)
             world = np.array([d.frame == "world" for d in items], dtype=bool)
         keep = np.flatnonzero((dets.kind_codes == _SQUARE) | (dets.kind_codes == _CIRCLE))

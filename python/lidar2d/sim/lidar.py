@@ -15,7 +15,12 @@ from .._validate import FloatArray, as_float_array, as_pose, finite, integer
 from ..errors import InvalidInputError
 from ..scan import IntArray, Scan
 from ..se2 import compose
-from .world import World, _ids
+from .world import World
+
+
+def _check_world(world: Any) -> None:
+    if not isinstance(world, World):
+        raise InvalidInputError(f"world must be a World, got {type(world).__name__}")
 
 
 class Lidar:
@@ -108,10 +113,11 @@ class Lidar:
         Returns:
             ``(ranges (F, B), hit_ids (F, B))`` in the sensor frame's beam order.
         """
+        _check_world(world)
         p = as_float_array(poses, "poses", 2)
         if p.shape[1] != 3:
             raise InvalidInputError(f"poses must have shape (F, 3), got {p.shape}")
-        ids, dyn = self._dynamic(p.shape[0], dynamic_ids, dynamic_circles)
+        ids, dyn = self._dynamic(world, p.shape[0], dynamic_ids, dynamic_circles)
         ranges, hit = world.scan_batch(self.sensor_poses(p), self.angles, self.max_range, ids, dyn)
         self._corrupt(ranges, hit)
         return ranges, hit
@@ -141,6 +147,7 @@ class Lidar:
         Returns:
             ``(ranges (F, B), hit_ids (F, B))``.
         """
+        _check_world(world)
         p = as_float_array(poses, "poses", 2)
         if p.shape[1] != 3 or p.shape[0] < 1:
             raise InvalidInputError(f"poses must have shape (F + 1, 3), got {p.shape}")
@@ -148,16 +155,17 @@ class Lidar:
         times = np.zeros(self.beams) if self.beam_times is None else self.beam_times
         if times[-1] > step:
             raise InvalidInputError(f"the sweep ({times[-1]:g} s) must not be longer than dt = {step:g} s")
-        ids, dyn = self._dynamic(p.shape[0], dynamic_ids, dynamic_circles)
+        ids, dyn = self._dynamic(world, p.shape[0], dynamic_ids, dynamic_circles)
         ranges, hit = world.scan_sweep(self.sensor_poses(p), times / step, self.angles, self.max_range, ids, dyn)
         self._corrupt(ranges, hit)
         return ranges, hit
 
-    def _dynamic(self, frames: int, dynamic_ids: Any, dynamic_circles: Any) -> tuple[IntArray, FloatArray]:
+    @staticmethod
+    def _dynamic(world: World, frames: int, dynamic_ids: Any, dynamic_circles: Any) -> tuple[IntArray, FloatArray]:
         """Validated moving circles: ids ``(D,)`` and ``[x, y, radius]`` rows ``(frames, D, 3)``."""
         if dynamic_ids is None:
             return np.zeros(0, dtype=np.int64), np.zeros((frames, 0, 3))
-        ids = _ids(dynamic_ids, "dynamic_ids")
+        ids = world._dynamic_ids(dynamic_ids, "dynamic_ids")
         dyn = as_float_array(dynamic_circles, "dynamic_circles", 3)
         if dyn.shape != (frames, ids.shape[0], 3):
             raise InvalidInputError(f"dynamic_circles must have shape {(frames, ids.shape[0], 3)}, got {dyn.shape}")
@@ -181,6 +189,7 @@ class Lidar:
         The world's current dynamic circles (:meth:`World.set_dynamic`) are seen; the robot
         stands still during the sweep.
         """
+        _check_world(world)
         p = as_pose(pose)
         t = finite(time, "time")
         dyn = world._dyn[None, :, :]

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import zipfile
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -257,13 +259,26 @@ class SimulationLog:
         try:
             with np.load(path, allow_pickle=False) as z:
                 d = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
+        except FileNotFoundError:
+            raise InvalidInputError(f"{path}: no such file") from None
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            # A truncated or corrupt archive, or an object array (refused: never unpickled).
             raise InvalidInputError(f"{path}: not a simulation log: {exc}") from None
+        try:
+            return cls._from_arrays(d)
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"{path}: {exc}") from None
+        except (TypeError, ValueError, IndexError) as exc:
+            raise InvalidInputError(f"{path}: malformed simulation log: {exc}") from None
+
+    @classmethod
+    def _from_arrays(cls, d: dict[str, Any]) -> SimulationLog:
+        """The log from the arrays of its ``.npz``, validated by the constructors."""
         if int(d.get("format_version", -1)) != _FORMAT_VERSION:
-            raise InvalidInputError(f"{path}: unsupported log format version")
+            raise InvalidInputError("unsupported log format version")
         missing = sorted(_KEYS - d.keys())
         if missing:
-            raise InvalidInputError(f"{path}: missing arrays {', '.join(missing)}")
+            raise InvalidInputError(f"missing arrays {', '.join(missing)}")
         nb, nc = len(d["world_boxes"]), len(d["world_circles"])
         roles = [str(r) for r in d["world_roles"]]
         nw = len(d["world_walls"])

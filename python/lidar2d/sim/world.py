@@ -151,6 +151,12 @@ class World:
             return np.array([-1.0, -1.0, 1.0, 1.0])
         return np.concatenate([allp.min(axis=0), allp.max(axis=0)])
 
+    def _dynamic_ids(self, value: Any, name: str) -> IntArray:
+        ids = _ids(value, name)
+        if ids.size and ids.min() < self.next_id:
+            raise InvalidInputError(f"{name} must be >= next_id = {self.next_id} (lower ids are the static shapes')")
+        return ids
+
     def set_dynamic(self, ids: Any, centers: Any, radii: Any) -> None:
         """Place the dynamic circles (pedestrians) for the next queries.
 
@@ -159,7 +165,7 @@ class World:
             centers: ``(D, 2)`` centres (m, world frame).
             radii: ``(D,)`` radii (m), > 0.
         """
-        i = _ids(ids)
+        i = self._dynamic_ids(ids, "ids")
         c = as_points(centers, "centers")
         r = as_float_array(radii, "radii", 1)
         if not (len(i) == len(c) == len(r)):
@@ -209,7 +215,7 @@ class World:
         return self._inner.surface_distances(p, c)
 
     def scan_batch(
-        self, poses: FloatArray, angles: FloatArray, max_range: float, dyn_ids: IntArray, dyn: FloatArray
+        self, poses: Any, angles: Any, max_range: float, dyn_ids: Any, dyn: Any
     ) -> tuple[FloatArray, IntArray]:
         """Raw batch scan (no noise) used by :class:`~lidar2d.sim.lidar.Lidar`.
 
@@ -217,13 +223,17 @@ class World:
         frame), ``dyn (F, D, 3)`` the dynamic circles ``[x, y, r]`` per frame with ids
         ``dyn_ids (D,)``. Returns ``(ranges (F, B), hit_ids (F, B))``.
         """
-        return self._inner.scan_batch(
-            np.ascontiguousarray(poses, dtype=np.float64),
-            np.ascontiguousarray(angles, dtype=np.float64),
-            float(max_range),
-            np.ascontiguousarray(dyn_ids, dtype=np.int64),
-            np.ascontiguousarray(dyn, dtype=np.float64),
-        )
+        p = as_float_array(poses, "poses", 2)
+        if p.shape[1] != 3:
+            raise InvalidInputError(f"poses must have shape (F, 3), got {p.shape}")
+        a = as_float_array(angles, "angles", 1)
+        ids = self._dynamic_ids(dyn_ids, "dyn_ids")
+        d = np.zeros((p.shape[0], 0, 3)) if _is_empty(dyn) and ids.size == 0 else as_float_array(dyn, "dyn", 3)
+        if d.shape != (p.shape[0], ids.shape[0], 3):
+            raise InvalidInputError(f"dyn must have shape {(p.shape[0], ids.shape[0], 3)}, got {d.shape}")
+        if (d[..., 2] <= 0).any():
+            raise InvalidInputError("dyn radii (dyn[..., 2]) must be > 0")
+        return self._inner.scan_batch(p, a, _max_range(max_range), ids, d)
 
     def scan_sweep(
         self,
@@ -252,7 +262,7 @@ class World:
 
 
 def _ids(value: Any, name: str = "ids") -> IntArray:
-    """A fresh ``(D,)`` int64 array; floats are accepted only when integral."""
+    """A fresh ``(D,)`` int64 array of distinct ids >= 0; floats are accepted only when integral."""
     arr = np.asarray(value)
     if arr.size == 0:
         return np.zeros(0, dtype=np.int64)
@@ -260,7 +270,14 @@ def _ids(value: Any, name: str = "ids") -> IntArray:
         raise InvalidInputError(f"{name} must be a 1-d integer array, got {arr.dtype} of shape {arr.shape}")
     if arr.dtype.kind == "f" and not (np.isfinite(arr).all() and (arr == np.round(arr)).all()):
         raise InvalidInputError(f"{name} must be integers, got {arr.tolist()}")
-    return arr.astype(np.int64)
+    # -1 means "no hit" in the hit ids, and an id must survive the cast to int64 unchanged.
+    too_big = arr.max() >= 2.0**63 if arr.dtype.kind == "f" else int(arr.max()) > np.iinfo(np.int64).max
+    if arr.min() < 0 or too_big:
+        raise InvalidInputError(f"{name} must be in [0, 2**63 - 1], got values from {arr.min()} to {arr.max()}")
+    ids = arr.astype(np.int64)
+    if np.unique(ids).size != ids.size:
+        raise InvalidInputError(f"{name} must be distinct, got {ids.tolist()}")
+    return ids
 
 
 def _max_range(max_range: Any) -> float:
