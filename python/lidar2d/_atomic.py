@@ -80,7 +80,7 @@ def check_output_dir(
     if not existing.is_dir():
         raise InvalidInputError(f"cannot create output directory {out}: {existing} is not a directory")
     try:  # a real probe: permission bits do not stop root, a read-only mount does
-        os.rmdir(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=existing))
+        os.rmdir(tempfile.mkdtemp(prefix=".lidar2d-probe-", dir=existing))
     except OSError as exc:
         raise InvalidInputError(f"output directory {out} cannot be written in {existing}: {exc.strerror}") from None
     return out

@@ -20,12 +20,14 @@ FloatArray = NDArray[np.float64]
 
 def as_float_array(value: Any, name: str, ndim: int, allow_nonfinite: bool = False) -> FloatArray:
     """Return ``value`` as a new float64 array of ``ndim`` dimensions."""
-    if isinstance(value, np.ndarray) and value.dtype.kind not in "biuf":
-        raise InvalidInputError(f"{name} must be a numeric array, got dtype {value.dtype}")
     try:
-        arr = np.array(value, dtype=np.float64, copy=True, order="C")
-    except (TypeError, ValueError) as exc:
+        given = value if isinstance(value, np.ndarray) else np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested lists
         raise InvalidInputError(f"{name} must be numeric: {exc}") from None
+    # Strings would be parsed, complex numbers cut to their real part: both are refused.
+    if given.dtype.kind not in "biuf":
+        raise InvalidInputError(f"{name} must be a numeric array, got dtype {given.dtype}")
+    arr = np.array(given, dtype=np.float64, copy=True, order="C")
     if arr.ndim != ndim:
         raise InvalidInputError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
     if not allow_nonfinite and not np.all(np.isfinite(arr)):
@@ -73,10 +75,20 @@ def as_pose(value: Any, name: str = "pose") -> FloatArray:
     return arr
 
 
+def as_poses(value: Any, name: str = "poses") -> FloatArray:
+    """Return finite poses ``(N, 3)`` (m, m, rad) as a new float64 array, positions within
+    :data:`MAX_COORDINATE`."""
+    arr = as_float_array(value, name, 2)
+    if arr.shape[1] != 3:
+        raise InvalidInputError(f"{name} must have shape (N, 3), got {arr.shape}")
+    _check_extent(arr[:, :2], name)
+    return arr
+
+
 def finite(value: Any, name: str, *, positive: bool = False, nonnegative: bool = False) -> float:
     """Return ``value`` as a finite float, optionally > 0 or >= 0."""
-    if isinstance(value, bool):
-        raise InvalidInputError(f"{name} must be a number, got a bool")
+    if isinstance(value, (bool, str, bytes)):
+        raise InvalidInputError(f"{name} must be a number, got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError):

@@ -7,6 +7,7 @@ radians, counter-clockwise from the sensor's x axis. Poses are ``(x, y, theta)``
 
 from __future__ import annotations
 
+import math
 import warnings
 from enum import IntEnum
 from typing import Any, Literal
@@ -90,6 +91,18 @@ def check_angle_max(angle_min: float, increment: float, angle_max: float, beams:
     return False
 
 
+def range_limits(
+    min_range: Any, max_range: Any, names: tuple[str, str] = ("min_range", "max_range")
+) -> tuple[float, float]:
+    """A sensor's valid interval ``(min, max)`` (m): ``0 <= min < max``, ``max`` may be ``inf``;
+    errors use the caller's ``names`` of the two values."""
+    lo = finite(min_range, names[0], nonnegative=True)
+    hi = math.inf if isinstance(max_range, (int, float)) and max_range == math.inf else finite(max_range, names[1], positive=True)
+    if lo >= hi:
+        raise InvalidInputError(f"{names[0]} must be smaller than {names[1]}, got {lo} and {hi}")
+    return lo, hi
+
+
 class Scan:
     """A 2D LIDAR scan.
 
@@ -152,12 +165,7 @@ class Scan:
         self.ranges: FloatArray = _readonly(r)
         self.angles: FloatArray = _readonly(a)
         self.time = finite(time, "time")
-        self.max_range = float(max_range)
-        if not (self.max_range > 0):
-            raise InvalidInputError(f"max_range must be > 0, got {max_range}")
-        self.min_range = finite(min_range, "min_range", nonnegative=True)
-        if self.min_range >= self.max_range:
-            raise InvalidInputError("min_range must be smaller than max_range")
+        self.min_range, self.max_range = range_limits(min_range, max_range)
         if hit_ids is None:
             self.hit_ids: IntArray | None = None
         else:
@@ -210,12 +218,13 @@ class Scan:
         if intensities is not None and np.asarray(intensities).size == 0:
             intensities = None  # LaserScan leaves the array empty when it has none
         status = beam_status_of(raw)
+        lo, hi = range_limits(range_min, range_max, ("range_min", "range_max"))
         return cls(
             np.where(np.isfinite(raw), raw, np.inf),
             a0 + da * np.arange(n),
             time,
-            max_range=range_max,
-            min_range=range_min,
+            max_range=hi,
+            min_range=lo,
             mount=mount,
             beam_times=None if dt == 0.0 else dt * np.arange(n),
             intensities=intensities,

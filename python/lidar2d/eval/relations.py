@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_float_array, finite
+from .._validate import FloatArray, as_float_array, as_poses, finite
 from ..errors import InvalidInputError
 from ..io._text import line_error, numbered_lines
 from ..se2 import between, compose, wrap
@@ -85,7 +85,7 @@ class RelationsError:
 def read_relations(path: str | os.PathLike[str]) -> FloatArray:
     """Read a relations file: ``(M, 5)`` rows ``t1 t2 x y yaw`` (s, s, m, m, rad).
 
-    Lines starting with ``#`` are skipped; a line without 8 numeric fields raises naming it.
+    Lines starting with ``#`` are skipped; a line without 8 finite numeric fields raises naming it.
     """
     rows = []
     for lineno, tok in numbered_lines(path):
@@ -93,6 +93,8 @@ def read_relations(path: str | os.PathLike[str]) -> FloatArray:
             if len(tok) != 8:
                 raise ValueError(f"needs 8 fields (t1 t2 x y z roll pitch yaw), got {len(tok)}")
             v = np.array(tok, dtype=np.float64)
+            if not np.isfinite(v).all():
+                raise ValueError(f"field {int(np.flatnonzero(~np.isfinite(v))[0])} is not a finite number")
         except ValueError as exc:
             raise line_error(path, lineno, str(exc)) from None
         rows.append(v[[0, 1, 2, 3, 7]])
@@ -160,7 +162,7 @@ def relations_error(
     squares, plus N, min and max.
     """
     t = as_float_array(times, "times", 1)
-    p = as_float_array(poses, "poses", 2)
+    p = as_poses(poses, "poses")
     if p.shape != (t.shape[0], 3):
         raise InvalidInputError(f"poses must have shape ({t.shape[0]}, 3), got {p.shape}")
     if t.shape[0] < 2:

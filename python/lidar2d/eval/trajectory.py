@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_float_array, integer
+from .._validate import FloatArray, as_float_array, as_points, as_poses, integer
 from ..errors import InvalidInputError
 from ..se2 import between, compose, wrap
 from .associate import Association, associate
@@ -46,13 +46,11 @@ def _pair(
     estimate: Any, ground_truth: Any, estimate_times: Any = None, ground_truth_times: Any = None,
     max_time_difference: float = 0.01,
 ) -> tuple[FloatArray, FloatArray, Association | None]:
-    est = as_float_array(estimate, "estimate", 2)
-    gt = as_float_array(ground_truth, "ground_truth", 2)
+    est = as_poses(estimate, "estimate")
+    gt = as_poses(ground_truth, "ground_truth")
     if (estimate_times is None) != (ground_truth_times is None):
         raise InvalidInputError("give both estimate_times and ground_truth_times (pair by time) or neither (by index)")
     if estimate_times is not None:
-        if est.ndim != 2 or est.shape[1] != 3 or gt.shape[1] != 3:
-            raise InvalidInputError(f"estimate and ground_truth must have shape (N, 3), got {est.shape} and {gt.shape}")
         te = as_float_array(estimate_times, "estimate_times", 1)
         tg = as_float_array(ground_truth_times, "ground_truth_times", 1)
         if te.shape[0] != est.shape[0] or tg.shape[0] != gt.shape[0]:
@@ -61,7 +59,7 @@ def _pair(
             )
         a = associate(te, tg, max_difference=max_time_difference)
         return est[a.estimate], gt[a.reference], a
-    if est.shape[1] != 3 or est.shape != gt.shape or est.shape[0] == 0:
+    if est.shape != gt.shape or est.shape[0] == 0:
         raise InvalidInputError(
             f"estimate and ground_truth must both have shape (N, 3), got {est.shape} and {gt.shape}"
             " (pass estimate_times and ground_truth_times to pair them by time)"
@@ -86,13 +84,22 @@ def _result(
     )
 
 
+def _positions(value: Any, name: str) -> FloatArray:
+    """``(N, 2)`` positions of ``(N, 2)`` points or ``(N, 3)`` poses."""
+    arr = as_float_array(value, name, 2)
+    if arr.shape[1] not in (2, 3):
+        raise InvalidInputError(f"{name} must have shape (N, 2) or (N, 3), got {arr.shape}")
+    return as_points(arr[:, :2], name)
+
+
 def align_se2(estimate: Any, ground_truth: Any) -> FloatArray:
     """The SE(2) pose ``A`` minimising ``sum |A · p_i - q_i|²`` over positions (Umeyama, no scale).
 
     ``estimate`` and ``ground_truth`` are ``(N, 2)`` or ``(N, 3)`` (only x, y are used).
     """
-    p = as_float_array(estimate, "estimate", 2)[:, :2]
-    q = as_float_array(ground_truth, "ground_truth", 2)[:, :2]
+    p, q = (_positions(v, name) for v, name in ((estimate, "estimate"), (ground_truth, "ground_truth")))
+    if p.shape != q.shape or p.shape[0] == 0:
+        raise InvalidInputError(f"estimate and ground_truth must have the same N >= 1 rows, got {p.shape} and {q.shape}")
     mp, mq = p.mean(axis=0), q.mean(axis=0)
     cov = (q - mq).T @ (p - mp)
     # The rotation angle maximising trace(R^T cov) has a closed form in 2-D.

@@ -59,7 +59,10 @@ def read_tum(path: str | os.PathLike[str]) -> tuple[FloatArray, FloatArray]:
         try:
             if len(tok) != 8:
                 raise ValueError(f"needs 8 fields (t x y z qx qy qz qw), got {len(tok)}")
-            rows.append(np.array(tok, dtype=np.float64))
+            row = np.array(tok, dtype=np.float64)
+            if not np.isfinite(row).all():
+                raise ValueError(f"field {int(np.flatnonzero(~np.isfinite(row))[0])} is not a finite number")
+            rows.append(row)
         except ValueError as exc:
             raise line_error(path, lineno, str(exc)) from None
     if not rows:

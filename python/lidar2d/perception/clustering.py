@@ -42,26 +42,18 @@ def _sizes(min_size: Any, max_size: Any) -> tuple[int, int | None]:
     return lo, hi
 
 
-#: The grid's cell coordinates ``point / tolerance`` must be exact float integers.
-_MAX_CELLS = 2.0**52
-#: Smallest tolerance whose square (the linking test) is a normal float64.
-_MIN_TOLERANCE = float(np.sqrt(np.finfo(np.float64).tiny))
+#: Tolerances from the origin within which the core's grid is exact (its cell numbers).
+_GRID_REACH = 2.0**21
 
 
-def _tolerance(tolerance: Any, pts: NDArray[np.float64]) -> float:
-    """``tolerance`` checked against the points: the linking test squares it, and the grid
-    of cells of the tolerance numbers cells by ``point / tolerance``."""
-    tol = finite(tolerance, "tolerance", positive=True)
-    if tol < _MIN_TOLERANCE:
-        raise InvalidInputError(f"tolerance must be >= {_MIN_TOLERANCE:.3g} m (its square underflows), got {tol:g}")
-    finite_pts = pts[np.isfinite(pts).all(axis=1)]
-    extent = float(np.abs(finite_pts).max()) if finite_pts.size else 0.0
-    if extent / tol >= _MAX_CELLS:
-        raise InvalidInputError(
-            f"tolerance {tol:g} m is too small for points up to {extent:g} m from the origin: "
-            "the grid needs |point| / tolerance < 2**52"
-        )
-    return tol
+def _near_origin(pts: NDArray[np.float64], tolerance: float) -> NDArray[np.float64]:
+    """``pts`` (a private copy), moved by the centre of their bounding box when they lie
+    beyond the grid's exact reach (points in UTM coordinates, say); the move changes their
+    differences by at most the rounding of coordinates that large."""
+    ok = np.isfinite(pts).all(axis=1)
+    if ok.any() and np.abs(pts[ok]).max() >= _GRID_REACH * tolerance:
+        pts -= (pts[ok].min(axis=0) + pts[ok].max(axis=0)) / 2
+    return pts
 
 
 def euclidean_clusters(
@@ -77,18 +69,18 @@ def euclidean_clusters(
 
     Args:
         points: ``(N, 2)`` float64 points (m), any frame. NaN/inf rows get label -1.
-        tolerance: linking distance (m), > 0, at least 1.5e-154 m (its square must not
-            underflow) and above ``max|point| / 2**52`` (the grid's cells are numbered by
-            ``point / tolerance``).
+        tolerance: linking distance (m), at least 1.5e-154 m (its square must not
+            underflow) and at least ``2**-21`` times the points' half spread (the grid of
+            cells of the tolerance is exact within 2**21 tolerances of the points' centre).
         min_size, max_size: kept cluster sizes in points (``max_size=None``: no limit).
 
     Returns:
         ``(N,)`` int64 labels, clusters numbered in order of their first point, -1 for none.
     """
     pts = as_points(points, "points", allow_nonfinite=True)
-    tol = _tolerance(tolerance, pts)
+    tol = finite(tolerance, "tolerance", positive=True)
     lo, hi = _sizes(min_size, max_size)
-    return _core.euclidean_clusters(pts, tol, lo, hi)
+    return _core.euclidean_clusters(_near_origin(pts, tol), tol, lo, hi)
 
 
 def knn_clusters(
@@ -113,7 +105,7 @@ def knn_clusters(
     """
     pts = as_points(points, "points", allow_nonfinite=True)
     kk = integer(k, "k", minimum=1)
-    tol = _tolerance(tolerance, pts)
+    tol = finite(tolerance, "tolerance", positive=True)
     lo, hi = _sizes(min_size, max_size)
     return _core.knn_clusters(pts, kk, tol, lo, hi)
 
@@ -197,6 +189,6 @@ def free_ends(ranges: Any, labels: Any, margin: float = 0.1) -> IntArray:
     r = as_float_array(ranges, "ranges", 1, allow_nonfinite=True)
     lab = np.asarray(labels)
     if lab.dtype.kind not in "iu" or lab.shape != r.shape:
-        raise InvalidInputError(f"labels must be integers of shape {r.shape}, got {lab.dtype} {lab.shape}")
+        raise InvalidInputError(f"labels must be integers shaped like ranges {r.shape}, got {lab.dtype} {lab.shape}")
     m = finite(margin, "margin", positive=True)
     return _core.free_ends(r, lab.astype(np.int64, copy=False), m)

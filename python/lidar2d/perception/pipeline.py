@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
-from .._validate import finite, integer
+from .._validate import as_poses, finite, integer
 from ..errors import InvalidInputError
 from .classify import EXTRA
 from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
@@ -144,6 +144,12 @@ def perceive_scans(
     return out
 
 
+def check_log(log: Any, needs: tuple[str, ...] = ("scans", "times", "true_poses")) -> None:
+    """Refuse what is not a simulation log (any object with the attributes ``needs``)."""
+    if not all(hasattr(log, a) for a in needs):
+        raise InvalidInputError(f"log must be a SimulationLog (with {', '.join(needs)}), got {type(log).__name__}")
+
+
 def run_perception(
     log: SimulationLog,
     *,
@@ -194,8 +200,9 @@ def run_perception(
     Returns:
         One :class:`PerceptionFrame` per frame.
     """
+    check_log(log)
     f = len(log.scans)
-    est = np.asarray(log.true_poses if poses is None else poses, dtype=np.float64)
+    est = log.true_poses if poses is None else as_poses(poses, "poses")
     if est.shape != (f, 3):
         raise InvalidInputError(f"poses must have shape ({f}, 3), got {est.shape}")
     config = (ClassifierConfig() if classifier is None else classifier).replace(range_noise=range_noise)

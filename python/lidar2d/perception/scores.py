@@ -30,7 +30,7 @@ from .. import _core
 from .._validate import FloatArray, finite, integer
 from ..errors import InvalidInputError
 from .detections import KINDS, Detections, as_detections
-from .pipeline import PerceptionFrame, run_perception
+from .pipeline import PerceptionFrame, check_log, run_perception
 from .tracking import Track, Tracks
 
 if TYPE_CHECKING:
@@ -351,6 +351,7 @@ def evaluate_perception(
         an object seen by fewer than ``min_hits`` beams (or by none, for a track coasting
         over an occluded object) are "don't care": neither hits nor false positives.
     """
+    check_log(log, ("scans", "times", "true_poses", "hit_ids", "object_ids"))
     mh = integer(min_hits, "min_hits", minimum=1)
     g = finite(gate, "gate", positive=True)
     if frames is None:

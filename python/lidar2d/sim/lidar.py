@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import FloatArray, as_float_array, as_pose, finite, integer
+from .._validate import FloatArray, as_float_array, as_pose, as_poses, finite, integer
 from ..errors import InvalidInputError
 from ..scan import IntArray, Scan
 from ..se2 import compose
@@ -114,9 +114,7 @@ class Lidar:
             ``(ranges (F, B), hit_ids (F, B))`` in the sensor frame's beam order.
         """
         _check_world(world)
-        p = as_float_array(poses, "poses", 2)
-        if p.shape[1] != 3:
-            raise InvalidInputError(f"poses must have shape (F, 3), got {p.shape}")
+        p = as_poses(poses, "poses")
         ids, dyn = self._dynamic(world, p.shape[0], dynamic_ids, dynamic_circles)
         ranges, hit = world.scan_batch(self.sensor_poses(p), self.angles, self.max_range, ids, dyn)
         self._corrupt(ranges, hit)
@@ -148,8 +146,8 @@ class Lidar:
             ``(ranges (F, B), hit_ids (F, B))``.
         """
         _check_world(world)
-        p = as_float_array(poses, "poses", 2)
-        if p.shape[1] != 3 or p.shape[0] < 1:
+        p = as_poses(poses, "poses")
+        if p.shape[0] < 1:
             raise InvalidInputError(f"poses must have shape (F + 1, 3), got {p.shape}")
         step = finite(dt, "dt", positive=True)
         times = np.zeros(self.beams) if self.beam_times is None else self.beam_times

@@ -231,6 +231,11 @@ class Crowd:
         clearance: float = 0.02,
     ) -> None:
         self.pedestrians = list(pedestrians)
+        for i, ped in enumerate(self.pedestrians):
+            if not isinstance(ped, Pedestrian):
+                raise InvalidInputError(f"pedestrians[{i}] must be a Pedestrian, got {type(ped).__name__}")
+        if not isinstance(world, World):
+            raise InvalidInputError(f"world must be a World, got {type(world).__name__}")
         self.world = world
         self.robot_radius = finite(robot_radius, "robot_radius", nonnegative=True)
         self.influence = finite(influence, "influence", positive=True)

@@ -38,6 +38,14 @@ from ..se2 import between, wrap
 Model = Literal["dynamic", "kinematic"]
 
 
+def _pair(value: Any, name: str) -> FloatArray:
+    """A finite ``(2,)`` float64 array: a command ``(v, omega)`` or wheel torques."""
+    arr = as_float_array(value, name, 1)
+    if arr.shape != (2,):
+        raise InvalidInputError(f"{name} must be a pair of numbers, got shape {arr.shape}")
+    return arr
+
+
 class DiffDriveRobot:
     """Differential-drive robot with the paper's dynamic and kinematic models, RK4 integration.
 
@@ -172,8 +180,8 @@ class DiffDriveRobot:
     def torques(self, command: Any, velocity: Any | None = None) -> FloatArray:
         """Computed-torque control on the reduced model: ``(tau_R, tau_L)`` (N m) that make
         ``v' = gain * (command - v)`` (``command = (v, omega)``, ``velocity`` default current)."""
-        v = self.velocity if velocity is None else np.asarray(velocity, dtype=np.float64)
-        acc = self.gain * (np.asarray(command, dtype=np.float64) - v)
+        v = self.velocity if velocity is None else _pair(velocity, "velocity")
+        acc = self.gain * (_pair(command, "command") - v)
         # V' = 0 for this model (reduced_matrices), so tau = B'^-1 M' v'_desired.
         return self._bbar_inv @ (self._mbar @ acc)
 
@@ -183,8 +191,8 @@ class DiffDriveRobot:
         Kinematic model: eq. 7 with the command as ``v``. Dynamic model: the controller's
         torques drive the reduced dynamics, integrated together with eq. 7.
         """
-        v_cmd, w_cmd = float(command[0]), float(command[1])
-        h = dt / self.substeps
+        v_cmd, w_cmd = _pair(command, "command").tolist()
+        h = finite(dt, "dt", positive=True) / self.substeps
         for _ in range(self.substeps):
             if self.model == "kinematic":
                 self._rk4_kinematic(v_cmd, w_cmd, h)
@@ -195,8 +203,9 @@ class DiffDriveRobot:
         """Advance the dynamic model by ``dt`` (s) under constant wheel torques ``(tau_R, tau_L)``."""
         if self.model != "dynamic":
             raise InvalidInputError("step_torques needs model='dynamic'")
-        t = (float(tau[0]), float(tau[1]))
-        h = dt / self.substeps
+        tr, tl = _pair(tau, "tau").tolist()
+        t = (tr, tl)
+        h = finite(dt, "dt", positive=True) / self.substeps
         for _ in range(self.substeps):
             self._rk4_dynamic(0.0, 0.0, t, h)
 

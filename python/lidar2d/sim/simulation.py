@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import zipfile
 import zlib
 from collections.abc import Iterator
@@ -134,6 +135,13 @@ class SimulationLog:
         ):
             if arr.shape != shape:
                 raise InvalidInputError(f"{key} must have shape {shape}, got {arr.shape}")
+        for key, arr in (
+            ("times", times), ("true_poses", true_poses), ("odometry_poses", odometry_poses),
+            ("robot_velocities", robot_velocities), ("angles", angles), ("mount", mount),
+            ("object_sizes", object_sizes), ("object_poses", object_poses), ("object_velocities", object_velocities),
+        ):
+            if not np.isfinite(arr).all():
+                raise InvalidInputError(f"{key} must be finite")
         self.name = name
         self.dt = float(dt)
         self.times = times
@@ -256,8 +264,11 @@ class SimulationLog:
     @classmethod
     def load(cls, path: str | Path) -> SimulationLog:
         """Read a log written by :meth:`save` (``allow_pickle=False``)."""
+        if not isinstance(path, (str, os.PathLike)):
+            raise InvalidInputError(f"path must be a file path, got {path!r}")
         try:
-            with np.load(path, allow_pickle=False) as z:
+            # An open file: np.load leaves the file it opened itself open on a bad archive.
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
                 d = {k: z[k] for k in z.files}
         except FileNotFoundError:
             raise InvalidInputError(f"{path}: no such file") from None

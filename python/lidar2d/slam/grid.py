@@ -109,7 +109,7 @@ class OccupancyGrid:
         e = as_points(ends, "ends")
         h = np.array(hits, dtype=bool, copy=True).reshape(-1)
         if h.shape[0] != e.shape[0]:
-            raise InvalidInputError(f"hits must have {e.shape[0]} entries, got {h.shape[0]}")
+            raise InvalidInputError(f"hits must have one entry per row of ends ({e.shape[0]}), got {h.shape[0]}")
         if self._frame is not None:
             # Into the frame the cells are laid out in: R^T (p - t).
             c, s = np.cos(self._frame[2]), np.sin(self._frame[2])
@@ -124,6 +124,8 @@ class OccupancyGrid:
         (``+inf``) are skipped unless ``clear_no_return``: many sensors (e.g. Hokuyo URG) also
         report errors that way, and clearing along them erases walls.
         """
+        if not isinstance(scan, Scan):
+            raise InvalidInputError(f"scan must be a Scan, got {type(scan).__name__}")
         p = as_pose(pose, "pose")
         sensor = compose(p, scan.mount)
         r = np.asarray(scan.ranges)
@@ -191,8 +193,8 @@ class OccupancyGrid:
 
 
 def _position(value: Any) -> FloatArray:
-    """A finite ``(x, y)`` position."""
-    arr = np.asarray(value, dtype=np.float64).reshape(-1)
-    if arr.shape[0] < 2 or not np.all(np.isfinite(arr[:2])):
-        raise InvalidInputError(f"origin must be a finite (x, y), got {value!r}")
-    return arr[:2]
+    """A finite ``(x, y)`` position within :data:`~lidar2d._validate.MAX_COORDINATE`."""
+    arr = as_float_array(value, "origin", 1)
+    if arr.shape != (2,):
+        raise InvalidInputError(f"origin must be (x, y), got shape {arr.shape}")
+    return as_points(arr[None, :], "origin")[0]

@@ -151,7 +151,7 @@ class IcpTarget:
     __slots__ = ("_inner", "points")
 
     def __init__(self, points: Any) -> None:
-        self.points: FloatArray = as_points(points, "target")
+        self.points: FloatArray = as_points(points, "target points")
         self.points.setflags(write=False)
         self._inner = _core.IcpTarget(self.points)
 

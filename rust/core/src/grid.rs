@@ -34,6 +34,14 @@ impl Default for Params {
 
 /// Growing margin in cells, so that a moving robot does not reallocate every scan.
 const MARGIN: i64 = 64;
+/// Most cells one scan may span per axis.
+const MAX_SPAN: i64 = 100_000;
+/// Most cells the whole grid may hold (1 GiB of log-odds): a larger map comes from runaway
+/// poses or a resolution typo, and would exhaust the memory instead of failing.
+const MAX_CELLS: i64 = 1 << 28;
+/// Cell indices are whole floats below this magnitude, so the i64 arithmetic on them never
+/// overflows (shared with the matcher's submaps).
+pub(crate) const MAX_CELL_INDEX: f64 = (1u64 << 52) as f64;
 
 /// A 2-D log-odds occupancy grid in the world frame.
 #[derive(Debug, Clone)]
@@ -139,8 +147,8 @@ impl OccupancyGrid {
         ]
     }
 
-    /// Grows the grid so that cells `lo..=hi` are stored.
-    fn reserve(&mut self, lo: [i64; 2], hi: [i64; 2]) {
+    /// Grows the grid so that cells `lo..=hi` are stored; errs beyond [`MAX_CELLS`].
+    fn reserve(&mut self, lo: [i64; 2], hi: [i64; 2]) -> Result<()> {
         let (w, h) = (self.width as i64, self.height as i64);
         let inside = self.width > 0
             && lo[0] >= self.lower[0]
@@ -148,7 +156,7 @@ impl OccupancyGrid {
             && hi[0] < self.lower[0] + w
             && hi[1] < self.lower[1] + h;
         if inside {
-            return;
+            return Ok(());
         }
         // Grow only the sides that overflow, each by a margin beyond the new extent.
         let (mut nlo, mut nhi) = if self.width == 0 {
@@ -164,10 +172,15 @@ impl OccupancyGrid {
                 nhi[k] = hi[k] + MARGIN;
             }
         }
-        let (nw, nh) = (
-            (nhi[0] - nlo[0] + 1) as usize,
-            (nhi[1] - nlo[1] + 1) as usize,
-        );
+        let (nw, nh) = (nhi[0] - nlo[0] + 1, nhi[1] - nlo[1] + 1);
+        if nw.saturating_mul(nh) > MAX_CELLS {
+            return Err(invalid!(
+                "the map would grow to {nw} x {nh} cells, more than {MAX_CELLS}: the poses run \
+                 away, or the resolution ({} cells/m) is too fine for the area",
+                self.resolution
+            ));
+        }
+        let (nw, nh) = (nw as usize, nh as usize);
         let mut data = vec![0.0f32; nw * nh];
         let (dx, dy) = (
             (self.lower[0] - nlo[0]) as usize,
@@ -182,6 +195,7 @@ impl OccupancyGrid {
         self.width = nw;
         self.height = nh;
         self.logodds = data;
+        Ok(())
     }
 
     fn add(&mut self, c: [i64; 2], delta: f32) {
@@ -216,6 +230,13 @@ impl OccupancyGrid {
         {
             return Err(invalid!("ends[{i}] is not finite"));
         }
+        let r = self.resolution;
+        let outside = |p: &[f64; 2]| (p[0] * r).abs().max((p[1] * r).abs()) >= MAX_CELL_INDEX;
+        if let Some(p) = std::iter::once(&origin).chain(ends).find(|p| outside(p)) {
+            return Err(invalid!(
+                "point {p:?} is beyond the grid's cell range at {r} cells/m"
+            ));
+        }
         let o = self.cell(origin);
         let (mut lo, mut hi) = (o, o);
         for &e in ends {
@@ -223,14 +244,13 @@ impl OccupancyGrid {
             lo = [lo[0].min(c[0]), lo[1].min(c[1])];
             hi = [hi[0].max(c[0]), hi[1].max(c[1])];
         }
-        // Cells are addressed with i64 and stored with usize: refuse absurd extents.
         let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-        if span > 100_000 {
+        if span > MAX_SPAN {
             return Err(invalid!(
-                "the scan spans {span} cells; the grid is limited to 100000 per axis"
+                "the scan spans {span} cells; the grid is limited to {MAX_SPAN} per axis"
             ));
         }
-        self.reserve(lo, hi);
+        self.reserve(lo, hi)?;
         let start = [origin[0] * self.resolution, origin[1] * self.resolution];
         for (&e, &hit) in ends.iter().zip(hits) {
             let end = [e[0] * self.resolution, e[1] * self.resolution];
@@ -365,6 +385,32 @@ mod tests {
         assert!(OccupancyGrid::from_logodds(10.0, p, [0, 0], 2, 2, vec![0.0; 3]).is_err());
         assert!(OccupancyGrid::from_logodds(10.0, p, [0, 0], 1, 1, vec![f32::NAN]).is_err());
         assert!(OccupancyGrid::from_logodds(10.0, p, [0, 0], 1, 1, vec![5.0]).is_err());
+    }
+
+    #[test]
+    fn refuses_runaway_extents_instead_of_exhausting_memory() {
+        let mut g = OccupancyGrid::new(20.0, Params::default()).unwrap();
+        g.insert_scan([0.0, 0.0], &[[1.0, 0.0]], &[true]).unwrap();
+        // Each scan is small, but together they would need 4e10 cells.
+        let far = g.insert_scan([4000.0, 4000.0], &[[4001.0, 4000.0]], &[true]);
+        assert!(matches!(far, Err(crate::Error::InvalidInput(_))));
+        // Cell indices that an i64 cannot hold exactly, then ones it cannot hold at all.
+        for origin in [[1e15, 0.0], [1e300, 0.0], [-1e300, 0.0]] {
+            let e = g.insert_scan(origin, &[[0.0, 0.0]], &[true]);
+            assert!(
+                matches!(e, Err(crate::Error::InvalidInput(_))),
+                "{origin:?}"
+            );
+        }
+        assert_eq!(
+            g.shape(),
+            OccupancyGrid::new(20.0, Params::default())
+                .map(|mut h| {
+                    h.insert_scan([0.0, 0.0], &[[1.0, 0.0]], &[true]).unwrap();
+                    h.shape()
+                })
+                .unwrap()
+        );
     }
 
     #[test]

@@ -18,6 +18,7 @@
 //! the memory of `f32`. Only the poses of the base level that pass their bound are scored
 //! with the `f32` table itself (summed in `f64` in point order): the reported score.
 
+use crate::grid::MAX_CELL_INDEX;
 use crate::se2::{floor_i64, wrap};
 use crate::{invalid, Result};
 
@@ -75,6 +76,14 @@ impl Submap {
             .iter()
             .map(|p| [p[0] * resolution, p[1] * resolution])
             .collect();
+        if let Some(i) = cells
+            .iter()
+            .position(|c| c[0].abs().max(c[1].abs()) >= MAX_CELL_INDEX)
+        {
+            return Err(invalid!(
+                "points[{i}] is beyond the submap's cell range at {resolution} cells/m"
+            ));
+        }
         let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
         for c in &cells {
             for k in 0..2 {

@@ -2,7 +2,7 @@
 
 use super::dense::dense_labels;
 use super::union_find::UnionFind;
-use super::{check_input, finite, relabel, SizeLimits};
+use super::{check_cell_range, check_input, finite, relabel, SizeLimits};
 use crate::se2::floor_i64;
 use crate::Result;
 
@@ -17,14 +17,16 @@ use crate::Result;
 /// linked pair. Dense data thus costs about one test per cell pair. When the points' bounding
 /// box holds at most `max(8 N, 4096)` cells the grid is a dense array filled by a counting
 /// sort (O(N)); otherwise occupied cells are found by sorting their keys (O(N log N)). The in-cell guarantee relies on `x / cell` being
-/// exact to 1e-9 relative, i.e. on coordinates within about 1e6 tolerances of the origin.
-/// Non-finite points get -1.
+/// exact to 1e-9 relative: points farther than 2^21 tolerances from the origin are refused
+/// (move them near it first; `lidar2d.euclidean_clusters` centres them). Non-finite points
+/// get -1.
 pub fn euclidean_clusters(
     points: &[[f64; 2]],
     tolerance: f64,
     limits: SizeLimits,
 ) -> Result<Vec<i64>> {
     check_input(points.len(), tolerance, limits)?;
+    check_cell_range(points, tolerance)?;
     let cell = tolerance / std::f64::consts::SQRT_2 * (1.0 - 1e-9);
     if let Some(labels) = dense_labels(points, tolerance, cell, limits) {
         return Ok(labels);

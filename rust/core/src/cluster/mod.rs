@@ -112,8 +112,36 @@ fn check_input(n_points: usize, tolerance: f64, limits: SizeLimits) -> Result<()
             "tolerance must be finite and > 0, got {tolerance}"
         ));
     }
+    // The linking test compares squared distances with tolerance^2.
+    if !(tolerance * tolerance).is_normal() {
+        return Err(invalid!(
+            "tolerance must be >= 1.5e-154 m (its square underflows), got {tolerance}"
+        ));
+    }
     limits.check()?;
     check_len(n_points)
+}
+
+/// Most tolerances a point may lie from the origin. Grid cells are numbered
+/// `floor(point / cell)` with a rounding error of about `2e-16 * point / cell` cells, which
+/// must stay inside the cells' 1e-9 margin; far beyond, the numbers saturate and points far
+/// apart would share a cell.
+const MAX_TOLERANCES_FROM_ORIGIN: f64 = (1u64 << 21) as f64;
+
+/// Refuses points too far from the origin for cells of the tolerance (see
+/// [`MAX_TOLERANCES_FROM_ORIGIN`]); centring the points first lifts the limit.
+fn check_cell_range(points: &[[f64; 2]], tolerance: f64) -> Result<()> {
+    let extent = points
+        .iter()
+        .filter(|p| finite(p))
+        .fold(0.0f64, |m, p| m.max(p[0].abs()).max(p[1].abs()));
+    if extent / tolerance >= MAX_TOLERANCES_FROM_ORIGIN {
+        return Err(invalid!(
+            "tolerance {tolerance} m is too small for points up to {extent} m from the origin: \
+             the grid is exact within 2^21 tolerances of it"
+        ));
+    }
+    Ok(())
 }
 
 fn check_len(n: usize) -> Result<()> {
