@@ -24,7 +24,12 @@ class CollisionError(InvalidInputError):
 
 
 class DegenerateError(Lidar2dError, RuntimeError):
-    """A computation has no meaningful result for this input (e.g. degenerate geometry)."""
+    """A search found nothing for valid input where a result is needed to go on: raised by
+    :func:`~lidar2d.sim.generate_scenario` when no drivable route exists.
+
+    Degenerate geometry is not an error: :func:`~lidar2d.icp` reports a failed alignment
+    (``converged=False``, ``inliers == 0``), :func:`~lidar2d.match_scan` returns ``None``,
+    and an unconstrained direction shows as a large covariance."""
 
 
 class MissingDependencyError(Lidar2dError, ImportError):

@@ -6,11 +6,10 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum Error {
     /// An argument is out of its domain (NaN, negative size, k < 1, ...). The message names it.
+    /// Degenerate but valid input (no overlap, collinear points) is not an error: each
+    /// algorithm documents the result it gives then.
     #[error("{0}")]
     InvalidInput(String),
-    /// A computation could not produce a meaningful result (degenerate geometry, no overlap).
-    #[error("{0}")]
-    Degenerate(String),
 }
 
 /// Result alias of the core.

@@ -9,11 +9,11 @@ use pyo3::prelude::*;
 
 /// Raises the Python exception of `lidar2d.errors` that matches a core error.
 pub fn to_pyerr(py: Python<'_>, err: Error) -> PyErr {
-    let (class, msg) = match &err {
-        Error::InvalidInput(m) => ("InvalidInputError", m.clone()),
-        Error::Degenerate(m) => ("DegenerateError", m.clone()),
-    };
-    match py.import("lidar2d.errors").and_then(|m| m.getattr(class)) {
+    let Error::InvalidInput(msg) = err;
+    match py
+        .import("lidar2d.errors")
+        .and_then(|m| m.getattr("InvalidInputError"))
+    {
         Ok(cls) => PyErr::from_value(
             cls.call1((msg,))
                 .unwrap_or_else(|e| e.into_value(py).into_bound(py).into_any()),
