@@ -102,3 +102,17 @@ def test_cli_mission_on_a_scenario_file(tmp_path: Path, capsys: pytest.CaptureFi
     assert main(argv) == 1  # the output exists: refused without --force
     assert "--force" in capsys.readouterr().err
     assert main([*argv, "--force"]) == 0
+
+
+def test_report_describes_the_scenario_it_ran(tmp_path: Path, mission_dir: Path) -> None:
+    paper_report = (mission_dir / "report.md").read_text()
+    assert "the paper's experiment: robot 0.10 m/s, 2 pedestrians at 0.30 m/s" in paper_report
+    assert "The paper's frames 230 and 700" in paper_report
+    d = lidar2d.Scenario.paper().to_dict()
+    walker = d["pedestrians"][0]
+    d["pedestrians"] = [{**walker, "pose": [1.0 + 0.5 * i, -2.0, 0.0], "speed": 0.5 + 0.1 * i, "behavior": "wander"} for i in range(5)]
+    d["frames"], d["name"] = 40, "five walkers"
+    result = run_mission(lidar2d.Scenario.from_dict(d), out=tmp_path / "out", progress=False, animation=False)
+    report = (result.out / "report.md").read_text()  # type: ignore[operator]
+    assert "40 frames of scenario 'five walkers': robot 0.10 m/s, 5 pedestrians at 0.50-0.90 m/s (wander)" in report
+    assert "the paper's experiment" not in report and "frames 230 and 700" not in report

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from .._atomic import atomic_write, staged_directory, write_text
 from ..io.tum import write_tum
+from ..sim.scenario import Scenario
 from ..slam.config import SlamConfig
 from . import figures
 
@@ -125,17 +126,46 @@ def _m(x: Any, unit: str = "m", scale: float = 1.0, digits: int = 3) -> str:
     return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{scale * x:.{digits}f} {unit}"
 
 
+def is_paper_scene(scenario: Scenario) -> bool:
+    """The paper's scene (room, robot and route, LIDAR, pedestrians), whatever its length."""
+    paper = Scenario.paper()
+    return all(getattr(scenario, k) == getattr(paper, k) for k in ("dt", "world", "robot", "lidar", "pedestrians"))
+
+
+def describe(scenario: Scenario) -> str:
+    """One line on what a scenario holds: the robot's speed, the walkers and the obstacles."""
+    walkers = scenario.pedestrians
+    who = "no pedestrians"
+    if walkers:
+        lo, hi = min(p.speed for p in walkers), max(p.speed for p in walkers)
+        speed = f"{lo:.2f}" if lo == hi else f"{lo:.2f}-{hi:.2f}"
+        behaviours = ", ".join(sorted({p.behavior for p in walkers}))
+        who = f"{len(walkers)} pedestrian{'s' * (len(walkers) != 1)} at {speed} m/s ({behaviours})"
+    w = scenario.world
+    return (
+        f"robot {scenario.robot.speed:.2f} m/s, {who}, {len(w.boxes)} box{'es' * (len(w.boxes) != 1)}, "
+        f"{len(w.circles)} circle{'s' * (len(w.circles) != 1)}, a {scenario.lidar.beams}-beam "
+        f"{math.degrees(scenario.lidar.fov):.0f} deg LIDAR of {scenario.lidar.max_range:g} m"
+    )
+
+
 def report(result: MissionResult) -> str:
-    """The mission report (Markdown), setting every result beside the paper's numbers."""
+    """The mission report (Markdown). It describes the scenario it ran; for the paper's scene it
+    sets every result beside the paper's numbers."""
     m = result.metrics
     s = m["slam"]
     t = m["timings_s"]
     fit, paper = m["perception"]["fit"], m["perception"]["paper"]
+    is_paper = is_paper_scene(result.scenario)
     lines = [
         f"# Mission report: {m['scenario']}",
         "",
-        f"{m['frames']} frames; the paper's experiment (robot 0.10 m/s, two pedestrians 0.30 m/s, "
-        "two squares, a static target) re-run with lidar2d.",
+        (
+            f"{m['frames']} frames of the paper's experiment: {describe(result.scenario)}."
+            if is_paper
+            else f"{m['frames']} frames of scenario {m['scenario']!r}: {describe(result.scenario)}. "
+            "The paper's numbers are for its own scene and are left out."
+        ),
         "",
         "## Time per stage (figures aside)",
         "",
@@ -146,16 +176,19 @@ def report(result: MissionResult) -> str:
     ]
     if "table2" in m:
         t2 = m["table2"]
+        paper_cols = ("| paper (s) | paper ratio ", "|---|---") if is_paper else ("", "")
         lines += [
             "## Table 2: the whole mission with each clustering method",
             "",
-            "| method | paper (s) | paper ratio | lidar2d (s) | lidar2d ratio | clustering only (s) |",
-            "|---|---|---|---|---|---|",
+            f"| method {paper_cols[0]}| lidar2d (s) | lidar2d ratio | clustering only (s) |",
+            f"|---{paper_cols[1]}|---|---|---|",
         ]
         for name, label in (("euclidean", "Euclidean"), ("knn_100", "K-NN, K = 100"), ("knn_200", "K-NN, K = 200")):
+            theirs = (
+                f"{t2['paper_seconds'][name]:.1f} | {t2['paper_ratio_to_euclidean'][name]:.1f} | " if is_paper else ""
+            )
             lines.append(
-                f"| {label} | {t2['paper_seconds'][name]:.1f} | {t2['paper_ratio_to_euclidean'][name]:.1f} | "
-                f"{t2['seconds'][name]:.3f} | {t2['ratio_to_euclidean'][name]:.2f} | "
+                f"| {label} | {theirs}{t2['seconds'][name]:.3f} | {t2['ratio_to_euclidean'][name]:.2f} | "
                 f"{t2['clustering_seconds'][name]:.3f} |"
             )
         lines.append("")
@@ -194,8 +227,9 @@ def report(result: MissionResult) -> str:
     ]
     for label, key, fmt in rows:
         lines.append(f"| {label} | {fmt(fit.get(key))} | {fmt(paper.get(key))} |")
-    lines += ["", "## The paper's frames 230 and 700", ""]
-    for frame, cmp in m["paper_frames"].items():
+    if is_paper:
+        lines += ["", "## The paper's frames 230 and 700", ""]
+    for frame, cmp in m["paper_frames"].items() if is_paper else ():
         circles = sorted(d["size"][0] for d in cmp["detected"] if d["kind"] == "circle")
         squares = sorted(max(d["size"][:2]) for d in cmp["detected"] if d["kind"] == "square")
         true_c = sorted(o["size"][0] for o in cmp["truth"] if o["kind"] in ("circle", "pedestrian"))
