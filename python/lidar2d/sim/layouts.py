@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from matplotlib.path import Path as Polygon
 
 from .scenario import BoxSpec, CircleSpec
 
@@ -44,6 +43,12 @@ class Layout:
         self.boundary = polygon
         self.walls += [(polygon[i], polygon[(i + 1) % len(polygon)]) for i in range(len(polygon))]
 
+
+def _contains(poly: Sequence[Point], point: Point) -> bool:
+    # matplotlib costs most of `import lidar2d`'s time: it is imported where it is used.
+    from matplotlib.path import Path as Polygon
+
+    return bool(Polygon(poly).contains_point(point))
 
 def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
     return float(rng.uniform(lo, hi))
@@ -226,7 +231,7 @@ def hall(rng: np.random.Generator) -> Layout:
         reach = s if pillar else 0.71 * s
         c = scatter.place(region, reach, 1.0)
         # Inside the hall (not in the notch of the L or U), off the walls or touching none.
-        if c is None or not Polygon(poly).contains_point(c) or _edge_distance(poly, c) < reach + 0.15:
+        if c is None or not _contains(poly, c) or _edge_distance(poly, c) < reach + 0.15:
             continue
         if pillar:
             lay.circles.append(_circle(c, s))

@@ -19,7 +19,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from matplotlib.path import Path as _Polygon
 
 from .._validate import FloatArray
 from .world import World
@@ -53,7 +52,11 @@ class FreeSpace:
         for start in range(0, len(nodes), 8192):  # bounded (P, K) blocks
             d, _ = world.surface_distances(nodes[start : start + 8192])
             clearance[start : start + 8192] = d.min(axis=1) if d.shape[1] else np.inf
-        inside = _Polygon(poly).contains_points(nodes)
+        from matplotlib.path import (
+            Path as Polygon,  # imported here: it is most of `import lidar2d`'s time
+        )
+
+        inside = Polygon(poly).contains_points(nodes)
         clearance[~inside] = -np.abs(clearance[~inside])
         self.clearance: FloatArray = clearance.reshape(self.shape)
         self.slack = self.h / math.sqrt(2)
