@@ -8,6 +8,7 @@ arrays; a non-contiguous or Fortran-order array gives the same result as a C-ord
 from __future__ import annotations
 
 import dataclasses
+import enum
 import gzip
 import math
 import os
@@ -15,7 +16,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -202,7 +203,7 @@ def _comparable(value: Any) -> Any:
     """A result reduced to plain values for comparing two calls."""
     if isinstance(value, np.ndarray):
         return value.tolist()
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):  # lists, Tracks, Detections
         return [_comparable(v) for v in value]
     if isinstance(value, float) and math.isnan(value):
         return "nan"
@@ -378,7 +379,7 @@ def test_tracker_refuses_non_detections() -> None:
     with pytest.raises(InvalidInputError, match="sequence of Detection"):
         lidar2d.Tracker().update(_detections()[0], (0, 0, 0), 0.0)
     bad = dataclasses.replace(_detections()[1], center=np.array([np.nan, 0.0]))
-    with pytest.raises(InvalidInputError, match="non-finite"):
+    with pytest.raises(InvalidInputError, match="finite"):
         lidar2d.Tracker().update([bad], (0, 0, 0), 0.0)
 
 
@@ -571,6 +572,29 @@ def test_text_formats(tmp_path: Path) -> None:
             lidar2d.PoseGraph.read_g2o(g2o)
 
 
+@pytest.mark.parametrize("suffix", [".bag", ".mcap"])
+def test_garbage_bags(tmp_path: Path, suffix: str) -> None:
+    pytest.importorskip("rosbags")
+    from lidar2d.io import read_rosbag
+
+    for label, data in {"garbage": b"#ROSBAG V2.0\n" + bytes(range(256)) * 8, "empty": b""}.items():
+        path = tmp_path / f"{label}{suffix}"
+        path.write_bytes(data)
+        with pytest.raises(InvalidInputError, match=label):
+            read_rosbag(path)
+
+
+def test_truncated_bag(tmp_path: Path, data_root: Path) -> None:
+    pytest.importorskip("rosbags")
+    from lidar2d.io import read_rosbag
+
+    real = data_root / "ros-bags" / "oko-real-lidar-odom.bag"
+    path = tmp_path / "truncated.bag"
+    path.write_bytes(real.read_bytes()[: real.stat().st_size // 3])
+    with pytest.raises(InvalidInputError, match="truncated"):
+        read_rosbag(path)
+
+
 def test_write_tum_refuses_nan_and_leaves_no_file(tmp_path: Path) -> None:
     path = tmp_path / "t.tum"
     with pytest.raises(InvalidInputError, match="poses"):
@@ -760,6 +784,7 @@ def test_every_public_callable_is_probed() -> None:
         and not (isinstance(getattr(lidar2d, n), type) and issubclass(getattr(lidar2d, n), BaseException))
         and not dataclasses.is_dataclass(getattr(lidar2d, n))
         and n != "Behavior"  # the abstract base of Wander, Waypoints and Pursuer
+        and not (isinstance(getattr(lidar2d, n), type) and issubclass(getattr(lidar2d, n), enum.Enum))
     }
     missing = {n for n in takes_input if n not in probed}
     assert not missing, f"public callables without a bad-input case: {sorted(missing)}"
