@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import gzip
 import math
 import os
@@ -112,6 +113,13 @@ def _robot_step(command: Any) -> None:
     lidar2d.DiffDriveRobot().step(command, 0.1)
 
 
+@functools.cache
+def _map() -> lidar2d.OccupancyGrid:
+    grid = lidar2d.OccupancyGrid(resolution=10.0, max_range=10.0)
+    grid.insert_scan(_scan(), (0.0, 0.0, 0.0))
+    return grid
+
+
 CALLS: dict[str, Call] = {
     "euclidean_clusters": Call(lidar2d.euclidean_clusters, {"points": P, "tolerance": 0.15}, {"points": "points"}, ("points",)),
     "knn_clusters": Call(lidar2d.knn_clusters, {"points": P, "k": 5, "tolerance": 0.15}, {"points": "points"}, ("points",)),
@@ -146,6 +154,8 @@ CALLS: dict[str, Call] = {
     "WheelOdometry.integrate": Call(lambda true_poses: lidar2d.WheelOdometry(seed=0).integrate(true_poses), {"true_poses": POSES}, {"true_poses": "poses"}),
     "PathFollower": Call(lambda waypoints: lidar2d.PathFollower(waypoints, 0.1, 0.25), {"waypoints": P[:5]}, {"waypoints": "points"}),
     "DiffDriveRobot.step": Call(_robot_step, {"command": np.array([0.1, 0.0])}, {"command": "vector2"}),
+    "Localizer": Call(lambda initial_pose: lidar2d.Localizer(_map(), initial_pose=initial_pose), {"initial_pose": np.zeros(3)}, {"initial_pose": "pose"}),
+    "Localizer.update": Call(lambda odometry: lidar2d.Localizer(_map(), initial_pose=(0, 0, 0)).update(_scan(), odometry), {"odometry": np.zeros(3)}, {"odometry": "pose"}),
 }
 
 GOOD_SHAPES = {"points": (-1, 2), "vector": (-1,), "pose": (3,), "poses": (-1, 3), "labels": (-1,), "matrix": (3, 3), "rows3": (-1, 3), "vector2": (2,)}
@@ -809,6 +819,8 @@ OBJECT_CASES: dict[str, tuple[Callable[[], Any], str]] = {
     "Tracker.update": (lambda: lidar2d.Tracker().update(None, (0, 0, 0), 0.0), "detections"),  # type: ignore[arg-type]
     "PoseGraph.add_edge": (lambda: lidar2d.PoseGraph().add_edge(0, 1, (1, 0, 0), np.eye(3)), "0"),
     "DiffDriveRobot": (lambda: lidar2d.DiffDriveRobot(model="kinematic-ish"), "model"),  # type: ignore[arg-type]
+    "Localizer": (lambda: lidar2d.Localizer("map.yaml"), "map"),  # type: ignore[arg-type]
+    "Localizer.update": (lambda: lidar2d.Localizer(_map()).update(RANGES), "scan"),  # type: ignore[arg-type]
 }
 
 
