@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import tqdm  # noqa: F401  (imported by run_localizer; kept out of the timings)
 
-from lidar2d import Localizer, Scenario, Simulation, Slam
+from lidar2d import Localizer, OccupancyGrid, Scenario, Simulation, Slam
 from lidar2d.io import read_carmen
 from lidar2d.localization.run import LocalizationRun, run_localizer
 from lidar2d.mission.run import MISSION_SLAM
@@ -51,14 +51,25 @@ def _correct(d: float, a: float) -> bool:
     return bool(d <= CORRECT[0] and a <= CORRECT[1])
 
 
-def scene(sc: Scenario, seeds: int, frames: int) -> None:
-    """Map from SLAM on simulation seed 0, then random-start and kidnapped runs of seeds
-    1..``seeds`` in the same scene."""
+def _map(sc: Scenario, source: str) -> OccupancyGrid:
+    """The map of simulation seed 0: SLAM's (its own error included), or the scans inserted
+    at the true poses (``truth``: the localizer alone, without SLAM's error)."""
     log = Simulation(sc, seed=0).run(progress=False)
-    slam = Slam(**MISSION_SLAM, initial_pose=log.true_poses[0])
+    if source == "truth":
+        grid = OccupancyGrid(MISSION_SLAM.map_resolution, MISSION_SLAM.max_lidar_range)
+        for k in range(0, len(log), 5):
+            grid.insert_scan(log.scans[k], log.true_poses[k])
+        return grid
+    slam = Slam(MISSION_SLAM, initial_pose=log.true_poses[0])
     for k in range(len(log)):
         slam.add_scan(log.scans[k], log.odometry_poses[k])
-    grid = slam.occupancy_grid()
+    return slam.occupancy_grid()
+
+
+def scene(sc: Scenario, seeds: int, frames: int, source: str = "slam") -> None:
+    """Map of simulation seed 0 (see :func:`_map`), then random-start and kidnapped runs of
+    seeds 1..``seeds`` in the same scene."""
+    grid = _map(sc, source)
     dt = sc.dt
     rows = []
     for seed in range(1, seeds + 1):
@@ -102,7 +113,7 @@ def scene(sc: Scenario, seeds: int, frames: int) -> None:
     ates = np.array([r["ate"] for r in rows if r.get("ate") is not None and not math.isnan(r["ate"])])
     rec = [r for r in kid if r["recovered_ok"] and (r["recovered"] - r["kidnap"]) * dt <= 5.0]
     lat = np.concatenate([r["lat"] for r in rows])
-    print(f"{sc.name} ({sc.lidar.beams} beams), map from SLAM seed 0, {len(glob)} + {len(kid)} runs of {frames} frames (dt {dt} s)")
+    print(f"{sc.name} ({sc.lidar.beams} beams), map from {source} seed 0, {len(glob)} + {len(kid)} runs of {frames} frames (dt {dt} s)")
     print(f"  global localization correct within 3 s: {len(within)}/{len(rows)}")
     firsts = np.array([r["first"] * dt for r in rows if r["first"] is not None])
     print(f"  time to first trusted pose: median {np.median(firsts):.2f} s, max {firsts.max():.2f} s")
@@ -167,16 +178,17 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--kinds", nargs="+", default=["room", "office", "hall", "warehouse", "clutter"])
     ap.add_argument("--sensors", nargs="+", default=["paper"])
+    ap.add_argument("--map", choices=["slam", "truth"], default="slam", help="map of seed 0: SLAM's, or scans at the true poses")
     args = ap.parse_args()
     print(f"load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     if args.scene == "paper":
-        scene(Scenario.paper(), args.seeds, args.frames)
+        scene(Scenario.paper(), args.seeds, args.frames, args.map)
     elif args.scene == "suite":
         from lidar2d.sim import generate_scenario
 
         for kind in args.kinds:
             for sensor in args.sensors:
-                scene(generate_scenario(kind, 0, sensor=sensor), args.seeds, args.frames)
+                scene(generate_scenario(kind, 0, sensor=sensor), args.seeds, args.frames, args.map)
     else:
         csail()
 
