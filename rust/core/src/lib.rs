@@ -6,6 +6,7 @@
 
 pub mod assign;
 pub mod cluster;
+pub mod cputime;
 pub mod detection;
 pub mod error;
 pub mod field;

@@ -4,10 +4,10 @@
 //! Frames are independent, so the result does not depend on the number of threads.
 
 use crate::cluster::{self, JumpParams, SizeLimits};
+use crate::cputime::thread_seconds;
 pub use crate::detection::{Detection, Kind};
 use crate::shapes::{self, ClassifierConfig, View};
 use crate::{invalid, paper, Result};
-use std::time::Instant;
 
 /// How clusters are classified.
 #[derive(Debug, Clone, Copy)]
@@ -102,9 +102,9 @@ pub struct Perceived {
     pub labels: Vec<i64>,
     /// One detection per cluster, in label order, in the robot frame.
     pub detections: Vec<Detection>,
-    /// Seconds spent on the points, the clusters and their free ends.
+    /// CPU seconds spent on the points, the clusters and their free ends.
     pub clustering_seconds: f64,
-    /// Seconds spent classifying.
+    /// CPU seconds spent classifying.
     pub classification_seconds: f64,
 }
 
@@ -114,7 +114,7 @@ pub fn perceive_frame(
     sensor: &Sensor,
     config: &PerceptionConfig,
 ) -> Result<Perceived> {
-    let t0 = Instant::now();
+    let t0 = thread_seconds();
     let (pts, beams) = cluster::scan_points(
         ranges,
         sensor.cos,
@@ -152,7 +152,7 @@ pub fn perceive_frame(
         } => Some(cluster::free_ends(&masked, &labels, free_end_margin)?),
         Classifier::Paper => None,
     };
-    let t1 = Instant::now();
+    let t1 = thread_seconds();
     let view = View {
         origin: [sensor.mount[0], sensor.mount[1]],
         beam_step: sensor.beam_step,
@@ -167,8 +167,8 @@ pub fn perceive_frame(
     Ok(Perceived {
         labels,
         detections,
-        clustering_seconds: (t1 - t0).as_secs_f64(),
-        classification_seconds: t1.elapsed().as_secs_f64(),
+        clustering_seconds: t1 - t0,
+        classification_seconds: thread_seconds() - t1,
     })
 }
 
