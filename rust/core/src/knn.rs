@@ -143,6 +143,30 @@ impl KdTree {
         best.finish();
     }
 
+    /// The `k` nearest neighbours of `query` as a set, in no order: the same points as
+    /// [`KdTree::nearest`] (ties by index), for callers that only test each one. `bound` is
+    /// a squared distance within which at least `k` points are known to lie (`inf`: none
+    /// known); it prunes the search from the start.
+    pub fn nearest_set_into(
+        &self,
+        query: [f64; 2],
+        k: usize,
+        bound: f64,
+        out: &mut Vec<(f64, usize)>,
+    ) {
+        out.clear();
+        if k == 0 || self.is_empty() {
+            return;
+        }
+        let mut best = Best {
+            items: out,
+            k,
+            bound,
+        };
+        self.search(0, query, [0.0, 0.0], 0.0, &mut best);
+        best.shrink();
+    }
+
     /// The nearest neighbour of `query` as (squared distance, index), `None` if empty.
     pub fn nearest_one(&self, query: [f64; 2]) -> Option<(f64, usize)> {
         self.nearest(query, 1).into_iter().next()

@@ -29,13 +29,22 @@ pub fn knn_clusters(
     let mut uf = UnionFind::new(pts.len());
     let kk = (k + 1).min(pts.len());
     let mut buf = Vec::with_capacity(2 * kk);
+    // The search of each point starts bounded by the previous point's neighbours: the kk
+    // nearest of `p` lie within `d + |p - q|` of `q` (triangle inequality), `d` the farthest
+    // of them, so the kk nearest of `q` lie within that radius too. Points in beam order are
+    // close, so the bound is tight. The small factor keeps rounding from cutting a point
+    // at exactly that distance.
+    let mut prev: Option<([f64; 2], f64)> = None;
     for (a, &q) in pts.iter().enumerate() {
-        tree.nearest_into(q, kk, &mut buf);
+        let bound = prev.map_or(f64::INFINITY, |(p, d)| {
+            let r = d + (p[0] - q[0]).hypot(p[1] - q[1]);
+            r * r * (1.0 + 1e-9)
+        });
+        tree.nearest_set_into(q, kk, bound, &mut buf);
+        let far = buf.iter().fold(0.0f64, |m, c| m.max(c.0));
+        prev = Some((q, far.sqrt()));
         for &(d2, b) in &buf {
-            if d2 > tol2 {
-                break;
-            }
-            if b != a {
+            if d2 <= tol2 && b != a {
                 uf.union(a as u32, b as u32);
             }
         }

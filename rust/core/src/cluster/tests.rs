@@ -183,3 +183,48 @@ fn rejects_bad_input() {
         vec![0; 4]
     );
 }
+
+/// Clusters of the K-NN graph by brute force: each point linked to its `k` nearest others
+/// (its `k + 1` nearest by (distance, index), itself included) within `tol`.
+fn brute_knn_clusters(points: &[[f64; 2]], k: usize, tol: f64) -> Vec<i64> {
+    let n = points.len();
+    let mut uf = UnionFind::new(n);
+    for a in 0..n {
+        let mut d: Vec<(f64, usize)> = (0..n)
+            .map(|b| {
+                let (dx, dy) = (points[a][0] - points[b][0], points[a][1] - points[b][1]);
+                (dx * dx + dy * dy, b)
+            })
+            .collect();
+        d.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        for &(d2, b) in &d[..(k + 1).min(n)] {
+            if d2 <= tol * tol && b != a {
+                uf.union(a as u32, b as u32);
+            }
+        }
+    }
+    let roots: Vec<u32> = (0..n as u32).map(|i| uf.find(i)).collect();
+    relabel(&roots, SizeLimits::default())
+}
+
+#[test]
+fn knn_matches_brute_force_with_ties() {
+    // Random points, and points on a grid (many equal distances), in scan-like order.
+    for seed in 0..6 {
+        let mut pts = lcg(150, seed, 4.0);
+        pts.sort_by(|p, q| p[1].atan2(p[0]).total_cmp(&q[1].atan2(q[0])));
+        let grid: Vec<[f64; 2]> = (0..120)
+            .map(|i| [(i % 12) as f64 * 0.1, (i / 12) as f64 * 0.1])
+            .collect();
+        for (k, tol) in [(1, 0.5), (5, 0.3), (20, 0.25), (60, 1.0)] {
+            for p in [&pts, &grid] {
+                let got = knn_clusters(p, k, tol, SizeLimits::default()).unwrap();
+                assert_eq!(
+                    got,
+                    brute_knn_clusters(p, k, tol),
+                    "seed {seed} k {k} tol {tol}"
+                );
+            }
+        }
+    }
+}
