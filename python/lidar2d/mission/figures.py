@@ -70,46 +70,57 @@ def _robot_marker(ax: Any, pose: np.ndarray, color: str = "tab:blue") -> None:
     ax.arrow(pose[0], pose[1], 0.4 * np.cos(pose[2]), 0.4 * np.sin(pose[2]), width=0.03, color=color)
 
 
-def _detection_artists(ax: Any, det: Detection, pose: np.ndarray, moving: bool | None) -> None:
-    """One detection (robot frame) drawn in the world frame at the robot pose ``pose``."""
-    from matplotlib.patches import Circle, Polygon
+#: Vertices of a circle's outline: enough for a smooth circle at figure scale.
+_CIRCLE = np.linspace(0.0, 2.0 * np.pi, 49)
 
-    color = KIND_COLORS[det.kind]
+
+def detection_outline(det: Detection, pose: np.ndarray) -> tuple[np.ndarray, str, np.ndarray] | None:
+    """The world-frame outline of a robot-frame detection seen at robot pose ``pose``, as a
+    polyline ``(K, 2)``, with its label (empty for walls) and centre; ``None`` for what is not drawn
+    (empty clusters, and wall clusters around a corner, whose points show them better)."""
     center = transform_points(pose, np.asarray(det.center, dtype=float).reshape(1, 2))[0]
     if det.kind == "circle":
-        ax.add_patch(Circle(center, det.size[0], fill=False, ec=color, lw=2))
-        label = f"circle r={det.size[0]:.2f} m"
-    elif det.kind == "square":
+        r = det.size[0]
+        xy = center + r * np.column_stack([np.cos(_CIRCLE), np.sin(_CIRCLE)])
+        return xy, f"circle r={r:.2f} m", center
+    if det.kind == "square":
         w, h, a = det.size
-        a = a + pose[2]
-        c, s = np.cos(a), np.sin(a)
-        corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
-        ax.add_patch(Polygon(corners @ np.array([[c, s], [-s, c]]) + center, fill=False, ec=color, lw=2))
-        label = f"square {w:.2f} x {h:.2f} m"
-    elif det.kind == "wall":
-        if det.residual > 0.05:  # a cluster around a corner: its points show it better
-            return
+        c, s = np.cos(a + pose[2]), np.sin(a + pose[2])
+        corners = np.array([[-w, -h], [w, -h], [w, h], [-w, h], [-w, -h]]) / 2
+        return corners @ np.array([[c, s], [-s, c]]) + center, f"square {w:.2f} x {h:.2f} m", center
+    if det.kind == "wall" and det.residual <= 0.05:
         a = det.angle + pose[2]
         d = 0.5 * det.size[0] * np.array([np.cos(a), np.sin(a)])
-        ax.plot(*np.stack([center - d, center + d]).T, color=color, lw=3, alpha=0.6)
-        return
-    else:
-        return
-    if moving is not None:
-        label += ", moving" if moving else ", static"
-    ax.annotate(label, center, xytext=(6, 6), textcoords="offset points", fontsize=7, color=color)
+        return np.stack([center - d, center + d]), "", center
+    return None
 
 
-def _moving_labels(result: MissionResult, frame: int) -> dict[int, bool]:
-    """Detection index -> moving/static label of the confirmed track it updated."""
-    return {t.detection: t.moving for t in result.perception[frame].tracks if t.confirmed and t.detection >= 0}
+def frame_outlines(result: MissionResult, frame: int) -> list[tuple[np.ndarray, str, str, np.ndarray]]:
+    """Every drawn detection of ``frame``: ``(outline, label, kind, centre)``, the label of a square
+    or circle followed by the moving/static label of the confirmed track it updated."""
+    pose = result.online_poses[frame]
+    pf = result.perception[frame]
+    moving = {t.detection: t.moving for t in pf.tracks if t.confirmed and t.detection >= 0}
+    out: list[tuple[np.ndarray, str, str, np.ndarray]] = []
+    for j, det in enumerate(pf.detections):
+        drawn = detection_outline(det, pose)
+        if drawn is None:
+            continue
+        xy, label, center = drawn
+        if label and j in moving:
+            label += ", moving" if moving[j] else ", static"
+        out.append((xy, label, det.kind, center))
+    return out
 
 
 def _draw_detections(ax: Any, result: MissionResult, frame: int) -> None:
-    pose = result.online_poses[frame]
-    moving = _moving_labels(result, frame)
-    for j, det in enumerate(result.perception[frame].detections):
-        _detection_artists(ax, det, pose, moving.get(j) if det.kind != "wall" else None)
+    for xy, label, kind, center in frame_outlines(result, frame):
+        color = KIND_COLORS[kind]
+        if kind == "wall":
+            ax.plot(*xy.T, color=color, lw=3, alpha=0.6)
+        else:
+            ax.plot(*xy.T, color=color, lw=2)
+            ax.annotate(label, center, xytext=(6, 6), textcoords="offset points", fontsize=7, color=color)
 
 
 def fig4_pose_graph(result: MissionResult, path: Path) -> None:
@@ -201,34 +212,3 @@ def fig8_clustering(result: MissionResult, path: Path) -> None:
     axes[0].set_ylabel("y (m, robot frame)")
     fig.suptitle(f"Fig. 8: clustering methods on frame {cmp.frame} (tolerance {cmp.tolerance} m)")
     _save(fig, path)
-
-
-def animation(result: MissionResult, path: Path, every: int = 10, fps: int = 15, progress: bool = False) -> None:
-    """A GIF of the run: world, robot, scan and detections every ``every`` frames."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
-    from tqdm.auto import tqdm
-
-    plt = _pyplot()
-    log = result.log
-    frames = list(range(0, len(log), every))
-    fig, ax = plt.subplots(figsize=(6.4, 5.2), dpi=80)
-    bar = tqdm(total=len(frames), desc="animation", unit="frame", disable=not progress, leave=False)
-
-    def draw(i: int) -> None:
-        ax.clear()
-        draw_world(ax, log.world, alpha=0.3)
-        pose = result.online_poses[i]
-        ax.plot(*log.true_poses[: i + 1, :2].T, color="tab:green", lw=1)
-        ax.plot(*result.online_poses[: i + 1, :2].T, color="tab:blue", lw=1)
-        pts = transform_points(pose, log.scans[i].points("robot"))
-        ax.scatter(*pts.T, s=1, color="tab:purple")
-        _draw_detections(ax, result, i)
-        _robot_marker(ax, pose)
-        ax.set_title(f"frame {i}  t = {log.times[i]:.1f} s")
-        ax.set_aspect("equal")
-        bar.update()
-
-    anim = FuncAnimation(fig, draw, frames=frames)
-    atomic_write(path, lambda tmp: anim.save(tmp, writer=PillowWriter(fps=fps)))
-    bar.close()
-    plt.close(fig)
