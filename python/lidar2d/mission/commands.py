@@ -28,6 +28,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-table2", action="store_true", help="skip the K-NN timing runs of Table 2")
     p.add_argument("--no-animation", action="store_true", help="skip the GIF")
     p.add_argument(
+        "--workers", type=int, default=None,
+        help="cores to use: perception threads and Table 2's processes (default: all this process may use)",
+    )
+    p.add_argument(
         "--rosbag", action="store_true",
         help="also write DIR/rosbag, a ROS 2 bag (MCAP) for Foxglove and RViz (pip install 'lidar2d[ros]')",
     )
@@ -48,11 +52,13 @@ def _run(args: argparse.Namespace) -> int:
         force=args.force,
         animation=not args.no_animation,
         rosbag=args.rosbag,
+        workers=args.workers,
     )
     m = result.metrics
     summary = {
         "out": str(result.out),
         "timings_s": m["timings_s"],
+        "command_s": {k: round(v, 3) for k, v in result.stage_seconds.items()},
         "slam_ate_rmse_m": m["slam"]["ate_rmse_m"],
         "odometry_ate_rmse_m": m["slam"]["odometry_ate_rmse_m"],
         "class_accuracy": m["perception"]["fit"].get("class_accuracy"),

@@ -24,6 +24,8 @@ from ..io.tum import write_tum
 from ..sim.scenario import Scenario
 from ..slam.config import SlamConfig
 from . import figures
+from .animation import animation as animate
+from .clock import StageClock
 
 if TYPE_CHECKING:
     from .result import MissionResult
@@ -83,39 +85,58 @@ def write_outputs(
     animation: bool = True,
     progress: bool = False,
     rosbag: bool = False,
+    clock: StageClock | None = None,
 ) -> Path:
-    """Write every output of ``result`` into ``out`` (see the module docstring)."""
-    log = result.log
+    """Write every output of ``result`` into ``out`` (see the module docstring); ``clock``
+    times the figures, the animation and the files as stages of the command."""
+    clock = StageClock(False) if clock is None else clock
     with staged_directory(out, force=force) as stage:
-        figures.fig4_pose_graph(result, stage / "fig4_pose_graph.png")
-        figures.fig5_map(result, stage / "fig5_map.png")
-        for n, frame in ((6, 230), (7, 700)):
-            if frame < len(log):
-                figures.fig_detections(result, frame, stage / f"fig{n}_frame{frame}.png", f"Fig. {n}")
-        figures.fig8_clustering(result, stage / "fig8_clustering.png")
+        with clock.stage("figures"):
+            _figures(result, stage)
         if animation:
-            figures.animation(result, stage / "mission.gif", progress=progress)
-        grid = result.slam.occupancy_grid()
-        grid.save_png(stage / "map.png")
-        grid.save_map_server(stage / "map")
-        atomic_write(stage / "graph.g2o", result.slam.pose_graph().write_g2o)
-        for name, poses in (
-            ("slam", result.trajectory),
-            ("online", result.online_poses),
-            ("true", log.true_poses),
-            ("odometry", log.odometry_poses),
-        ):
-            atomic_write(stage / f"trajectory_{name}.tum", functools.partial(write_tum, times=log.times, poses=poses))
-        dets, tracks = _jsonl_rows(result)
-        write_text(stage / "detections.jsonl", dets)
-        write_text(stage / "tracks.jsonl", tracks)
-        write_text(stage / "metrics.json", json.dumps(_jsonable(result.metrics), indent=2) + "\n")
-        write_text(stage / "report.md", report(result))
+            with clock.stage("animation"):
+                animate(result, stage / "mission.gif", progress=progress)
+        with clock.stage("files"):
+            _files(result, stage, clock)
         if rosbag:
             from .rosbag import write_mission_rosbag
 
-            write_mission_rosbag(result, stage / "rosbag")
+            with clock.stage("rosbag"):
+                write_mission_rosbag(result, stage / "rosbag")
     return out
+
+
+def _figures(result: MissionResult, stage: Path) -> None:
+    """Figs. 4-8."""
+    figures.fig4_pose_graph(result, stage / "fig4_pose_graph.png")
+    figures.fig5_map(result, stage / "fig5_map.png")
+    for n, frame in ((6, 230), (7, 700)):
+        if frame < len(result.log):
+            figures.fig_detections(result, frame, stage / f"fig{n}_frame{frame}.png", f"Fig. {n}")
+    figures.fig8_clustering(result, stage / "fig8_clustering.png")
+
+
+def _files(result: MissionResult, stage: Path, clock: StageClock) -> None:
+    """The map, the graph, the trajectories, detections and tracks, metrics and report;
+    ``metrics.json`` also holds the command's stage times so far."""
+    log = result.log
+    grid = result.slam.occupancy_grid()
+    grid.save_png(stage / "map.png")
+    grid.save_map_server(stage / "map")
+    atomic_write(stage / "graph.g2o", result.slam.pose_graph().write_g2o)
+    for name, poses in (
+        ("slam", result.trajectory),
+        ("online", result.online_poses),
+        ("true", log.true_poses),
+        ("odometry", log.odometry_poses),
+    ):
+        atomic_write(stage / f"trajectory_{name}.tum", functools.partial(write_tum, times=log.times, poses=poses))
+    dets, tracks = _jsonl_rows(result)
+    write_text(stage / "detections.jsonl", dets)
+    write_text(stage / "tracks.jsonl", tracks)
+    metrics = {**result.metrics, "command_timings_s": {k: round(v, 3) for k, v in clock.seconds.items()}}
+    write_text(stage / "metrics.json", json.dumps(_jsonable(metrics), indent=2) + "\n")
+    write_text(stage / "report.md", report(result))
 
 
 def _pct(x: Any) -> str:

@@ -94,7 +94,9 @@ class MissionResult:
         trajectory: ``(F, 3)`` SLAM's final trajectory, after the last optimisation.
         perception: per frame, cluster labels, robot-frame detections and world-frame tracks
             (the fitted classifier, ``clustering`` method).
-        timings: seconds per stage (:data:`STAGES`) and ``total``, figures aside.
+        timings: seconds per stage of the pipeline (:data:`STAGES`) and its ``total``.
+        stage_seconds: wall seconds of each stage of the whole command (the pipeline's,
+            scoring, Table 2, figures, animation, files), in the order they ran.
         metrics: SLAM, perception and timing metrics (the content of ``metrics.json``).
         table2: the paper's Table 2 measured in this run (``None`` unless asked).
         initial_graph: Fig. 4's pose graph and map of the first scans.
@@ -109,6 +111,7 @@ class MissionResult:
     trajectory: FloatArray
     perception: list[PerceptionFrame]
     timings: dict[str, float]
+    stage_seconds: dict[str, float] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
     table2: dict[str, Any] | None = None
     initial_graph: InitialGraph | None = None

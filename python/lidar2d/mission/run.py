@@ -20,11 +20,12 @@ from .._validate import FloatArray, integer
 from ..errors import InvalidInputError
 from ..eval.trajectory import ate
 from ..perception.clustering import euclidean_clusters, knn_clusters
-from ..perception.pipeline import PerceptionFrame, run_perception
+from ..perception.pipeline import PerceptionFrame, run_perception, workers_default
 from ..perception.scores import evaluate_perception
 from ..sim.scenario import Scenario
 from ..sim.simulation import Simulation, SimulationLog
 from ..slam.slam import Slam
+from .clock import StageClock
 from .result import (
     MISSION_SLAM,
     MISSION_SLAM_OPTIONS,
@@ -38,6 +39,7 @@ from .result import (
 
 #: The frame of Fig. 8 (the paper's frame 230, or the last one of a shorter run).
 FIG8_FRAME = 230
+
 
 def _scenario(scenario: Scenario | str | Path) -> Scenario:
     if isinstance(scenario, Scenario):
@@ -72,14 +74,24 @@ def _pipeline(
     clustering: Clustering,
     k: int,
     progress: bool,
+    workers: int | None = None,
+    clock: StageClock | None = None,
 ) -> tuple[SimulationLog, Slam, FloatArray, list[PerceptionFrame], dict[str, float]]:
-    """One whole mission run, timed per stage."""
+    """One whole mission run, timed per stage (each stage reported to ``clock`` as it ends)."""
     timings: dict[str, float] = {}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     log = _timed(timings, "simulation", lambda: Simulation(scenario, seed=seed).run(progress=progress))
+    c1 = time.process_time()
+    if clock:
+        clock.add("simulation", timings["simulation"], f"{len(log)} frames", cpu=c1 - c0)
     # The first odometry pose anchors the map, so SLAM, odometry and truth share one frame.
     slam = Slam(MISSION_SLAM, initial_pose=log.odometry_poses[0])
     online = _timed(timings, "slam", lambda: _slam_pass(log, slam, progress))
+    c2 = time.process_time()
+    if clock:
+        detail = f"{len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
+        clock.add("slam", timings["slam"], detail, cpu=c2 - c1)
+    t1 = time.perf_counter()
     frames = run_perception(
         log,
         method="fit",
@@ -87,9 +99,17 @@ def _pipeline(
         clustering=clustering,
         k=k,
         range_noise=scenario.lidar.range_noise,
+        workers=workers,
         timings=timings,
     )
     timings["total"] = time.perf_counter() - t0
+    if clock:
+        clock.add(
+            "perception", time.perf_counter() - t1,
+            f"clustering {timings['clustering']:.2f} s, classification {timings['classification']:.2f} s "
+            f"(summed over threads), tracking {timings['tracking']:.2f} s",
+            cpu=time.process_time() - c2,
+        )
     return log, slam, online, frames, timings
 
 
@@ -105,8 +125,12 @@ def run_mission(
     force: bool = False,
     animation: bool = True,
     rosbag: bool = False,
+    workers: int | None = None,
 ) -> MissionResult:
     """Run the paper's experiment (or any scenario) end to end.
+
+    Each stage's wall time is printed on stderr as it ends (with ``progress``) and kept in
+    :attr:`MissionResult.stage_seconds`.
 
     Args:
         scenario: a :class:`~lidar2d.Scenario`, ``"paper"`` (the built-in default) or the
@@ -116,8 +140,8 @@ def run_mission(
         k: neighbours of the K-NN clustering.
         seed: overrides the scenario's seed (noise, pedestrians' wandering).
         table2: also time the whole run with Euclidean clustering and with K-NN at
-            K = 100 and 200 (the paper's Table 2).
-        progress: show progress bars.
+            K = 100 and 200 (the paper's Table 2; see :func:`measure_table2`).
+        progress: show progress bars and each stage's time.
         out: when given, write the figures, map, trajectories, detections, tracks,
             ``metrics.json`` and ``report.md`` into this directory (atomically: an interrupted
             run leaves nothing behind).
@@ -126,6 +150,8 @@ def run_mission(
         animation: with ``out``, also render the whole run as a GIF.
         rosbag: with ``out``, also write the run as a ROS 2 bag (MCAP) in ``out/rosbag``
             (needs ``pip install 'lidar2d[ros]'``).
+        workers: cores to use (default: all this process may use): the perception's threads
+            and the processes of Table 2's runs.
 
     Returns:
         The :class:`MissionResult`.
@@ -135,6 +161,7 @@ def run_mission(
         raise InvalidInputError(f"clustering must be 'euclidean' or 'knn', got {clustering!r}")
     k = integer(k, "k", minimum=1)
     seed = sc.seed if seed is None else integer(seed, "seed")
+    cores = workers_default() if workers is None else integer(workers, "workers", minimum=1)
     if out is not None:
         from .._atomic import check_output_dir
 
@@ -145,7 +172,32 @@ def run_mission(
 
         rosbags_module("rosbag2")  # the extra is installed: fail before the work
 
-    log, slam, online, frames, timings = _pipeline(sc, seed, clustering, k, progress)
+    clock = StageClock(progress)
+    # Table 2's runs start first, in their own processes, and run beside this one.
+    runs = Table2Runs(sc, seed, cores) if table2 else None
+    try:
+        return _mission(sc, seed, clustering, k, cores, runs, clock, out, force, animation, rosbag, progress)
+    finally:
+        if runs is not None:
+            runs.close()
+
+
+def _mission(
+    sc: Scenario,
+    seed: int,
+    clustering: Clustering,
+    k: int,
+    cores: int,
+    runs: Table2Runs | None,
+    clock: StageClock,
+    out: str | Path | None,
+    force: bool,
+    animation: bool,
+    rosbag: bool,
+    progress: bool,
+) -> MissionResult:
+    """:func:`run_mission` after its checks, stage by stage."""
+    log, slam, online, frames, timings = _pipeline(sc, seed, clustering, k, progress, cores, clock)
     result = MissionResult(
         scenario=sc,
         log=log,
@@ -154,18 +206,27 @@ def run_mission(
         trajectory=slam.trajectory(),
         perception=frames,
         timings=timings,
+        stage_seconds=clock.seconds,
     )
-    result.initial_graph = initial_graph(log)
-    result.clustering_comparison = clustering_comparison(log, min(FIG8_FRAME, len(log) - 1), k=k)
-    if table2:
-        result.table2 = measure_table2(sc, seed, progress, euclidean=timings if clustering == "euclidean" else None)
-    result.metrics = mission_metrics(result)
+    with clock.stage("figure data"):
+        result.initial_graph = initial_graph(log)
+        result.clustering_comparison = clustering_comparison(log, min(FIG8_FRAME, len(log) - 1), k=k)
+    with clock.stage("scoring"):
+        result.metrics = mission_metrics(result)
+    if runs is not None:
+        t0 = time.perf_counter()
+        result.table2 = runs.table()
+        result.metrics["table2"] = result.table2
+        clock.add("table 2", time.perf_counter() - t0, runs.describe())
     if out is not None:
         from .outputs import write_outputs
 
         result.out = write_outputs(
-            result, Path(out), force=force, animation=animation, progress=progress, rosbag=rosbag
+            result, Path(out), force=force, animation=animation, progress=progress, rosbag=rosbag, clock=clock
         )
+    if progress:
+        wall, cpu = clock.elapsed()
+        clock.add("whole command", wall, cpu=cpu)
     return result
 
 
@@ -194,35 +255,84 @@ def clustering_comparison(
     )
 
 
-def measure_table2(
-    scenario: Scenario, seed: int, progress: bool, euclidean: dict[str, float] | None = None
-) -> dict[str, Any]:
-    """The whole mission timed with Euclidean clustering and with K-NN at K = 100 and 200.
+#: Table 2's rows: name, clustering method and K, the longest run first.
+TABLE2_RUNS = (("knn_200", "knn", 200), ("knn_100", "knn", 100), ("euclidean", "euclidean", 100))
 
-    Each variant is a complete run (simulation, SLAM, clustering, classification, tracking),
-    measured in this process one after the other; ``euclidean`` reuses a run already timed.
-    """
-    from tqdm.auto import tqdm
 
-    variants = [("euclidean", "euclidean", 100), ("knn_100", "knn", 100), ("knn_200", "knn", 200)]
-    rows: dict[str, dict[str, float]] = {}
-    if euclidean is not None:
-        rows["euclidean"] = dict(euclidean)
-        variants = variants[1:]
-    for name, method, k in tqdm(variants, desc="table 2", unit="run", disable=not progress, leave=False):
-        rows[name] = _pipeline(scenario, seed, method, k, progress=False)[4]  # type: ignore[arg-type]
-    base = rows["euclidean"]["total"]
-    return {
-        "seconds": {n: r["total"] for n, r in rows.items()},
-        "clustering_seconds": {n: r["clustering"] for n, r in rows.items()},
-        "ratio_to_euclidean": {n: r["total"] / base for n, r in rows.items()},
-        "clustering_ratio_to_euclidean": {
-            n: r["clustering"] / rows["euclidean"]["clustering"] for n, r in rows.items()
-        },
-        "paper_seconds": dict(PAPER_TABLE2),
-        "paper_ratio_to_euclidean": {n: v / PAPER_TABLE2["euclidean"] for n, v in PAPER_TABLE2.items()},
-        "frames": scenario.frames,
-    }
+def _table2_run(scenario: Scenario, seed: int, clustering: Clustering, k: int) -> dict[str, float]:
+    """One complete single-threaded run for Table 2: wall seconds per stage and ``"cpu"``,
+    the CPU seconds of the whole run (its own cost, whatever else shares the cores)."""
+    c0 = time.process_time()
+    timings = _pipeline(scenario, seed, clustering, k, progress=False, workers=1)[4]
+    timings["cpu"] = time.process_time() - c0
+    return timings
+
+
+class Table2Runs:
+    """The runs of Table 2, each a complete single-threaded mission (simulation, SLAM,
+    clustering, classification, tracking), started when made: in ``workers`` processes side
+    by side, or one after the other in this process (at :meth:`table`) with one worker."""
+
+    def __init__(self, scenario: Scenario, seed: int, workers: int) -> None:
+        self.scenario, self.seed = scenario, seed
+        self.processes = min(workers, len(TABLE2_RUNS)) if workers > 1 else 0
+        self._futures: dict[str, Any] = {}
+        self._pool: Any = None
+        if self.processes:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            # "spawn": a fresh interpreter per worker, safe whatever threads this one runs.
+            self._pool = ProcessPoolExecutor(self.processes, mp_context=multiprocessing.get_context("spawn"))
+            for name, method, k in TABLE2_RUNS:
+                self._futures[name] = self._pool.submit(_table2_run, scenario, seed, method, k)
+
+    def close(self) -> None:
+        """Stops runs still going (after an error or an interrupt) and the processes."""
+        if self._pool is None:
+            return
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        # A running task cannot be cancelled: end its process rather than wait for it.
+        for process in list((getattr(self._pool, "_processes", None) or {}).values()):
+            process.terminate()
+        self._pool = None
+
+    def describe(self) -> str:
+        where = f"side by side in {self.processes} processes" if self.processes else "one after the other"
+        return f"{len(TABLE2_RUNS)} complete runs, single-threaded, {where}"
+
+    def table(self) -> dict[str, Any]:
+        """The measured Table 2 (waits for the runs)."""
+        rows: dict[str, dict[str, float]] = {}
+        for name, method, k in TABLE2_RUNS:
+            if self._futures:
+                rows[name] = self._futures[name].result()
+            else:
+                rows[name] = _table2_run(self.scenario, self.seed, method, k)  # type: ignore[arg-type]
+        order = [name for name, _, _ in reversed(TABLE2_RUNS)]
+        rows = {n: rows[n] for n in order}
+        base = rows["euclidean"]
+        return {
+            "seconds": {n: r["cpu"] for n, r in rows.items()},
+            "wall_seconds": {n: r["total"] for n, r in rows.items()},
+            "clustering_seconds": {n: r["clustering"] for n, r in rows.items()},
+            "ratio_to_euclidean": {n: r["cpu"] / base["cpu"] for n, r in rows.items()},
+            "clustering_ratio_to_euclidean": {n: r["clustering"] / base["clustering"] for n, r in rows.items()},
+            "paper_seconds": dict(PAPER_TABLE2),
+            "paper_ratio_to_euclidean": {n: v / PAPER_TABLE2["euclidean"] for n, v in PAPER_TABLE2.items()},
+            "frames": self.scenario.frames,
+            "processes": self.processes,
+        }
+
+
+def measure_table2(scenario: Scenario, seed: int, workers: int | None = None) -> dict[str, Any]:
+    """The paper's Table 2 measured: the whole mission with Euclidean clustering and with
+    K-NN at K = 100 and 200, each a complete single-threaded run in its own process (side by
+    side on ``workers`` cores; one after the other here with one). ``seconds`` are each
+    run's CPU seconds (its cost, even when runs share cores), ``wall_seconds`` its wall
+    time; ``clustering_seconds`` the clustering stage alone."""
+    cores = workers_default() if workers is None else integer(workers, "workers", minimum=1)
+    return Table2Runs(scenario, seed, cores).table()
 
 
 def mission_metrics(result: MissionResult) -> dict[str, Any]:
