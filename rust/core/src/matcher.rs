@@ -512,6 +512,79 @@ pub fn match_scan_in(
     window: &Window,
     positions: Positions<'_>,
 ) -> Result<Option<Match>> {
+    check_search(submap, points, initial, window, &positions)?;
+    if points.is_empty() {
+        return Ok(None);
+    }
+    let res = submap.resolution;
+    let admission = Admission {
+        positions,
+        cell: [
+            floor_i64(initial[0] * res) - submap.lower[0],
+            floor_i64(initial[1] * res) - submap.lower[1],
+        ],
+        initial: [initial[0], initial[1]],
+        resolution: res,
+    };
+    let reach = points
+        .iter()
+        .map(|p| p[0].hypot(p[1]))
+        .fold(0.0, f64::max)
+        .max(1.0 / res);
+    let step = if window.angular_step > 0.0 {
+        window.angular_step
+    } else {
+        // The rotation that moves a point at `reach` by one cell (law of cosines).
+        (1.0 - 0.5 / (reach * res).powi(2))
+            .clamp(-1.0, 1.0)
+            .acos()
+            .max(1e-4)
+    };
+    let n_rot = (window.angular / step).ceil() as i64;
+    let win = (window.linear * res).ceil() as i64;
+    if (2 * n_rot + 1) * (2 * win + 1) > 2_000_000_000 {
+        return Err(invalid!(
+            "the search window is too large for this resolution"
+        ));
+    }
+    let thetas: Vec<f64> = (-n_rot..=n_rot)
+        .map(|k| initial[2] + k as f64 * step)
+        .collect();
+    let mut rotated = rotations(submap, points, initial, &thetas, win);
+    // The coarsest level whose block still fits the window.
+    let mut top = submap.depth();
+    while top > 0 && (1i64 << top) > 2 * win + 1 {
+        top -= 1;
+    }
+    let block = 1i64 << top;
+    let clamp = Clamp::new(submap, &mut rotated, win, block);
+    let search = Search {
+        submap,
+        rotated: &rotated,
+        clamp: &clamp,
+        admission: &admission,
+        win,
+    };
+    let roots = search.roots(top, window.min_score);
+    let best = search.branch(&roots, top, window.min_score);
+    Ok(best.map(|c| Match {
+        pose: [
+            initial[0] + c.off[0] as f64 / res,
+            initial[1] + c.off[1] as f64 / res,
+            wrap(thetas[c.rotation]),
+        ],
+        score: c.score,
+    }))
+}
+
+/// The checks of [`match_scan_in`]'s arguments.
+fn check_search(
+    submap: &Submap,
+    points: &[[f64; 2]],
+    initial: [f64; 3],
+    window: &Window,
+    positions: &Positions<'_>,
+) -> Result<()> {
     if initial.iter().any(|v| !v.is_finite()) {
         return Err(invalid!("initial must be finite, got {initial:?}"));
     }
@@ -557,44 +630,19 @@ pub fn match_scan_in(
             return Err(invalid!("the region was built on another submap"));
         }
     }
-    if points.is_empty() {
-        return Ok(None);
-    }
+    Ok(())
+}
+
+/// The points of every rotation `thetas` about `initial`, as stored-grid cell indices at
+/// zero offset.
+fn rotations(
+    submap: &Submap,
+    points: &[[f64; 2]],
+    initial: [f64; 3],
+    thetas: &[f64],
+    win: i64,
+) -> Vec<Rotated> {
     let res = submap.resolution;
-    let admission = Admission {
-        positions,
-        cell: [
-            floor_i64(initial[0] * res) - submap.lower[0],
-            floor_i64(initial[1] * res) - submap.lower[1],
-        ],
-        initial: [initial[0], initial[1]],
-        resolution: res,
-    };
-    let reach = points
-        .iter()
-        .map(|p| p[0].hypot(p[1]))
-        .fold(0.0, f64::max)
-        .max(1.0 / res);
-    let step = if window.angular_step > 0.0 {
-        window.angular_step
-    } else {
-        // The rotation that moves a point at `reach` by one cell (law of cosines).
-        (1.0 - 0.5 / (reach * res).powi(2))
-            .clamp(-1.0, 1.0)
-            .acos()
-            .max(1e-4)
-    };
-    let n_rot = (window.angular / step).ceil() as i64;
-    let win = (window.linear * res).ceil() as i64;
-    if (2 * n_rot + 1) * (2 * win + 1) > 2_000_000_000 {
-        return Err(invalid!(
-            "the search window is too large for this resolution"
-        ));
-    }
-    // Discretised points of every rotation, as stored-grid cell indices at zero offset.
-    let thetas: Vec<f64> = (-n_rot..=n_rot)
-        .map(|k| initial[2] + k as f64 * step)
-        .collect();
     // Every read is at a total offset in [-win, win]: a cell farther outside the table than
     // that reads zero everywhere, and is kept just beyond it so the clamp maps stay small.
     let far = 2 * win + 2;
@@ -602,7 +650,7 @@ pub fn match_scan_in(
         (-far, submap.width as i64 + far),
         (-far, submap.height as i64 + far),
     );
-    let mut rotated: Vec<Rotated> = thetas
+    thetas
         .iter()
         .map(|&th| {
             let (c, s) = (th.cos(), th.sin());
@@ -623,70 +671,7 @@ pub fn match_scan_in(
                 .collect();
             Rotated::new(cells, submap.width)
         })
-        .collect();
-    // The coarsest level whose block still fits the window.
-    let mut top = submap.depth();
-    while top > 0 && (1i64 << top) > 2 * win + 1 {
-        top -= 1;
-    }
-    let block = 1i64 << top;
-    let clamp = Clamp::new(submap, &mut rotated, win, block);
-    // Root offsets along each axis; bounded four at a time (2 x 2 neighbours one block
-    // apart) and listed in the order of the axes, so the sort sees them in a fixed order.
-    let axis: Vec<i64> = (0..)
-        .map(|k| -win + k * block)
-        .take_while(|&o| o <= win)
-        .collect();
-    let m = axis.len();
-    let bar = window.min_score;
-    let mut grid: Vec<Option<Candidate>> = vec![None; m * m];
-    let mut roots = Vec::with_capacity(rotated.len() * m * m);
-    for (r, rot) in rotated.iter().enumerate() {
-        grid.iter_mut().for_each(|g| *g = None);
-        for a in (0..m).step_by(2) {
-            for b in (0..m).step_by(2) {
-                let off = [axis[a], axis[b]];
-                if a + 1 < m && b + 1 < m {
-                    let sums = submap.bounds4(top, rot, &clamp, off, block, prune_limit(bar, rot));
-                    for (k, (da, db)) in [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate() {
-                        let o = [axis[a + da], axis[b + db]];
-                        grid[(a + da) * m + b + db] = sums
-                            .filter(|_| admission.admits(top, o))
-                            .and_then(|s| candidate(submap, &rotated, top, r, o, s[k], bar));
-                    }
-                } else {
-                    for (da, db) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
-                        if a + da < m && b + db < m {
-                            let o = [axis[a + da], axis[b + db]];
-                            grid[(a + da) * m + b + db] = admission
-                                .admits(top, o)
-                                .then(|| submap.bound1(top, rot, &clamp, o, prune_limit(bar, rot)))
-                                .flatten()
-                                .and_then(|s| candidate(submap, &rotated, top, r, o, s, bar));
-                        }
-                    }
-                }
-            }
-        }
-        roots.extend(grid.iter().flatten());
-    }
-    sort_desc(&mut roots);
-    let search = Search {
-        submap,
-        rotated: &rotated,
-        clamp: &clamp,
-        admission: &admission,
-        win,
-    };
-    let best = search.branch(&roots, top, window.min_score);
-    Ok(best.map(|c| Match {
-        pose: [
-            initial[0] + c.off[0] as f64 / res,
-            initial[1] + c.off[1] as f64 / res,
-            wrap(thetas[c.rotation]),
-        ],
-        score: c.score,
-    }))
+        .collect()
 }
 
 /// The largest integer bound sum at which `rot` cannot score above `bar`.
@@ -735,6 +720,64 @@ struct Search<'a> {
 }
 
 impl Search<'_> {
+    /// The search tree's roots: every rotation at every block offset of level `top` that
+    /// can beat `bar`, best first.
+    fn roots(&self, top: usize, bar: f64) -> Vec<Candidate> {
+        let (submap, rotated, clamp, admission, win) = (
+            self.submap,
+            self.rotated,
+            self.clamp,
+            self.admission,
+            self.win,
+        );
+        let block = 1i64 << top;
+        // Root offsets along each axis; bounded four at a time (2 x 2 neighbours one block
+        // apart) and listed in the order of the axes, so the sort sees them in a fixed order.
+        let axis: Vec<i64> = (0..)
+            .map(|k| -win + k * block)
+            .take_while(|&o| o <= win)
+            .collect();
+        let m = axis.len();
+        let mut grid: Vec<Option<Candidate>> = vec![None; m * m];
+        let mut roots = Vec::with_capacity(rotated.len() * m * m);
+        for (r, rot) in rotated.iter().enumerate() {
+            grid.iter_mut().for_each(|g| *g = None);
+            for a in (0..m).step_by(2) {
+                for b in (0..m).step_by(2) {
+                    let off = [axis[a], axis[b]];
+                    if a + 1 < m && b + 1 < m {
+                        let sums =
+                            submap.bounds4(top, rot, clamp, off, block, prune_limit(bar, rot));
+                        for (k, (da, db)) in
+                            [(0, 0), (0, 1), (1, 0), (1, 1)].into_iter().enumerate()
+                        {
+                            let o = [axis[a + da], axis[b + db]];
+                            grid[(a + da) * m + b + db] = sums
+                                .filter(|_| admission.admits(top, o))
+                                .and_then(|s| candidate(submap, rotated, top, r, o, s[k], bar));
+                        }
+                    } else {
+                        for (da, db) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+                            if a + da < m && b + db < m {
+                                let o = [axis[a + da], axis[b + db]];
+                                grid[(a + da) * m + b + db] = admission
+                                    .admits(top, o)
+                                    .then(|| {
+                                        submap.bound1(top, rot, clamp, o, prune_limit(bar, rot))
+                                    })
+                                    .flatten()
+                                    .and_then(|s| candidate(submap, rotated, top, r, o, s, bar));
+                            }
+                        }
+                    }
+                }
+            }
+            roots.extend(grid.iter().flatten());
+        }
+        sort_desc(&mut roots);
+        roots
+    }
+
     /// Depth-first branch and bound over `candidates` (sorted, best first) at `level`.
     fn branch(&self, candidates: &[Candidate], level: usize, min_score: f64) -> Option<Candidate> {
         let (submap, rotated, clamp, win) = (self.submap, self.rotated, self.clamp, self.win);
