@@ -459,79 +459,21 @@ class Simulation:
         """
         sc = self.scenario
         n = sc.frames if frames is None else integer(frames, "frames", minimum=1)
-        dt = sc.dt
         seeds = np.random.SeedSequence(self.seed).generate_state(3 + len(sc.pedestrians))
-        rs = sc.robot
-        robot = DiffDriveRobot(
-            rs.pose,
-            rs.model,  # type: ignore[arg-type]  # validated by Scenario
-            rs.mass,
-            rs.offset,
-            rs.inertia,
-            rs.wheel_radius,
-            rs.half_width,
-            rs.gain,
-            rs.disturbance,
-        )
-        follower = PathFollower(_route(sc), rs.speed, rs.offset, rs.lookahead)
-        peds = [
-            Pedestrian(p.pose, p.speed, p.radius, _behavior(p, int(seeds[3 + i])), role=p.role or p.behavior)
-            for i, p in enumerate(sc.pedestrians)
-        ]
-        crowd = Crowd(peds, self.world, robot_radius=rs.radius)
+        robot, follower, peds, crowd = self._actors(seeds)
         ls = sc.lidar
         lidar = Lidar(
             ls.beams, ls.fov, ls.max_range, ls.min_range, ls.range_noise, ls.dropout, ls.mount, int(seeds[0]),
             ls.time_increment,
         )
-        odometry = WheelOdometry(**vars(rs.odometry_noise), seed=int(seeds[1]))
-
-        np_ = len(peds)
-        # One instant more than frames: a sweeping scan's last beams see the robot on its way.
-        poses = np.empty((n + 1, 3))
-        vels = np.empty((n, 2))
-        ped_state = np.empty((n + 1, np_, 6))
-        steps: Any = range(n)
-        if progress:
-            from tqdm import tqdm
-
-            steps = tqdm(steps, desc=f"simulate {sc.name}", unit="frame")
-        continued = None  # where the kidnapped robot would have been at the kidnap frame
-        for k in steps:
-            if k == self.kidnap_frame:
-                continued = robot.pose.copy()
-                pose, route = random_free_pose(
-                    self.world, np.array(rs.waypoints), self._placements, radius=rs.radius,
-                    away_from=robot.pose, min_distance=_KIDNAP_DISTANCE,
-                )
-                robot.pose, robot.velocity = pose, np.zeros(2)
-                follower = PathFollower(route, rs.speed, rs.offset, rs.lookahead)
-            poses[k] = robot.pose
-            vels[k] = robot.velocity
-            for i, p in enumerate(peds):
-                ped_state[k, i] = (p.x, p.y, p.psi, p.v, p.a, p.radius)
-            robot.step(follower.command(robot.pose), dt)
-            crowd.step(dt, robot.pose)
-        poses[n] = robot.pose
-        for i, p in enumerate(peds):
-            ped_state[n, i] = (p.x, p.y, p.psi, p.v, p.a, p.radius)
-
+        odometry = WheelOdometry(**vars(sc.robot.odometry_noise), seed=int(seeds[1]))
+        poses, vels, ped_state, continued = self._drive(n, robot, follower, peds, crowd, progress)
         _check_collisions(sc, self.world, poses[:n], teleport=self.kidnap_frame)
-        ped_ids = np.arange(self.world.next_id, self.world.next_id + np_, dtype=np.int64)
-        circles = ped_state[:, :, [0, 1, 5]]
-        if lidar.beam_times is None:
-            ranges, hit = lidar.measure(self.world, poses[:n], ped_ids, circles[:n])
-        elif continued is None or self.kidnap_frame is None:
-            ranges, hit = lidar.measure_sweep(self.world, poses, dt, ped_ids, circles)
-        else:
-            # The sweep before the teleport ends where the robot would have been.
-            k = self.kidnap_frame
-            before = lidar.measure_sweep(self.world, np.vstack([poses[:k], continued]), dt, ped_ids, circles[: k + 1])
-            after = lidar.measure_sweep(self.world, poses[k:], dt, ped_ids, circles[k:])
-            ranges, hit = np.vstack([before[0], after[0]]), np.vstack([before[1], after[1]])
+        ped_ids = np.arange(self.world.next_id, self.world.next_id + len(peds), dtype=np.int64)
+        ranges, hit = self._measure(lidar, poses, ped_ids, ped_state[:, :, [0, 1, 5]], continued)
         poses, ped_state = poses[:n], ped_state[:n]
         w = self.world
-        k_static = len(w)
+        k_static, np_ = len(w), len(peds)
         obj_poses = np.empty((n, k_static + np_, 3))
         obj_poses[:, :k_static] = w.poses[None]
         obj_poses[:, k_static:] = ped_state[:, :, :3]
@@ -541,8 +483,8 @@ class Simulation:
         sizes = np.vstack([w.sizes, np.column_stack([ped_state[0, :, 5], np.zeros(np_)])])
         return SimulationLog(
             name=sc.name,
-            dt=dt,
-            times=dt * np.arange(n, dtype=np.float64),
+            dt=sc.dt,
+            times=sc.dt * np.arange(n, dtype=np.float64),
             true_poses=poses,
             odometry_poses=odometry.integrate(_felt(poses, self.kidnap_frame)),
             robot_velocities=vels,
@@ -563,6 +505,80 @@ class Simulation:
             kidnap_frame=self.kidnap_frame if self.kidnap_frame is not None and self.kidnap_frame < n else None,
         )
 
+    def _actors(self, seeds: Any) -> tuple[DiffDriveRobot, PathFollower, list[Pedestrian], Crowd]:
+        """The robot on its route, and the walkers (their behaviours seeded from ``seeds[3:]``)."""
+        sc = self.scenario
+        rs = sc.robot
+        robot = DiffDriveRobot(
+            rs.pose,
+            rs.model,  # type: ignore[arg-type]  # validated by Scenario
+            rs.mass,
+            rs.offset,
+            rs.inertia,
+            rs.wheel_radius,
+            rs.half_width,
+            rs.gain,
+            rs.disturbance,
+        )
+        follower = PathFollower(_route(sc), rs.speed, rs.offset, rs.lookahead)
+        peds = [
+            Pedestrian(p.pose, p.speed, p.radius, _behavior(p, int(seeds[3 + i])), role=p.role or p.behavior)
+            for i, p in enumerate(sc.pedestrians)
+        ]
+        return robot, follower, peds, Crowd(peds, self.world, robot_radius=rs.radius)
+
+    def _drive(
+        self, n: int, robot: DiffDriveRobot, follower: PathFollower, peds: list[Pedestrian], crowd: Crowd, progress: bool
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
+        """Steps the robot and the walkers ``n`` frames: ``(poses (n + 1, 3), velocities (n,
+        2), walker states (n + 1, walkers, 6): x, y, psi, v, a, radius, and where a kidnapped
+        robot would have been at the kidnap frame, or None)``. One instant more than frames:
+        a sweeping scan's last beams see the robot on its way."""
+        rs, dt = self.scenario.robot, self.scenario.dt
+        poses = np.empty((n + 1, 3))
+        vels = np.empty((n, 2))
+        ped_state = np.empty((n + 1, len(peds), 6))
+        steps: Any = range(n)
+        if progress:
+            from tqdm import tqdm
+
+            steps = tqdm(steps, desc=f"simulate {self.scenario.name}", unit="frame")
+        continued = None
+        for k in steps:
+            if k == self.kidnap_frame:
+                continued = robot.pose.copy()
+                pose, route = random_free_pose(
+                    self.world, np.array(rs.waypoints), self._placements, radius=rs.radius,
+                    away_from=robot.pose, min_distance=_KIDNAP_DISTANCE,
+                )
+                robot.pose, robot.velocity = pose, np.zeros(2)
+                follower = PathFollower(route, rs.speed, rs.offset, rs.lookahead)
+            poses[k] = robot.pose
+            vels[k] = robot.velocity
+            for i, p in enumerate(peds):
+                ped_state[k, i] = (p.x, p.y, p.psi, p.v, p.a, p.radius)
+            robot.step(follower.command(robot.pose), dt)
+            crowd.step(dt, robot.pose)
+        poses[n] = robot.pose
+        for i, p in enumerate(peds):
+            ped_state[n, i] = (p.x, p.y, p.psi, p.v, p.a, p.radius)
+        return poses, vels, ped_state, continued
+
+    def _measure(
+        self, lidar: Lidar, poses: FloatArray, ped_ids: Any, circles: FloatArray, continued: FloatArray | None
+    ) -> tuple[Any, Any]:
+        """The scans of the ``n + 1`` instants ``poses`` (walkers as ``circles``): ranges and
+        hit ids of the first ``n`` frames."""
+        n, dt = len(poses) - 1, self.scenario.dt
+        if lidar.beam_times is None:
+            return lidar.measure(self.world, poses[:n], ped_ids, circles[:n])
+        if continued is None or self.kidnap_frame is None:
+            return lidar.measure_sweep(self.world, poses, dt, ped_ids, circles)
+        # The sweep before the teleport ends where the robot would have been.
+        k = self.kidnap_frame
+        before = lidar.measure_sweep(self.world, np.vstack([poses[:k], continued]), dt, ped_ids, circles[: k + 1])
+        after = lidar.measure_sweep(self.world, poses[k:], dt, ped_ids, circles[k:])
+        return np.vstack([before[0], after[0]]), np.vstack([before[1], after[1]])
 
 _KIDNAP_DISTANCE = 2.0
 """m: a kidnapped robot lands at least this far from where it was."""
