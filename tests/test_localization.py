@@ -189,3 +189,29 @@ def test_random_start_and_kidnap_are_reproducible_and_free() -> None:
     assert dist.min() >= sc.robot.radius
     with pytest.raises(lidar2d.InvalidInputError, match="kidnap_frame"):
         Simulation(sc, kidnap_frame=0)
+
+
+def test_a_jump_no_robot_makes_is_not_tracked(room_map) -> None:
+    """A robot set down at the point-symmetric place of a pose near its own (the paper room
+    is symmetric but for its boxes): the scans fit the map 0.6 m from the prediction, within
+    the tracking window. A jump of 6 m/s is a place that looks alike, not motion: the
+    localizer loses the pose and finds the robot again by the global search."""
+    sim = Simulation(Scenario.paper(), seed=1)
+    world, lidar = sim.world, lidar2d.Lidar(beams=720, seed=0)
+    a = np.array([3.0, 1.2, 0.3])
+    moved = a + [0.1, 0.6, -0.4]
+    b = np.array([-moved[0], -moved[1], moved[2] + math.pi])  # whose twin lies 0.6 m from a
+    poses = np.vstack([a + [0.01 * k, 0.0, 0.0] for k in range(5)] + [b] * 30)
+    ranges, _ = lidar.measure(world, poses)
+    scans = [Scan(r, lidar.angles, time=0.1 * k) for k, r in enumerate(ranges)]
+    # The case is exercised: from a start near it, the scans from b fit the twin place.
+    twin = Localizer(room_map, initial_pose=moved).update(scans[5])
+    assert twin.status == "tracking" and _error(twin.pose, moved)[0] < 0.2
+    loc = Localizer(room_map, initial_pose=a)
+    results = [loc.update(s) for s in scans]
+    statuses = [r.status for r in results]
+    assert statuses[:5] == ["tracking"] * 5
+    assert statuses[5] == "lost"
+    # Never trusted at the twin; found again within 3 s.
+    assert all(_error(r.pose, b)[0] < 0.05 for r in results[5:] if r.status == "tracking")
+    assert statuses[-1] == "tracking"

@@ -47,6 +47,10 @@ class LocalizerConfig:
             person, an unmapped object) does not pull the pose.
         local_window, local_angular_window: when the scan does not fit at the prediction
             (odometry that slipped or jumped), a correlative search this wide around it.
+        max_speed, max_turn_rate: m/s and rad/s no robot exceeds: a fit farther from the
+            previous estimate than this motion since the previous scan (plus
+            ``inlier_distance`` / ``merge_angle``) is another place that looks alike, not
+            motion.
 
     Checks (see :mod:`lidar2d.localization.known_map`):
         inlier_distance: a point this close to a wall agrees with the map.
@@ -77,6 +81,8 @@ class LocalizerConfig:
     field_max_distance: float = 0.5
     local_window: float = 1.0
     local_angular_window: float = math.radians(30.0)
+    max_speed: float = 2.0
+    max_turn_rate: float = math.radians(180.0)
     inlier_distance: float = 0.1
     ray_tolerance: float = 0.3
     min_agreement: float = 0.5

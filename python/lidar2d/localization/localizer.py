@@ -211,18 +211,31 @@ class Localizer:
         attempt: Fit | None = None
         if not self._check_initial:
             kept, attempt = self._map.track(points, origin, guesses)
-            if kept:
+            if kept and self._reachable(attempt, time):
                 return self._trusted(attempt, time)
         # Every guess is off (a rough initial pose, a slip): a correlative search around the
         # first.
         found = self._map.search(self._search_points(points), guesses[0], min_score=0.0)
         if found is not None:
             kept, refined = self._map.track(points, origin, np.array([found[0]]))
-            if kept and self._near(guesses[0], refined.pose):
+            if kept and self._near(guesses[0], refined.pose) and (self._check_initial or self._reachable(refined, time)):
                 self._check_initial = False
                 return self._trusted(refined, time)
             attempt = refined
         return self._lost(guesses[0], attempt, time)
+
+    def _reachable(self, fit: Fit, time: float) -> bool:
+        """Whether the robot can have moved from the previous estimate to ``fit`` since the
+        previous scan, at ``max_speed`` / ``max_turn_rate``: a fit farther away is another
+        place that looks alike (a kidnapped robot set down at the symmetric pose of a room),
+        not motion. (From a lost robot's prediction, too: it finds its way back by the
+        global search.)"""
+        if self._pose is None or self._last_time is None:
+            return True
+        c = self.config
+        d = between(self._pose, fit.pose)
+        dt = max(time - self._last_time, 0.0)
+        return math.hypot(d[0], d[1]) <= c.max_speed * dt + c.inlier_distance and abs(d[2]) <= c.max_turn_rate * dt + c.merge_angle
 
     def _guesses(self, motion: FloatArray | None) -> FloatArray:
         """``(K, 3)``: where the robot may be now, the most trusted first: moved by the
