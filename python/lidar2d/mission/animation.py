@@ -1,13 +1,13 @@
 """The whole run as a GIF: world, trajectories, scan, detections and robot every few frames.
 
-Fast by construction: the static world and the legend are drawn once and kept as a pixel
-buffer; each frame restores it and draws only what changed (blitting: one Line2D for the
-scan, one LineCollection for every outline), then the frame's pixels go to Pillow,
-quantized to one palette computed once. Redrawing the whole figure per frame cost about
-0.3 s a frame. Text is the slowest thing Agg draws (a 60-character title took 12 of a
-frame's 19 ms), so the outlines carry their state in their style (solid: moving, dashed:
-static or not tracked), and the one line of text per frame, a title that counts them, is
-drawn by Pillow into the frame's pixels with matplotlib's own font.
+Fast by construction: matplotlib draws the static part once (world, axes, legend) and it is
+reduced to a palette image; every frame is a copy of it on which Pillow draws what changed
+(paths, scan, outlines, robot, title) straight in palette indices, through the axes' own
+data-to-pixel transform. No figure is redrawn and no frame is quantized: a frame costs about
+a millisecond where redrawing the figure cost 0.3 s and blitting with Agg 19 ms. The
+dynamic colours have palette entries of their own, so they are exact. Pillow draws neither
+dashes nor anti-aliased lines: an outline's state is its width (thick: a moving track,
+thin: static or not yet tracked).
 """
 
 from __future__ import annotations
@@ -23,10 +23,24 @@ from ..se2 import transform_points
 from .figures import KIND_COLORS, _pyplot, draw_world, frame_outlines
 
 if TYPE_CHECKING:
+    from PIL import Image
+
     from .result import MissionResult
 
-#: Colours of the GIF's palette: the figure uses a few flat colours and anti-aliased edges.
-_PALETTE_COLORS = 96
+#: Palette entries for the static background; the dynamic colours take entries after them.
+_BACKGROUND_COLORS = 200
+
+#: Colours drawn per frame (matplotlib names), by role.
+_INK = {
+    **{f"kind:{kind}": color for kind, color in KIND_COLORS.items()},
+    "true": "tab:green",
+    "slam": "tab:blue",
+    "scan": "tab:purple",
+    "text": "black",
+}
+
+#: Outline widths in pixels.
+_WALL_WIDTH, _MOVING_WIDTH, _OTHER_WIDTH = 3, 3, 1
 
 
 def _world_limits(result: MissionResult, margin: float = 0.5) -> tuple[float, float, float, float]:
@@ -46,129 +60,123 @@ def _world_limits(result: MissionResult, margin: float = 0.5) -> tuple[float, fl
 
 
 def _legend(ax: Any) -> None:
-    """What the colours and line styles mean (drawn once, in the background)."""
+    """What the colours and line widths mean (drawn once, in the background)."""
     from matplotlib.lines import Line2D
 
+    px = 72 / ax.figure.dpi  # points per pixel
     handles = [
-        Line2D([], [], color=KIND_COLORS["square"], lw=2, label="square"),
-        Line2D([], [], color=KIND_COLORS["circle"], lw=2, label="circle"),
-        Line2D([], [], color=KIND_COLORS["wall"], lw=3, label="wall"),
-        Line2D([], [], color="k", lw=1.5, label="moving"),
-        Line2D([], [], color="k", lw=1.5, ls="--", label="static / new"),
-        Line2D([], [], color="tab:green", lw=1, label="true path"),
-        Line2D([], [], color="tab:blue", lw=1, label="SLAM path"),
+        Line2D([], [], color=KIND_COLORS["square"], lw=_MOVING_WIDTH * px, label="square"),
+        Line2D([], [], color=KIND_COLORS["circle"], lw=_MOVING_WIDTH * px, label="circle"),
+        Line2D([], [], color=KIND_COLORS["wall"], lw=_WALL_WIDTH * px, label="wall"),
+        Line2D([], [], color="k", lw=_MOVING_WIDTH * px, label="moving"),
+        Line2D([], [], color="k", lw=_OTHER_WIDTH * px, label="static / new"),
+        Line2D([], [], color=_INK["true"], lw=px, label="true path"),
+        Line2D([], [], color=_INK["slam"], lw=px, label="SLAM path"),
     ]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
 
 
-def _swatch(width: int) -> np.ndarray:
-    """A ``(width, 3)`` row of every colour the frames draw, in equal runs."""
-    from matplotlib.colors import to_rgb
-
-    colors = [*KIND_COLORS.values(), "tab:green", "tab:blue", "tab:purple", "white", "black"]
-    rgb = (np.array([to_rgb(c) for c in colors]) * 255).astype(np.uint8)
-    return rgb[np.arange(width) * len(colors) // width]
-
-
 class _Frames:
-    """The figure, its static background and the artists that change per frame."""
+    """The background as a palette image, the palette index of each dynamic colour, and the
+    affine map from world metres to image pixels."""
 
     def __init__(self, result: MissionResult) -> None:
-        from matplotlib.collections import LineCollection
+        from matplotlib.colors import to_rgb
+        from matplotlib.font_manager import FontProperties, findfont
+        from PIL import Image, ImageFont
 
         plt = _pyplot()
-        self.result = result
-        self.fig, ax = plt.subplots(figsize=(7.4, 5.2), dpi=80)
-        self.fig.subplots_adjust(left=0.08, right=0.8)
-        self.ax = ax
-        draw_world(ax, result.log.world, alpha=0.3)
-        x0, x1, y0, y1 = _world_limits(result)
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-        ax.set_aspect("equal")
-        ax.set_autoscale_on(False)
-
-        def dynamic(artist: Any) -> Any:
-            artist.set_animated(True)
-            return artist
-
-        (self.true_path,) = ax.plot([], [], color="tab:green", lw=1, animated=True)
-        (self.online_path,) = ax.plot([], [], color="tab:blue", lw=1, animated=True)
-        (self.scan,) = ax.plot([], [], ".", color="tab:purple", ms=1.5, animated=True)
-        self.outlines = dynamic(ax.add_collection(LineCollection([], linewidths=2)))
-        (self.robot,) = ax.plot([], [], "o", color="tab:blue", ms=6, animated=True)
-        (self.heading,) = ax.plot([], [], "-", color="tab:blue", lw=2, animated=True)
-        ax.set_title(" ", fontsize=9)  # room for the title Pillow draws
-        _legend(ax)
-        self.fig.canvas.draw()
-        self.background = self.fig.canvas.copy_from_bbox(self.fig.bbox)
-        top = ax.get_window_extent().y1  # pixels from the bottom
-        self.title_xy = (0.5 * (ax.get_window_extent().x0 + ax.get_window_extent().x1),
-                         self.fig.bbox.height - top - 6)
-
-    def render(self, i: int) -> tuple[np.ndarray, str]:
-        """The RGB pixels ``(H, W, 3)`` of frame ``i`` and its title."""
-        r, log, canvas = self.result, self.result.log, self.fig.canvas
-        pose = r.online_poses[i]
-        self.true_path.set_data(*log.true_poses[: i + 1, :2].T)
-        self.online_path.set_data(*r.online_poses[: i + 1, :2].T)
-        self.scan.set_data(*transform_points(pose, log.scans[i].points("robot")).T)
-        drawn = frame_outlines(r, i)
-        self.outlines.set_segments([xy for xy, _, _, _ in drawn])
-        self.outlines.set_colors([KIND_COLORS[kind] for _, _, kind, _ in drawn])
-        self.outlines.set_linewidths([3.0 if kind == "wall" else 2.0 for _, _, kind, _ in drawn])
-        self.outlines.set_linestyles(
-            ["-" if kind == "wall" or label.endswith(", moving") else "--" for _, label, kind, _ in drawn]
+        fig, ax = plt.subplots(figsize=(7.4, 5.2), dpi=80)
+        try:
+            fig.subplots_adjust(left=0.08, right=0.8)
+            draw_world(ax, result.log.world, alpha=0.3)
+            x0, x1, y0, y1 = _world_limits(result)
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
+            ax.set_aspect("equal")
+            ax.set_title(" ", fontsize=9)  # room for the title drawn per frame
+            _legend(ax)
+            fig.canvas.draw()
+            rgb = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+            # Display coordinates have their origin at the bottom left, images at the top left.
+            to_display = ax.transData.get_affine().get_matrix()
+            box = ax.get_window_extent()
+            self.font = ImageFont.truetype(findfont(FontProperties()), size=round(9 * fig.dpi / 72))
+        finally:
+            plt.close(fig)
+        height = rgb.shape[0]
+        flip = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, height], [0.0, 0.0, 1.0]])
+        self.to_pixels = (flip @ to_display)[:2]
+        self.title_xy = (0.5 * (box.x0 + box.x1), height - box.y1 - 6)
+        background = Image.fromarray(rgb).quantize(
+            _BACKGROUND_COLORS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
         )
+        palette = background.getpalette() or []
+        used = min(len(palette) // 3, _BACKGROUND_COLORS)
+        inks = [round(255 * c) for name in _INK.values() for c in to_rgb(name)]
+        background.putpalette(palette[: 3 * used] + inks)
+        self.ink = {role: used + i for i, role in enumerate(_INK)}
+        self.background = background
+        self.result = result
+
+    def _pixels(self, xy: np.ndarray) -> list[float]:
+        """World points ``(N, 2)`` (m) as the flat pixel list Pillow draws."""
+        return (xy @ self.to_pixels[:, :2].T + self.to_pixels[:, 2]).ravel().tolist()
+
+    def render(self, i: int) -> Image.Image:
+        """Frame ``i`` as a palette image."""
+        from PIL import ImageDraw
+
+        r, log = self.result, self.result.log
+        pose = r.online_poses[i]
+        img = self.background.copy()
+        draw = ImageDraw.Draw(img)
+        for role, path in (("true", log.true_poses), ("slam", r.online_poses)):
+            if i > 0:
+                draw.line(self._pixels(path[: i + 1, :2]), fill=self.ink[role], width=1)
+        scan = np.asarray(self._pixels(transform_points(pose, log.scans[i].points("robot")))).reshape(-1, 2)
+        dots = np.concatenate([scan + (dx, dy) for dx in (0.0, 1.0) for dy in (0.0, 1.0)])
+        draw.point(dots.ravel().tolist(), fill=self.ink["scan"])
+        drawn = frame_outlines(r, i)
+        for xy, label, kind, _ in drawn:
+            if kind == "wall":
+                width = _WALL_WIDTH
+            else:
+                width = _MOVING_WIDTH if label.endswith(", moving") else _OTHER_WIDTH
+            draw.line(self._pixels(xy), fill=self.ink[f"kind:{kind}"], width=width, joint="curve")
+        cx, cy = self._pixels(np.asarray(pose[:2], dtype=float).reshape(1, 2))
+        draw.ellipse((cx - 3, cy - 3, cx + 3, cy + 3), fill=self.ink["slam"])
+        tip = pose[:2] + 0.4 * np.array([np.cos(pose[2]), np.sin(pose[2])])
+        draw.line([cx, cy, *self._pixels(tip.reshape(1, 2))], fill=self.ink["slam"], width=2)
         kinds = [kind for _, _, kind, _ in drawn]
         moving = sum(label.endswith(", moving") for _, label, _, _ in drawn)
-        self.robot.set_data([pose[0]], [pose[1]])
-        self.heading.set_data([pose[0], pose[0] + 0.4 * np.cos(pose[2])], [pose[1], pose[1] + 0.4 * np.sin(pose[2])])
         title = (
             f"frame {i}  t = {log.times[i]:.1f} s: {kinds.count('square')} squares, "
             f"{kinds.count('circle')} circles ({moving} moving)"
         )
-        canvas.restore_region(self.background)
-        for artist in (self.true_path, self.online_path, self.scan, self.outlines, self.robot, self.heading):
-            self.ax.draw_artist(artist)
-        return np.asarray(canvas.buffer_rgba())[..., :3].copy(), title
-
-    def close(self) -> None:
-        _pyplot().close(self.fig)
+        draw.text(self.title_xy, title, fill=self.ink["text"], font=self.font, anchor="md")
+        return img
 
 
 def animation(result: MissionResult, path: Path, every: int = 10, fps: int = 15, progress: bool = False) -> None:
     """A GIF of the run: world, robot, scan and detections every ``every`` frames, at
     ``fps`` frames per second."""
-    from matplotlib.font_manager import FontProperties, findfont
-    from PIL import Image, ImageDraw, ImageFont
     from tqdm.auto import tqdm
 
     frames = list(range(0, len(result.log), every))
-    movie = _Frames(result)
-    font = ImageFont.truetype(findfont(FontProperties()), size=round(9 * movie.fig.dpi / 72))
-    images = []
-    palette = None
-    try:
-        for i in tqdm(frames, desc="animation", unit="frame", disable=not progress, leave=False):
-            rgb, title = movie.render(i)
-            if palette is None:
-                # One palette for the whole GIF, from the first frame and a swatch of every
-                # colour drawn later (its anti-aliased edges come from the same colours).
-                swatch = np.repeat(np.repeat(_swatch(rgb.shape[1])[None], 8, axis=0), 1, axis=1)
-                source = Image.fromarray(np.concatenate([rgb, swatch]))
-                palette = source.quantize(_PALETTE_COLORS, method=Image.Quantize.MEDIANCUT)
-            img = Image.fromarray(rgb)
-            ImageDraw.Draw(img).text(movie.title_xy, title, fill=(0, 0, 0), font=font, anchor="md")
-            images.append(img.quantize(palette=palette, dither=Image.Dither.NONE))
-    finally:
-        movie.close()
-    if not images:
+    if not frames:
         raise InvalidInputError("the run has no frame to animate")
+    movie = _Frames(result)
+    images = [
+        movie.render(i) for i in tqdm(frames, desc="animation", unit="frame", disable=not progress, leave=False)
+    ]
 
     def save(tmp: Path) -> None:
+        # optimize=False: every frame shares one palette already; Pillow's per-frame palette
+        # pruning took 80 % of the save for a third off the file.
         images[0].save(
             tmp, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0,
+            optimize=False,
         )
 
     atomic_write(path, save)
