@@ -19,7 +19,7 @@ Only objects with at least ``min_hits`` beams in a frame are scored in that fram
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -42,11 +42,8 @@ CLASSES = ("wall", "square", "circle")
 
 _TRACKED_CODES = (KINDS.index("square"), KINDS.index("circle"))
 
-
-def _to_robot(pose: FloatArray, xy: FloatArray) -> FloatArray:
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    d = xy - pose[:2]
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+#: Frames scored together: arrays over this many frames bound the memory of long logs.
+_BATCH_FRAMES = 256
 
 
 def _match(cost: FloatArray, gate: float) -> list[tuple[int, int]]:
@@ -93,32 +90,132 @@ class _Truth:
 
 @dataclass
 class _Frame:
-    """One frame's results beside its ground truth: the contingency table of clusters x
-    objects over the valid beams, the hits per object and which objects are scored."""
+    """One frame's results beside its ground truth: the hits per object and which objects
+    are scored."""
 
     index: int
     detections: Detections
     tracks: Sequence[Track]
-    table: NDArray[np.int64]
     hits: NDArray[np.int64]
     scored: NDArray[np.bool_]
 
 
-def _frame(fi: int, scan: Any, pf: PerceptionFrame, truth: _Truth, min_hits: int) -> _Frame:
-    hit = np.asarray(scan.hit_ids, dtype=np.int64)
-    hcol = truth.columns(hit)
-    labels = np.asarray(pf.labels)
-    if labels.shape != hit.shape:
-        raise InvalidInputError(f"frames[{fi}].labels must have shape {hit.shape}, got {labels.shape}")
-    dets = as_detections(pf.detections)
+@dataclass
+class _Batch:
+    """Consecutive frames' results beside their ground truth, as arrays over all of them
+    (scoring frame by frame cost about 50 numpy calls a frame, more than the pipeline).
+
+    Frame ``f`` (``0 <= f < n``, log frame ``start + f``) owns rows
+    ``row_start[f]:row_start[f + 1]`` of ``table``, its contingency table of clusters x
+    objects over the valid beams (one row per cluster label, at least one per detection),
+    and detections ``det_start[f]:det_start[f + 1]`` of ``kind_codes``, ``centers``
+    (robot frame), ``sizes`` and ``size_len``; ``hits[f]`` counts the beams on each object, ``scored[f]`` marks those
+    with at least ``min_hits``.
+    """
+
+    start: int
+    detections: list[Detections]
+    tracks: list[Sequence[Track]]
+    table: NDArray[np.int64]
+    row_start: NDArray[np.int64]
+    hits: NDArray[np.int64]
+    scored: NDArray[np.bool_]
+    det_start: NDArray[np.int64]
+    kind_codes: NDArray[np.int64]
+    centers: FloatArray
+    sizes: FloatArray
+    size_len: NDArray[np.int64]
+
+    def frames(self) -> Iterator[_Frame]:
+        """The frames one by one (views into the batch)."""
+        for f, (dets, tracks) in enumerate(zip(self.detections, self.tracks)):
+            yield _Frame(self.start + f, dets, tracks, self.hits[f], self.scored[f])
+
+    def segment_sums(self, rows: NDArray[Any]) -> NDArray[np.int64]:
+        """``(n, objects)``: ``rows`` (one per table row) summed over each frame's rows."""
+        cum = np.zeros((rows.shape[0] + 1, rows.shape[1]), dtype=np.int64)
+        np.cumsum(rows, axis=0, out=cum[1:])
+        return cum[self.row_start[1:]] - cum[self.row_start[:-1]]
+
+
+def _batch(
+    start: int, scans: Sequence[Any], frames: Sequence[PerceptionFrame], truth: _Truth, min_hits: int
+) -> _Batch:
     n_obj = truth.ids.size
-    valid = np.asarray(scan.valid) & (hcol >= 0)
-    cl, ob = labels[valid], hcol[valid]
-    rows = max(len(dets), int(cl.max(initial=-1)) + 1)
+    hit_ids, labels, valid, detections, tracks = [], [], [], [], []
+    for f, (scan, pf) in enumerate(zip(scans, frames)):
+        hit = np.asarray(scan.hit_ids, dtype=np.int64)
+        lab = np.asarray(pf.labels)
+        if lab.shape != hit.shape:
+            raise InvalidInputError(f"frames[{start + f}].labels must have shape {hit.shape}, got {lab.shape}")
+        hit_ids.append(hit.ravel())
+        labels.append(lab.ravel())
+        valid.append(np.asarray(scan.valid).ravel())
+        detections.append(as_detections(pf.detections))
+        tracks.append(pf.tracks)
+    n = len(detections)
+    beams = np.array([h.size for h in hit_ids], dtype=np.int64)
+    frame_of_beam = np.repeat(np.arange(n, dtype=np.int64), beams)
+    hcol = truth.columns(np.concatenate(hit_ids)) if n else np.zeros(0, dtype=np.int64)
+    ok = np.concatenate(valid) & (hcol >= 0) if n else np.zeros(0, dtype=bool)
+    fr, cl, ob = frame_of_beam[ok], np.concatenate(labels)[ok].astype(np.int64), hcol[ok]
+    # Rows per frame: its largest cluster label among the valid beams + 1, at least its
+    # number of detections.
+    top = np.full(n, -1, dtype=np.int64)
+    np.maximum.at(top, fr, cl)
+    n_det = np.array([len(d) for d in detections], dtype=np.int64)
+    rows = np.maximum(n_det, top + 1)
+    row_start = np.concatenate([[0], np.cumsum(rows)]).astype(np.int64)
     inc = cl >= 0
-    table = np.bincount(cl[inc] * n_obj + ob[inc], minlength=rows * n_obj).reshape(rows, n_obj)
-    hits = np.bincount(ob, minlength=n_obj)
-    return _Frame(fi, dets, pf.tracks, table, hits, hits >= min_hits)
+    cells = (row_start[fr[inc]] + cl[inc]) * n_obj + ob[inc]
+    table = np.bincount(cells, minlength=int(row_start[-1]) * n_obj).reshape(int(row_start[-1]), n_obj)
+    hits = np.bincount(fr * n_obj + ob, minlength=n * n_obj).reshape(n, n_obj)
+
+    def stacked(name: str, shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
+        parts = [getattr(d, name) for d in detections]
+        return np.concatenate(parts) if parts else np.zeros(shape, dtype=dtype)
+
+    return _Batch(
+        start=start,
+        detections=detections,
+        tracks=tracks,
+        table=table.astype(np.int64, copy=False),
+        row_start=row_start,
+        hits=hits.astype(np.int64, copy=False),
+        scored=hits >= min_hits,
+        det_start=np.concatenate([[0], np.cumsum(n_det)]).astype(np.int64),
+        kind_codes=stacked("kind_codes", (0,), np.int64),
+        centers=stacked("centers", (0, 2), np.float64),
+        sizes=stacked("sizes", (0, 3), np.float64),
+        size_len=stacked("size_len", (0,), np.int64),
+    )
+
+
+def _majority_clusters(
+    b: _Batch, fi: NDArray[np.int64], js: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """For object ``js[i]`` in frame ``fi[i]``: the row (cluster) of that frame holding most
+    of its hits, the first of equal ones, and whether it holds any."""
+    c = np.zeros(js.size, dtype=np.int64)
+    found = np.zeros(js.size, dtype=bool)
+    rows = np.diff(b.row_start)
+    has_rows = np.flatnonzero(rows)
+    if has_rows.size == 0 or b.table.shape[1] == 0:
+        return c, found
+    # Segments of frames without rows are empty: reduceat over the others' starts.
+    starts = b.row_start[has_rows]
+    peak = np.maximum.reduceat(b.table, starts, axis=0)
+    segment = np.full(rows.size, -1, dtype=np.int64)
+    segment[has_rows] = np.arange(has_rows.size)
+    frame_of_row = np.repeat(np.arange(rows.size), rows)
+    row_in_frame = np.arange(b.table.shape[0]) - b.row_start[frame_of_row]
+    at_peak = np.where(b.table == peak[segment[frame_of_row]], row_in_frame[:, None], b.table.shape[0])
+    first = np.minimum.reduceat(at_peak, starts, axis=0)
+    seg = segment[fi]
+    m = seg >= 0
+    c[m] = first[seg[m], js[m]]
+    found[m] = peak[seg[m], js[m]] > 0
+    return c, found
 
 
 class _Clustering:
@@ -130,8 +227,8 @@ class _Clustering:
         self.over = [0, 0]
         self.under = [0, 0]
 
-    def add(self, f: _Frame) -> None:
-        t = f.table
+    def add(self, b: _Batch) -> None:
+        t = b.table
         self.purity[0] += int(t.max(axis=1).sum()) if t.size else 0
         self.purity[1] += int(t.sum())
         present = t >= 2
@@ -139,9 +236,10 @@ class _Clustering:
         with_object = (present & ~self.truth.is_wall).any(axis=1)
         self.under[0] += int(np.count_nonzero((n_present >= 2) & with_object))
         self.under[1] += int(np.count_nonzero(n_present))
-        objects = np.flatnonzero(f.scored & ~self.truth.is_wall)
-        self.over[0] += int(np.count_nonzero(np.count_nonzero(t[:, objects], axis=0) > 1))
-        self.over[1] += objects.size
+        objects = b.scored & ~self.truth.is_wall
+        clusters_per_object = b.segment_sums(t > 0)
+        self.over[0] += int(np.count_nonzero(clusters_per_object[objects] > 1))
+        self.over[1] += int(np.count_nonzero(objects))
 
     def result(self) -> dict[str, Any]:
         return {
@@ -158,20 +256,30 @@ class _Detection:
         self.truth, self.object_poses, self.true_poses, self.gate = truth, object_poses, true_poses, gate
         self.tp = self.n_det = self.n_truth = 0
 
-    def add(self, f: _Frame) -> None:
+    def add(self, b: _Batch) -> None:
         # Objects with fewer than min_hits hits are "don't care": matching one is neither a
         # hit nor a false positive.
-        seen = np.flatnonzero((f.hits > 0) & ~self.truth.is_wall)
-        codes = f.detections.kind_codes
-        tracked = (codes == _TRACKED_CODES[0]) | (codes == _TRACKED_CODES[1])
+        objects = ~self.truth.is_wall
+        tracked = (b.kind_codes == _TRACKED_CODES[0]) | (b.kind_codes == _TRACKED_CODES[1])
         self.n_det += int(np.count_nonzero(tracked))
-        self.n_truth += int(np.count_nonzero(f.scored & ~self.truth.is_wall))
-        if tracked.any() and seen.size:
-            truth_xy = _to_robot(self.true_poses[f.index], self.object_poses[f.index][seen, :2])
-            det_xy = f.detections.centers[tracked]
-            cost = np.linalg.norm(det_xy[:, None, :] - truth_xy[None, :, :], axis=2)
-            for _, b in _match(cost, self.gate):
-                if f.scored[seen[b]]:
+        self.n_truth += int(np.count_nonzero(b.scored & objects))
+        seen = (b.hits > 0) & objects
+        counted = np.concatenate([[0], np.cumsum(tracked)])
+        todo = np.flatnonzero((counted[b.det_start[1:]] > counted[b.det_start[:-1]]) & seen.any(axis=1))
+        if todo.size == 0:
+            return
+        # Every object in the robot frame of each frame to match, at once.
+        pose = self.true_poses[b.start + todo]
+        c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+        d = self.object_poses[b.start + todo][:, :, :2] - pose[:, None, :2]
+        truth_xy = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+        for k, f in enumerate(todo.tolist()):
+            dets = slice(b.det_start[f], b.det_start[f + 1])
+            det_xy = b.centers[dets][tracked[dets]]
+            obj = np.flatnonzero(seen[f])
+            cost = np.linalg.norm(det_xy[:, None, :] - truth_xy[k, obj][None, :, :], axis=2)
+            for _, j in _match(cost, self.gate):
+                if b.scored[f, obj[j]]:
                     self.tp += 1
                 else:
                     self.n_det -= 1
@@ -190,26 +298,22 @@ class _Classification:
         self.confusion_objects = np.zeros((3, 5), dtype=np.int64)
         self.errors: dict[str, list[FloatArray]] = {"circle_radius": [], "box_side": [], "wall_length": []}
 
-    def add(self, f: _Frame) -> None:
-        js = np.flatnonzero(f.scored)
+    def add(self, b: _Batch) -> None:
+        fi, js = np.nonzero(b.scored)  # frame by frame, objects in column order
         t = self.truth.true_class[js]
-        n_c = len(f.detections)
-        if f.table.shape[0]:
-            col = f.table[:, js]
-            c = col.argmax(axis=0)
-            found = col.max(axis=0) > 0
-        else:
-            c, found = np.zeros(js.size, dtype=np.int64), np.zeros(js.size, dtype=bool)
+        c, found = _majority_clusters(b, fi, js)
+        n_c = b.det_start[fi + 1] - b.det_start[fi]
         has_det = found & (c < n_c)
+        det = b.det_start[fi] + c  # the majority cluster's detection, where has_det
         # Predicted column: the detection's kind (wall, square, circle, empty), else missed.
         p = np.full(js.size, 4, dtype=np.int64)
-        p[has_det] = f.detections.kind_codes[c[has_det]]
+        p[has_det] = b.kind_codes[det[has_det]]
         np.add.at(self.confusion, (t, p), 1)
         objects = ~self.truth.is_wall[js]
         np.add.at(self.confusion_objects, (t[objects], p[objects]), 1)
         ok = has_det & (p == t)
-        d, j = c[ok], js[ok]
-        size, n_size, true_size = f.detections.sizes[d], f.detections.size_len[d], self.truth.sizes[j]
+        d, j = det[ok], js[ok]
+        size, n_size, true_size = b.sizes[d], b.size_len[d], self.truth.sizes[j]
         kind = t[ok]
         circle = (kind == 2) & (n_size >= 1)
         self.errors["circle_radius"].append(np.abs(size[circle, 0] - true_size[circle, 0]))
@@ -369,10 +473,15 @@ def evaluate_perception(
         _Classification(truth),
         _Tracking(truth, object_poses, g),
     )
-    for fi, (scan, pf) in enumerate(zip(log.scans, frames)):
-        f = _frame(fi, scan, pf, truth, mh)
-        for family in families:
-            family.add(f)
+    clustering, detection, classification, tracking = families
+    for start in range(0, len(frames), _BATCH_FRAMES):
+        span = range(start, min(start + _BATCH_FRAMES, len(frames)))
+        batch = _batch(start, [log.scans[i] for i in span], [frames[i] for i in span], truth, mh)
+        clustering.add(batch)
+        classification.add(batch)
+        detection.add(batch)
+        for f in batch.frames():
+            tracking.add(f)
     out: dict[str, Any] = {"frames": len(frames)}
     for family in families:
         out.update(family.result())
