@@ -116,3 +116,20 @@ def test_report_describes_the_scenario_it_ran(tmp_path: Path, mission_dir: Path)
     report = (result.out / "report.md").read_text()  # type: ignore[operator]
     assert "40 frames of scenario 'five walkers': robot 0.10 m/s, 5 pedestrians at 0.50-0.90 m/s (wander)" in report
     assert "the paper's experiment" not in report and "frames 230 and 700" not in report
+
+
+def test_table2_runs_beside_the_mission_and_in_process() -> None:
+    from lidar2d.mission.run import Table2Runs
+
+    tiny = dataclasses.replace(lidar2d.Scenario.paper(), frames=30)
+    rows = {"euclidean", "knn_100", "knn_200"}
+    side_by_side = run_mission(tiny, table2=True, workers=2, progress=False, animation=False).table2
+    assert side_by_side is not None and side_by_side["processes"] == 2
+    in_process = Table2Runs(tiny, tiny.seed, workers=1).table()
+    assert in_process["processes"] == 0
+    for table in (side_by_side, in_process):
+        assert set(table["seconds"]) == set(table["clustering_seconds"]) == rows
+        assert all(v > 0 for v in table["seconds"].values())
+        assert table["ratio_to_euclidean"]["euclidean"] == 1.0
+    with pytest.raises(lidar2d.InvalidInputError, match="euclidean"):
+        Table2Runs(tiny, tiny.seed, workers=1, own_euclidean=True).table()

@@ -16,6 +16,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -86,9 +87,13 @@ def write_outputs(
     progress: bool = False,
     rosbag: bool = False,
     clock: StageClock | None = None,
+    complete: Callable[[], None] | None = None,
 ) -> Path:
     """Write every output of ``result`` into ``out`` (see the module docstring); ``clock``
-    times the figures, the animation and the files as stages of the command."""
+    times the figures, the animation and the files as stages of the command. ``complete``,
+    when given, is called after the figures, the animation and the bag, before the files
+    that hold the whole result (``metrics.json``, ``report.md``): work still running (Table
+    2's runs) finishes meanwhile."""
     clock = StageClock(False) if clock is None else clock
     with staged_directory(out, force=force) as stage:
         with clock.stage("figures"):
@@ -96,13 +101,15 @@ def write_outputs(
         if animation:
             with clock.stage("animation"):
                 animate(result, stage / "mission.gif", progress=progress)
-        with clock.stage("files"):
-            _files(result, stage, clock)
         if rosbag:
             from .rosbag import write_mission_rosbag
 
             with clock.stage("rosbag"):
                 write_mission_rosbag(result, stage / "rosbag")
+        if complete is not None:
+            complete()
+        with clock.stage("files"):
+            _files(result, stage, clock)
     return out
 
 

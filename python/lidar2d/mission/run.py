@@ -139,8 +139,10 @@ def run_mission(
             detection pipeline.
         k: neighbours of the K-NN clustering.
         seed: overrides the scenario's seed (noise, pedestrians' wandering).
-        table2: also time the whole run with Euclidean clustering and with K-NN at
-            K = 100 and 200 (the paper's Table 2; see :func:`measure_table2`).
+        table2: also time the whole run with K-NN clustering at K = 100 and 200, each a
+            complete single-threaded run in a process of its own beside this one, and with
+            Euclidean clustering (this run itself when ``clustering`` is Euclidean): the
+            paper's Table 2 (see :func:`measure_table2`).
         progress: show progress bars and each stage's time.
         out: when given, write the figures, map, trajectories, detections, tracks,
             ``metrics.json`` and ``report.md`` into this directory (atomically: an interrupted
@@ -174,7 +176,8 @@ def run_mission(
 
     clock = StageClock(progress)
     # Table 2's runs start first, in their own processes, and run beside this one.
-    runs = Table2Runs(sc, seed, cores) if table2 else None
+    # The mission's own run, when Euclidean, is Table 2's Euclidean row.
+    runs = Table2Runs(sc, seed, cores, own_euclidean=clustering == "euclidean") if table2 else None
     try:
         return _mission(sc, seed, clustering, k, cores, runs, clock, out, force, animation, rosbag, progress)
     finally:
@@ -213,17 +216,25 @@ def _mission(
         result.clustering_comparison = clustering_comparison(log, min(FIG8_FRAME, len(log) - 1), k=k)
     with clock.stage("scoring"):
         result.metrics = mission_metrics(result)
-    if runs is not None:
-        t0 = time.perf_counter()
-        result.table2 = runs.table()
-        result.metrics["table2"] = result.table2
-        clock.add("table 2", time.perf_counter() - t0, runs.describe())
+
+    def table2() -> None:
+        if runs is not None:
+            t0 = time.perf_counter()
+            own = {**timings, "cpu": sum(clock.cpu_seconds[s] for s in ("simulation", "slam", "perception"))}
+            result.table2 = runs.table(euclidean=own if clustering == "euclidean" else None)
+            result.metrics["table2"] = result.table2
+            clock.add("table 2", time.perf_counter() - t0, f"waited for {runs.describe()}")
+
     if out is not None:
         from .outputs import write_outputs
 
+        # Table 2's runs go on while the figures and the animation are drawn.
         result.out = write_outputs(
-            result, Path(out), force=force, animation=animation, progress=progress, rosbag=rosbag, clock=clock
+            result, Path(out), force=force, animation=animation, progress=progress, rosbag=rosbag, clock=clock,
+            complete=table2,
         )
+    else:
+        table2()
     if progress:
         wall, cpu = clock.elapsed()
         clock.add("whole command", wall, cpu=cpu)
@@ -271,11 +282,14 @@ def _table2_run(scenario: Scenario, seed: int, clustering: Clustering, k: int) -
 class Table2Runs:
     """The runs of Table 2, each a complete single-threaded mission (simulation, SLAM,
     clustering, classification, tracking), started when made: in ``workers`` processes side
-    by side, or one after the other in this process (at :meth:`table`) with one worker."""
+    by side, or one after the other in this process (at :meth:`table`) with one worker.
+    With ``own_euclidean``, the Euclidean row is the caller's own run (given to
+    :meth:`table`), not run again."""
 
-    def __init__(self, scenario: Scenario, seed: int, workers: int) -> None:
+    def __init__(self, scenario: Scenario, seed: int, workers: int, own_euclidean: bool = False) -> None:
         self.scenario, self.seed = scenario, seed
-        self.processes = min(workers, len(TABLE2_RUNS)) if workers > 1 else 0
+        self.runs = tuple(r for r in TABLE2_RUNS if not (own_euclidean and r[0] == "euclidean"))
+        self.processes = min(workers, len(self.runs)) if workers > 1 else 0
         self._futures: dict[str, Any] = {}
         self._pool: Any = None
         if self.processes:
@@ -284,7 +298,7 @@ class Table2Runs:
 
             # "spawn": a fresh interpreter per worker, safe whatever threads this one runs.
             self._pool = ProcessPoolExecutor(self.processes, mp_context=multiprocessing.get_context("spawn"))
-            for name, method, k in TABLE2_RUNS:
+            for name, method, k in self.runs:
                 self._futures[name] = self._pool.submit(_table2_run, scenario, seed, method, k)
 
     def close(self) -> None:
@@ -299,12 +313,18 @@ class Table2Runs:
 
     def describe(self) -> str:
         where = f"side by side in {self.processes} processes" if self.processes else "one after the other"
-        return f"{len(TABLE2_RUNS)} complete runs, single-threaded, {where}"
+        own = " (Euclidean: this run)" if len(self.runs) < len(TABLE2_RUNS) else ""
+        return f"{len(self.runs)} complete runs, single-threaded, {where}{own}"
 
-    def table(self) -> dict[str, Any]:
-        """The measured Table 2 (waits for the runs)."""
+    def table(self, euclidean: dict[str, float] | None = None) -> dict[str, Any]:
+        """The measured Table 2 (waits for the runs); ``euclidean``: the caller's own run's
+        stage timings and ``"cpu"`` seconds, when it was made with ``own_euclidean``."""
         rows: dict[str, dict[str, float]] = {}
-        for name, method, k in TABLE2_RUNS:
+        if len(self.runs) < len(TABLE2_RUNS):
+            if euclidean is None:
+                raise InvalidInputError("Table2Runs(own_euclidean=True).table needs the euclidean run's timings")
+            rows["euclidean"] = euclidean
+        for name, method, k in self.runs:
             if self._futures:
                 rows[name] = self._futures[name].result()
             else:
