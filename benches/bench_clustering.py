@@ -64,10 +64,29 @@ def test_uniform(benchmark, uniform, method: str) -> None:
         benchmark(fn, uniform, 0.3)
 
 
+def scipy_knn_clusters(pts: np.ndarray, k: int, tol: float) -> np.ndarray:
+    """The K-NN clustering with scipy: each point's k nearest others (cKDTree.query, one
+    thread), the links within ``tol``, connected components. The peer of the K-NN rows."""
+    peer("scipy")
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    n = len(pts)
+    dist, idx = cKDTree(pts).query(pts, min(k + 1, n))
+    src = np.repeat(np.arange(n), idx.shape[1])
+    keep = (dist.ravel() <= tol) & (idx.ravel() != src)
+    graph = coo_matrix((np.ones(int(keep.sum())), (src[keep], idx.ravel()[keep])), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
 TABLE2 = {
     "euclidean": lambda s, q: lidar2d.euclidean_clusters(q, TOL),
     "knn k=100": lambda s, q: lidar2d.knn_clusters(q, 100, TOL),
     "knn k=200": lambda s, q: lidar2d.knn_clusters(q, 200, TOL),
+    "scipy knn k=100 (cKDTree.query + connected_components)": lambda s, q: scipy_knn_clusters(q, 100, TOL),
+    "scipy knn k=200 (cKDTree.query + connected_components)": lambda s, q: scipy_knn_clusters(q, 200, TOL),
     "jump segments": lambda s, q: lidar2d.jump_segments(s),
 }
 
