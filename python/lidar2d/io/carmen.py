@@ -84,6 +84,74 @@ def _count(token: str, what: str) -> int:
     return n
 
 
+class _Records:
+    """The messages of a CARMEN log as they are read, one line at a time."""
+
+    def __init__(self) -> None:
+        # Per message kind: (ranges, robot pose, ipc time, logger time, laser pose) rows.
+        self.scans: dict[str, list[tuple[np.ndarray, np.ndarray, float, float, np.ndarray]]] = {
+            "FLASER": [],
+            "ROBOTLASER1": [],
+        }
+        self.geometry: dict[str, tuple] = {}  # the beam layout of the first message per kind
+        self.odom_t: list[float] = []
+        self.odom_p: list[np.ndarray] = []
+        self.front_offset = 0.0
+        self.rl_mount: np.ndarray | None = None
+
+    def add(self, tok: list[str]) -> None:
+        """Adds one line's fields; raises :class:`LineError` when it is malformed."""
+        kind = tok[0]
+        if kind == "FLASER":
+            self._flaser(tok)
+        elif kind == "ROBOTLASER1":
+            self._robotlaser(tok)
+        elif kind == "ODOM":
+            if len(tok) != 10:
+                raise LineError(f"ODOM needs 10 fields, got {len(tok)}")
+            v = _floats(tok[1:4] + [tok[7]], "ODOM fields")
+            self.odom_p.append(v[0:3])
+            self.odom_t.append(float(v[3]))
+        elif kind == "PARAM" and len(tok) >= 3 and tok[1] == "robot_frontlaser_offset":
+            self.front_offset = float(_floats([tok[2]], "PARAM value")[0])
+
+    def _flaser(self, tok: list[str]) -> None:
+        if len(tok) < 2:
+            raise LineError("FLASER without a beam count")
+        n = _count(tok[1], "FLASER beam count")
+        if len(tok) != n + 11:
+            raise LineError(f"FLASER with {n} beams needs {n + 11} fields, got {len(tok)}")
+        r = _floats(tok[2 : 2 + n], "FLASER ranges", finite=False)
+        v = _floats(tok[2 + n : 8 + n] + [tok[8 + n], tok[10 + n]], "FLASER pose/time")
+        if self.geometry.setdefault("FLASER", (n,)) != (n,):
+            raise LineError(f"FLASER has {n} beams, earlier ones {self.geometry['FLASER'][0]}")
+        self.scans["FLASER"].append((r, v[3:6], v[6], v[7], v[0:3]))
+
+    def _robotlaser(self, tok: list[str]) -> None:
+        if len(tok) < 10:
+            raise LineError("ROBOTLASER1 too short")
+        head = _floats(tok[2:7], "ROBOTLASER1 header")
+        n = _count(tok[8], "ROBOTLASER1 beam count")
+        if len(tok) < 10 + n:
+            raise LineError("ROBOTLASER1 too short for its beam count")
+        m = _count(tok[9 + n], "ROBOTLASER1 remission count")
+        if len(tok) != n + m + 24:
+            raise LineError(
+                f"ROBOTLASER1 with {n} beams and {m} remissions needs {n + m + 24} "
+                f"fields, got {len(tok)}"
+            )
+        r = _floats(tok[9 : 9 + n], "ROBOTLASER1 ranges", finite=False)
+        k = 10 + n + m
+        v = _floats(tok[k : k + 6] + [tok[k + 11], tok[k + 13]], "ROBOTLASER1 pose/time")
+        geo = (n, head[0], head[2], head[3])
+        if self.geometry.setdefault("ROBOTLASER1", geo) != geo:
+            raise LineError("ROBOTLASER1 beam geometry differs from earlier messages")
+        laser, robot = v[0:3], v[3:6]
+        if self.rl_mount is None:
+            self.rl_mount = between(robot, laser)
+        self.scans["ROBOTLASER1"].append((r, robot, v[6], v[7], laser))
+
+
 def read_carmen(
     path: str | os.PathLike[str],
     *,
@@ -123,65 +191,17 @@ def read_carmen(
     check_on_error(on_error)
     if message not in ("auto", "FLASER", "ROBOTLASER1"):
         raise InvalidInputError(f"message must be 'auto', 'FLASER' or 'ROBOTLASER1', got {message!r}")
-    scans: dict[str, list[tuple[np.ndarray, np.ndarray, float, float, np.ndarray]]] = {
-        "FLASER": [],
-        "ROBOTLASER1": [],
-    }
-    geometry: dict[str, tuple] = {}
-    odom_t: list[float] = []
-    odom_p: list[np.ndarray] = []
-    front_offset = 0.0
-    rl_mount: np.ndarray | None = None
+    records = _Records()
     skipped: list[int] = []
     for lineno, tok in numbered_lines(path):
-        kind = tok[0]
         try:
-            if kind == "FLASER":
-                if len(tok) < 2:
-                    raise LineError("FLASER without a beam count")
-                n = _count(tok[1], "FLASER beam count")
-                if len(tok) != n + 11:
-                    raise LineError(f"FLASER with {n} beams needs {n + 11} fields, got {len(tok)}")
-                r = _floats(tok[2 : 2 + n], "FLASER ranges", finite=False)
-                v = _floats(tok[2 + n : 8 + n] + [tok[8 + n], tok[10 + n]], "FLASER pose/time")
-                if geometry.setdefault("FLASER", (n,)) != (n,):
-                    raise LineError(f"FLASER has {n} beams, earlier ones {geometry['FLASER'][0]}")
-                scans["FLASER"].append((r, v[3:6], v[6], v[7], v[0:3]))
-            elif kind == "ROBOTLASER1":
-                if len(tok) < 10:
-                    raise LineError("ROBOTLASER1 too short")
-                head = _floats(tok[2:7], "ROBOTLASER1 header")
-                n = _count(tok[8], "ROBOTLASER1 beam count")
-                if len(tok) < 10 + n:
-                    raise LineError("ROBOTLASER1 too short for its beam count")
-                m = _count(tok[9 + n], "ROBOTLASER1 remission count")
-                if len(tok) != n + m + 24:
-                    raise LineError(
-                        f"ROBOTLASER1 with {n} beams and {m} remissions needs {n + m + 24} "
-                        f"fields, got {len(tok)}"
-                    )
-                r = _floats(tok[9 : 9 + n], "ROBOTLASER1 ranges", finite=False)
-                k = 10 + n + m
-                v = _floats(tok[k : k + 6] + [tok[k + 11], tok[k + 13]], "ROBOTLASER1 pose/time")
-                geo = (n, head[0], head[2], head[3])
-                if geometry.setdefault("ROBOTLASER1", geo) != geo:
-                    raise LineError("ROBOTLASER1 beam geometry differs from earlier messages")
-                laser, robot = v[0:3], v[3:6]
-                if rl_mount is None:
-                    rl_mount = between(robot, laser)
-                scans["ROBOTLASER1"].append((r, robot, v[6], v[7], laser))
-            elif kind == "ODOM":
-                if len(tok) != 10:
-                    raise LineError(f"ODOM needs 10 fields, got {len(tok)}")
-                v = _floats(tok[1:4] + [tok[7]], "ODOM fields")
-                odom_p.append(v[0:3])
-                odom_t.append(float(v[3]))
-            elif kind == "PARAM" and len(tok) >= 3 and tok[1] == "robot_frontlaser_offset":
-                front_offset = float(_floats([tok[2]], "PARAM value")[0])
+            records.add(tok)
         except LineError as exc:
             if on_error == "raise":
                 raise line_error(path, lineno, str(exc)) from None
             skipped.append(lineno)
+    scans, geometry = records.scans, records.geometry
+    odom_t, odom_p, front_offset, rl_mount = records.odom_t, records.odom_p, records.front_offset, records.rl_mount
 
     if message == "auto":
         message = "FLASER" if scans["FLASER"] else "ROBOTLASER1"
