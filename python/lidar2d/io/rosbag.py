@@ -110,6 +110,49 @@ class _MessageError(Exception):
     """A bad message; the text says what is wrong with it."""
 
 
+def _odometry_topic(path: Path, topics: dict[str, tuple[str, int]], given: str | None, listing: str) -> str | None:
+    """The odometry topic: ``given`` (checked to be Odometry unless it is /tf), else the
+    bag's only nav_msgs/Odometry topic, else None (odometry from /tf, if it has any)."""
+    if given is not None:
+        if given not in TF_TOPICS:
+            _check_type(path, topics, given, ODOMETRY, listing)
+        return given
+    candidates = sorted(t for t, (ty, _) in topics.items() if ty == ODOMETRY)
+    if len(candidates) > 1:
+        raise InvalidInputError(
+            f"{path}: several {ODOMETRY} topics ({', '.join(candidates)}); pass odom_topic "
+            f"(--odom-topic). The bag's topics: {listing}"
+        )
+    return candidates[0] if candidates else None
+
+
+def _read_messages(
+    path: Path, reader: Any, topics: dict[str, tuple[str, int]], scans: _Scans, odom: _Odometry | None, tree: TransformTree
+) -> None:
+    """Reads the scans, the odometry and the transforms of the bag into ``scans``, ``odom``
+    and ``tree``; a bad message raises InvalidInputError naming its topic and number."""
+    wanted = {scans.topic, *TF_TOPICS} | ({odom.topic} if odom else set())
+    for topic, index, log_time, msg in _messages(path, reader, wanted):
+        try:
+            if topic == scans.topic:
+                scans.add(msg, log_time)
+            elif odom is not None and topic == odom.topic:
+                odom.add(msg)
+            elif topics[topic][0] == TF_MESSAGE:
+                for tr in msg.transforms:
+                    t, r = tr.transform.translation, tr.transform.rotation
+                    tree.add(
+                        stamp_seconds(tr.header.stamp), tr.header.frame_id, tr.child_frame_id,
+                        (t.x, t.y, t.z, r.x, r.y, r.z, r.w), static=topic == "/tf_static",
+                    )
+        except _MessageError as exc:
+            raise InvalidInputError(f"{path}: {topic} message {index} {exc}") from None
+        except Lidar2dError as exc:
+            raise InvalidInputError(f"{path}: {topic} message {index}: {exc}") from None
+        except (AttributeError, TypeError, ValueError) as exc:
+            raise InvalidInputError(f"{path}: {topic} message {index} is malformed: {exc}") from None
+
+
 def read_rosbag(
     path: str | os.PathLike[str],
     *,
@@ -161,39 +204,12 @@ def read_rosbag(
         if not topics:
             raise InvalidInputError(f"{path}: the bag holds no topics")
         scan_topic = _pick(path, topics, scan_topic, LASER_SCAN, listing)
-        if odometry and odom_topic is not None and odom_topic not in TF_TOPICS:
-            _check_type(path, topics, odom_topic, ODOMETRY, listing)
-        if odometry and odom_topic is None:
-            candidates = sorted(t for t, (ty, _) in topics.items() if ty == ODOMETRY)
-            if len(candidates) > 1:
-                raise InvalidInputError(
-                    f"{path}: several {ODOMETRY} topics ({', '.join(candidates)}); pass odom_topic "
-                    f"(--odom-topic). The bag's topics: {listing}"
-                )
-            odom_topic = candidates[0] if candidates else None
+        if odometry:
+            odom_topic = _odometry_topic(path, topics, odom_topic, listing)
         scans = _Scans(scan_topic, f"{path}: {scan_topic}")
         odom = _Odometry(odom_topic) if odometry and odom_topic not in (None, *TF_TOPICS) else None
         tree = TransformTree()
-        wanted = {scan_topic, *TF_TOPICS} | ({odom.topic} if odom else set())
-        for topic, index, log_time, msg in _messages(path, reader, wanted):
-            try:
-                if topic == scan_topic:
-                    scans.add(msg, log_time)
-                elif odom is not None and topic == odom.topic:
-                    odom.add(msg)
-                elif topics[topic][0] == TF_MESSAGE:
-                    for tr in msg.transforms:
-                        t, r = tr.transform.translation, tr.transform.rotation
-                        tree.add(
-                            stamp_seconds(tr.header.stamp), tr.header.frame_id, tr.child_frame_id,
-                            (t.x, t.y, t.z, r.x, r.y, r.z, r.w), static=topic == "/tf_static",
-                        )
-            except _MessageError as exc:
-                raise InvalidInputError(f"{path}: {topic} message {index} {exc}") from None
-            except Lidar2dError as exc:
-                raise InvalidInputError(f"{path}: {topic} message {index}: {exc}") from None
-            except (AttributeError, TypeError, ValueError) as exc:
-                raise InvalidInputError(f"{path}: {topic} message {index} is malformed: {exc}") from None
+        _read_messages(path, reader, topics, scans, odom, tree)
     if not scans.stamps:
         raise InvalidInputError(f"{path}: topic {scan_topic} holds no messages")
     times = _scan_times(path, scans)
