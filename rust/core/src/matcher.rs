@@ -99,38 +99,7 @@ impl Submap {
         // border cell of every level is zero, so a read clamped into the table is exact.
         let width = (hi[0] - lo[0] + 2 + pad + reach) as usize;
         let height = (hi[1] - lo[1] + 2 + pad + reach) as usize;
-        // Each occupied cell spreads a precomputed kernel of cell-centre distances (points
-        // sharing a cell are one: no exp per point and cell).
-        let mut occupied = vec![false; width * height];
-        for c in &cells {
-            let (ci, cj) = (
-                c[0].floor() as i64 - lower[0],
-                c[1].floor() as i64 - lower[1],
-            );
-            occupied[cj as usize * width + ci as usize] = true;
-        }
-        let s2 = 2.0 * (sigma * resolution).powi(2);
-        let side = (2 * reach + 1) as usize;
-        let kernel: Vec<f32> = (0..side * side)
-            .map(|k| {
-                let (dx, dy) = (
-                    (k % side) as f64 - reach as f64,
-                    (k / side) as f64 - reach as f64,
-                );
-                (-(dx * dx + dy * dy) / s2).exp() as f32
-            })
-            .collect();
-        let mut base = vec![0.0f32; width * height];
-        let r = reach as usize;
-        for idx in (0..occupied.len()).filter(|&i| occupied[i]) {
-            let (ci, cj) = (idx % width, idx / width);
-            for (ky, krow) in kernel.chunks_exact(side).enumerate() {
-                let start = (cj + ky - r) * width + ci - r;
-                for (cell, &v) in base[start..start + side].iter_mut().zip(krow) {
-                    *cell = cell.max(v);
-                }
-            }
-        }
+        let base = gaussian_table(&cells, lower, width, height, reach, sigma * resolution);
         // Rounded up, so that every integer bound is at least the scores below it.
         let quantised: Vec<u16> = base.iter().map(|&v| quantise(v)).collect();
         let bounds = max_pyramid(quantised, width, height, depth);
@@ -302,6 +271,51 @@ impl Submap {
         }
         sum / cells.len() as f64
     }
+}
+
+/// The `width x height` table (cells from `lower`) of the Gaussian of `sigma` cells around
+/// the `cells` (cell coordinates), its maximum where they overlap; `reach` cells of the
+/// kernel on each side. Each occupied cell spreads a precomputed kernel of cell-centre
+/// distances: points sharing a cell are one, so no `exp` per point and cell.
+fn gaussian_table(
+    cells: &[[f64; 2]],
+    lower: [i64; 2],
+    width: usize,
+    height: usize,
+    reach: i64,
+    sigma: f64,
+) -> Vec<f32> {
+    let mut occupied = vec![false; width * height];
+    for c in cells {
+        let (ci, cj) = (
+            c[0].floor() as i64 - lower[0],
+            c[1].floor() as i64 - lower[1],
+        );
+        occupied[cj as usize * width + ci as usize] = true;
+    }
+    let s2 = 2.0 * sigma.powi(2);
+    let side = (2 * reach + 1) as usize;
+    let kernel: Vec<f32> = (0..side * side)
+        .map(|k| {
+            let (dx, dy) = (
+                (k % side) as f64 - reach as f64,
+                (k / side) as f64 - reach as f64,
+            );
+            (-(dx * dx + dy * dy) / s2).exp() as f32
+        })
+        .collect();
+    let mut base = vec![0.0f32; width * height];
+    let r = reach as usize;
+    for idx in (0..occupied.len()).filter(|&i| occupied[i]) {
+        let (ci, cj) = (idx % width, idx / width);
+        for (ky, krow) in kernel.chunks_exact(side).enumerate() {
+            let start = (cj + ky - r) * width + ci - r;
+            for (cell, &v) in base[start..start + side].iter_mut().zip(krow) {
+                *cell = cell.max(v);
+            }
+        }
+    }
+    base
 }
 
 /// The scan's points under one rotation, as table cells at zero offset.
