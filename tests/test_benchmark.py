@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -94,3 +96,13 @@ def test_suite_arguments_are_checked_before_anything_runs(tmp_path: Path) -> Non
         run_suite(**SMALL, out=tmp_path, workers=1)
     with pytest.raises(InvalidInputError, match="not both"):
         run_suite(**SMALL, workers=1, scheduler="tcp://127.0.0.1:9")
+
+
+def test_a_script_from_stdin_gets_a_clear_error(tmp_path: Path) -> None:
+    """Spawned local workers run the calling script again, which stdin cannot give: the
+    error says so (instead of Dask's "Nanny failed to start")."""
+    script = f"from lidar2d.benchmark import run_suite\nrun_suite(kinds=['room'], sensors=['paper'], seeds=1, frames=20, paper=False, out={str(tmp_path / 'suite')!r}, progress=False)\n"
+    done = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0
+    assert "cannot start from a script read from <stdin>" in done.stderr
+    assert not (tmp_path / "suite").exists()

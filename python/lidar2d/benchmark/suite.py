@@ -26,6 +26,7 @@ import json
 import logging
 import math
 import os
+import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -182,6 +183,7 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         return
     import dask
 
+    _check_main_importable()
     n = workers or os.cpu_count() or 1
     # One task at a time per single-threaded worker (Dask's default queues a second one on
     # it): a worker that is done takes the next run instead of idling at the suite's end
@@ -194,6 +196,20 @@ def _client(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         silence_logs=logging.ERROR,
     ) as cluster, Client(cluster) as client:
         yield client
+
+
+def _check_main_importable() -> None:
+    """Local workers are spawned processes, and a spawned process first runs the calling
+    script again (Python's multiprocessing), which a script read from stdin (``python -``)
+    cannot do: Dask would fail with "Nanny failed to start". Said plainly instead."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if getattr(main, "__spec__", None) is None and path is not None and not Path(path).is_file():
+        raise Lidar2dError(
+            f"a local Dask cluster cannot start from a script read from {path}: its worker "
+            "processes run the calling script again. Save the script to a file and run that, "
+            "or pass scheduler= an existing cluster's address"
+        )
 
 
 def _finished(out: Path, specs: Sequence[RunSpec]) -> dict[str, dict[str, Any]]:
