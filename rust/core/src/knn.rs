@@ -81,6 +81,14 @@ impl Best<'_> {
     }
 }
 
+/// Keeps the `k` nearest of `candidates` (by distance, then index), in no order.
+pub fn select_nearest(candidates: &mut Vec<(f64, usize)>, k: usize) {
+    if candidates.len() > k && k > 0 {
+        candidates.select_nth_unstable_by(k - 1, by_distance_then_index);
+        candidates.truncate(k);
+    }
+}
+
 impl KdTree {
     /// Builds the tree. Every coordinate must be finite.
     pub fn new(points: &[[f64; 2]]) -> Result<Self> {
@@ -143,20 +151,22 @@ impl KdTree {
         best.finish();
     }
 
-    /// The `k` nearest neighbours of `query` as a set, in no order: the same points as
-    /// [`KdTree::nearest`] (ties by index), for callers that only test each one. `bound` is
-    /// a squared distance within which at least `k` points are known to lie (`inf`: none
-    /// known); it prunes the search from the start.
-    pub fn nearest_set_into(
+    /// Candidates for the `k` nearest neighbours of `query`, in no order: every point
+    /// closer than the returned squared distance (at least the `k` nearest, ties by index
+    /// as in [`KdTree::nearest`]; [`select_nearest`] keeps exactly those), for callers that
+    /// need them only when few. `bound` is a squared distance within which at least `k`
+    /// points are known to lie (`inf`: none known); it prunes the search from the start.
+    /// The returned squared distance bounds the `k`-th nearest from above.
+    pub fn nearest_candidates_into(
         &self,
         query: [f64; 2],
         k: usize,
         bound: f64,
         out: &mut Vec<(f64, usize)>,
-    ) {
+    ) -> f64 {
         out.clear();
         if k == 0 || self.is_empty() {
-            return;
+            return bound;
         }
         let mut best = Best {
             items: out,
@@ -164,7 +174,7 @@ impl KdTree {
             bound,
         };
         self.search(0, query, [0.0, 0.0], 0.0, &mut best);
-        best.shrink();
+        best.bound
     }
 
     /// The nearest neighbour of `query` as (squared distance, index), `None` if empty.

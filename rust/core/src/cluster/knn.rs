@@ -2,7 +2,7 @@
 
 use super::union_find::UnionFind;
 use super::{check_input, finite, relabel, SizeLimits};
-use crate::knn::KdTree;
+use crate::knn::{select_nearest, KdTree};
 use crate::{invalid, Result};
 
 /// The paper's K-NN clustering baseline: each finite point is linked to those of its `k`
@@ -29,20 +29,25 @@ pub fn knn_clusters(
     let mut uf = UnionFind::new(pts.len());
     let kk = (k + 1).min(pts.len());
     let mut buf = Vec::with_capacity(2 * kk);
-    // The search of each point starts bounded by the previous point's neighbours: the kk
-    // nearest of `p` lie within `d + |p - q|` of `q` (triangle inequality), `d` the farthest
-    // of them, so the kk nearest of `q` lie within that radius too. Points in beam order are
-    // close, so the bound is tight. The small factor keeps rounding from cutting a point
-    // at exactly that distance.
+    // The search of each point starts bounded by the previous point's: the kk nearest of
+    // `p` lie within `r` of it (`r` an upper bound of its kk-th distance), so the kk nearest
+    // of `q` lie within `r + |p - q|` (triangle inequality). Points in beam order are close,
+    // so the bound stays tight. The small factor keeps rounding from cutting a point at
+    // exactly that distance.
     let mut prev: Option<([f64; 2], f64)> = None;
     for (a, &q) in pts.iter().enumerate() {
-        let bound = prev.map_or(f64::INFINITY, |(p, d)| {
-            let r = d + (p[0] - q[0]).hypot(p[1] - q[1]);
+        let bound = prev.map_or(f64::INFINITY, |(p, r)| {
+            let r = r + (p[0] - q[0]).hypot(p[1] - q[1]);
             r * r * (1.0 + 1e-9)
         });
-        tree.nearest_set_into(q, kk, bound, &mut buf);
-        let far = buf.iter().fold(0.0f64, |m, c| m.max(c.0));
-        prev = Some((q, far.sqrt()));
+        let reach = tree.nearest_candidates_into(q, kk, bound, &mut buf);
+        prev = Some((q, reach.sqrt()));
+        // The candidates hold every point closer than `reach`, and at least the kk nearest.
+        // When at most kk of them lie within the tolerance, all of those are among the kk
+        // nearest and no selection is needed; otherwise keep exactly the kk nearest.
+        if buf.iter().filter(|c| c.0 <= tol2).count() > kk {
+            select_nearest(&mut buf, kk);
+        }
         for &(d2, b) in &buf {
             if d2 <= tol2 && b != a {
                 uf.union(a as u32, b as u32);
