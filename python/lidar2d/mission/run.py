@@ -214,8 +214,13 @@ def _mission(
     with clock.stage("figure data"):
         result.initial_graph = initial_graph(log)
         result.clustering_comparison = clustering_comparison(log, min(FIG8_FRAME, len(log) - 1), k=k)
+    with clock.stage("algorithm 1"):
+        # The paper's classifier on the same scans and poses, for its scores beside ours.
+        algorithm1 = run_perception(
+            log, method="paper", poses=online, range_noise=sc.lidar.range_noise, workers=cores
+        )
     with clock.stage("scoring"):
-        result.metrics = mission_metrics(result)
+        result.metrics = mission_metrics(result, algorithm1=algorithm1)
 
     def table2() -> None:
         if runs is not None:
@@ -355,8 +360,10 @@ def measure_table2(scenario: Scenario, seed: int, workers: int | None = None) ->
     return Table2Runs(scenario, seed, cores).table()
 
 
-def mission_metrics(result: MissionResult) -> dict[str, Any]:
-    """SLAM, perception and timing metrics of a mission, as plain JSON-ready values."""
+def mission_metrics(result: MissionResult, algorithm1: list[PerceptionFrame] | None = None) -> dict[str, Any]:
+    """SLAM, perception and timing metrics of a mission, as plain JSON-ready values;
+    ``algorithm1``: the frames of the paper's classifier on the mission's scans and online
+    poses (run here when ``None``)."""
     log = result.log
     truth = log.true_poses
     slam_ate = ate(result.trajectory, truth)
@@ -380,11 +387,10 @@ def mission_metrics(result: MissionResult) -> dict[str, Any]:
         },
         "perception": {
             "fit": evaluate_perception(log, result.perception),
-            "paper": evaluate_perception(
-                log,
-                method="paper",
-                poses=result.online_poses,
-                range_noise=result.scenario.lidar.range_noise,
+            "paper": evaluate_perception(log, algorithm1)
+            if algorithm1 is not None
+            else evaluate_perception(
+                log, method="paper", poses=result.online_poses, range_noise=result.scenario.lidar.range_noise
             ),
         },
         "paper_frames": paper_frame_comparison(result),
