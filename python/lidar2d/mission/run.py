@@ -142,7 +142,9 @@ def run_mission(
         table2: also time the whole run with K-NN clustering at K = 100 and 200, each a
             complete single-threaded run in a process of its own beside this one, and with
             Euclidean clustering (this run itself when ``clustering`` is Euclidean): the
-            paper's Table 2 (see :func:`measure_table2`).
+            paper's Table 2 (see :func:`measure_table2`). With ``workers`` > 1 those runs
+            are spawned processes, which import the calling script again: a script must
+            guard its entry point (``if __name__ == "__main__":``).
         progress: show progress bars and each stage's time.
         out: when given, write the figures, map, trajectories, detections, tracks,
             ``metrics.json`` and ``report.md`` into this directory (atomically: an interrupted
