@@ -116,9 +116,10 @@ def test_pipeline_equals_the_documented_steps(log: lidar2d.SimulationLog) -> Non
     tracker = lidar2d.Tracker()
     for i, (scan, pf) in enumerate(zip(log.scans, frames, strict=True)):
         pts = scan.points("robot")
-        labels_v = lidar2d.euclidean_clusters(pts, 0.15, 3)
         labels = np.full(len(scan), -1, dtype=np.int64)
-        labels[scan.valid] = labels_v
+        labels[scan.valid] = lidar2d.euclidean_clusters(pts, 0.15)
+        labels = lidar2d.perception.clustering.link_along_scan(scan, labels, sigma=0.01, min_size=3)
+        labels_v = labels[scan.valid]
         ends = lidar2d.perception.clustering.free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
         step = float(abs(scan.angles[1] - scan.angles[0]))
         det = lidar2d.classify(pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2],

@@ -30,6 +30,7 @@ __all__ = [
     "knn",
     "knn_clusters",
     "linear_assignment",
+    "link_along_scan",
     "perceive_frames",
     "voxel_mean",
 ]
@@ -64,6 +65,17 @@ def jump_segments(
 ) -> NDArray[np.int64]:
     """Adaptive-breakpoint segmentation of an ordered scan: ``(N,)`` labels per beam."""
 
+def link_along_scan(
+    points_: NDArray[np.float64],
+    beams: NDArray[np.int64],
+    n_beams: int,
+    labels: NDArray[np.int64],
+    links: tuple[int, float, float, bool],
+    min_size: int = 1,
+    max_size: int | None = None,
+) -> NDArray[np.int64]:
+    """Clusters of an ordered scan's returns joined along the scan: ``(N,)`` labels."""
+
 def free_ends(ranges: NDArray[np.float64], labels: NDArray[np.int64], margin: float) -> NDArray[np.int64]:
     """Free ends (0, 1 or 2) of each cluster of an ordered scan: ``(C,)``."""
 
@@ -80,6 +92,10 @@ class _ClassifierSettings(Protocol):
     def min_box_side(self) -> float: ...
     @property
     def square(self) -> bool: ...
+    @property
+    def dropout_beams(self) -> int: ...
+    @property
+    def spacing_ratio(self) -> float: ...
     @property
     def free_end_margin(self) -> float: ...
 

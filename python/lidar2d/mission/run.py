@@ -22,6 +22,7 @@ from ..eval.trajectory import ate
 from ..perception.clustering import euclidean_clusters, knn_clusters
 from ..perception.pipeline import PerceptionFrame, run_perception, workers_default
 from ..perception.scores import evaluate_perception
+from ..perception.static_map import StaticMap
 from ..sim.scenario import Scenario
 from ..sim.simulation import Simulation, SimulationLog
 from ..slam.slam import Slam
@@ -92,6 +93,8 @@ def _pipeline(
         detail = f"{len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
         clock.add("slam", timings["slam"], detail, cpu=c2 - c1)
     t1 = time.perf_counter()
+    # What SLAM mapped tells wall pieces and long boxes apart (perception/static_map.py).
+    static = _timed(timings, "classification", lambda: StaticMap.from_grid(slam.occupancy_grid()))
     frames = run_perception(
         log,
         method="fit",
@@ -100,6 +103,7 @@ def _pipeline(
         k=k,
         range_noise=scenario.lidar.range_noise,
         workers=workers,
+        static_map=static,
         timings=timings,
     )
     timings["total"] = time.perf_counter() - t0

@@ -167,6 +167,64 @@ def jump_segments(
     return _core.jump_segments(r, a, lam_, sig, bool(wrap), lo, hi)
 
 
+def link_along_scan(
+    scan: Scan,
+    labels: Any,
+    *,
+    dropout_beams: int = 3,
+    spacing_ratio: float = 1.5,
+    sigma: float = 0.01,
+    wrap: bool | None = None,
+    min_size: int = 1,
+    max_size: int | None = None,
+) -> IntArray:
+    """Joins the clusters of a scan's valid returns where consecutive returns continue one
+    surface at the scan's own point spacing (what the fitted pipeline does after its point
+    clustering; the settings are :class:`~lidar2d.ClassifierConfig`'s).
+
+    A fixed clustering distance cuts a surface whose returns lie farther apart than it: far
+    away, at grazing incidence, and across beams lost to dropout. Two consecutive returns
+    ``k`` missing beams apart (``k <= dropout_beams``) are joined when their distance is at
+    most ``(k + 1) * spacing_ratio * s + 3 * sigma``, with ``s`` the smaller spacing of the
+    adjacent returns just before and just after them, and the three steps through them turn
+    by less than 25 degrees. Links extend clusters but never make one: a joined cluster is
+    kept when one of its parts has ``min_size`` points alone.
+
+    Args:
+        scan: the :class:`~lidar2d.Scan` the labels belong to.
+        labels: ``(B,)`` integer cluster label per beam (``-1``: invalid or none), e.g.
+            the beam-indexed labels of :func:`euclidean_clusters` with ``min_size=1``.
+        dropout_beams: longest run of missing beams bridged, >= 0.
+        spacing_ratio: allowed growth of the spacing, >= 0.
+        sigma: range noise standard deviation (m), >= 0.
+        wrap: whether the last and first beams are neighbours; ``None`` decides from the
+            angles.
+        min_size, max_size: kept cluster sizes in points.
+
+    Returns:
+        ``(B,)`` int64 labels per beam, clusters numbered in beam order, -1 for none.
+    """
+    if not isinstance(scan, Scan):
+        raise InvalidInputError(f"scan must be a Scan, got {type(scan).__name__}")
+    lab = np.asarray(labels)
+    if lab.dtype.kind not in "iu" or lab.shape != (len(scan),):
+        raise InvalidInputError(f"labels must be integers, one per beam ({len(scan)}), got {lab.dtype} {lab.shape}")
+    valid = scan.valid
+    if (lab[~valid] >= 0).any():
+        raise InvalidInputError("labels must be -1 on invalid beams")
+    gap = integer(dropout_beams, "dropout_beams", minimum=0)
+    ratio = finite(spacing_ratio, "spacing_ratio", nonnegative=True)
+    sig = finite(sigma, "sigma", nonnegative=True)
+    lo, hi = _sizes(min_size, max_size)
+    wraps = full_turn(scan.angles) if wrap is None else bool(wrap)
+    out = np.full(len(scan), -1, dtype=np.int64)
+    out[valid] = _core.link_along_scan(
+        scan.points("sensor"), np.flatnonzero(valid).astype(np.int64), len(scan),
+        np.ascontiguousarray(lab[valid], dtype=np.int64), (gap, ratio, sig, wraps), lo, hi,
+    )
+    return out
+
+
 def free_ends(ranges: Any, labels: Any, margin: float = 0.1) -> IntArray:
     """How many ends (0, 1 or 2) of each cluster of an ordered scan are free, not occluded.
 

@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
-from .._validate import finite
+from .._validate import finite, integer
 from ..errors import InvalidInputError
 
 
@@ -35,6 +35,21 @@ class ClassifierConfig:
             free (:func:`~lidar2d.perception.clustering.free_ends`), for the pipeline; 10 cm
             is well above the range noise and below the gap between an object and the wall
             behind it.
+        dropout_beams: longest run of missing beams (dropouts) bridged inside one surface,
+            >= 0; real sensors lose 1-2 % of beams, mostly singly, and three in a row is
+            already rare, while a gap of more beams is where one object ends.
+        spacing_ratio: consecutive returns ``k`` missing beams apart stay in one cluster
+            when their distance is at most ``(k + 1) * spacing_ratio`` times the spacing of
+            the returns beside them (plus three noise deviations), >= 0: a surface keeps its
+            own spacing whatever the range and the incidence, so a grazing or far wall
+            sparser than the clustering distance stays whole; 1.5 allows the spacing's growth
+            along a grazing wall (a few percent per beam) with a wide margin, far below the
+            jump from a walker to the wall behind it. 0 turns these links off.
+        map_share: share of a cluster's points, in (0, 1], that must lie on one mapped
+            structure for the map to relabel it (:func:`~lidar2d.perception.static_map.label_with_map`);
+            0.6 lets a wall piece keep a few points off the map (noise, an end beam in the
+            next cell) while a walker passing by a wall, whose points lie in cleared cells,
+            stays off it.
     """
 
     range_noise: float = 0.01
@@ -43,6 +58,9 @@ class ClassifierConfig:
     min_box_side: float = 0.4
     square: bool = True
     free_end_margin: float = 0.1
+    dropout_beams: int = 3
+    spacing_ratio: float = 1.5
+    map_share: float = 0.6
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: store the validated values
@@ -52,6 +70,11 @@ class ClassifierConfig:
         set_(self, "min_box_side", finite(self.min_box_side, "min_box_side", nonnegative=True))
         set_(self, "square", bool(self.square))
         set_(self, "free_end_margin", finite(self.free_end_margin, "free_end_margin", positive=True))
+        set_(self, "dropout_beams", integer(self.dropout_beams, "dropout_beams", minimum=0))
+        set_(self, "spacing_ratio", finite(self.spacing_ratio, "spacing_ratio", nonnegative=True))
+        set_(self, "map_share", finite(self.map_share, "map_share", positive=True))
+        if self.map_share > 1:
+            raise InvalidInputError(f"map_share must be in (0, 1], got {self.map_share}")
 
     def replace(self, **changes: Any) -> ClassifierConfig:
         """A copy with ``changes`` applied (validated again); ``None`` values are ignored."""

@@ -24,6 +24,7 @@ from .classify import EXTRA
 from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
 from .config import ClassifierConfig
 from .detections import Detection, Detections
+from .static_map import StaticMap, label_with_map
 from .tracking import Track, Tracker
 
 if TYPE_CHECKING:
@@ -162,6 +163,7 @@ def run_perception(
     range_noise: float | None = None,
     classifier: ClassifierConfig | None = None,
     tracker: Tracker | None = None,
+    static_map: StaticMap | None = None,
     workers: int | None = None,
     timings: dict[str, float] | None = None,
 ) -> list[PerceptionFrame]:
@@ -190,6 +192,12 @@ def run_perception(
         classifier: the fitted classifier's settings (``ClassifierConfig()`` by default),
             also the free-end margin.
         tracker: a configured :class:`~lidar2d.Tracker` (a default one otherwise).
+        static_map: the static structures of the scene's occupancy grid
+            (:meth:`StaticMap.from_grid <lidar2d.perception.static_map.StaticMap.from_grid>`,
+            e.g. of :meth:`lidar2d.Slam.occupancy_grid`, in the frame of ``poses``): with
+            ``method="fit"``, wall pieces become walls and boxes take the map's rectangle
+            (:func:`~lidar2d.perception.static_map.label_with_map`). Ignored by
+            ``method="paper"`` (Algorithm 1 is the paper's baseline).
         workers: threads for clustering and classification (default
             :func:`workers_default`: the cores this process may use).
         timings: when given, seconds spent in each stage are added to its keys
@@ -210,6 +218,15 @@ def run_perception(
         log.scans, method=method, clustering=clustering, tolerance=tolerance, k=k, min_size=min_size,
         classifier=config, workers=workers, timings=timings,
     )
+    if static_map is not None and not isinstance(static_map, StaticMap):
+        raise InvalidInputError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
+    if static_map is not None and method == "fit":
+        t0 = time.perf_counter()
+        inputs = [(dets, scan.points("robot"), labels[scan.valid]) for scan, (labels, dets) in zip(log.scans, perceived)]
+        relabelled = label_with_map(inputs, est, static_map, config)
+        perceived = [(labels, dets) for (labels, _), dets in zip(perceived, relabelled)]
+        if timings is not None:
+            timings["classification"] = timings.get("classification", 0.0) + time.perf_counter() - t0
     trk = Tracker() if tracker is None else tracker
     t0 = time.perf_counter()
     times = np.asarray(log.times, dtype=np.float64).tolist()

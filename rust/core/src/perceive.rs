@@ -3,7 +3,7 @@
 //! cluster ([`perceive_frame`]); the frames of a log on several threads ([`perceive_frames`]).
 //! Frames are independent, so the result does not depend on the number of threads.
 
-use crate::cluster::{self, JumpParams, SizeLimits};
+use crate::cluster::{self, JumpParams, ScanLinks, SizeLimits};
 use crate::cputime::thread_seconds;
 pub use crate::detection::{Detection, Kind};
 use crate::shapes::{self, ClassifierConfig, View};
@@ -73,6 +73,10 @@ pub struct PerceptionConfig {
     pub min_size: usize,
     /// The classifier.
     pub classifier: Classifier,
+    /// Links along the scan joined to a point clustering (Euclidean or K-NN), before the
+    /// size limits: surfaces sparser than the clustering distance, and dropout gaps, stay
+    /// whole ([`cluster::link_along_scan`]). `None`: the clustering alone.
+    pub links: Option<ScanLinks>,
 }
 
 /// The scanner of a run of frames: beam angles with their cosines and sines (computed once
@@ -132,11 +136,21 @@ pub fn perceive_frame(
     for &b in &beams {
         masked[b] = ranges[b];
     }
+    // With links, the point clustering keeps every cluster; the limits apply once joined.
+    let first = if config.links.is_some() {
+        SizeLimits::default()
+    } else {
+        limits
+    };
     let point_labels = match config.clustering {
         Clustering::Euclidean { tolerance } => {
-            cluster::euclidean_clusters(&pts, tolerance, limits)?
+            let labels = cluster::euclidean_clusters(&pts, tolerance, first)?;
+            link(&pts, &beams, ranges.len(), labels, config.links, limits)?
         }
-        Clustering::Knn { k, tolerance } => cluster::knn_clusters(&pts, k, tolerance, limits)?,
+        Clustering::Knn { k, tolerance } => {
+            let labels = cluster::knn_clusters(&pts, k, tolerance, first)?;
+            link(&pts, &beams, ranges.len(), labels, config.links, limits)?
+        }
         Clustering::Jump(params) => {
             let per_beam = cluster::jump_segments(&masked, sensor.angles, params, limits)?;
             beams.iter().map(|&b| per_beam[b]).collect()
@@ -170,6 +184,21 @@ pub fn perceive_frame(
         clustering_seconds: t1 - t0,
         classification_seconds: thread_seconds() - t1,
     })
+}
+
+/// `labels` joined by `links` when given, else as they are.
+fn link(
+    pts: &[[f64; 2]],
+    beams: &[usize],
+    n_beams: usize,
+    labels: Vec<i64>,
+    links: Option<ScanLinks>,
+    limits: SizeLimits,
+) -> Result<Vec<i64>> {
+    match links {
+        Some(l) => cluster::link_along_scan(pts, beams, n_beams, &labels, l, limits),
+        None => Ok(labels),
+    }
 }
 
 /// Every frame of `ranges` (`frames x beams`, row-major) through the chain on up to
@@ -266,6 +295,7 @@ mod tests {
             clustering,
             min_size: 3,
             classifier,
+            links: None,
         };
         let ranges: Vec<f64> = (0..40).flat_map(|f| room(0.01 * f as f64)).collect();
         perceive_frames(&ranges, &sensor, &config, threads).unwrap()
@@ -332,6 +362,7 @@ mod tests {
             clustering: Clustering::Euclidean { tolerance: 0.1 },
             min_size: 1,
             classifier: Classifier::Paper,
+            links: None,
         };
         assert!(perceive_frames(&[1.0, 1.0, 1.0], &sensor, &config, 1).is_err());
         assert!(perceive_frames(&[], &sensor, &config, 4)

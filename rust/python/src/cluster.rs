@@ -1,7 +1,7 @@
 //! Bindings of `lidar2d_core::cluster`.
 
 use crate::convert::{points, IntoPyResult};
-use lidar2d_core::cluster::{self, JumpParams, SizeLimits};
+use lidar2d_core::cluster::{self, JumpParams, ScanLinks, SizeLimits};
 use numpy::PyUntypedArrayMethods;
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -88,6 +88,38 @@ pub fn jump_segments<'py>(
         .detach(|| cluster::jump_segments(&r, &a, params, lim))
         .py(py)?;
     Ok(PyArray1::from_vec(py, labels))
+}
+
+/// Clusters of an ordered scan's valid returns joined along the scan: `(N,)` int64 labels
+/// of the points.
+#[pyfunction]
+#[pyo3(signature = (points_, beams, n_beams, labels, links, min_size=1, max_size=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn link_along_scan<'py>(
+    py: Python<'py>,
+    points_: PyReadonlyArray2<'py, f64>,
+    beams: PyReadonlyArray1<'py, i64>,
+    n_beams: usize,
+    labels: PyReadonlyArray1<'py, i64>,
+    links: (usize, f64, f64, bool),
+    min_size: usize,
+    max_size: Option<usize>,
+) -> PyResult<Bound<'py, PyArray1<i64>>> {
+    let pts = points_fast(py, "points", &points_)?;
+    let b: Vec<usize> = beams.as_array().iter().map(|&v| v.max(0) as usize).collect();
+    let l = labels.as_array().to_vec();
+    let (max_gap, spacing_ratio, sigma, wrap) = links;
+    let params = ScanLinks {
+        max_gap,
+        spacing_ratio,
+        sigma,
+        wrap,
+    };
+    let lim = limits(min_size, max_size);
+    let out = py
+        .detach(|| cluster::link_along_scan(&pts, &b, n_beams, &l, params, lim))
+        .py(py)?;
+    Ok(PyArray1::from_vec(py, out))
 }
 
 /// Free ends (0, 1, 2) of each cluster of an ordered scan: `(C,)` int64.

@@ -24,7 +24,9 @@ mod _core {
     #[pymodule_export]
     use super::assign::linear_assignment;
     #[pymodule_export]
-    use super::cluster::{euclidean_clusters, free_ends, jump_segments, knn_clusters};
+    use super::cluster::{
+        euclidean_clusters, free_ends, jump_segments, knn_clusters, link_along_scan,
+    };
     #[pymodule_export]
     use super::field::DistanceFieldCore;
     #[pymodule_export]

@@ -3,7 +3,7 @@
 
 use crate::cluster::points_fast;
 use crate::convert::{array2, IntoPyResult};
-use lidar2d_core::cluster::JumpParams;
+use lidar2d_core::cluster::{JumpParams, ScanLinks};
 use lidar2d_core::perceive::{
     self, Classifier, Clustering, Detection, Perceived, PerceptionConfig, Sensor,
 };
@@ -27,6 +27,10 @@ pub(crate) struct PyClassifierConfig {
     square: bool,
     #[pyo3(attribute)]
     free_end_margin: f64,
+    #[pyo3(attribute)]
+    dropout_beams: usize,
+    #[pyo3(attribute)]
+    spacing_ratio: f64,
 }
 
 /// The classifier: a `ClassifierConfig` for the fitted one, `None` for the paper's.
@@ -176,10 +180,19 @@ pub fn perceive_frames<'py>(
         sensor.1.as_array().to_vec(),
         sensor.2.as_array().to_vec(),
     );
+    let wrap = clustering_.5;
+    // The fitted chain links sparse surfaces and dropout gaps along the scan.
+    let links = classifier_.as_ref().map(|c| ScanLinks {
+        max_gap: c.dropout_beams,
+        spacing_ratio: c.spacing_ratio,
+        sigma: c.range_noise,
+        wrap,
+    });
     let config = PerceptionConfig {
         clustering: clustering(clustering_).py(py)?,
         min_size,
         classifier: classifier(classifier_),
+        links,
     };
     let (range_limits, mount, beam_step) = (sensor.3, sensor.4, sensor.5);
     let frames: Vec<Perceived> = py

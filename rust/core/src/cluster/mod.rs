@@ -18,7 +18,7 @@ mod union_find;
 
 pub use euclidean::euclidean_clusters;
 pub use knn::knn_clusters;
-pub use ordered::{free_ends, jump_segments, scan_points, JumpParams};
+pub use ordered::{free_ends, jump_segments, link_along_scan, scan_points, JumpParams, ScanLinks};
 
 use crate::{invalid, Result};
 

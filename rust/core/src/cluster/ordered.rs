@@ -1,6 +1,7 @@
 //! Ordered scans: valid returns as points, jump-distance segmentation with the adaptive
 //! breakpoint threshold of Borges and Aldon (2004), and the free ends of each cluster.
 
+use super::union_find::UnionFind;
 use super::{check_len, relabel, SizeLimits};
 use crate::{invalid, Result};
 
@@ -186,4 +187,141 @@ pub fn free_ends(ranges: &[f64], labels: &[i64], margin: f64) -> Result<Vec<i64>
             i64::from(free(lo, (lo + b - 1) % b)) + i64::from(free(hi, (hi + 1) % b))
         })
         .collect())
+}
+
+/// Links along the scan that follow its own point spacing, for [`link_along_scan`].
+#[derive(Debug, Clone, Copy)]
+pub struct ScanLinks {
+    /// Longest run of missing beams (dropouts) bridged between two returns.
+    pub max_gap: usize,
+    /// Two returns `k` missing beams apart are linked when their distance is at most
+    /// `(k + 1) * spacing_ratio` times the point spacing beside them, plus `3 * sigma`.
+    pub spacing_ratio: f64,
+    /// Range noise standard deviation (m).
+    pub sigma: f64,
+    /// Whether the last and first beams are neighbours (a full turn).
+    pub wrap: bool,
+}
+
+/// Cosine of the largest turn (25 degrees) between consecutive steps of a surface linked by
+/// [`link_along_scan`]: range noise turns the steps of a sparse straight wall by a few
+/// degrees, while the step from an object's side to the wall behind it turns by far more.
+const MIN_TURN_COS: f64 = 0.906;
+
+/// Cosine of the angle between the steps `a -> b` and `b -> c` (1 for a straight line).
+fn turn_cos(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
+    let norm = u[0].hypot(u[1]) * v[0].hypot(v[1]);
+    if norm > 0.0 {
+        (u[0] * v[0] + u[1] * v[1]) / norm
+    } else {
+        -1.0
+    }
+}
+
+/// Joins the clusters `labels` (one per point, -1 none) of the valid returns `points` of an
+/// ordered scan (`beams[i]`: the beam of point `i`, increasing, out of `n_beams`) where
+/// consecutive returns continue one surface at the scan's own spacing, then keeps the
+/// clusters within `limits` that hold a part of at least `limits.min_size` points.
+///
+/// A fixed clustering distance cuts a surface whose returns lie farther apart than it: far
+/// away, at grazing incidence (beams spread as `r * dphi / cos(incidence)`), and across a
+/// dropout. Two consecutive returns `k` missing beams apart are linked when their distance
+/// is at most `(k + 1) * spacing_ratio * s + 3 sigma`, where `s` is the smaller of the
+/// spacings between adjacent beams just before and just after them (both must exist): the
+/// gap is what the surface's own spacing on both sides predicts for the beams in between,
+/// and the three steps through them run straight (turns under 25 degrees). A walker in front of a wall is
+/// not linked to it: the jump is far larger than the spacing on either side.
+pub fn link_along_scan(
+    points: &[[f64; 2]],
+    beams: &[usize],
+    n_beams: usize,
+    labels: &[i64],
+    links: ScanLinks,
+    limits: SizeLimits,
+) -> Result<Vec<i64>> {
+    let n = points.len();
+    if beams.len() != n || labels.len() != n {
+        return Err(invalid!(
+            "points, beams and labels must have the same length, got {n}, {} and {}",
+            beams.len(),
+            labels.len()
+        ));
+    }
+    if beams.windows(2).any(|w| w[1] <= w[0]) || beams.last().is_some_and(|&b| b >= n_beams) {
+        return Err(invalid!("beams must increase and be < n_beams ({n_beams})"));
+    }
+    if !(links.spacing_ratio.is_finite() && links.spacing_ratio >= 0.0) {
+        return Err(invalid!(
+            "spacing_ratio must be finite and >= 0, got {}",
+            links.spacing_ratio
+        ));
+    }
+    if !(links.sigma.is_finite() && links.sigma >= 0.0) {
+        return Err(invalid!("sigma must be finite and >= 0, got {}", links.sigma));
+    }
+    limits.check()?;
+    let n_c = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0) as usize);
+    if n_c > n {
+        return Err(invalid!("labels must be < the number of points"));
+    }
+    let mut sets = UnionFind::new(n_c);
+    let pairs = if links.wrap && n > 2 { n } else { n.saturating_sub(1) };
+    // Beams missing between point i and the next one around the scan.
+    let missing = |i: usize| {
+        let j = (i + 1) % n;
+        (beams[j] + n_beams - beams[i] - 1) % n_beams
+    };
+    let dist = |i: usize, j: usize| {
+        let (a, b) = (points[i], points[j]);
+        (a[0] - b[0]).hypot(a[1] - b[1])
+    };
+    for i in 0..pairs {
+        let j = (i + 1) % n;
+        let (li, lj) = (labels[i], labels[j]);
+        let k = missing(i);
+        if li < 0 || lj < 0 || li == lj || k > links.max_gap {
+            continue;
+        }
+        // Spacing between adjacent beams just before i and just after j.
+        let before = (i > 0 || links.wrap) && n > 2 && missing((i + n - 1) % n) == 0;
+        let after = (j + 1 < n || links.wrap) && n > 2 && missing(j) == 0;
+        if !(before && after) {
+            continue;
+        }
+        let (h, m) = ((i + n - 1) % n, (j + 1) % n);
+        let s = dist(h, i).min(dist(j, m));
+        let straight = turn_cos(points[h], points[i], points[j]) >= MIN_TURN_COS
+            && turn_cos(points[i], points[j], points[m]) >= MIN_TURN_COS;
+        if straight && dist(i, j) <= (k + 1) as f64 * links.spacing_ratio * s + 3.0 * links.sigma {
+            sets.union(li as u32, lj as u32);
+        }
+    }
+    // Links extend clusters, they never make one: a joined cluster is kept when one of its
+    // parts reaches min_size alone (the far face of a box, a few sparse returns around a
+    // corner, stays out, as without links).
+    let mut size = vec![0usize; n_c];
+    for &l in labels.iter().filter(|&&l| l >= 0) {
+        size[l as usize] += 1;
+    }
+    let mut anchored = vec![false; n_c];
+    for c in 0..n_c {
+        let r = sets.find(c as u32) as usize;
+        anchored[r] |= size[c] >= limits.min_size;
+    }
+    let roots: Vec<u32> = labels
+        .iter()
+        .map(|&l| {
+            if l < 0 {
+                return u32::MAX;
+            }
+            let r = sets.find(l as u32);
+            if anchored[r as usize] {
+                r
+            } else {
+                u32::MAX
+            }
+        })
+        .collect();
+    Ok(relabel(&roots, limits))
 }

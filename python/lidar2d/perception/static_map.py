@@ -1,0 +1,322 @@
+"""What the map knows about a frame's clusters: static structure from an occupancy grid.
+
+A LIDAR frame sees pieces: a wall cut by a doorway, an occluder or dropout gives short
+straight clusters that look like the face of a box, and a shelf longer than any box looks
+like a wall. The occupancy grid that SLAM builds has seen the whole scene, so it tells them
+apart:
+
+- the grid's occupied cells form connected *structures*; a structure whose oriented
+  bounding rectangle holds the robot's path is the building (walls around the robot), any
+  other is an *object* (a box, a shelf, a post), with its rectangle;
+- a cluster lying on the building is a wall when the mapped straight run through it is
+  longer than any box; a cluster lying on an object that the classifier called a wall, or a
+  circle too large for a circle, is a box of the object's rectangle (boxes of any aspect
+  ratio); a partial view of a box (one face, or an occluded end) takes the object's
+  rectangle too, so its size is what the map saw, not a guess from one face.
+
+Clusters that lie on no mapped structure (walkers: the map clears their traces) keep the
+classifier's label. Algorithm 1 (``method="paper"``) never uses the map: it is the paper's
+baseline.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._validate import FloatArray
+from ..errors import InvalidInputError
+from .clustering import euclidean_clusters
+from .config import ClassifierConfig
+from .detections import KINDS, Detections
+
+_WALL, _SQUARE, _CIRCLE = KINDS.index("wall"), KINDS.index("square"), KINDS.index("circle")
+
+
+@dataclass(frozen=True)
+class StaticMap:
+    """The static structures of an occupancy grid, for :func:`label_with_map`.
+
+    Build it with :meth:`from_grid`.
+
+    Attributes:
+        resolution: cells per metre of the grid.
+        origin: ``(x, y)`` world position (m) of the lower-left corner of cell ``(0, 0)``.
+        structure: ``(rows, cols)`` int64 structure id of each cell, -1 for none; cells
+            next to an occupied cell carry its id too (a point's cell may be off by one
+            through range noise and the pose estimate).
+        occupied: ``(rows, cols)`` bool, the occupied cells.
+        rectangles: ``(S, 5)`` each structure's oriented bounding rectangle ``(cx, cy,
+            length, width, angle)`` (m, m, m, m, rad; world frame; length along angle).
+    """
+
+    resolution: float
+    origin: FloatArray
+    structure: NDArray[np.int64]
+    occupied: NDArray[np.bool_]
+    rectangles: FloatArray
+
+    closed: NDArray[np.bool_]
+
+    def objects(self, config: ClassifierConfig) -> NDArray[np.bool_]:
+        """``(S,)`` the structures that are objects: closed outlines (three sides of their
+        rectangle mapped; two walls meeting at a corner or a junction map two) whose
+        shorter side is a box's (``[min_box_side, 1.15 * max_box_side]``), of any length;
+        thinner ones are walls or wall pieces, wider ones the building."""
+        short = self.rectangles[:, 2:4].min(axis=1)
+        return self.closed & (short >= config.min_box_side) & (short <= 1.15 * config.max_box_side)
+
+    @classmethod
+    def from_grid(cls, grid: Any, *, min_logodds: float = 2.0) -> StaticMap:
+        """The structures of ``grid`` (an :class:`~lidar2d.OccupancyGrid`, world frame).
+
+        Args:
+            grid: the occupancy grid, e.g. :meth:`lidar2d.Slam.occupancy_grid`.
+            min_logodds: a cell is occupied above this log-odds; 2.0 (three net hits with
+                the default sensor model) keeps the traces a walker leaves in one or two
+                keyframes out of the structures.
+        """
+        if not all(hasattr(grid, a) for a in ("logodds", "resolution", "origin_pose")):
+            raise InvalidInputError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
+        if abs(float(grid.origin_pose[2])) > 1e-12:
+            raise InvalidInputError("grid must not be turned (origin yaw 0)")
+        res = float(grid.resolution)
+        origin = np.asarray(grid.origin_pose[:2], dtype=np.float64)
+        occupied = np.asarray(grid.logodds) > min_logodds
+        rows, cols = np.nonzero(occupied)
+        centres = np.column_stack([(cols + 0.5) / res, (rows + 0.5) / res]) + origin
+        # 8-connected cells: neighbours up to a diagonal apart.
+        labels = euclidean_clusters(centres, 1.5 / res) if len(centres) else np.zeros(0, dtype=np.int64)
+        n = int(labels.max()) + 1 if labels.size else 0
+        structure = np.full(occupied.shape, -1, dtype=np.int64)
+        for dr in (-1, 0, 1):  # grow by one cell: a point near a structure lies on it
+            for dc in (-1, 0, 1):
+                r, c = rows + dr, cols + dc
+                ok = (r >= 0) & (r < occupied.shape[0]) & (c >= 0) & (c < occupied.shape[1])
+                free = structure[r[ok], c[ok]] < 0
+                structure[r[ok][free], c[ok][free]] = labels[ok][free]
+        structure[rows, cols] = labels
+        rectangles = np.zeros((n, 5))
+        closed = np.zeros(n, dtype=bool)
+        order = np.argsort(labels, kind="stable")
+        bounds = np.searchsorted(labels[order], np.arange(n + 1))
+        for s in range(n):
+            pts = centres[order[bounds[s] : bounds[s + 1]]]
+            rectangles[s] = _rectangle(pts)
+            closed[s] = _sides_seen(pts, rectangles[s], 1.0 / res) >= 3
+        return cls(res, origin, structure, occupied, rectangles, closed)
+
+    def cells(self, points: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+        """Row, column and inside-the-grid mask of world ``points``."""
+        ij = np.floor((points - self.origin) * self.resolution).astype(np.int64)
+        inside = (ij[:, 0] >= 0) & (ij[:, 1] >= 0) & (ij[:, 0] < self.structure.shape[1]) & (
+            ij[:, 1] < self.structure.shape[0]
+        )
+        return np.where(inside, ij[:, 1], 0), np.where(inside, ij[:, 0], 0), inside
+
+    def structure_of(self, points: FloatArray) -> NDArray[np.int64]:
+        """The structure id under each world point, -1 for none."""
+        r, c, inside = self.cells(points)
+        return np.where(inside, self.structure[r, c], -1)
+
+    def straight_runs(self, ends: FloatArray, directions: FloatArray, reach: float) -> FloatArray:
+        """How far (m, up to ``reach``) occupied cells continue from each of ``ends``
+        (``(E, 2)``, world frame) along its unit ``directions`` (``(E, 2)``), allowing a gap
+        of one cell and one cell off the line."""
+        step = 0.5 / self.resolution
+        t = np.arange(1, int(reach / step) + 1) * step
+        normal = np.column_stack([-directions[:, 1], directions[:, 0]])
+        hit = np.zeros((len(ends), len(t)), dtype=bool)
+        for off in (-1.0, 0.0, 1.0):
+            p = ends[:, None, :] + t[None, :, None] * directions[:, None, :] + off / self.resolution * normal[:, None, :]
+            r, c, inside = self.cells(p.reshape(-1, 2))
+            hit |= (inside & self.occupied[r, c]).reshape(hit.shape)
+        # A run ends before the first stretch of more than three missed samples (a missing
+        # cell is two); the start counts as seen.
+        seen = np.concatenate([np.ones((len(ends), 1), dtype=bool), hit], axis=1)
+        idx = np.where(seen, np.arange(seen.shape[1]), -1)
+        last_seen = np.maximum.accumulate(idx, axis=1)
+        broken = (np.arange(seen.shape[1]) - last_seen) > 3
+        stop = np.where(broken.any(axis=1), broken.argmax(axis=1), seen.shape[1])
+        last = last_seen[np.arange(len(ends)), stop - 1]
+        return np.where(last > 0, t[np.maximum(last, 1) - 1], 0.0)
+
+
+def _rectangle(pts: FloatArray) -> FloatArray:
+    """``(cx, cy, length, width, angle)`` of the smallest-area rectangle around cell centres
+    (length along angle): angles searched by half a degree over a quarter turn, then by a
+    twentieth around the best (on a 12 m shelf a 0.05 degree error moves a corner 1 cm)."""
+    if len(pts) < 2:
+        return np.array([pts[0, 0], pts[0, 1], 0.0, 0.0, 0.0])
+
+    def extents(angles: FloatArray) -> tuple[FloatArray, FloatArray]:
+        c, s = np.cos(angles), np.sin(angles)
+        a, b = pts[:, :1] * c + pts[:, 1:] * s, -pts[:, :1] * s + pts[:, 1:] * c
+        return np.stack([a.min(axis=0), b.min(axis=0)]), np.stack([a.max(axis=0), b.max(axis=0)])
+
+    coarse = np.deg2rad(np.arange(0.0, 90.0, 0.5))
+    lo, hi = extents(coarse)
+    best = coarse[np.argmin(np.prod(hi - lo, axis=0))]
+    fine = best + np.deg2rad(np.arange(-0.5, 0.5001, 0.05))
+    lo, hi = extents(fine)
+    k = int(np.argmin(np.prod(hi - lo, axis=0)))
+    angle, (lo_a, lo_b), (hi_a, hi_b) = float(fine[k]), lo[:, k], hi[:, k]
+    length, width = hi_a - lo_a, hi_b - lo_b
+    if width > length:  # length along the angle
+        angle, length, width = angle + np.pi / 2, width, length
+    ma, mb = (lo_a + hi_a) / 2, (lo_b + hi_b) / 2
+    c, s = np.cos(fine[k]), np.sin(fine[k])
+    return np.array([ma * c - mb * s, ma * s + mb * c, length, width, _wrap(angle)])
+
+
+def _sides_seen(pts: FloatArray, rect: FloatArray, cell: float) -> int:
+    """How many sides of ``rect`` have occupied cells (``pts``) along half their length or more."""
+    cx, cy, length, width, angle = rect
+    c, s = np.cos(angle), np.sin(angle)
+    d = pts - (cx, cy)
+    a, b = d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c
+    seen = 0
+    for along, across, extent, half_span in ((a, b, width, length), (b, a, length, width)):
+        for sign in (-1.0, 1.0):
+            near = np.abs(across - sign * extent / 2) <= 1.5 * cell
+            bins = np.unique(np.floor((along[near] + half_span / 2) / cell))
+            seen += int(len(bins) * cell >= 0.5 * half_span)
+    return seen
+
+
+def label_with_map(
+    frames: Sequence[tuple[Detections, FloatArray, NDArray[np.int64]]],
+    poses: FloatArray,
+    static: StaticMap,
+    config: ClassifierConfig,
+) -> list[Detections]:
+    """Robot-frame detections relabelled with what ``static`` knows (see the module
+    docstring), all frames at once (a few array operations, not a loop over clusters).
+
+    Args:
+        frames: per frame its fitted classifier's ``detections`` (robot frame), its
+            ``(M, 2)`` clustered points (robot frame) and their ``(M,)`` cluster labels
+            (-1: none), as the detections.
+        poses: ``(F, 3)`` robot pose estimates (world frame, the map's).
+        static: the map's structures.
+        config: the classifier's settings (box and circle limits, ``map_share``).
+
+    Returns:
+        One :class:`Detections` per frame: the input where nothing changed, a new one
+        otherwise.
+    """
+    if not frames:
+        return []
+    dets = [f[0] for f in frames]
+    sizes_n = np.array([len(d) for d in dets])
+    offset = np.concatenate([[0], np.cumsum(sizes_n)])
+    n = int(offset[-1])
+    if n == 0:
+        return dets
+    kinds = np.concatenate([d.kind_codes for d in dets])
+    occluded = np.concatenate([d.occluded for d in dets])
+    faces = np.concatenate([d.extra for d in dets])
+    n_pts = np.array([len(f[2]) for f in frames])
+    frame_of = np.repeat(np.arange(len(frames)), n_pts)
+    pts = np.concatenate([f[1] for f in frames]) if n_pts.sum() else np.zeros((0, 2))
+    lab = np.concatenate([f[2] for f in frames]).astype(np.int64)
+    # Every point of squares and circles, every fourth of walls (only their structure counts).
+    g_all = lab + offset[frame_of]
+    wallish = np.zeros(len(lab), dtype=bool)
+    wallish[lab >= 0] = kinds[g_all[lab >= 0]] == _WALL
+    keep = (lab >= 0) & (~wallish | (np.arange(len(lab)) % 4 == 0))
+    pose = poses[frame_of[keep]]
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    p = pts[keep]
+    world = np.column_stack([pose[:, 0] + c * p[:, 0] - s * p[:, 1], pose[:, 1] + s * p[:, 0] + c * p[:, 1]])
+    g = g_all[keep]  # cluster index over all frames
+    sid = static.structure_of(world)
+    n_s = len(static.rectangles)
+    # Majority structure of each cluster and the share of its points on it.
+    on = sid >= 0
+    uniq, votes = np.unique(g[on] * n_s + sid[on], return_counts=True)
+    order = np.argsort(votes, kind="stable")  # a cluster's largest vote is written last
+    best = np.full(n, -1, dtype=np.int64)
+    best_votes = np.zeros(n, dtype=np.int64)
+    best[uniq[order] // n_s], best_votes[uniq[order] // n_s] = uniq[order] % n_s, votes[order]
+    counts = np.bincount(g, minlength=n)
+    mapped = (best >= 0) & (best_votes >= config.map_share * np.maximum(counts, 1))
+    sb = np.maximum(best, 0)
+    is_object = static.objects(config)[sb]
+    rect = static.rectangles[sb] if n_s else np.zeros((n, 5))
+    longest = 1.15 * config.max_box_side
+    # On a box-like structure: the classifier's wall, too-large circle or partial box is a box
+    # of the structure's rectangle (a shelf of any length, what the map saw of it).
+    partial = (kinds == _SQUARE) & (occluded | (faces < 2))
+    to_box = mapped & is_object & (
+        (kinds == _WALL) | partial | ((kinds == _CIRCLE) & (rect[:, 2] > 2.3 * config.max_radius))
+    )
+    # Elsewhere on the map (the building, wall pieces): a square or circle is a wall when the
+    # structure, or the mapped straight run through the cluster, is longer than any box.
+    to_check = mapped & ~is_object & ((kinds == _SQUARE) | (kinds == _CIRCLE)) & (counts >= 2)
+    # Each checked cluster's centre, principal direction and extent along it.
+    sel = to_check[g]
+    gs, ws = g[sel], world[sel]  # in cluster order: frames and labels are in order
+    srt = np.argsort(gs, kind="stable")
+    gs, ws = gs[srt], ws[srt]
+    mean, axis, lo, hi = np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros(n)
+    if len(gs):
+        first = np.flatnonzero(np.concatenate([[True], gs[1:] != gs[:-1]]))
+        ids = gs[first]
+        cnt = np.diff(np.concatenate([first, [len(gs)]]))[:, None]
+        sums = np.add.reduceat(np.column_stack([ws, ws**2, ws[:, :1] * ws[:, 1:]]), first)
+        m = sums[:, :2] / cnt
+        var = sums[:, 2:4] / cnt - m**2
+        cov = sums[:, 4] / cnt[:, 0] - m[:, 0] * m[:, 1]
+        mean[ids], axis[ids] = m, 0.5 * np.arctan2(2 * cov, var[:, 0] - var[:, 1])
+        along = np.einsum("ij,ij->i", ws - mean[gs], np.column_stack([np.cos(axis[gs]), np.sin(axis[gs])]))
+        lo[ids], hi[ids] = np.minimum.reduceat(along, first), np.maximum.reduceat(along, first)
+    u = np.column_stack([np.cos(axis), np.sin(axis)])
+    to_wall = to_check & (rect[:, 2] > longest)
+    pending = np.flatnonzero(to_check & ~to_wall)
+    if pending.size:
+        ends = np.concatenate([mean[pending] + hi[pending, None] * u[pending], mean[pending] + lo[pending, None] * u[pending]])
+        dirs = np.concatenate([u[pending], -u[pending]])
+        runs = static.straight_runs(ends, dirs, longest).reshape(2, -1).sum(axis=0)
+        to_wall[pending[hi[pending] - lo[pending] + runs > longest]] = True
+    out = []
+    for f, d in enumerate(dets):
+        a, b = offset[f], offset[f + 1]
+        walls, boxes = np.flatnonzero(to_wall[a:b]), np.flatnonzero(to_box[a:b])
+        if not (walls.size or boxes.size):
+            out.append(d)
+            continue
+        pf = poses[f]
+        k_, centers, sizes = d.kind_codes.copy(), d.centers.copy(), d.sizes.copy()
+        size_len, angles, occ = d.size_len.copy(), d.angles.copy(), d.occluded.copy()
+        for k in walls.tolist():
+            gk = a + k
+            mid = mean[gk] + (lo[gk] + hi[gk]) / 2 * u[gk]
+            k_[k], size_len[k], sizes[k] = _WALL, 1, (hi[gk] - lo[gk], 0.0, 0.0)
+            centers[k] = _to_robot(pf, mid)
+            angles[k] = _wrap(axis[gk] - pf[2])
+        for k in boxes.tolist():
+            cx, cy, length, width, angle = rect[a + k]
+            k_[k], size_len[k] = _SQUARE, 3
+            sizes[k] = (length, width, _wrap(angle - pf[2]))
+            centers[k] = _to_robot(pf, np.array([cx, cy]))
+            angles[k], occ[k] = sizes[k, 2], False
+        out.append(Detections(
+            k_, centers, sizes, size_len, d.residuals, angles, d.n_points, occ, d.frame, d.extra_key, d.extra,
+            d.extra_mask,
+        ))
+    return out
+
+
+def _to_robot(pose: FloatArray, xy: FloatArray) -> FloatArray:
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    d = xy - pose[:2]
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
+
+
+def _wrap(a: float) -> float:
+    return float((a + np.pi) % (2 * np.pi) - np.pi)
