@@ -71,14 +71,15 @@ class StaticMap:
         return self.closed & (short >= config.min_box_side) & (short <= 1.15 * config.max_box_side)
 
     @classmethod
-    def from_grid(cls, grid: Any, *, min_logodds: float = 2.0) -> StaticMap:
+    def from_grid(cls, grid: Any, *, min_logodds: float = 1.0) -> StaticMap:
         """The structures of ``grid`` (an :class:`~lidar2d.OccupancyGrid`, world frame).
 
         Args:
             grid: the occupancy grid, e.g. :meth:`lidar2d.Slam.occupancy_grid`.
-            min_logodds: a cell is occupied above this log-odds; 2.0 (three net hits with
-                the default sensor model) keeps the traces a walker leaves in one or two
-                keyframes out of the structures.
+            min_logodds: a cell is occupied above this log-odds; 1.0 (two hits with the
+                default sensor model, or more hits than misses) keeps the trace a walker
+                leaves in one keyframe out of the structures, and keeps the cells of a face
+                that sparse beams hit only now and then.
         """
         if not all(hasattr(grid, a) for a in ("logodds", "resolution", "origin_pose")):
             raise InvalidInputError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")

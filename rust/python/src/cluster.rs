@@ -106,7 +106,11 @@ pub fn link_along_scan<'py>(
     max_size: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
     let pts = points_fast(py, "points", &points_)?;
-    let b: Vec<usize> = beams.as_array().iter().map(|&v| v.max(0) as usize).collect();
+    let b: Vec<usize> = beams
+        .as_array()
+        .iter()
+        .map(|&v| v.max(0) as usize)
+        .collect();
     let l = labels.as_array().to_vec();
     let (max_gap, spacing_ratio, sigma, wrap) = links;
     let params = ScanLinks {

@@ -228,9 +228,9 @@ fn turn_cos(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
 /// away, at grazing incidence (beams spread as `r * dphi / cos(incidence)`), and across a
 /// dropout. Two consecutive returns `k` missing beams apart are linked when their distance
 /// is at most `(k + 1) * spacing_ratio * s + 3 sigma`, where `s` is the smaller of the
-/// spacings between adjacent beams just before and just after them (both must exist): the
-/// gap is what the surface's own spacing on both sides predicts for the beams in between,
-/// and the three steps through them run straight (turns under 25 degrees). A walker in front of a wall is
+/// spacings between adjacent beams just before and just after them (one side at a surface's
+/// end): the gap is what the surface's own spacing predicts for the beams in between, and
+/// the steps through them run straight (turns under 25 degrees). A walker in front of a wall is
 /// not linked to it: the jump is far larger than the spacing on either side.
 pub fn link_along_scan(
     points: &[[f64; 2]],
@@ -258,15 +258,26 @@ pub fn link_along_scan(
         ));
     }
     if !(links.sigma.is_finite() && links.sigma >= 0.0) {
-        return Err(invalid!("sigma must be finite and >= 0, got {}", links.sigma));
+        return Err(invalid!(
+            "sigma must be finite and >= 0, got {}",
+            links.sigma
+        ));
     }
     limits.check()?;
-    let n_c = labels.iter().copied().max().map_or(0, |m| (m + 1).max(0) as usize);
+    let n_c = labels
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| (m + 1).max(0) as usize);
     if n_c > n {
         return Err(invalid!("labels must be < the number of points"));
     }
     let mut sets = UnionFind::new(n_c);
-    let pairs = if links.wrap && n > 2 { n } else { n.saturating_sub(1) };
+    let pairs = if links.wrap && n > 2 {
+        n
+    } else {
+        n.saturating_sub(1)
+    };
     // Beams missing between point i and the next one around the scan.
     let missing = |i: usize| {
         let j = (i + 1) % n;
@@ -286,13 +297,17 @@ pub fn link_along_scan(
         // Spacing between adjacent beams just before i and just after j.
         let before = (i > 0 || links.wrap) && n > 2 && missing((i + n - 1) % n) == 0;
         let after = (j + 1 < n || links.wrap) && n > 2 && missing(j) == 0;
-        if !(before && after) {
-            continue;
-        }
         let (h, m) = ((i + n - 1) % n, (j + 1) % n);
-        let s = dist(h, i).min(dist(j, m));
-        let straight = turn_cos(points[h], points[i], points[j]) >= MIN_TURN_COS
-            && turn_cos(points[i], points[j], points[m]) >= MIN_TURN_COS;
+        // The spacing and the direction beside the pair, on each side that has a return on
+        // the adjacent beam (a surface's last return has one side only).
+        let s = match (before, after) {
+            (true, true) => dist(h, i).min(dist(j, m)),
+            (true, false) => dist(h, i),
+            (false, true) => dist(j, m),
+            (false, false) => continue,
+        };
+        let straight = (!before || turn_cos(points[h], points[i], points[j]) >= MIN_TURN_COS)
+            && (!after || turn_cos(points[i], points[j], points[m]) >= MIN_TURN_COS);
         if straight && dist(i, j) <= (k + 1) as f64 * links.spacing_ratio * s + 3.0 * links.sigma {
             sets.union(li as u32, lj as u32);
         }

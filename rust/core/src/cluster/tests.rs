@@ -228,3 +228,51 @@ fn knn_matches_brute_force_with_ties() {
         }
     }
 }
+
+/// A straight run of returns `spacing` m apart along x with the beams `dropped` missing,
+/// as (points, beams): one beam per step.
+fn ordered_run(n: usize, spacing: f64, dropped: &[usize]) -> (Vec<[f64; 2]>, Vec<usize>) {
+    (0..n)
+        .filter(|b| !dropped.contains(b))
+        .map(|b| ([b as f64 * spacing, 2.0], b))
+        .unzip()
+}
+
+#[test]
+fn links_along_the_scan_bridge_dropouts_at_the_surfaces_spacing() {
+    let links = ScanLinks {
+        max_gap: 3,
+        spacing_ratio: 1.5,
+        sigma: 0.0,
+        wrap: false,
+    };
+    let keep3 = SizeLimits {
+        min_size: 3,
+        max_size: usize::MAX,
+    };
+    // Returns 0.1 m apart with gaps of 1, 2 and 3 beams: a fixed 0.15 m cuts four pieces.
+    let (pts, beams) = ordered_run(40, 0.1, &[5, 12, 13, 25, 26, 27]);
+    let alone = euclidean_clusters(&pts, 0.15, SizeLimits::default()).unwrap();
+    assert_eq!(alone.iter().max(), Some(&3));
+    let joined = link_along_scan(&pts, &beams, 40, &alone, links, keep3).unwrap();
+    assert!(joined.iter().all(|&l| l == 0));
+    // Four missing beams end the surface.
+    let (pts, beams) = ordered_run(40, 0.1, &[20, 21, 22, 23]);
+    let alone = euclidean_clusters(&pts, 0.15, SizeLimits::default()).unwrap();
+    let joined = link_along_scan(&pts, &beams, 40, &alone, links, keep3).unwrap();
+    assert_eq!(joined, alone);
+    // A turn of 90 degrees is not a continuation: two sparse faces of a box meeting at a
+    // corner 0.2 m apart stay two pieces.
+    let mut pts: Vec<[f64; 2]> = (0..10).map(|i| [i as f64 * 0.2, 0.0]).collect();
+    pts.extend((1..10).map(|i| [1.8, i as f64 * 0.2]));
+    let beams: Vec<usize> = (0..pts.len()).collect();
+    let faces: Vec<i64> = (0..pts.len()).map(|i| i64::from(i >= 10)).collect();
+    let joined = link_along_scan(&pts, &beams, pts.len(), &faces, links, keep3).unwrap();
+    assert_eq!(joined, faces);
+    // Links never make a cluster of parts that are all below min_size.
+    let sparse: Vec<[f64; 2]> = (0..4).map(|i| [i as f64 * 0.3, 0.0]).collect();
+    let alone = vec![0, 1, 2, 3];
+    let none = link_along_scan(&sparse, &[0, 1, 2, 3], 4, &alone, links, keep3).unwrap();
+    assert_eq!(none, vec![-1; 4]);
+    assert!(link_along_scan(&sparse, &[0, 2, 1, 3], 4, &alone, links, keep3).is_err());
+}

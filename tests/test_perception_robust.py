@@ -1,0 +1,152 @@
+"""Perception beyond the paper's room, on constructed cases: a wall with dropout gaps, a long
+box seen from one side and then two, the paper scene's frame 230."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lidar2d
+from lidar2d.perception.config import ClassifierConfig
+from lidar2d.perception.pipeline import perceive_scans
+from lidar2d.perception.static_map import StaticMap, label_with_map
+
+#: Links off: the fixed clustering distance alone, as before this work.
+NO_LINKS = ClassifierConfig(dropout_beams=0, spacing_ratio=0.0)
+
+
+def _kinds(dets: lidar2d.perception.detections.Detections) -> list[str]:
+    return [d.kind for d in dets]
+
+
+def _wall_scan(dropped: list[int] | None = None, circles: tuple[tuple[float, float, float], ...] = ()) -> lidar2d.Scan:
+    # A 30 m wall 1.5 m ahead, seen by a 1440-beam fan of 173 degrees: its returns lie
+    # 3 mm apart in front of the sensor and 0.3 m apart where the beams graze it.
+    world = lidar2d.World(walls=[[[-15.0, 1.5], [15.0, 1.5]]], circles=list(circles))
+    lidar = lidar2d.Lidar(beams=1440, fov=np.pi * 0.96, max_range=18.0)
+    scan = lidar.scan(world, (0.0, 0.0, np.pi / 2))
+    ranges = scan.ranges.copy()
+    ranges[dropped or []] = np.inf
+    return lidar2d.Scan(ranges, scan.angles, max_range=18.0, hit_ids=scan.hit_ids)
+
+
+def _beams_spaced(scan: lidar2d.Scan, spacing: float) -> int:
+    """The first beam whose return lies about ``spacing`` (m) from the next one."""
+    pts = scan.points()
+    k = int(np.argmin(np.abs(np.linalg.norm(np.diff(pts, axis=0), axis=1) - spacing)))
+    return int(np.flatnonzero(scan.valid)[k])
+
+
+def test_a_wall_with_dropout_gaps_is_one_wall() -> None:
+    # Gaps of one, two and three beams where returns are 4-8 cm apart: at the fixed
+    # clustering distance (0.15 m) each splits the wall.
+    whole = _wall_scan()
+    b1, b2, b3 = _beams_spaced(whole, 0.08), _beams_spaced(whole, 0.06), _beams_spaced(whole, 0.04)
+    dropped = [b1 + 1, b2 + 1, b2 + 2, b3 + 1, b3 + 2, b3 + 3]
+    scan = _wall_scan(dropped)
+    [(labels, dets)] = perceive_scans([scan])
+    assert _kinds(dets) == ["wall"]
+    assert np.count_nonzero(labels >= 0) == np.count_nonzero(scan.valid)
+    # The fixed distance alone cuts it into pieces, and leaves the sparse ends out.
+    [(labels0, before)] = perceive_scans([scan], classifier=NO_LINKS)
+    assert len(before) >= 4
+    assert np.count_nonzero(labels0 >= 0) < np.count_nonzero(scan.valid)
+
+
+def test_four_missing_beams_end_the_wall() -> None:
+    # More than dropout_beams missing in a row: where one object ends, not a dropout.
+    whole = _wall_scan()
+    b = _beams_spaced(whole, 0.04)
+    [(_, dets)] = perceive_scans([_wall_scan([b + 1, b + 2, b + 3, b + 4])])
+    assert _kinds(dets) == ["wall", "wall"]
+
+
+def test_a_walker_in_front_of_a_sparse_wall_stays_apart() -> None:
+    # Where the wall's returns are 0.2 m apart, a pole 0.3 m in front of it.
+    scan = _wall_scan(circles=((-12.0, 1.1, 0.2),))
+    [(labels, dets)] = perceive_scans([scan])
+    hit = np.asarray(scan.hit_ids)
+    circle = labels[hit == 1]
+    assert len(set(circle.tolist())) == 1 and dets[int(circle[0])].kind == "circle"
+    assert not np.isin(labels[hit == 0], circle).any()
+
+
+def _long_box_log() -> tuple[list[lidar2d.Scan], np.ndarray, lidar2d.OccupancyGrid]:
+    # A 6 m x 1 m shelf (its faces inside cells of the 5 cm grid, as nearly all faces are);
+    # the robot first sees only its long face (from below its middle), then from below its
+    # ends a long face and an end face.
+    world = lidar2d.World(boxes=[[0.0125, 0.0125, 6.0, 1.0, 0.0]])
+    lidar = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.005, seed=1)
+    one_face = [(x, -2.5, 0.0) for x in np.linspace(-1.0, 1.0, 8)]
+    two_faces = [(x, -1.6, 0.0) for x in (*np.linspace(4.0, 5.0, 8), *np.linspace(-5.0, -4.0, 8))]
+    poses = np.array(one_face + two_faces)
+    scans = [lidar.scan(world, p, 0.1 * i) for i, p in enumerate(poses)]
+    grid = lidar2d.OccupancyGrid(20.0, 18.0)
+    for scan, pose in zip(scans, poses, strict=True):
+        grid.insert_scan(scan, pose)
+    return scans, poses, grid
+
+
+def test_a_long_box_seen_from_one_side_then_two_is_one_box_of_its_size() -> None:
+    scans, poses, grid = _long_box_log()
+    perceived = perceive_scans(scans, classifier=ClassifierConfig(range_noise=0.005))
+    # Alone, the one-face view is a wall: 6 m is longer than any box the classifier expects.
+    assert _kinds(perceived[0][1]) == ["wall"]
+    static = StaticMap.from_grid(grid)
+    frames = [(dets, scan.points("robot"), labels[scan.valid]) for scan, (labels, dets) in zip(scans, perceived)]
+    relabelled = label_with_map(frames, poses, static, ClassifierConfig(range_noise=0.005))
+    for dets, pose in zip(relabelled, poses, strict=True):
+        assert _kinds(dets) == ["square"]
+        (box,) = dets
+        assert box.size[0] == pytest.approx(6.0, abs=0.03) and box.size[1] == pytest.approx(1.0, abs=0.03)
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        world_centre = pose[:2] + np.array([[c, -s], [s, c]]) @ box.center
+        assert np.hypot(*(world_centre - 0.0125)) < 0.03
+    tracker = lidar2d.Tracker()
+    for i, (dets, pose) in enumerate(zip(relabelled, poses, strict=True)):
+        tracks = tracker.update(dets, pose, 0.1 * i)
+    (track,) = tracks
+    assert track.kind == "square" and track.size[0] == pytest.approx(6.0, abs=0.03)
+
+
+def test_a_wall_piece_on_the_map_is_a_wall() -> None:
+    # A 0.9 m piece of a long wall seen between two pillars looks like a box face; the map
+    # has the whole wall.
+    world = lidar2d.World(walls=[[[-6.0, 2.0], [6.0, 2.0]]])
+    lidar = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.005, seed=2)
+    poses = np.array([(x, 0.0, 0.0) for x in np.linspace(-4.0, 4.0, 9)])
+    grid = lidar2d.OccupancyGrid(20.0, 18.0)
+    for _ in range(3):
+        for p in poses:
+            grid.insert_scan(lidar.scan(world, p), p)
+    scan = lidar.scan(world, (0.0, 0.0, 0.0))
+    keep = np.abs(scan.ranges * np.cos(scan.angles)) < 0.45
+    piece = lidar2d.Scan(np.where(keep, scan.ranges, np.inf), scan.angles, max_range=18.0)
+    [(labels, dets)] = perceive_scans([piece])
+    assert _kinds(dets) == ["square"]
+    [out] = label_with_map([(dets, piece.points("robot"), labels[piece.valid])], np.zeros((1, 3)),
+                           StaticMap.from_grid(grid), ClassifierConfig())
+    assert _kinds(out) == ["wall"]
+    assert out[0].size[0] == pytest.approx(0.9, abs=0.05)
+
+
+def test_the_paper_scene_frame_230_has_no_square_outside_the_room() -> None:
+    scenario = lidar2d.Scenario.paper()
+    log = lidar2d.Simulation(scenario, seed=scenario.seed).run(progress=False)
+    frame = 230
+    [(_, dets)] = perceive_scans([log.scans[frame]], classifier=ClassifierConfig(range_noise=scenario.lidar.range_noise))
+    pose = log.true_poses[frame]
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    for d in dets:
+        x, y = pose[:2] + np.array([[c, -s], [s, c]]) @ d.center
+        if d.kind in ("square", "circle"):
+            assert abs(x) < 5.0 and abs(y) < 4.0, d  # the room is 10 m x 8 m about the origin
+
+
+def test_static_map_refuses_what_is_not_a_grid() -> None:
+    with pytest.raises(lidar2d.InvalidInputError, match="OccupancyGrid"):
+        StaticMap.from_grid(np.zeros((3, 3)))
+    with pytest.raises(lidar2d.InvalidInputError, match="map_share"):
+        ClassifierConfig(map_share=1.5)
+    with pytest.raises(lidar2d.InvalidInputError, match="dropout_beams"):
+        ClassifierConfig(dropout_beams=-1)
