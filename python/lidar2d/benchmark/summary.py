@@ -39,6 +39,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("perception.fit.recall", "detection recall", 100, "%", higher=True),
     Metric("perception.fit.circle_radius_error", "circle radius error", 100, "cm"),
     Metric("perception.fit.box_side_error", "box side error", 100, "cm"),
+    Metric("perception.fit.box_side_two_faces_error", "box side error (two faces)", 100, "cm"),
     Metric("perception.fit.moving_accuracy", "moving/static", 100, "%", higher=True),
     Metric("perception.fit.mota", "MOTA", higher=True),
     Metric("perception.fit.motp", "MOTP", 100, "cm"),

@@ -51,6 +51,12 @@ class Detection:
     occluded: bool = False
     extra: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
 
+    @property
+    def partial(self) -> bool:
+        """Whether part of the outline was not seen, so that ``size`` is a lower bound: an
+        occluded end, or a box seen by one face (its hidden side is unknown)."""
+        return bool(self.occluded or (self.kind == "square" and self.extra.get("faces", 2.0) < 2))
+
 
 class Detections(RecordArrays[Detection]):
     """One frame's detections in label order: a read-only sequence of :class:`Detection`
@@ -158,6 +164,14 @@ class Detections(RecordArrays[Detection]):
             )
             for i in range(len(kinds))
         ]
+
+    @property
+    def partial(self) -> NDArray[np.bool_]:
+        """``(C,)`` bool, see :attr:`Detection.partial`."""
+        one_face = (self.kind_codes == KINDS.index("square")) & (self.extra_key == "faces") & self.extra_mask & (
+            self.extra < 2
+        )
+        return self.occluded | one_face
 
     def __len__(self) -> int:
         return len(self.kind_codes)

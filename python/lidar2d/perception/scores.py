@@ -296,7 +296,9 @@ class _Classification:
         self.truth = truth
         self.confusion = np.zeros((3, 5), dtype=np.int64)
         self.confusion_objects = np.zeros((3, 5), dtype=np.int64)
-        self.errors: dict[str, list[FloatArray]] = {"circle_radius": [], "box_side": [], "wall_length": []}
+        self.errors: dict[str, list[FloatArray]] = {
+            "circle_radius": [], "box_side": [], "box_side_two_faces": [], "wall_length": [],
+        }
 
     def add(self, b: _Batch) -> None:
         fi, js = np.nonzero(b.scored)  # frame by frame, objects in column order
@@ -320,6 +322,10 @@ class _Classification:
         box = (kind == 1) & (n_size >= 2)
         sides = np.abs(np.sort(size[box, :2], axis=1) - np.sort(true_size[box, :2], axis=1))
         self.errors["box_side"].append(sides.ravel())
+        # Boxes whose two faces were seen whole: the size a LIDAR can measure, not a guess
+        # of the hidden side (a partial view's size is a lower bound, see Detection.partial).
+        whole = ~f.detections.partial[d][box]
+        self.errors["box_side_two_faces"].append(sides[whole].ravel())
         wall = (kind == 0) & (n_size >= 1)
         self.errors["wall_length"].append(np.abs(size[wall, 0] - true_size[wall, 0]))
 
@@ -447,7 +453,8 @@ def evaluate_perception(
         wall/square/circle/empty/missed) over scored object-frames, plus
         ``class_accuracy_objects`` (boxes, circles, pedestrians only); size errors
         ``circle_radius_error`` (mean abs, m), ``box_side_error`` (mean abs over both
-        sides), ``wall_length_error`` (mean abs against the full wall, which occlusion
+        sides), ``box_side_two_faces_error`` (the same over boxes seen by two whole faces,
+        not :attr:`~lidar2d.Detection.partial`), ``wall_length_error`` (mean abs against the full wall, which occlusion
         shortens), each over correctly classified object-frames, with ``*_count``;
         ``moving_accuracy`` over confirmed track-frames matched to an object and its
         ``moving_count``; CLEAR-MOT ``mota``, ``motp`` (m), ``id_switches``,
@@ -492,7 +499,8 @@ def evaluate_perception(
 _KEYS = (
     "frames", "purity", "over_segmentation", "under_segmentation", "precision", "recall", "class_accuracy",
     "class_accuracy_objects", "confusion", "confusion_labels", "circle_radius_error", "circle_radius_error_count",
-    "box_side_error", "box_side_error_count", "wall_length_error", "wall_length_error_count", "moving_accuracy",
+    "box_side_error", "box_side_error_count", "box_side_two_faces_error", "box_side_two_faces_error_count",
+    "wall_length_error", "wall_length_error_count", "moving_accuracy",
     "moving_count", "mota", "motp", "id_switches", "false_positives", "misses", "ground_truth",
 )
 

@@ -294,6 +294,7 @@ def label_with_map(
         pf = poses[f]
         k_, centers, sizes = d.kind_codes.copy(), d.centers.copy(), d.sizes.copy()
         size_len, angles, occ = d.size_len.copy(), d.angles.copy(), d.occluded.copy()
+        extra, extra_mask = d.extra.copy(), d.extra_mask.copy()
         for k in walls.tolist():
             gk = a + k
             mid = mean[gk] + (lo[gk] + hi[gk]) / 2 * u[gk]
@@ -306,9 +307,13 @@ def label_with_map(
             sizes[k] = (length, width, _wrap(angle - pf[2]))
             centers[k] = _to_robot(pf, np.array([cx, cy]))
             angles[k], occ[k] = sizes[k, 2], False
+            if d.extra_key == "faces":  # the map's rectangle is the whole outline: not partial
+                extra[k], extra_mask[k] = 2.0, True
+        for k in walls.tolist():
+            extra_mask[k] = False
         out.append(Detections(
-            k_, centers, sizes, size_len, d.residuals, angles, d.n_points, occ, d.frame, d.extra_key, d.extra,
-            d.extra_mask,
+            k_, centers, sizes, size_len, d.residuals, angles, d.n_points, occ, d.frame, d.extra_key, extra,
+            extra_mask,
         ))
     return out
 

@@ -320,9 +320,9 @@ pub fn link_along_scan(
         size[l as usize] += 1;
     }
     let mut anchored = vec![false; n_c];
-    for c in 0..n_c {
+    for (c, &part) in size.iter().enumerate() {
         let r = sets.find(c as u32) as usize;
-        anchored[r] |= size[c] >= limits.min_size;
+        anchored[r] |= part >= limits.min_size;
     }
     let roots: Vec<u32> = labels
         .iter()
