@@ -109,7 +109,7 @@ class _Batch:
     ``row_start[f]:row_start[f + 1]`` of ``table``, its contingency table of clusters x
     objects over the valid beams (one row per cluster label, at least one per detection),
     and detections ``det_start[f]:det_start[f + 1]`` of ``kind_codes``, ``centers``
-    (robot frame), ``sizes`` and ``size_len``; ``hits[f]`` counts the beams on each object, ``scored[f]`` marks those
+    (robot frame), ``sizes``, ``size_len`` and ``partial``; ``hits[f]`` counts the beams on each object, ``scored[f]`` marks those
     with at least ``min_hits``.
     """
 
@@ -125,6 +125,7 @@ class _Batch:
     centers: FloatArray
     sizes: FloatArray
     size_len: NDArray[np.int64]
+    partial: NDArray[np.bool_]
 
     def frames(self) -> Iterator[_Frame]:
         """The frames one by one (views into the batch)."""
@@ -188,6 +189,7 @@ def _batch(
         centers=stacked("centers", (0, 2), np.float64),
         sizes=stacked("sizes", (0, 3), np.float64),
         size_len=stacked("size_len", (0,), np.int64),
+        partial=stacked("partial", (0,), np.bool_),
     )
 
 
@@ -324,7 +326,7 @@ class _Classification:
         self.errors["box_side"].append(sides.ravel())
         # Boxes whose two faces were seen whole: the size a LIDAR can measure, not a guess
         # of the hidden side (a partial view's size is a lower bound, see Detection.partial).
-        whole = ~f.detections.partial[d][box]
+        whole = ~b.partial[d][box]
         self.errors["box_side_two_faces"].append(sides[whole].ravel())
         wall = (kind == 0) & (n_size >= 1)
         self.errors["wall_length"].append(np.abs(size[wall, 0] - true_size[wall, 0]))
