@@ -7,8 +7,11 @@ import pytest
 
 import lidar2d
 from lidar2d import Detection, Scenario, Simulation, Track
+from lidar2d.perception.config import ClassifierConfig
+from lidar2d.perception.detections import Detections
 from lidar2d.perception.pipeline import PerceptionFrame, run_perception
 from lidar2d.perception.scores import evaluate_perception
+from lidar2d.perception.tracking import with_track_classes
 
 CLASS = {"wall": "wall", "box": "square", "circle": "circle", "pedestrian": "circle"}
 
@@ -125,6 +128,7 @@ def test_pipeline_equals_the_documented_steps(log: lidar2d.SimulationLog) -> Non
         det = lidar2d.classify(pts, labels_v, "fit", frame="robot", sensor_origin=scan.mount[:2],
                                beam_step=step, free_ends=ends)
         tracks = tracker.update(det, log.true_poses[i], float(log.times[i]))
+        det = list(with_track_classes(Detections.from_list(det), tracks, ClassifierConfig().track_class_hits))
         assert np.array_equal(pf.labels, labels)
         assert len(pf.detections) == len(det)
         for a, b in zip(pf.detections, det, strict=True):

@@ -150,3 +150,24 @@ def test_static_map_refuses_what_is_not_a_grid() -> None:
         ClassifierConfig(map_share=1.5)
     with pytest.raises(lidar2d.InvalidInputError, match="dropout_beams"):
         ClassifierConfig(dropout_beams=-1)
+
+
+def test_a_track_keeps_its_class_over_a_flipped_frame() -> None:
+    from lidar2d.perception.detections import Detections
+    from lidar2d.perception.tracking import with_track_classes
+
+    def pole(kind: str) -> Detections:
+        size = (0.15,) if kind == "circle" else (0.3, 0.3, 0.0)
+        return Detections.from_list([lidar2d.Detection(kind, np.array([2.0, 0.0]), size, 9, 0.0, "robot", 0)])
+
+    tracker = lidar2d.Tracker()
+    for i in range(12):
+        tracks = tracker.update(pole("circle"), (0.0, 0.0, 0.0), 0.1 * i)
+        assert _kinds(with_track_classes(pole("circle"), tracks, 10)) == ["circle"]
+    flipped = pole("square")
+    tracks = tracker.update(flipped, (0.0, 0.0, 0.0), 1.2)
+    (kept,) = with_track_classes(flipped, tracks, 10)
+    # The track's mean size (the tracker averages every matched unoccluded detection).
+    assert kept.kind == "circle" and kept.size == (float(tracks.sizes[0, 0]),)
+    assert _kinds(with_track_classes(flipped, tracks, 0)) == ["square"]  # off
+    assert _kinds(with_track_classes(flipped, tracks, 50)) == ["square"]  # too young

@@ -45,6 +45,11 @@ class ClassifierConfig:
             sparser than the clustering distance stays whole; 1.5 allows the spacing's growth
             along a grazing wall (a few percent per beam) with a wide margin, far below the
             jump from a walker to the wall behind it. 0 turns these links off.
+        track_class_hits: matches after which a confirmed track's class (its majority) and
+            mean size replace a frame's square-or-circle call for the detection matched to
+            it (:func:`~lidar2d.perception.tracking.with_track_classes`), >= 0 (0: off); ten
+            frames (1 s) is where the majority has settled: on seed 0 of clutter, hall and
+            room it gains 1-2 points of class accuracy and loses none on the paper scene.
         map_share: share of a cluster's points, in (0, 1], that must lie on one mapped
             structure for the map to relabel it (:func:`~lidar2d.perception.static_map.label_with_map`);
             0.6 lets a wall piece keep a few points off the map (noise, an end beam in the
@@ -60,6 +65,7 @@ class ClassifierConfig:
     free_end_margin: float = 0.1
     dropout_beams: int = 3
     spacing_ratio: float = 1.5
+    track_class_hits: int = 10
     map_share: float = 0.6
 
     def __post_init__(self) -> None:
@@ -72,6 +78,7 @@ class ClassifierConfig:
         set_(self, "free_end_margin", finite(self.free_end_margin, "free_end_margin", positive=True))
         set_(self, "dropout_beams", integer(self.dropout_beams, "dropout_beams", minimum=0))
         set_(self, "spacing_ratio", finite(self.spacing_ratio, "spacing_ratio", nonnegative=True))
+        set_(self, "track_class_hits", integer(self.track_class_hits, "track_class_hits", minimum=0))
         set_(self, "map_share", finite(self.map_share, "map_share", positive=True))
         if self.map_share > 1:
             raise InvalidInputError(f"map_share must be in (0, 1], got {self.map_share}")

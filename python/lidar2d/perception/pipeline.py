@@ -25,7 +25,7 @@ from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
 from .config import ClassifierConfig
 from .detections import Detection, Detections
 from .static_map import StaticMap, label_with_map
-from .tracking import Track, Tracker
+from .tracking import Track, Tracker, with_track_classes
 
 if TYPE_CHECKING:
     from ..scan import Scan
@@ -230,10 +230,12 @@ def run_perception(
     trk = Tracker() if tracker is None else tracker
     t0 = time.perf_counter()
     times = np.asarray(log.times, dtype=np.float64).tolist()
-    out = [
-        PerceptionFrame(labels, dets, trk.update(dets, est[i], times[i]))
-        for i, (labels, dets) in enumerate(perceived)
-    ]
+    out = []
+    for i, (labels, dets) in enumerate(perceived):
+        tracks = trk.update(dets, est[i], times[i])
+        if method == "fit":
+            dets = with_track_classes(dets, tracks, config.track_class_hits)
+        out.append(PerceptionFrame(labels, dets, tracks))
     if timings is not None:
         timings["tracking"] = timings.get("tracking", 0.0) + time.perf_counter() - t0
     return out

@@ -239,3 +239,33 @@ class Tracker:
         self._time = t
         det = np.where(det >= 0, keep[np.maximum(det, 0)] if len(keep) else -1, -1)
         return Tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)
+
+
+def with_track_classes(detections: Detections, tracks: Tracks, min_hits: int) -> Detections:
+    """``detections`` with the class of the confirmed track each one was matched to, for
+    tracks of at least ``min_hits`` matches (a :class:`Detections` copy where anything
+    changed; ``min_hits = 0`` changes nothing).
+
+    A frame's square-or-circle call flips where few beams or a partial outline leave the
+    fits close; a track's class is the majority over its frames. A detection that takes a
+    track's class takes its mean size too (``size`` of :class:`Track`).
+    """
+    if min_hits <= 0 or not len(tracks) or not len(detections):
+        return detections
+    sel = np.flatnonzero(tracks.confirmed & (tracks.detections >= 0) & (tracks.hits >= min_hits))
+    det = tracks.detections[sel]
+    want = np.where(tracks.kind_codes[sel] == 0, _SQUARE, _CIRCLE)
+    change = detections.kind_codes[det] != want
+    if not change.any():
+        return detections
+    sel, det, want = sel[change], det[change], want[change]
+    kinds, sizes, size_len = detections.kind_codes.copy(), detections.sizes.copy(), detections.size_len.copy()
+    kinds[det] = want
+    circle = want == _CIRCLE
+    sizes[det] = np.where(circle[:, None], tracks.sizes[sel] * (1.0, 0.0, 0.0), tracks.sizes[sel])
+    size_len[det] = np.where(circle, 1, 3)
+    return Detections(
+        kinds, detections.centers, sizes, size_len, detections.residuals, detections.angles, detections.n_points,
+        detections.occluded, detections.frame, detections.extra_key, detections.extra,
+        detections.extra_mask & (kinds == _SQUARE),
+    )
