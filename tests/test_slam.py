@@ -253,10 +253,10 @@ def test_deskew_undoes_constant_velocity_motion() -> None:
     tau = ((np.arange(361) % 2) - 0.5) * 0.05  # interlaced halves 50 ms apart
     truth, scan = _moving_scan_points((0.8, 0.1, 1.5), tau)
     slam = Slam()
-    np.testing.assert_allclose(slam._robot_points(scan, (0.8, 0.1, 1.5)), truth, atol=1e-9)
+    np.testing.assert_allclose(slam._robot_points(scan, (0.8, 0.1, 1.5))[0], truth, atol=1e-9)
     # Without a velocity (or with deskew=False) the points stay as measured: off by up to
     # w tau r (here 0.0375 rad at up to 8.5 m) plus v tau.
-    raw = slam._robot_points(scan, None)
+    raw, _ = slam._robot_points(scan, None)
     assert np.hypot(*(raw - truth).T).max() > 0.05
 
 

@@ -347,6 +347,22 @@ class LocalMapCore:
     def __len__(self) -> int: ...
     def push(self, points_: NDArray[np.float64], pose: tuple[float, float, float]) -> None: ...
     def set_poses(self, poses: NDArray[np.float64]) -> None: ...
+    def set_view(
+        self,
+        k: int,
+        angles: NDArray[np.float64],
+        ranges: NDArray[np.float64],
+        window: int,
+        mount: tuple[float, float, float],
+    ) -> None:
+        """Attaches to keyframe ``k`` the free space its scan saw (beams, returns, the
+        sensor's robot-frame ``mount``)."""
+    def seen_through(self, first: int, end: int, points_: NDArray[np.float64], margin: float) -> NDArray[np.bool_]:
+        """Per world point: some keyframe of ``first..end`` saw through it by more than
+        ``margin`` (m)."""
+    def clear_seen_by(self, k: int, first: int, end: int, margin: float) -> list[tuple[int, NDArray[np.bool_]]]:
+        """Removes from keyframes ``first..end`` (but ``k``) the points keyframe ``k`` saw
+        through; per keyframe that lost points, its index and the removed flags."""
     def world(self, k: int) -> NDArray[np.float64]:
         """Keyframe ``k``'s points in the world frame, ``(N, 2)``."""
     def points(self, first: int, end: int) -> NDArray[np.float64]:

@@ -148,6 +148,48 @@ class KeyframeConfig:
 
 
 @dataclass(frozen=True)
+class MovingPointsConfig:
+    """Points of moving objects (walkers), kept out of registration, the local map, loop
+    closure and the occupancy grid (:mod:`lidar2d.slam.moving`).
+
+    A scan's returns say that the space in front of them was empty when it was taken: a
+    point another scan saw there belongs to something that moved. Without this, walkers
+    pull the scan matching through their trails in the local map (the suite's warehouse,
+    hall and clutter runs drifted 14-70 cm; with the walkers' returns removed by their true
+    ids, 0.2-0.5 cm).
+
+    Attributes:
+        enabled: find and drop moving points.
+        margin: a point is in free space when it lies this far (m) in front of another
+            scan's returns: more than the pose and range errors between the local map's
+            keyframes (with the true poses no static point of the suite's scenes lies
+            there), less than a walker's usual distance from the wall behind it. Each scan is
+            checked against the free space of every keyframe of the local map (a slow
+            walker leaves a place seen free only seconds later), and each new keyframe's
+            free space clears the moving points out of the local map's other keyframes.
+        window: beams on either side whose returns must all lie beyond the point: a point
+            beside a depth edge is not taken for free space because one beam slipped past.
+        max_fraction: more than this fraction of a scan in free space means the prediction
+            is off (odometry that jumped), not a crowd: the scan is registered whole, and
+            its moving points are found again at the registered pose.
+    """
+
+    enabled: bool = True
+    margin: float = 0.3
+    window: int = 2
+    max_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        _store(
+            self,
+            enabled=bool(self.enabled),
+            margin=finite(self.margin, "margin", positive=True),
+            window=integer(self.window, "window", minimum=0),
+            max_fraction=_fraction(self.max_fraction, "max_fraction"),
+        )
+
+
+@dataclass(frozen=True)
 class LoopClosureConfig:
     """Loop closure: candidates, the correlative search, the verifying ICP, confirmation.
 
@@ -327,6 +369,7 @@ OPTIONS: dict[str, tuple[str, str]] = {
     "local_map_keyframes": ("keyframes", "local_map_keyframes"),
     "local_map_voxel": ("keyframes", "local_map_voxel"),
     "max_correction": ("scan_matching", "max_correction"),
+    "drop_moving_points": ("moving_points", "enabled"),
     "optimization_interval": ("optimization", "interval"),
     "loop_closure_auto_rollback": ("optimization", "auto_rollback"),
     "rollback_chi2": ("optimization", "rollback_chi2"),
@@ -354,7 +397,8 @@ class SlamConfig:
         map_resolution: cells per m of the occupancy grid (``MapResolution``; paper: 20).
         deskew: undo the robot's motion during each scan for scans that carry
             :attr:`~lidar2d.Scan.beam_times`, at the velocity of the motion prediction.
-        scan_matching, keyframes, loop_closure, optimization: the sections, one per step.
+        scan_matching, moving_points, keyframes, loop_closure, optimization: the sections,
+            one per step.
 
     Build one with the sections' fields, or with :meth:`replace` and the flat option names
     that :class:`~lidar2d.Slam` takes (``SlamConfig().replace(loop_closure_threshold=400)``).
@@ -364,6 +408,7 @@ class SlamConfig:
     map_resolution: float = 20.0
     deskew: bool = True
     scan_matching: ScanMatchingConfig = ScanMatchingConfig()
+    moving_points: MovingPointsConfig = MovingPointsConfig()
     keyframes: KeyframeConfig = KeyframeConfig()
     loop_closure: LoopClosureConfig = LoopClosureConfig()
     optimization: OptimizationConfig = OptimizationConfig()
@@ -371,6 +416,7 @@ class SlamConfig:
     def __post_init__(self) -> None:
         for name, kind in (
             ("scan_matching", ScanMatchingConfig),
+            ("moving_points", MovingPointsConfig),
             ("keyframes", KeyframeConfig),
             ("loop_closure", LoopClosureConfig),
             ("optimization", OptimizationConfig),

@@ -79,14 +79,17 @@ class LoopCloser:
 
     # -- the steps of a keyframe -----------------------------------------------------------
 
-    def close(self, poses: list[FloatArray], points: FloatArray) -> None:
+    def close(self, poses: list[FloatArray], points: FloatArray, returns: int | None = None) -> None:
         """Look for loops from the keyframe just added (the last of ``poses``, world frame)
-        whose robot-frame points are ``points``; add the confirmed ones to the graph."""
+        whose robot-frame static points are ``points``, out of ``returns`` valid returns
+        (default: as many as ``points``; the others were moving objects); add the
+        confirmed ones to the graph."""
         k = len(poses) - 1
         if not self._due(k):
             return
+        n = points.shape[0] if returns is None else returns
         for ref in self._candidates(poses):
-            self._try(ref, poses, points)
+            self._try(ref, poses, points, n)
 
     def _due(self, k: int) -> bool:
         """Loops are searched at every ``interval``-th keyframe, and ``confirm_gap``
@@ -115,7 +118,7 @@ class LoopCloser:
         order = np.argsort(dist)
         return [int(r) for r in order[dist[order] <= cfg.search_radius][: cfg.max_attempts]]
 
-    def _try(self, ref: int, poses: list[FloatArray], points: FloatArray) -> None:
+    def _try(self, ref: int, poses: list[FloatArray], points: FloatArray, returns: int) -> None:
         """Search keyframe ``ref``'s submap, verify, and confirm."""
         k, pose = len(poses) - 1, poses[-1]
         path = self._path_length(poses)
@@ -124,7 +127,7 @@ class LoopCloser:
         found = self._search(ref, poses, points, reach)
         if found is None:
             return
-        a = self._verify(ref, poses, points, found, reach)
+        a = self._verify(ref, poses, points, returns, found, reach)
         if a is None:
             return
         closure = LoopClosure(ref, k, compose(inverse(poses[ref]), a.pose), found.score, a.rmse)
@@ -150,15 +153,16 @@ class LoopCloser:
         )
 
     def _verify(
-        self, ref: int, poses: list[FloatArray], points: FloatArray, found: Match, reach: float
+        self, ref: int, poses: list[FloatArray], points: FloatArray, returns: int, found: Match, reach: float
     ) -> Alignment | None:
         """The fine ICP of the scan against ``ref``'s submap from the matcher's pose; None
         unless it passes every gate."""
         cfg = self.config
         _, target = self._submap(ref, poses)
         a = target.align(points, found.pose, cfg.verify_icp)
-        n = points.shape[0]
-        if a.inliers < cfg.min_inlier_fraction * n or a.rmse > cfg.max_rmse:
+        # Out of every return: a place seen mostly through moving people is not matched on
+        # the few static points left.
+        if a.inliers < cfg.min_inlier_fraction * returns or a.rmse > cfg.max_rmse:
             return None  # the scan does not fit the place
         small, big, _ = a.translation_axes()
         if big > self._degeneracy_ratio * max(small, 1e-12):

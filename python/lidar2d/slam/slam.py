@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import _core
 from .._validate import FloatArray, as_pose
@@ -25,6 +26,7 @@ from .config import SlamConfig
 from .grid import OccupancyGrid
 from .icp import Alignment, IcpTarget
 from .loop_closure import LoopCloser, LoopClosure
+from .moving import MovingPoints
 from .pose_graph import PoseGraph
 
 
@@ -61,7 +63,7 @@ class Slam:
             ``local_map_keyframes``, ``local_map_voxel``, ``icp_max_correspondence_distance``,
             ``loop_closure_angular_window``, ``loop_closure_min_travel``, ``max_correction``,
             ``loop_closure_interval``, ``loop_closure_max_drift``, ``rollback_chi2``,
-            ``deskew`` (see :meth:`SlamConfig.replace <lidar2d.slam.config.SlamConfig.replace>`).
+            ``deskew``, ``drop_moving_points`` (see :meth:`SlamConfig.replace <lidar2d.slam.config.SlamConfig.replace>`).
 
     Each scan is matched (point-to-line ICP) against the voxelised points of the last
     ``local_map_keyframes`` keyframes, starting from the odometry increment, and from constant
@@ -102,6 +104,7 @@ class Slam:
             cfg.keyframes.local_map_voxel,
             cfg.scan_matching.degeneracy_ratio,
         )
+        self._moving = MovingPoints(cfg.moving_points, self._localmap, cfg.keyframes.local_map_keyframes)
         self._local: IcpTarget | None = None
         self._local_stale = False  # built when next needed: an optimisation may move it first
         self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, cos, sin
@@ -135,49 +138,61 @@ class Slam:
         guesses = self._predict(odom)
         # 2. Preprocess: valid returns within the range limit, in the robot frame at the
         #    scan's time (undoing the motion during the sweep when the beam times are known).
-        points = self._robot_points(scan, self._velocity(scan, guesses[0]))
+        points, beams = self._robot_points(scan, self._velocity(scan, guesses[0]))
         # 3. First scan: it anchors the world frame and the graph.
         if self._last_pose is None:
-            return self._start(scan, points, odom)
+            return self._start(scan, points, beams, odom)
         # 4. Register: ICP of the scan against the local map of recent keyframes.
         pose, reason = self._register(points, guesses)
-        # 5. Fall back on the prediction when registration failed, and say so.
+        # 5. Moving points: where the local map's keyframes saw free space (at the pose just
+        #    found); when there are any, register again without them from there.
+        still = self._moving.still(points, pose)
+        if not still.all():
+            pose, reason = self._refine(points[still], pose, reason)
+        # 6. Fall back on the prediction when registration failed, and say so.
         self._record_status(reason)
-        # 6. Keyframe decision: enough motion since the last keyframe, enough points to map.
-        keyframe = self._is_keyframe(pose, points)
+        # 7. Keyframe decision: enough motion since the last keyframe, enough points to map.
+        keyframe = self._is_keyframe(pose, points[still])
         self._advance(pose, odom, scan.time)
         if not keyframe:
             self._scan_ref.append(len(self._kf_poses) - 1)
             self._scan_rel.append(compose(inverse(self._kf_poses[-1]), pose))
             return False
-        # 7. Add the keyframe: graph node, odometry edge, local map, occupancy grid.
-        self._add_keyframe(scan, points, pose)
-        # 8. Loop closure: correlative search in old keyframes, verified by ICP.
-        self._loops.close(self._kf_poses, points)
-        # 9. Optimise the graph after enough closures; roll back closures that blow up.
+        # 8. Add the keyframe (graph node, odometry edge, local map, grid) with its still
+        #    points at the registered pose; its free space clears the local map's movers.
+        still = self._moving.still(points, pose)
+        self._add_keyframe(scan, points[still], beams[still], pose)
+        # 9. Loop closure: correlative search in old keyframes, verified by ICP (moving
+        #    points count among the scan's returns, never among its matches).
+        self._loops.close(self._kf_poses, points[still], points.shape[0])
+        # 10. Optimise the graph after enough closures; roll back closures that blow up.
         if self._loops.pending >= self.config.optimization.interval:
             self._optimize()
         return True
 
     # -- steps -----------------------------------------------------------------------------
 
-    def _robot_points(self, scan: Scan, velocity: tuple[float, float, float] | None) -> FloatArray:
+    def _robot_points(
+        self, scan: Scan, velocity: tuple[float, float, float] | None
+    ) -> tuple[FloatArray, NDArray[np.int64]]:
+        """The valid returns in the robot frame at the scan's time, and their beams."""
         r = scan.ranges
         keep = np.isfinite(r) & (r >= scan.min_range) & (r <= min(scan.max_range, self.config.max_lidar_range))
+        beams = np.flatnonzero(keep)
         # Scans of one sensor share their beam angles: their cosines and sines are cached.
         if self._beams is None or not np.array_equal(self._beams[0], scan.angles):
             self._beams = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
         rr = r[keep]
         points = transform_points(scan.mount, np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]]))
         if velocity is None or scan.beam_times is None:
-            return points
+            return points, beams
         # Beam i was measured at time + tau_i, from the robot pose (v tau_i, w tau_i) relative
         # to the one at the scan's time (constant velocity over the few ms of a sweep).
         vx, vy, w = velocity
         tau = scan.beam_times[keep]
         c, s = np.cos(w * tau), np.sin(w * tau)
         x, y = points[:, 0], points[:, 1]
-        return np.column_stack([c * x - s * y + vx * tau, s * x + c * y + vy * tau])
+        return np.column_stack([c * x - s * y + vx * tau, s * x + c * y + vy * tau]), beams
 
     def _velocity(self, scan: Scan, predicted: FloatArray) -> tuple[float, float, float] | None:
         """Robot-frame velocity ``(vx, vy, w)`` (m/s, rad/s) from the last pose to the motion
@@ -209,11 +224,11 @@ class Slam:
         guesses.append(self._last_pose.copy())
         return guesses
 
-    def _start(self, scan: Scan, points: FloatArray, odom: FloatArray | None) -> bool:
+    def _start(self, scan: Scan, points: FloatArray, beams: NDArray[np.int64], odom: FloatArray | None) -> bool:
         pose = self.initial_pose.copy()
         self.status = "first"
         self._advance(pose, odom, scan.time)
-        self._add_keyframe(scan, points, pose)
+        self._add_keyframe(scan, points, beams, pose)
         return True
 
     def _register(self, points: FloatArray, guesses: list[FloatArray]) -> tuple[FloatArray, str | None]:
@@ -249,6 +264,18 @@ class Slam:
         if best is not None:
             return best[1], best[2]
         return predicted, f"{reason}; kept the motion prediction"
+
+    def _refine(self, points: FloatArray, start: FloatArray, reason: str | None) -> tuple[FloatArray, str | None]:
+        """The fine ICP of the scan's still ``points`` from ``start`` (the pose registered
+        with every point, or the prediction it fell back on), kept when trusted; otherwise
+        ``start`` with its ``reason``."""
+        local = self._local_map()
+        if local is None or points.shape[0] < self.config.scan_matching.min_points:
+            return start, reason
+        a = local.align(points, start, self.config.scan_matching.icp)
+        if self._distrust(a, start, points.shape[0]):
+            return start, reason
+        return self._constrain(a, start)
 
     def _match(self, local: IcpTarget, points: FloatArray, guess: FloatArray, coarse: bool) -> Alignment:
         """The fine ICP from ``guess``, after a coarse pass with a wide gate when asked (its
@@ -312,7 +339,7 @@ class Slam:
         if odom is not None:
             self._last_odom = odom
 
-    def _add_keyframe(self, scan: Scan, points: FloatArray, pose: FloatArray) -> None:
+    def _add_keyframe(self, scan: Scan, points: FloatArray, beams: NDArray[np.int64], pose: FloatArray) -> None:
         k = self._graph.add_node(pose)
         if k > 0:
             meas = compose(inverse(self._kf_poses[-1]), pose)
@@ -322,9 +349,11 @@ class Slam:
         self._kf_poses.append(pose.copy())
         self._scan_ref.append(k)
         self._scan_rel.append(np.zeros(3))
+        if self._moving.add_keyframe(scan, beams):
+            self._grid_dirty = True  # an older keyframe's movers leave the grid too
         self._rebuild_local_map()
         if self._grid is not None and not self._grid_dirty:
-            self._grid.insert_scan(scan, pose)
+            self._grid.insert_scan(self._moving.mapped(k, scan), pose)
 
     def _rebuild_local_map(self) -> None:
         """The keyframes changed or moved: the local map is rebuilt when next needed."""
@@ -419,11 +448,12 @@ class Slam:
         return list(self._kf_scans)
 
     def occupancy_grid(self) -> OccupancyGrid:
-        """The occupancy grid of the keyframes at their optimised poses."""
+        """The occupancy grid of the keyframes at their optimised poses, without the points
+        found moving."""
         if self._grid is None or self._grid_dirty:
             self._grid = OccupancyGrid(self.config.map_resolution, self.config.max_lidar_range)
-            for scan, pose in zip(self._kf_scans, self._kf_poses):
-                self._grid.insert_scan(scan, pose)
+            for k, (scan, pose) in enumerate(zip(self._kf_scans, self._kf_poses)):
+                self._grid.insert_scan(self._moving.mapped(k, scan), pose)
             self._grid_dirty = False
         return self._grid
 

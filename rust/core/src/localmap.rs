@@ -4,7 +4,8 @@
 //! World-frame points are computed once per keyframe and pose (lazily, again after
 //! [`LocalMap::set_poses`]) with the same operations as `lidar2d.scan.transform_points`.
 
-use crate::se2::transform;
+use crate::se2::{compose, transform};
+use crate::visibility::RangeView;
 use crate::voxel::voxel_mean;
 use crate::{invalid, Result};
 use std::sync::Arc;
@@ -20,6 +21,8 @@ struct Keyframe {
     pose: [f64; 3],
     /// `robot` mapped by `pose`, once asked for.
     world: Option<Cloud>,
+    /// The free space its scan saw, and the sensor's pose in the robot frame.
+    view: Option<(RangeView, [f64; 3])>,
 }
 
 /// The keyframes of a SLAM run; see the module docs.
@@ -69,7 +72,83 @@ impl LocalMap {
             robot,
             pose,
             world: None,
+            view: None,
         });
+        Ok(())
+    }
+
+    /// Attaches to keyframe `k` the free space its scan saw (`view`), taken by a sensor at
+    /// `mount` (robot frame).
+    pub fn set_view(&mut self, k: usize, view: RangeView, mount: [f64; 3]) -> Result<()> {
+        check_pose(&mount)?;
+        let n = self.keyframes.len();
+        let kf = self
+            .keyframes
+            .get_mut(k)
+            .ok_or_else(|| invalid!("keyframe {k} out of range (have {n})"))?;
+        kf.view = Some((view, mount));
+        Ok(())
+    }
+
+    /// Per world point: some keyframe of `first..end` saw through it by more than `margin`
+    /// m (see [`RangeView::sees_through`]); keyframes without a view see nothing.
+    pub fn seen_through(
+        &self,
+        first: usize,
+        end: usize,
+        points: &[[f64; 2]],
+        margin: f64,
+    ) -> Result<Vec<bool>> {
+        self.check_range(first, end)?;
+        let mut flags = vec![false; points.len()];
+        for kf in &self.keyframes[first..end] {
+            if let Some((view, mount)) = &kf.view {
+                view.mark_seen_through(compose(kf.pose, *mount), points, margin, &mut flags)?;
+            }
+        }
+        Ok(flags)
+    }
+
+    /// Removes from the keyframes of `first..end` (but `k`) the points keyframe `k` saw
+    /// through by more than `margin` m: they have moved since. Returns, per keyframe that
+    /// lost points, its index and one flag per point it had (true: removed).
+    pub fn clear_seen_by(
+        &mut self,
+        k: usize,
+        first: usize,
+        end: usize,
+        margin: f64,
+    ) -> Result<Vec<(usize, Vec<bool>)>> {
+        self.check_range(first, end)?;
+        let n = self.keyframes.len();
+        let kf = self
+            .keyframes
+            .get(k)
+            .ok_or_else(|| invalid!("keyframe {k} out of range (have {n})"))?;
+        let Some((view, mount)) = kf.view.clone() else {
+            return Ok(Vec::new());
+        };
+        let sensor = compose(kf.pose, mount);
+        let mut removed = Vec::new();
+        for j in (first..end).filter(|&j| j != k) {
+            let cloud = self.world(j)?;
+            let gone = view.seen_through(sensor, &cloud, margin)?;
+            if gone.iter().any(|&g| g) {
+                let keep: Vec<bool> = gone.iter().map(|g| !g).collect();
+                self.retain(j, &keep)?;
+                removed.push((j, gone));
+            }
+        }
+        Ok(removed)
+    }
+
+    fn check_range(&self, first: usize, end: usize) -> Result<()> {
+        if first > end || end > self.keyframes.len() {
+            return Err(invalid!(
+                "keyframes {first}..{end} out of range (have {})",
+                self.keyframes.len()
+            ));
+        }
         Ok(())
     }
 
@@ -106,14 +185,30 @@ impl LocalMap {
             .clone())
     }
 
-    /// The world-frame clouds of keyframes `first..end`, in order.
-    pub fn clouds(&mut self, first: usize, end: usize) -> Result<Vec<Cloud>> {
-        if first > end || end > self.keyframes.len() {
+    /// Keeps only keyframe `k`'s points whose `keep` flag is set (one flag per point, in
+    /// order): points found to belong to something that moved leave the map.
+    pub fn retain(&mut self, k: usize, keep: &[bool]) -> Result<()> {
+        let n = self.keyframes.len();
+        let kf = self
+            .keyframes
+            .get_mut(k)
+            .ok_or_else(|| invalid!("keyframe {k} out of range (have {n})"))?;
+        if keep.len() != kf.robot.len() {
             return Err(invalid!(
-                "keyframes {first}..{end} out of range (have {})",
-                self.keyframes.len()
+                "keep must have one flag per point of keyframe {k} ({}), got {}",
+                kf.robot.len(),
+                keep.len()
             ));
         }
+        let mut flags = keep.iter();
+        kf.robot.retain(|_| *flags.next().unwrap_or(&false));
+        kf.world = None;
+        Ok(())
+    }
+
+    /// The world-frame clouds of keyframes `first..end`, in order.
+    pub fn clouds(&mut self, first: usize, end: usize) -> Result<Vec<Cloud>> {
+        self.check_range(first, end)?;
         (first..end).map(|k| self.world(k)).collect()
     }
 }
@@ -165,6 +260,61 @@ mod tests {
         assert_eq!(*map.world(2).unwrap(), transform(moved[2], &square(100)));
         let c = map.world(0).unwrap();
         assert!((c[0][0] - (square(100)[0][0] + 1.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn retain_drops_the_flagged_points() {
+        let mut map = LocalMap::new(0.05).unwrap();
+        map.push(vec![[1.0, 0.0], [2.0, 0.0], [3.0, 0.0]], [0.0, 1.0, 0.0])
+            .unwrap();
+        let _ = map.world(0).unwrap();
+        map.retain(0, &[true, false, true]).unwrap();
+        assert_eq!(*map.world(0).unwrap(), vec![[1.0, 1.0], [3.0, 1.0]]);
+        assert!(map.retain(0, &[true]).is_err());
+        assert!(map.retain(1, &[]).is_err());
+    }
+
+    #[test]
+    fn views_find_and_clear_what_moved() {
+        // Keyframe 0 sees a wall 4 m ahead and a walker 2 m ahead (beams near 0 rad);
+        // keyframe 1, from the same place, sees the wall through the walker's old place.
+        let angles: Vec<f64> = (0..360)
+            .map(|i| -std::f64::consts::PI + i as f64 * std::f64::consts::TAU / 360.0)
+            .collect();
+        let walker = |a: f64| a.abs() < 0.05;
+        let r0: Vec<f64> = angles
+            .iter()
+            .map(|&a| if walker(a) { 2.0 } else { 4.0 })
+            .collect();
+        let r1 = vec![4.0; angles.len()];
+        let cloud = |r: &[f64]| -> Vec<[f64; 2]> {
+            angles
+                .iter()
+                .zip(r)
+                .map(|(a, r)| [r * a.cos(), r * a.sin()])
+                .collect()
+        };
+        let mut map = LocalMap::new(0.05).unwrap();
+        for (k, r) in [&r0, &r1].into_iter().enumerate() {
+            map.push(cloud(r), [0.0; 3]).unwrap();
+            let view = RangeView::new(&angles, r, 1).unwrap();
+            map.set_view(k, view, [0.0; 3]).unwrap();
+        }
+        // A new walker point at 1 m where both saw free space; the wall is not free.
+        let flags = map
+            .seen_through(0, 2, &[[1.0, 0.0], [4.0, 0.5]], 0.2)
+            .unwrap();
+        assert_eq!(flags, vec![true, false]);
+        // Keyframe 1's free space clears the walker's points out of keyframe 0.
+        let removed = map.clear_seen_by(1, 0, 2, 0.2).unwrap();
+        assert_eq!(removed.len(), 1);
+        let (j, gone) = &removed[0];
+        assert_eq!(*j, 0);
+        let walker_beams: Vec<bool> = angles.iter().map(|&a| walker(a)).collect();
+        assert_eq!(*gone, walker_beams);
+        assert_eq!(map.world(0).unwrap().len(), angles.len() - 5);
+        assert!(map.clear_seen_by(2, 0, 2, 0.2).is_err());
+        assert!(map.seen_through(1, 3, &[], 0.2).is_err());
     }
 
     #[test]

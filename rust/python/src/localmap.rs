@@ -1,9 +1,11 @@
 //! Bindings of `lidar2d_core::localmap`.
 
+use crate::cluster::points_fast;
 use crate::convert::{array2, points, IntoPyResult};
 use lidar2d_core::localmap::{self, LocalMap};
+use lidar2d_core::visibility::RangeView;
 use lidar2d_core::Error;
-use numpy::{PyArray2, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
 /// The keyframes of a SLAM run.
@@ -52,6 +54,59 @@ impl LocalMapCore {
         }
         let p: Vec<[f64; 3]> = view.outer_iter().map(|r| [r[0], r[1], r[2]]).collect();
         self.inner.set_poses(&p).py(py)
+    }
+
+    /// Attaches to keyframe `k` the free space its scan saw: beam `angles` (rad, sensor
+    /// frame), `ranges` (m; non-finite = no return), `window` neighbours on each side, from
+    /// a sensor at `mount` (robot frame).
+    fn set_view(
+        &mut self,
+        py: Python<'_>,
+        k: usize,
+        angles: PyReadonlyArray1<'_, f64>,
+        ranges: PyReadonlyArray1<'_, f64>,
+        window: usize,
+        mount: (f64, f64, f64),
+    ) -> PyResult<()> {
+        let (a, r) = (angles.to_vec()?, ranges.to_vec()?);
+        let view = py.detach(|| RangeView::new(&a, &r, window)).py(py)?;
+        self.inner.set_view(k, view, pose3(mount)).py(py)
+    }
+
+    /// Per world point `(N, 2)`: some keyframe of `first..end` saw through it by more than
+    /// `margin` m.
+    fn seen_through<'py>(
+        &self,
+        py: Python<'py>,
+        first: usize,
+        end: usize,
+        points_: PyReadonlyArray2<'py, f64>,
+        margin: f64,
+    ) -> PyResult<Bound<'py, PyArray1<bool>>> {
+        let pts = points_fast(py, "points", &points_)?;
+        let flags = py
+            .detach(|| self.inner.seen_through(first, end, &pts, margin))
+            .py(py)?;
+        Ok(PyArray1::from_vec(py, flags))
+    }
+
+    /// Removes from keyframes `first..end` (but `k`) the points keyframe `k` saw through by
+    /// more than `margin` m; per keyframe that lost points, `(index, removed flags (N,))`.
+    fn clear_seen_by<'py>(
+        &mut self,
+        py: Python<'py>,
+        k: usize,
+        first: usize,
+        end: usize,
+        margin: f64,
+    ) -> PyResult<Vec<(usize, Bound<'py, PyArray1<bool>>)>> {
+        let removed = py
+            .detach(|| self.inner.clear_seen_by(k, first, end, margin))
+            .py(py)?;
+        Ok(removed
+            .into_iter()
+            .map(|(j, gone)| (j, PyArray1::from_vec(py, gone)))
+            .collect())
     }
 
     /// Keyframe `k`'s points in the world frame, `(N, 2)`.
