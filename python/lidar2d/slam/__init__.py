@@ -5,6 +5,7 @@ from __future__ import annotations
 from .config import (
     KeyframeConfig,
     LoopClosureConfig,
+    MovingPointsConfig,
     OptimizationConfig,
     ScanMatchingConfig,
     SlamConfig,
@@ -24,6 +25,7 @@ __all__ = [
     "LoopClosure",
     "LoopClosureConfig",
     "Match",
+    "MovingPointsConfig",
     "OccupancyGrid",
     "Optimization",
     "OptimizationConfig",
