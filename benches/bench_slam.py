@@ -83,8 +83,14 @@ def _once_per_round(benchmark, run):
 @pytest.mark.benchmark(group="slam: real logs, whole log per round")
 @pytest.mark.parametrize(
     ("name", "options"),
-    [("mit-csail", {}), ("mit-csail", {"loop_closure_max_attempts": 0}), ("exp1", {}), ("loop5", {})],
-    ids=["mit-csail", "mit-csail-no-loop-closure", "exp1", "loop5"],
+    [
+        ("mit-csail", {}),
+        ("mit-csail", {"loop_closure_max_attempts": 0}),
+        ("mit-csail", {"drop_moving_points": False}),
+        ("exp1", {}),
+        ("loop5", {}),
+    ],
+    ids=["mit-csail", "mit-csail-no-loop-closure", "mit-csail-keep-moving-points", "exp1", "loop5"],
 )
 def test_slam_log(benchmark, data: Path, name: str, options: dict) -> None:
     log = _log(data, name)
