@@ -66,7 +66,7 @@ def _map(sc: Scenario, source: str) -> OccupancyGrid:
     return slam.occupancy_grid()
 
 
-def scene(sc: Scenario, seeds: int, frames: int, source: str = "slam") -> None:
+def scene(sc: Scenario, seeds: int, frames: int, source: str = "slam", settings: dict | None = None) -> None:
     """Map of simulation seed 0 (see :func:`_map`), then random-start and kidnapped runs of
     seeds 1..``seeds`` in the same scene."""
     grid = _map(sc, source)
@@ -76,7 +76,7 @@ def scene(sc: Scenario, seeds: int, frames: int, source: str = "slam") -> None:
         for kidnap in (None, frames // 2):
             sim = Simulation(sc, seed=seed, random_start=True, kidnap_frame=kidnap)
             run_log_ = sim.run(frames=frames, progress=False)
-            loc = Localizer(grid)
+            loc = Localizer(grid, **(settings or {}))
             run = run_localizer(loc, run_log_.scans, run_log_.odometry_poses)
             d, a = _errors(run, run_log_.true_poses)
             st = run.statuses
@@ -179,16 +179,18 @@ def main() -> None:
     ap.add_argument("--kinds", nargs="+", default=["room", "office", "hall", "warehouse", "clutter"])
     ap.add_argument("--sensors", nargs="+", default=["paper"])
     ap.add_argument("--map", choices=["slam", "truth"], default="slam", help="map of seed 0: SLAM's, or scans at the true poses")
+    ap.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE", help="Localizer settings (LocalizerConfig fields)")
     args = ap.parse_args()
-    print(f"load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    settings = {k: float(v) if "." in v or "e" in v else int(v) for k, v in (s.split("=", 1) for s in args.set)}
+    print(f"load average: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; settings {settings or 'default'}")
     if args.scene == "paper":
-        scene(Scenario.paper(), args.seeds, args.frames, args.map)
+        scene(Scenario.paper(), args.seeds, args.frames, args.map, settings)
     elif args.scene == "suite":
         from lidar2d.sim import generate_scenario
 
         for kind in args.kinds:
             for sensor in args.sensors:
-                scene(generate_scenario(kind, 0, sensor=sensor), args.seeds, args.frames, args.map)
+                scene(generate_scenario(kind, 0, sensor=sensor), args.seeds, args.frames, args.map, settings)
     else:
         csail()
 

@@ -215,3 +215,50 @@ def test_a_jump_no_robot_makes_is_not_tracked(room_map) -> None:
     # Never trusted at the twin; found again within 3 s.
     assert all(_error(r.pose, b)[0] < 0.05 for r in results[5:] if r.status == "tracking")
     assert statuses[-1] == "tracking"
+
+
+def test_twin_rooms_keep_it_searching_until_the_motion_tells_them_apart() -> None:
+    """Two identical rooms open onto one corridor, 8 m apart; the corridor runs on 8 m past
+    one room and 16 m past the other. From inside a room both fit the map equally: the
+    localizer keeps both hypotheses and trusts neither. Out in the corridor, the scan
+    fits only the true one, which it then tracks; it never trusts the twin."""
+    from lidar2d.sim.world import World
+
+    world = World(
+        walls=[[(-6, -2.5), (18, -2.5)], [(-6, -2.5), (-6, 0)], [(18, -2.5), (18, 0)],
+               [(-6, 0), (1.5, 0)], [(2.5, 0), (9.5, 0)], [(10.5, 0), (18, 0)]],
+        polylines=[[(0, 0), (0, 4), (4, 4), (4, 0)], [(8, 0), (8, 4), (12, 4), (12, 0)]],
+    )
+    lidar = lidar2d.Lidar(beams=360, seed=0)
+
+    def scans(poses: np.ndarray) -> list[Scan]:
+        ranges, _ = lidar.measure(world, poses)
+        return [Scan(r, lidar.angles, time=0.1 * k) for k, r in enumerate(ranges)]
+
+    # The map: along the corridor and into both rooms.
+    route = np.array([(x, -1.25, 0.0) for x in np.arange(-5.0, 17.01, 0.5)]
+                     + [(x, y, math.pi / 2) for x in (2.0, 10.0) for y in np.arange(-0.5, 3.01, 0.5)])
+    grid = OccupancyGrid(resolution=20.0)
+    for scan, pose in zip(scans(route), route):
+        grid.insert_scan(scan, pose)
+    # In room A (door at x = 2): turning on the spot, then out through the door, then along
+    # the corridor. The odometry is exact: only the scans decide.
+    poses = np.array([(2.0, 1.8, -math.pi / 2 + 0.03 * k) for k in range(15)]
+                     + [(2.0, 1.8 - 0.05 * k, -math.pi / 2) for k in range(1, 61)]
+                     + [(2.0 + 0.05 * k, -1.2, -math.pi / 2 + min(k, 15) * math.pi / 30) for k in range(1, 21)])
+    twin = poses + [8.0, 0.0, 0.0]
+    run = run_localizer(Localizer(grid), scans(poses), poses)
+    st = run.statuses
+    inside = int(np.sum(poses[:, 1] > 0.5))  # the robot's centre is inside room A
+    assert st[:inside] == ["searching"] * inside
+    for r, p, q in zip(run.results[:inside], poses, twin):
+        assert len(r.hypotheses) >= 2
+        assert min(_error(h, p)[0] for h in r.hypotheses) < 0.05
+        assert min(_error(h, q)[0] for h in r.hypotheses) < 0.05
+    # The case is exercised: at times the twin leads.
+    assert any(_error(r.pose, q)[0] < 0.05 for r, q in zip(run.results[:inside], twin))
+    first = st.index("tracking")
+    assert first < len(st) - 20 and all(s == "tracking" for s in st[first:])
+    assert run.localized_at() == [first]
+    for r, p in zip(run.results[first:], poses[first:]):
+        assert _error(r.pose, p)[0] < 0.05 and r.hypotheses.shape == (0, 3)

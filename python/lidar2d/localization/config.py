@@ -29,16 +29,24 @@ class LocalizerConfig:
             that moves the farthest point by a cell).
         search_points: at most this many points search, evenly spread over the scan.
         search_min_score: a candidate needs a mean table value above this, in [0, 1].
-        confirm_scans: the global search must find the same place (within
-            ``merge_distance``) on this many consecutive scans before it is trusted.
-        merge_distance, merge_angle: two candidates this close are one place.
-        ambiguity_ratio: the best place's runner-up farther than ``ambiguity_radius`` that
-            scores above this fraction of the best is refined too, and the better refined fit
-            wins; 1 turns the check off.
-        ambiguity_radius: see ``ambiguity_ratio``.
-        ambiguity_margin: when the runner-up's refined fit (agreement less contradiction)
-            comes within this of the winner's, the scan is ambiguous (a symmetric corridor)
-            and counts for no place.
+        search_peaks: each scan's search returns at most this many places: its best, and
+            the best outside ``peak_radius`` of those already found that score above
+            ``peak_ratio`` of the best (a room's twin, the other end of a corridor).
+        peak_ratio, peak_radius: see ``search_peaks``.
+
+    Hypotheses (the places found are followed until the motion tells them apart, as AMCL's
+    particle clusters are):
+        confirm_scans: a place is trusted once it has fitted the map on this many scans
+            and no other place is left.
+        contradiction_weight: a place's quality on a scan is its agreement less this times
+            its contradiction (a beam through a wall is stronger evidence against a place
+            than a point off every wall, which people and map gaps also cause).
+        rival_margin, rival_scans: a place whose quality trails the best place's by more
+            than ``rival_margin`` on average over the last ``rival_scans`` scans is dropped
+            (one found trailing by twice that is not followed at all); places closer than
+            that stay rivals, and while there is a rival the localizer keeps searching.
+        max_hypotheses: at most this many places are followed (the best by recent quality).
+        merge_distance, merge_angle: two places this close are one.
 
     Tracking (motion prediction, then robust Gauss-Newton on the map's distance field):
         kernel_width: scale of the Cauchy kernel on a point's distance to the nearest wall.
@@ -70,12 +78,16 @@ class LocalizerConfig:
     search_range: float = 12.0
     search_points: int = 150
     search_min_score: float = 0.5
+    search_peaks: int = 4
+    peak_ratio: float = 0.9
+    peak_radius: float = 1.0
     confirm_scans: int = 3
+    contradiction_weight: float = 5.0
+    rival_margin: float = 0.05
+    rival_scans: int = 5
+    max_hypotheses: int = 8
     merge_distance: float = 0.5
     merge_angle: float = math.radians(15.0)
-    ambiguity_ratio: float = 0.9
-    ambiguity_radius: float = 1.0
-    ambiguity_margin: float = 0.05
     kernel_width: float = 0.05
     max_iterations: int = 30
     field_max_distance: float = 0.5
@@ -91,10 +103,13 @@ class LocalizerConfig:
     min_points: int = 20
 
     def __post_init__(self) -> None:
-        ints = {"search_points", "confirm_scans", "max_iterations", "loss_scans", "min_points"}
+        ints = {
+            "search_points", "search_peaks", "confirm_scans", "rival_scans", "max_hypotheses", "max_iterations", "loss_scans",
+            "min_points",
+        }
         fractions = {
-            "occupied_threshold", "free_threshold", "search_min_score", "ambiguity_ratio",
-            "ambiguity_margin", "min_agreement", "max_contradiction",
+            "occupied_threshold", "free_threshold", "search_min_score", "peak_ratio", "rival_margin",
+            "min_agreement", "max_contradiction",
         }
         for f in fields(self):
             value = getattr(self, f.name)

@@ -146,3 +146,22 @@ class KnownMap:
             exclude=exclude,
         )
         return None if found is None else (found.pose, found.score / SCORE_BEAMS)
+
+    def peaks(self, points: FloatArray) -> list[tuple[FloatArray, float]]:
+        """The places of robot-frame ``points`` over the whole map: the search's best, then
+        up to ``search_peaks - 1`` more, each the best outside ``peak_radius`` of those
+        found and scoring above ``peak_ratio`` of the best (the bar prunes most of each
+        further search). ``[(pose, score)]``, best first; empty when nothing scores above
+        ``search_min_score``."""
+        c = self.config
+        best = self.search(points)
+        if best is None:
+            return []
+        found = [best]
+        while len(found) < c.search_peaks:
+            away = tuple((float(p[0]), float(p[1]), c.peak_radius) for p, _ in found)
+            other = self.search(points, min_score=c.peak_ratio * best[1], exclude=away)
+            if other is None:
+                break
+            found.append(other)
+        return found

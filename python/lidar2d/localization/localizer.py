@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -50,6 +51,10 @@ class Localization:
             :mod:`lidar2d.localization.known_map`); 0 without a pose.
         contradiction: fraction of its beams that cross a wall of the map at ``pose``.
         time: the scan's time (s).
+        hypotheses: ``(K, 3)`` while searching: the places (world frame) still followed,
+            the leading one (``pose``) first; the search goes on while there are two or
+            more (a room and its twin) or the one has not fitted on ``confirm_scans``
+            scans yet. ``(0, 3)`` otherwise.
     """
 
     pose: FloatArray | None
@@ -58,6 +63,7 @@ class Localization:
     agreement: float
     contradiction: float
     time: float
+    hypotheses: FloatArray = dataclasses.field(default_factory=lambda: np.zeros((0, 3)))
 
 
 def _pose(value: Any) -> FloatArray:
@@ -70,18 +76,21 @@ def _pose(value: Any) -> FloatArray:
     return as_pose(value, "odometry")
 
 
-def _quality(fit: Fit) -> float:
-    """How well a refined fit explains the scan: agreement less contradiction."""
-    return fit.agreement - fit.contradiction
-
-
 @dataclass
 class _Hypothesis:
-    """A candidate place during the global search (cell frame)."""
+    """A place the robot may be at during the global search (cell frame), followed with the
+    motion: its latest fit (or motion prediction), the quality of every scan since it was
+    found, the scans it fitted and the consecutive ones it did not."""
 
     fit: Fit
-    score: float
-    wins: int
+    qualities: list[float]
+    fitted: int
+    misses: int = 0
+
+    def recent(self, n: int) -> float:
+        """Mean quality of the last ``n`` scans."""
+        q = self.qualities[-n:]
+        return sum(q) / len(q)
 
 
 class Localizer:
@@ -97,9 +106,12 @@ class Localizer:
 
     Without an initial pose the localizer searches the whole map: every scan is matched over
     the map's free space and every heading by the branch-and-bound correlative matcher, and
-    refined on the map's distance field; once the same place wins ``confirm_scans``
-    consecutive scans, unambiguously (no other place scoring nearly as well) and fitting the
-    map each time, it is trusted and the localizer tracks. Tracking predicts each pose from
+    its best places (``search_peaks``) are refined on the map's distance field. Each place
+    that fits becomes a hypothesis, followed with the motion and refitted on every scan; a
+    hypothesis that stops fitting, or trails the best one by ``rival_margin`` on average
+    over ``rival_scans`` scans, is dropped. Once one hypothesis is left and has fitted
+    on ``confirm_scans`` scans, it is trusted and the localizer tracks: places that look
+    alike (twin rooms) keep it searching until the motion tells them apart. Tracking predicts each pose from
     the odometry increment (or constant velocity without odometry), aligns the scan to the
     map's distance field by robust Gauss-Newton (points far from every wall, such as people,
     do not pull), and checks the fit; when it fails, a correlative search around the
@@ -211,29 +223,29 @@ class Localizer:
         attempt: Fit | None = None
         if not self._check_initial:
             kept, attempt = self._map.track(points, origin, guesses)
-            if kept and self._reachable(attempt, time):
+            if kept and self._reachable(self._pose, attempt, time):
                 return self._trusted(attempt, time)
         # Every guess is off (a rough initial pose, a slip): a correlative search around the
         # first.
         found = self._map.search(self._search_points(points), guesses[0], min_score=0.0)
         if found is not None:
             kept, refined = self._map.track(points, origin, np.array([found[0]]))
-            if kept and self._near(guesses[0], refined.pose) and (self._check_initial or self._reachable(refined, time)):
+            if kept and self._near(guesses[0], refined.pose) and (self._check_initial or self._reachable(self._pose, refined, time)):
                 self._check_initial = False
                 return self._trusted(refined, time)
             attempt = refined
         return self._lost(guesses[0], attempt, time)
 
-    def _reachable(self, fit: Fit, time: float) -> bool:
-        """Whether the robot can have moved from the previous estimate to ``fit`` since the
-        previous scan, at ``max_speed`` / ``max_turn_rate``: a fit farther away is another
-        place that looks alike (a kidnapped robot set down at the symmetric pose of a room),
-        not motion. (From a lost robot's prediction, too: it finds its way back by the
-        global search.)"""
-        if self._pose is None or self._last_time is None:
+    def _reachable(self, previous: FloatArray | None, fit: Fit, time: float) -> bool:
+        """Whether the robot can have moved from the ``previous`` estimate to ``fit`` since
+        the previous scan, at ``max_speed`` / ``max_turn_rate``: a fit farther away is
+        another place that looks alike (a kidnapped robot set down at the symmetric pose of
+        a room), not motion. (From a lost robot's prediction, too: it finds its way back by
+        the global search.)"""
+        if previous is None or self._last_time is None:
             return True
         c = self.config
-        d = between(self._pose, fit.pose)
+        d = between(previous, fit.pose)
         dt = max(time - self._last_time, 0.0)
         return math.hypot(d[0], d[1]) <= c.max_speed * dt + c.inlier_distance and abs(d[2]) <= c.max_turn_rate * dt + c.merge_angle
 
@@ -275,34 +287,16 @@ class Localizer:
     def _search(self, points: FloatArray, origin: tuple[float, float], motion: FloatArray | None, time: float) -> Localization:
         c = self.config
         hyps = self._hypotheses
-        enough = points.shape[0] >= c.min_points
-        # The places found so far follow the motion, and stay only while the scan fits there.
-        kept = []
-        for h in hyps:
-            moved = h.fit.pose if motion is None else compose(h.fit.pose, motion)
-            fit = self._map.fit(points, origin, moved) if enough else h.fit
-            if not enough or self._map.fits(fit):
-                kept.append(_Hypothesis(fit, h.score, h.wins))
-        hyps = kept
-        if enough:
-            sparse = self._search_points(points)
-            winner = self._best_place(sparse, points, origin)
-            if winner is not None:
-                fit, score, ambiguous = winner
-                same = next((h for h in hyps if self._same_place(h.fit.pose, fit.pose)), None)
-                for h in hyps:
-                    if h is not same:
-                        h.wins = 0
-                if same is None:
-                    same = _Hypothesis(fit, score, 0)
-                    hyps.append(same)
-                same.fit, same.score = fit, score
-                same.wins = 0 if ambiguous else same.wins + 1
-        # Few places at a time: the best scored.
-        hyps.sort(key=lambda h: (h.wins, h.score), reverse=True)
-        self._hypotheses = hyps[:8]
-        lead = self._hypotheses[0] if self._hypotheses else None
-        if lead is not None and lead.wins >= c.confirm_scans:
+        if points.shape[0] >= c.min_points:
+            hyps = self._follow(hyps, points, origin, motion, time)
+            hyps = self._found(hyps, points, origin)
+            hyps = self._prune(hyps)
+        elif motion is not None:
+            for h in hyps:
+                h.fit = dataclasses.replace(h.fit, pose=compose(h.fit.pose, motion))
+        self._hypotheses = hyps
+        lead = hyps[0] if hyps else None
+        if lead is not None and len(hyps) == 1 and lead.fitted >= c.confirm_scans and lead.misses == 0:
             self._hypotheses = []
             self._fit, self._velocity = None, None
             return self._trusted(lead.fit, time)
@@ -311,37 +305,64 @@ class Localizer:
             self._pose, self._covariance = None, np.full((3, 3), np.inf)
             return self._report("searching", None, time)
         self._pose, self._covariance = lead.fit.pose, lead.fit.covariance
-        return self._report("searching", lead.fit, time)
+        return self._report("searching", lead.fit, time, hyps)
 
-    def _best_place(
-        self, sparse: FloatArray, points: FloatArray, origin: tuple[float, float]
-    ) -> tuple[Fit, float, bool] | None:
-        """The best place of the scan in the map, refined, if it fits there: ``(fit, score,
-        ambiguous)``. The coarse search cannot tell places apart by small features (a box in
-        a symmetric room), so its best and its runner-up elsewhere are both refined and the
-        finer fit decides; when they fit about as well, the scan is ambiguous."""
+    def _quality(self, fit: Fit) -> float:
+        """How well a fit explains the scan: agreement less ``contradiction_weight`` times
+        contradiction."""
+        return fit.agreement - self.config.contradiction_weight * fit.contradiction
+
+    def _follow(
+        self, hyps: list[_Hypothesis], points: FloatArray, origin: tuple[float, float], motion: FloatArray | None, time: float
+    ) -> list[_Hypothesis]:
+        """Each hypothesis moved by the motion and refitted; one that has not fitted on
+        ``loss_scans`` scans in a row is dropped."""
+        kept = []
+        for h in hyps:
+            last = h.fit.pose
+            guesses = [last] if motion is None else [compose(last, motion), last]
+            ok, fit = self._map.track(points, origin, np.array(guesses))
+            ok = ok and self._reachable(last, fit, time)
+            h.qualities = [*h.qualities, self._quality(fit)][-self.config.rival_scans :]
+            if ok:
+                h.fit, h.fitted, h.misses = fit, h.fitted + 1, 0
+            else:
+                h.fit = dataclasses.replace(fit, pose=guesses[0])
+                h.misses += 1
+            if h.misses < self.config.loss_scans:
+                kept.append(h)
+        return kept
+
+    def _found(self, hyps: list[_Hypothesis], points: FloatArray, origin: tuple[float, float]) -> list[_Hypothesis]:
+        """The hypotheses with the places of this scan's global search that fit the map, are
+        new, and do not trail the best hypothesis by twice ``rival_margin`` already (the
+        search finds the same poor look-alikes scan after scan)."""
         c = self.config
-        found = self._map.search(sparse)
-        if found is None:
-            return None
-        best = self._map.fit(points, origin, found[0])
-        runner: Fit | None = None
-        if c.ambiguity_ratio < 1.0:
-            # The bar prunes most of the search for another place.
-            away = ((float(best.pose[0]), float(best.pose[1]), c.ambiguity_radius),)
-            other = self._map.search(sparse, min_score=c.ambiguity_ratio * found[1], exclude=away)
-            runner = None if other is None else self._map.fit(points, origin, other[0])
-        if runner is not None and self._map.fits(runner) and _quality(runner) > _quality(best):
-            best, runner = runner, best
-        if not self._map.fits(best):
-            return None
-        ambiguous = (
-            runner is not None
-            and self._map.fits(runner)
-            and _quality(runner) >= _quality(best) - c.ambiguity_margin
-            and not self._same_place(runner.pose, best.pose)
-        )
-        return best, found[1], ambiguous
+        bar = max((h.recent(c.rival_scans) for h in hyps), default=-math.inf) - 2.0 * c.rival_margin
+        for pose, _ in self._map.peaks(self._search_points(points)):
+            fit = self._map.fit(points, origin, pose)
+            q = self._quality(fit)
+            if self._map.fits(fit) and q >= bar and not any(self._same_place(h.fit.pose, fit.pose) for h in hyps):
+                hyps.append(_Hypothesis(fit, [q], 1))
+        return hyps
+
+    def _prune(self, hyps: list[_Hypothesis]) -> list[_Hypothesis]:
+        """The hypotheses best first (by mean quality over the last ``rival_scans`` scans),
+        without those that converged onto a better one's place and those followed for
+        ``rival_scans`` scans whose mean quality over them trails the best's by more than
+        ``rival_margin``."""
+        c = self.config
+        n = c.rival_scans
+        hyps = sorted(hyps, key=lambda h: h.recent(n), reverse=True)
+        kept = hyps[:1]
+        for h in hyps[1:]:
+            if any(self._same_place(k.fit.pose, h.fit.pose) for k in kept):
+                continue
+            best = kept[0]
+            trails = len(h.qualities) >= n and len(best.qualities) >= n and best.recent(n) - h.recent(n) > c.rival_margin
+            if not trails:
+                kept.append(h)
+        return kept[: c.max_hypotheses]
 
     def _same_place(self, a: FloatArray, b: FloatArray) -> bool:
         d = between(a, b)
@@ -388,10 +409,11 @@ class Localizer:
         near = points[np.einsum("ij,ij->i", points, points) <= c.search_range**2]
         return near[:: max(1, math.ceil(near.shape[0] / c.search_points))]
 
-    def _report(self, status: Status, fit: Fit | None, time: float) -> Localization:
+    def _report(self, status: Status, fit: Fit | None, time: float, hyps: Sequence[_Hypothesis] = ()) -> Localization:
         self.status = status
         frame = self._map.frame
         pose = None if self._pose is None else compose(frame, self._pose)
+        places = np.array([compose(frame, h.fit.pose) for h in hyps]).reshape(-1, 3)
         cov = self._covariance.copy()
         if frame[2] and np.all(np.isfinite(cov)):
             # The covariance turns with the map's frame (a map_server origin with a yaw).
@@ -405,4 +427,5 @@ class Localizer:
             agreement=0.0 if fit is None else fit.agreement,
             contradiction=0.0 if fit is None else fit.contradiction,
             time=float(time),
+            hypotheses=places,
         )
