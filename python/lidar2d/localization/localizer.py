@@ -76,7 +76,7 @@ def _pose(value: Any) -> FloatArray:
     return as_pose(value, "odometry")
 
 
-@dataclass
+@dataclass(eq=False)
 class _Hypothesis:
     """A place the robot may be at during the global search (cell frame), followed with the
     motion: its latest fit (or motion prediction), the quality of every scan since it was
