@@ -237,6 +237,13 @@ class LoopClosureConfig:
             three ``interval`` s confirms nothing.
         sigma: ``(m, rad)`` standard deviation of a loop edge: 3 cm and 0.5 deg (ICP's own
             covariance is optimistic: it ignores correlated range errors).
+        view_margin: a keyframe is a candidate only if the current scan sees its position:
+            the scan's returns along its bearing (median over 4 degrees) are no nearer than
+            its distance less this margin (m). A keyframe behind a shelf or a wall is near,
+            but it saw the shelf's other face, and the two faces match each other shifted by
+            the shelf's depth (warehouse aisles: false closures of 0.8 m). The margin allows
+            for the drift of the estimate (the keyframe may seem just behind a wall it is in
+            front of). None tries the nearest keyframes whether seen or not.
     """
 
     threshold: float = 320.0
@@ -258,6 +265,7 @@ class LoopClosureConfig:
     confirm_gap: int = 2
     confirm_tolerance: tuple[float, float] = (0.3, math.radians(3.0))
     sigma: tuple[float, float] = (0.03, math.radians(0.5))
+    view_margin: float | None = 0.5
     information: FloatArray = field(init=False, repr=False, compare=False)
     """Derived: the 3x3 information of a loop edge, from :attr:`sigma`."""
 
@@ -287,6 +295,7 @@ class LoopClosureConfig:
             confirm_gap=integer(self.confirm_gap, "confirm_gap", minimum=1),
             confirm_tolerance=_pair(self.confirm_tolerance, "confirm_tolerance", positive=True),
             sigma=sigma,
+            view_margin=None if self.view_margin is None else finite(self.view_margin, "view_margin", nonnegative=True),
             information=info,
         )
 
@@ -365,6 +374,7 @@ OPTIONS: dict[str, tuple[str, str]] = {
     "loop_closure_min_travel": ("loop_closure", "min_travel"),
     "loop_closure_max_drift": ("loop_closure", "max_drift"),
     "loop_closure_angular_window": ("loop_closure", "angular_window"),
+    "loop_closure_view_margin": ("loop_closure", "view_margin"),
     "movement_threshold": ("keyframes", "movement_threshold"),
     "local_map_keyframes": ("keyframes", "local_map_keyframes"),
     "local_map_voxel": ("keyframes", "local_map_voxel"),

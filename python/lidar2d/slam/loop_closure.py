@@ -88,7 +88,7 @@ class LoopCloser:
         if not self._due(k):
             return
         n = points.shape[0] if returns is None else returns
-        for ref in self._candidates(poses):
+        for ref in self._candidates(poses, points):
             self._try(ref, poses, points, n)
 
     def _due(self, k: int) -> bool:
@@ -104,10 +104,10 @@ class LoopCloser:
         )
         return cfg.enabled and not (k % cfg.interval and not awaiting)
 
-    def _candidates(self, poses: list[FloatArray]) -> list[int]:
+    def _candidates(self, poses: list[FloatArray], points: FloatArray) -> list[int]:
         """Keyframes near the current estimate that the robot left long ago (by path
-        length), nearest first: a match is then a revisit, not the ordinary overlap of
-        consecutive keyframes."""
+        length) and that the scan ``points`` (robot frame) can see, nearest first: a match
+        is then a revisit, not the ordinary overlap of consecutive keyframes."""
         cfg = self.config
         k, pose = len(poses) - 1, poses[-1]
         centers = np.array(poses)
@@ -116,7 +116,16 @@ class LoopCloser:
         dist = np.hypot(centers[:, 0] - pose[0], centers[:, 1] - pose[1])
         dist[recent] = np.inf
         order = np.argsort(dist)
-        return [int(r) for r in order[dist[order] <= cfg.search_radius][: cfg.max_attempts]]
+        near = order[dist[order] <= cfg.search_radius]
+        if cfg.view_margin is None:
+            return [int(r) for r in near[: cfg.max_attempts]]
+        view, chosen = _View(pose, points), []
+        for r in near:
+            if len(chosen) == cfg.max_attempts:
+                break
+            if view.sees(centers[r], cfg.view_margin):
+                chosen.append(int(r))
+        return chosen
 
     def _try(self, ref: int, poses: list[FloatArray], points: FloatArray, returns: int) -> None:
         """Search keyframe ``ref``'s submap, verify, and confirm."""
@@ -250,3 +259,43 @@ class LoopCloser:
                 IcpTarget(_core.voxel_mean(pts, self._voxel)),
             )
         return self._submaps[ref]
+
+
+
+class _View:
+    """What a scan sees, for telling whether a place is in view: its returns (robot frame)
+    sorted by bearing."""
+
+    def __init__(self, pose: FloatArray, points: FloatArray) -> None:
+        self._pose = pose
+        angles = np.arctan2(points[:, 1], points[:, 0])
+        order = np.argsort(angles)
+        self._angles = angles[order]
+        self._ranges = np.hypot(points[order, 0], points[order, 1])
+
+    def sees(self, place: FloatArray, margin: float) -> bool:
+        """No wall in front of ``place`` (world frame, m): the returns within
+        :data:`VIEW_HALF_ANGLE` of its bearing lie (median) no nearer than its distance
+        less ``margin`` (m); a bearing without returns is open."""
+        x, y, t = self._pose
+        dx, dy = place[0] - x, place[1] - y
+        c, s = math.cos(t), math.sin(t)
+        qx, qy = c * dx + s * dy, -s * dx + c * dy
+        bearing = math.atan2(qy, qx)
+        lo, hi = bearing - VIEW_HALF_ANGLE, bearing + VIEW_HALF_ANGLE
+        window = [self._slice(lo, hi)]
+        if lo < -math.pi:
+            window.append(self._slice(lo + 2 * math.pi, math.pi))
+        if hi > math.pi:
+            window.append(self._slice(-math.pi, hi - 2 * math.pi))
+        near = np.concatenate(window)
+        return near.size == 0 or float(np.median(near)) >= math.hypot(qx, qy) - margin
+
+    def _slice(self, lo: float, hi: float) -> FloatArray:
+        i, j = np.searchsorted(self._angles, (lo, hi))
+        return self._ranges[i:j]
+
+
+#: Half-width (rad) of the bearing window :meth:`_View.sees` looks along: a few beams, so
+#: that one thin post in the line of sight does not hide a place.
+VIEW_HALF_ANGLE = math.radians(2.0)

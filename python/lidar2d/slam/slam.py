@@ -62,8 +62,8 @@ class Slam:
             ``movement_threshold``, ``optimization_interval``, ``loop_closure_auto_rollback``,
             ``local_map_keyframes``, ``local_map_voxel``, ``icp_max_correspondence_distance``,
             ``loop_closure_angular_window``, ``loop_closure_min_travel``, ``max_correction``,
-            ``loop_closure_interval``, ``loop_closure_max_drift``, ``rollback_chi2``,
-            ``deskew``, ``drop_moving_points`` (see :meth:`SlamConfig.replace <lidar2d.slam.config.SlamConfig.replace>`).
+            ``loop_closure_interval``, ``loop_closure_max_drift``, ``loop_closure_view_margin``,
+            ``rollback_chi2``, ``deskew``, ``drop_moving_points`` (see :meth:`SlamConfig.replace <lidar2d.slam.config.SlamConfig.replace>`).
 
     Each scan is matched (point-to-line ICP) against the voxelised points of the last
     ``local_map_keyframes`` keyframes, starting from the odometry increment, and from constant
