@@ -119,7 +119,8 @@ class LoopCloser:
         near = order[dist[order] <= cfg.search_radius]
         if cfg.view_margin is None:
             return [int(r) for r in near[: cfg.max_attempts]]
-        view, chosen = _View(pose, points), []
+        view = _View(pose, points)
+        chosen: list[int] = []
         for r in near:
             if len(chosen) == cfg.max_attempts:
                 break
