@@ -87,10 +87,11 @@ def _once_per_round(benchmark, run):
         ("mit-csail", {}),
         ("mit-csail", {"loop_closure_max_attempts": 0}),
         ("mit-csail", {"drop_moving_points": False}),
+        ("mit-csail", {"loop_closure_view_margin": None}),
         ("exp1", {}),
         ("loop5", {}),
     ],
-    ids=["mit-csail", "mit-csail-no-loop-closure", "mit-csail-keep-moving-points", "exp1", "loop5"],
+    ids=["mit-csail", "mit-csail-no-loop-closure", "mit-csail-keep-moving-points", "mit-csail-nearest-unseen", "exp1", "loop5"],
 )
 def test_slam_log(benchmark, data: Path, name: str, options: dict) -> None:
     log = _log(data, name)

@@ -1,6 +1,6 @@
-"""Loop closure between look-alike warehouse aisles: a keyframe behind a shelf is not a
-candidate (lidar2d.slam.loop_closure), so the shelf's two faces are never matched onto each
-other; a true revisit still closes."""
+"""Loop closure between look-alike warehouse aisles: a closure whose submap was seen from
+behind a shelf is refused (LoopClosureConfig.view_margin), so the shelf's two faces are never
+matched onto each other; a true revisit still closes."""
 
 from __future__ import annotations
 
@@ -79,7 +79,7 @@ def test_no_closure_across_the_shelf(view_margin: float | None) -> None:
         # and the shelf's faces match each other shifted by its depth.
         assert np.any(np.abs(errors - 0.8) < 0.1), errors
     else:
-        assert np.all(errors < 0.05), errors
+        assert errors.size and np.all(errors < 0.05), errors
 
 
 def test_a_true_revisit_of_the_aisle_still_closes() -> None:

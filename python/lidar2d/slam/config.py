@@ -237,13 +237,12 @@ class LoopClosureConfig:
             three ``interval`` s confirms nothing.
         sigma: ``(m, rad)`` standard deviation of a loop edge: 3 cm and 0.5 deg (ICP's own
             covariance is optimistic: it ignores correlated range errors).
-        view_margin: a keyframe is a candidate only if the current scan sees its position:
-            the scan's returns along its bearing (median over 4 degrees) are no nearer than
-            its distance less this margin (m). A keyframe behind a shelf or a wall is near,
-            but it saw the shelf's other face, and the two faces match each other shifted by
-            the shelf's depth (warehouse aisles: false closures of 0.8 m). The margin allows
-            for the drift of the estimate (the keyframe may seem just behind a wall it is in
-            front of). None tries the nearest keyframes whether seen or not.
+        view_margin: a closure is accepted only if, at the matched pose, the scan sees the
+            old keyframe's position: its returns along that bearing (median over 4 degrees)
+            are no nearer than the keyframe's distance less this margin (m). A keyframe
+            behind a shelf saw the shelf's other face, and the two faces match each other
+            shifted by the shelf's depth (warehouse aisles: false closures of 0.8 m). None
+            turns the test off.
     """
 
     threshold: float = 320.0

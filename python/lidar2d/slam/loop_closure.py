@@ -88,7 +88,7 @@ class LoopCloser:
         if not self._due(k):
             return
         n = points.shape[0] if returns is None else returns
-        for ref in self._candidates(poses, points):
+        for ref in self._candidates(poses):
             self._try(ref, poses, points, n)
 
     def _due(self, k: int) -> bool:
@@ -104,10 +104,10 @@ class LoopCloser:
         )
         return cfg.enabled and not (k % cfg.interval and not awaiting)
 
-    def _candidates(self, poses: list[FloatArray], points: FloatArray) -> list[int]:
+    def _candidates(self, poses: list[FloatArray]) -> list[int]:
         """Keyframes near the current estimate that the robot left long ago (by path
-        length) and that the scan ``points`` (robot frame) can see, nearest first: a match
-        is then a revisit, not the ordinary overlap of consecutive keyframes."""
+        length), nearest first: a match is then a revisit, not the ordinary overlap of
+        consecutive keyframes."""
         cfg = self.config
         k, pose = len(poses) - 1, poses[-1]
         centers = np.array(poses)
@@ -116,17 +116,7 @@ class LoopCloser:
         dist = np.hypot(centers[:, 0] - pose[0], centers[:, 1] - pose[1])
         dist[recent] = np.inf
         order = np.argsort(dist)
-        near = order[dist[order] <= cfg.search_radius]
-        if cfg.view_margin is None:
-            return [int(r) for r in near[: cfg.max_attempts]]
-        view = _View(pose, points)
-        chosen: list[int] = []
-        for r in near:
-            if len(chosen) == cfg.max_attempts:
-                break
-            if view.sees(centers[r], cfg.view_margin):
-                chosen.append(int(r))
-        return chosen
+        return [int(r) for r in order[dist[order] <= cfg.search_radius][: cfg.max_attempts]]
 
     def _try(self, ref: int, poses: list[FloatArray], points: FloatArray, returns: int) -> None:
         """Search keyframe ``ref``'s submap, verify, and confirm."""
@@ -182,7 +172,17 @@ class LoopCloser:
         fix = compose(inverse(poses[-1]), a.pose)
         if math.hypot(fix[0], fix[1]) > reach:
             return None  # more than the drift since the last closure can explain
+        if cfg.view_margin is not None and not self._in_view(ref, poses, a.pose, points):
+            return None  # the submap was seen from behind a wall: two faces of one shelf matched
         return a
+
+    def _in_view(self, ref: int, poses: list[FloatArray], pose: FloatArray, points: FloatArray) -> bool:
+        """Whether the scan ``points`` at ``pose`` sees the position of any keyframe of
+        ``ref``'s submap (a revisit sees where the old views were taken from)."""
+        cfg, view = self.config, _View(pose, points)
+        margin = 0.0 if cfg.view_margin is None else cfg.view_margin
+        lo, hi = max(0, ref - cfg.submap_keyframes), min(len(poses), ref + cfg.submap_keyframes + 1)
+        return any(view.sees(poses[i], margin) for i in range(lo, hi))
 
     def _confirm(self, closure: LoopClosure, correction: FloatArray) -> None:
         """A single match can be a look-alike place; two successive candidates that ask for
