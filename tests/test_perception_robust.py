@@ -109,12 +109,12 @@ def test_a_long_box_seen_from_one_side_then_two_is_one_box_of_its_size() -> None
     assert track.kind == "square" and track.size[0] == pytest.approx(6.0, abs=0.03)
 
 
-def test_a_wall_piece_on_the_map_is_a_wall() -> None:
-    # A 0.9 m piece of a long wall seen between two pillars looks like a box face; the map
-    # has the whole wall.
-    world = lidar2d.World(walls=[[[-6.0, 2.0], [6.0, 2.0]]])
+def _piece_on_mapped_wall(wall_length: float) -> tuple[list, lidar2d.OccupancyGrid]:
+    """A 0.9 m piece, seen between two pillars, of a mapped wall ``wall_length`` long."""
+    half = wall_length / 2
+    world = lidar2d.World(walls=[[[-half, 2.0], [half, 2.0]]])
     lidar = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.005, seed=2)
-    poses = np.array([(x, 0.0, 0.0) for x in np.linspace(-4.0, 4.0, 9)])
+    poses = np.array([(x, 0.0, 0.0) for x in np.linspace(-min(4.0, half), min(4.0, half), 9)])
     grid = lidar2d.OccupancyGrid(20.0, 18.0)
     for _ in range(3):
         for p in poses:
@@ -124,10 +124,28 @@ def test_a_wall_piece_on_the_map_is_a_wall() -> None:
     piece = lidar2d.Scan(np.where(keep, scan.ranges, np.inf), scan.angles, max_range=18.0)
     [(labels, dets)] = perceive_scans([piece])
     assert _kinds(dets) == ["square"]
-    [out] = label_with_map([(dets, piece.points("robot"), labels[piece.valid])], np.zeros((1, 3)),
-                           StaticMap.from_grid(grid), ClassifierConfig())
+    return [(dets, piece.points("robot"), labels[piece.valid])], grid
+
+
+def test_a_wall_piece_on_the_map_is_a_wall() -> None:
+    # The piece looks like a box face; the map has the whole 12 m wall.
+    frames, grid = _piece_on_mapped_wall(12.0)
+    [out] = label_with_map(frames, np.zeros((1, 3)), StaticMap.from_grid(grid), ClassifierConfig())
     assert _kinds(out) == ["wall"]
     assert out[0].size[0] == pytest.approx(0.9, abs=0.05)
+
+
+def test_a_face_on_a_short_mapped_line_stays_a_box() -> None:
+    # 1.5 m of mapped line (no longer than a box side) does not make the piece a wall.
+    frames, grid = _piece_on_mapped_wall(1.5)
+    [out] = label_with_map(frames, np.zeros((1, 3)), StaticMap.from_grid(grid), ClassifierConfig())
+    assert _kinds(out) == ["square"]
+
+
+def test_label_with_map_refuses_poses_that_do_not_match_the_frames() -> None:
+    frames, grid = _piece_on_mapped_wall(12.0)
+    with pytest.raises(lidar2d.InvalidInputError, match="offsets"):
+        label_with_map(frames, np.zeros((2, 3)), StaticMap.from_grid(grid), ClassifierConfig())
 
 
 def test_the_paper_scene_frame_230_has_no_square_outside_the_room() -> None:

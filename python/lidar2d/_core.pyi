@@ -29,6 +29,7 @@ __all__ = [
     "jump_segments",
     "knn",
     "knn_clusters",
+    "label_with_map",
     "linear_assignment",
     "link_along_scan",
     "perceive_frames",
@@ -131,6 +132,21 @@ def perceive_frames(
     (F + 1,), detection arrays of all frames, seconds (F, 2))``; ``sensor`` is ``(angles,
     cos, sin, (min_range, max_range), (x, y, cos, sin) of the mount, beam_step)``,
     ``clustering_`` is ``(method, tolerance, k, lambda, sigma, wrap)``."""
+
+def label_with_map(
+    frames: tuple[
+        NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64],
+        NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_],
+    ],
+    grid: tuple[NDArray[np.int64], NDArray[np.bool_], tuple[float, float], float],
+    rules: tuple[NDArray[np.bool_], NDArray[np.float64], float, float, float],
+) -> tuple[NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64]]:
+    """What the map says of each cluster of a run: ``(structure (N,), to_box (N,), to_wall
+    (N,), line (N, 5) = (mean x, mean y, axis, lo, hi))``. ``frames`` is ``(points (M, 2)
+    robot frame, labels (M,) within each frame, point offsets (F + 1,), cluster offsets
+    (F + 1,), poses (F, 3), kind codes (N,), partial (N,))``; ``grid`` is ``(structure (R,
+    C), occupied (R, C), origin, resolution)``; ``rules`` is ``(objects (S,), lengths (S,),
+    map_share, longest, largest_circle)``."""
 
 def linear_assignment(cost: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
     """Minimum-cost assignment ``(rows, cols)`` sorted by row; ``inf`` entries forbidden."""

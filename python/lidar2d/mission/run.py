@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,14 @@ from .._validate import FloatArray, integer
 from ..errors import InvalidInputError
 from ..eval.trajectory import ate
 from ..perception.clustering import euclidean_clusters, knn_clusters
-from ..perception.pipeline import PerceptionFrame, run_perception, workers_default
+from ..perception.config import ClassifierConfig
+from ..perception.pipeline import (
+    PerceptionFrame,
+    perceive_scans,
+    run_perception,
+    track_frames,
+    workers_default,
+)
 from ..perception.scores import evaluate_perception
 from ..perception.static_map import StaticMap
 from ..sim.scenario import Scenario
@@ -85,34 +93,39 @@ def _pipeline(
     c1 = time.process_time()
     if clock:
         clock.add("simulation", timings["simulation"], f"{len(log)} frames", cpu=c1 - c0)
+    # Clustering and classification need no pose: they run on a second thread while SLAM
+    # runs on this one (the core releases the GIL); map labelling and tracking wait for
+    # SLAM's poses.
+    classifier = ClassifierConfig().replace(range_noise=scenario.lidar.range_noise)
+    chain_timings: dict[str, float] = {}
+    pool = ThreadPoolExecutor(1, thread_name_prefix="perception")
+    beside_slam = pool.submit(
+        perceive_scans, log.scans, clustering=clustering, k=k, classifier=classifier, workers=workers,
+        timings=chain_timings,
+    )
+    pool.shutdown(wait=False)
     # The first odometry pose anchors the map, so SLAM, odometry and truth share one frame.
     slam = Slam(MISSION_SLAM, initial_pose=log.odometry_poses[0])
+    s0 = time.thread_time()
     online = _timed(timings, "slam", lambda: _slam_pass(log, slam, progress))
-    c2 = time.process_time()
+    slam_cpu = time.thread_time() - s0
     if clock:
         detail = f"{len(slam.poses())} keyframes, {len(slam.loop_closures())} loop closures"
-        clock.add("slam", timings["slam"], detail, cpu=c2 - c1)
+        clock.add("slam", timings["slam"], detail, cpu=slam_cpu)
     t1 = time.perf_counter()
     # What SLAM mapped tells wall pieces and long boxes apart (perception/static_map.py).
     static = _timed(timings, "classification", lambda: StaticMap.from_grid(slam.occupancy_grid()))
-    frames = run_perception(
-        log,
-        method="fit",
-        poses=online,
-        clustering=clustering,
-        k=k,
-        range_noise=scenario.lidar.range_noise,
-        workers=workers,
-        static_map=static,
-        timings=timings,
-    )
+    perceived = beside_slam.result()
+    for stage, seconds in chain_timings.items():
+        timings[stage] = timings.get(stage, 0.0) + seconds
+    frames = track_frames(log, perceived, poses=online, classifier=classifier, static_map=static, timings=timings)
     timings["total"] = time.perf_counter() - t0
     if clock:
         clock.add(
             "perception", time.perf_counter() - t1,
             f"clustering {timings['clustering']:.2f} s, classification {timings['classification']:.2f} s "
-            f"(summed over threads), tracking {timings['tracking']:.2f} s",
-            cpu=time.process_time() - c2,
+            f"(summed over threads, beside SLAM), tracking {timings['tracking']:.2f} s",
+            cpu=time.process_time() - c1 - slam_cpu,
         )
     return log, slam, online, frames, timings
 

@@ -218,6 +218,37 @@ def run_perception(
         log.scans, method=method, clustering=clustering, tolerance=tolerance, k=k, min_size=min_size,
         classifier=config, workers=workers, timings=timings,
     )
+    return track_frames(
+        log, perceived, method=method, poses=est, classifier=config, tracker=tracker, static_map=static_map,
+        timings=timings,
+    )
+
+
+def track_frames(
+    log: SimulationLog,
+    perceived: Sequence[tuple[NDArray[np.int64], Detections]],
+    *,
+    method: Literal["fit", "paper"] = "fit",
+    poses: Any = None,
+    classifier: ClassifierConfig | None = None,
+    tracker: Tracker | None = None,
+    static_map: StaticMap | None = None,
+    timings: dict[str, float] | None = None,
+) -> list[PerceptionFrame]:
+    """The second half of :func:`run_perception`: the frames that :func:`perceive_scans`
+    clustered and classified (robot frame, no pose needed), labelled with ``static_map``
+    and tracked in order with ``poses``. Split so that a caller can run
+    :func:`perceive_scans` while it is still estimating the poses (the mission runs it
+    beside SLAM). Arguments as :func:`run_perception`; ``classifier`` must be the one
+    ``perceived`` was made with."""
+    check_log(log)
+    f = len(log.scans)
+    if len(perceived) != f:
+        raise InvalidInputError(f"perceived must have one entry per scan ({f}), got {len(perceived)}")
+    est = log.true_poses if poses is None else as_poses(poses, "poses")
+    if est.shape != (f, 3):
+        raise InvalidInputError(f"poses must have shape ({f}, 3), got {est.shape}")
+    config = ClassifierConfig() if classifier is None else classifier
     if static_map is not None and not isinstance(static_map, StaticMap):
         raise InvalidInputError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
     if static_map is not None and method == "fit":

@@ -28,7 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._validate import FloatArray
+from .. import _core
+from .._validate import FloatArray, as_poses
 from ..errors import InvalidInputError
 from .clustering import euclidean_clusters
 from .config import ClassifierConfig
@@ -124,28 +125,6 @@ class StaticMap:
         r, c, inside = self.cells(points)
         return np.where(inside, self.structure[r, c], -1)
 
-    def straight_runs(self, ends: FloatArray, directions: FloatArray, reach: float) -> FloatArray:
-        """How far (m, up to ``reach``) occupied cells continue from each of ``ends``
-        (``(E, 2)``, world frame) along its unit ``directions`` (``(E, 2)``), allowing a gap
-        of one cell and one cell off the line."""
-        step = 0.5 / self.resolution
-        t = np.arange(1, int(reach / step) + 1) * step
-        normal = np.column_stack([-directions[:, 1], directions[:, 0]])
-        hit = np.zeros((len(ends), len(t)), dtype=bool)
-        for off in (-1.0, 0.0, 1.0):
-            p = ends[:, None, :] + t[None, :, None] * directions[:, None, :] + off / self.resolution * normal[:, None, :]
-            r, c, inside = self.cells(p.reshape(-1, 2))
-            hit |= (inside & self.occupied[r, c]).reshape(hit.shape)
-        # A run ends before the first stretch of more than three missed samples (a missing
-        # cell is two); the start counts as seen.
-        seen = np.concatenate([np.ones((len(ends), 1), dtype=bool), hit], axis=1)
-        idx = np.where(seen, np.arange(seen.shape[1]), -1)
-        last_seen = np.maximum.accumulate(idx, axis=1)
-        broken = (np.arange(seen.shape[1]) - last_seen) > 3
-        stop = np.where(broken.any(axis=1), broken.argmax(axis=1), seen.shape[1])
-        last = last_seen[np.arange(len(ends)), stop - 1]
-        return np.where(last > 0, t[np.maximum(last, 1) - 1], 0.0)
-
 
 def _rectangle(pts: FloatArray) -> FloatArray:
     """``(cx, cy, length, width, angle)`` of the smallest-area rectangle around cell centres
@@ -196,7 +175,7 @@ def label_with_map(
     config: ClassifierConfig,
 ) -> list[Detections]:
     """Robot-frame detections relabelled with what ``static`` knows (see the module
-    docstring), all frames at once (a few array operations, not a loop over clusters).
+    docstring), all frames at once (the per-point work in the core, ``maplabel.rs``).
 
     Args:
         frames: per frame its fitted classifier's ``detections`` (robot frame), its
@@ -213,84 +192,37 @@ def label_with_map(
     if not frames:
         return []
     dets = [f[0] for f in frames]
-    sizes_n = np.array([len(d) for d in dets])
-    offset = np.concatenate([[0], np.cumsum(sizes_n)])
+    offset = np.concatenate([[0], np.cumsum([len(d) for d in dets])]).astype(np.int64)
     n = int(offset[-1])
     if n == 0:
         return dets
-    kinds = np.concatenate([d.kind_codes for d in dets])
+    kinds = np.concatenate([d.kind_codes for d in dets]).astype(np.int64)
     occluded = np.concatenate([d.occluded for d in dets])
     faces = np.concatenate([d.extra for d in dets])
-    n_pts = np.array([len(f[2]) for f in frames])
-    frame_of = np.repeat(np.arange(len(frames)), n_pts)
-    pts = np.concatenate([f[1] for f in frames]) if n_pts.sum() else np.zeros((0, 2))
+    point_offset = np.concatenate([[0], np.cumsum([len(f[2]) for f in frames])]).astype(np.int64)
+    pts = np.concatenate([f[1] for f in frames]) if point_offset[-1] else np.zeros((0, 2))
     lab = np.concatenate([f[2] for f in frames]).astype(np.int64)
-    # Every point of squares and circles, every fourth of walls (only their structure counts).
-    g_all = lab + offset[frame_of]
-    wallish = np.zeros(len(lab), dtype=bool)
-    wallish[lab >= 0] = kinds[g_all[lab >= 0]] == _WALL
-    keep = (lab >= 0) & (~wallish | (np.arange(len(lab)) % 4 == 0))
-    pose = poses[frame_of[keep]]
-    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-    p = pts[keep]
-    world = np.column_stack([pose[:, 0] + c * p[:, 0] - s * p[:, 1], pose[:, 1] + s * p[:, 0] + c * p[:, 1]])
-    g = g_all[keep]  # cluster index over all frames
-    sid = static.structure_of(world)
-    n_s = len(static.rectangles)
-    # Majority structure of each cluster and the share of its points on it.
-    on = sid >= 0
-    uniq, votes = np.unique(g[on] * n_s + sid[on], return_counts=True)
-    order = np.argsort(votes, kind="stable")  # a cluster's largest vote is written last
-    best = np.full(n, -1, dtype=np.int64)
-    best_votes = np.zeros(n, dtype=np.int64)
-    best[uniq[order] // n_s], best_votes[uniq[order] // n_s] = uniq[order] % n_s, votes[order]
-    counts = np.bincount(g, minlength=n)
-    mapped = (best >= 0) & (best_votes >= config.map_share * np.maximum(counts, 1))
-    sb = np.maximum(best, 0)
-    is_object = static.objects(config)[sb]
-    rect = static.rectangles[sb] if n_s else np.zeros((n, 5))
-    longest = 1.15 * config.max_box_side
-    # On a box-like structure: the classifier's wall, too-large circle or partial box is a box
-    # of the structure's rectangle (a shelf of any length, what the map saw of it).
+    # The per-point work (every clustered point of every frame on the grid) runs in the core.
     partial = (kinds == _SQUARE) & (occluded | (faces < 2))
-    to_box = mapped & is_object & (
-        (kinds == _WALL) | partial | ((kinds == _CIRCLE) & (rect[:, 2] > 2.3 * config.max_radius))
+    n_s = len(static.rectangles)
+    lengths = static.rectangles[:, 2].copy() if n_s else np.zeros(0)
+    best, to_box, to_wall, line = _core.label_with_map(
+        (np.ascontiguousarray(pts, dtype=np.float64), lab, point_offset, offset, as_poses(poses, "poses"), kinds, partial),
+        (static.structure, static.occupied, (float(static.origin[0]), float(static.origin[1])), static.resolution),
+        (static.objects(config), lengths, config.map_share, 1.15 * config.max_box_side, 2.3 * config.max_radius),
     )
-    # Elsewhere on the map (the building, wall pieces): a square or circle is a wall when the
-    # structure, or the mapped straight run through the cluster, is longer than any box.
-    to_check = mapped & ~is_object & ((kinds == _SQUARE) | (kinds == _CIRCLE)) & (counts >= 2)
-    # Each checked cluster's centre, principal direction and extent along it.
-    sel = to_check[g]
-    gs, ws = g[sel], world[sel]  # in cluster order: frames and labels are in order
-    srt = np.argsort(gs, kind="stable")
-    gs, ws = gs[srt], ws[srt]
-    mean, axis, lo, hi = np.zeros((n, 2)), np.zeros(n), np.zeros(n), np.zeros(n)
-    if len(gs):
-        first = np.flatnonzero(np.concatenate([[True], gs[1:] != gs[:-1]]))
-        ids = gs[first]
-        cnt = np.diff(np.concatenate([first, [len(gs)]]))[:, None]
-        sums = np.add.reduceat(np.column_stack([ws, ws**2, ws[:, :1] * ws[:, 1:]]), first)
-        m = sums[:, :2] / cnt
-        var = sums[:, 2:4] / cnt - m**2
-        cov = sums[:, 4] / cnt[:, 0] - m[:, 0] * m[:, 1]
-        mean[ids], axis[ids] = m, 0.5 * np.arctan2(2 * cov, var[:, 0] - var[:, 1])
-        along = np.einsum("ij,ij->i", ws - mean[gs], np.column_stack([np.cos(axis[gs]), np.sin(axis[gs])]))
-        lo[ids], hi[ids] = np.minimum.reduceat(along, first), np.maximum.reduceat(along, first)
+    rect = static.rectangles[np.maximum(best, 0)] if n_s else np.zeros((n, 5))
+    mean, axis, lo, hi = line[:, :2], line[:, 2], line[:, 3], line[:, 4]
     u = np.column_stack([np.cos(axis), np.sin(axis)])
-    to_wall = to_check & (rect[:, 2] > longest)
-    pending = np.flatnonzero(to_check & ~to_wall)
-    if pending.size:
-        ends = np.concatenate([mean[pending] + hi[pending, None] * u[pending], mean[pending] + lo[pending, None] * u[pending]])
-        dirs = np.concatenate([u[pending], -u[pending]])
-        runs = static.straight_runs(ends, dirs, longest).reshape(2, -1).sum(axis=0)
-        to_wall[pending[hi[pending] - lo[pending] + runs > longest]] = True
+    changed = np.zeros(len(dets), dtype=bool)
+    changed[np.searchsorted(offset, np.flatnonzero(to_wall | to_box), side="right") - 1] = True
     out = []
     for f, d in enumerate(dets):
-        a, b = offset[f], offset[f + 1]
-        walls, boxes = np.flatnonzero(to_wall[a:b]), np.flatnonzero(to_box[a:b])
-        if not (walls.size or boxes.size):
+        if not changed[f]:
             out.append(d)
             continue
+        a, b = offset[f], offset[f + 1]
+        walls, boxes = np.flatnonzero(to_wall[a:b]), np.flatnonzero(to_box[a:b])
         pf = poses[f]
         k_, centers, sizes = d.kind_codes.copy(), d.centers.copy(), d.sizes.copy()
         size_len, angles, occ = d.size_len.copy(), d.angles.copy(), d.occluded.copy()

@@ -15,6 +15,7 @@ pub mod grid;
 pub mod icp;
 pub mod knn;
 pub mod localmap;
+pub mod maplabel;
 pub mod matcher;
 pub mod paper;
 pub mod perceive;

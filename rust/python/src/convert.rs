@@ -34,7 +34,8 @@ impl<T> IntoPyResult<T> for lidar2d_core::Result<T> {
     }
 }
 
-fn value_error(py: Python<'_>, msg: String) -> PyErr {
+/// An `InvalidInputError` with `msg`, for checks made in the bindings.
+pub fn value_error(py: Python<'_>, msg: String) -> PyErr {
     to_pyerr(py, Error::InvalidInput(msg))
 }
 

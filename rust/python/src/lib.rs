@@ -10,6 +10,7 @@ mod grid;
 mod icp;
 mod knn;
 mod localmap;
+mod maplabel;
 mod matcher;
 mod perceive;
 mod track;
@@ -39,6 +40,8 @@ mod _core {
     use super::knn::knn;
     #[pymodule_export]
     use super::localmap::LocalMapCore;
+    #[pymodule_export]
+    use super::maplabel::label_with_map;
     #[pymodule_export]
     use super::matcher::{RegionCore, SubmapCore};
     #[pymodule_export]

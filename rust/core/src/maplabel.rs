@@ -1,0 +1,411 @@
+//! What the map knows about clusters: the decisions of `lidar2d.perception.static_map`'s
+//! `label_with_map`, over all frames of a run at once.
+//!
+//! The Python side finds the static structures of SLAM's occupancy grid (connected occupied
+//! cells, each with its oriented rectangle, and which of them are box-like objects). Here
+//! every cluster's points are put on that grid: the structure most of them lie on, and for
+//! a square or circle lying on the building, the straight run of mapped cells through it.
+//! It is the hot part of map labelling (every point of every frame, about a million on the
+//! paper's mission), so it lives in the core; building the new detections stays in Python.
+
+use crate::detection::Kind;
+use crate::{invalid, Result};
+
+/// The static structures of an occupancy grid, cell by cell (row-major, row = y).
+pub struct StructureGrid<'a> {
+    /// Structure id of each cell, -1 for none (grown by one cell around occupied ones).
+    pub structure: &'a [i64],
+    /// The occupied cells.
+    pub occupied: &'a [bool],
+    /// Rows and columns.
+    pub shape: (usize, usize),
+    /// World position (m) of the lower-left corner of cell (0, 0).
+    pub origin: [f64; 2],
+    /// Cells per metre.
+    pub resolution: f64,
+}
+
+impl StructureGrid<'_> {
+    /// Checks that the arrays match the shape and the resolution is positive.
+    pub fn check(&self) -> Result<()> {
+        let cells = self.shape.0 * self.shape.1;
+        if self.structure.len() != cells || self.occupied.len() != cells {
+            return Err(invalid!(
+                "structure and occupied must have {} x {} cells",
+                self.shape.0,
+                self.shape.1
+            ));
+        }
+        if !(self.resolution.is_finite() && self.resolution > 0.0) {
+            return Err(invalid!(
+                "resolution must be positive, got {}",
+                self.resolution
+            ));
+        }
+        Ok(())
+    }
+
+    /// The index of the cell under world point `p`, if inside the grid.
+    fn cell(&self, p: [f64; 2]) -> Option<usize> {
+        let c = ((p[0] - self.origin[0]) * self.resolution).floor();
+        let r = ((p[1] - self.origin[1]) * self.resolution).floor();
+        // NaN fails both comparisons, so it is outside too.
+        if c >= 0.0 && r >= 0.0 && c < self.shape.1 as f64 && r < self.shape.0 as f64 {
+            Some(r as usize * self.shape.1 + c as usize)
+        } else {
+            None
+        }
+    }
+
+    /// The structure id under world point `p`, -1 for none.
+    pub fn structure_of(&self, p: [f64; 2]) -> i64 {
+        self.cell(p).map_or(-1, |i| self.structure[i])
+    }
+
+    fn occupied_at(&self, p: [f64; 2]) -> bool {
+        self.cell(p).is_some_and(|i| self.occupied[i])
+    }
+
+    /// How far (m, up to `reach`) occupied cells continue from `end` along the unit
+    /// `direction`, sampled every half cell, one cell either side of the line counting, and
+    /// a gap of up to three missed samples (one missing cell) bridged.
+    pub fn straight_run(&self, end: [f64; 2], direction: [f64; 2], reach: f64) -> f64 {
+        let step = 0.5 / self.resolution;
+        let samples = (reach / step) as usize;
+        let off = 1.0 / self.resolution;
+        let normal = [-direction[1] * off, direction[0] * off];
+        let mut last_seen = 0usize;
+        for j in 1..=samples {
+            if j - last_seen > 3 {
+                break;
+            }
+            let t = j as f64 * step;
+            let p = [end[0] + t * direction[0], end[1] + t * direction[1]];
+            let hit = [-1.0, 0.0, 1.0]
+                .iter()
+                .any(|&k| self.occupied_at([p[0] + k * normal[0], p[1] + k * normal[1]]));
+            if hit {
+                last_seen = j;
+            }
+        }
+        last_seen as f64 * step
+    }
+}
+
+/// The clusters of a run's frames, their points in the robot frame.
+pub struct FrameClusters<'a> {
+    /// Every frame's clustered points (robot frame, m), frames one after the other.
+    pub points: &'a [[f64; 2]],
+    /// Per point: its cluster within its frame, -1 for none.
+    pub labels: &'a [i64],
+    /// `(F + 1)` offsets of each frame's points.
+    pub point_offsets: &'a [usize],
+    /// `(F + 1)` offsets of each frame's clusters.
+    pub cluster_offsets: &'a [usize],
+    /// Per frame the robot pose (world frame, the map's).
+    pub poses: &'a [[f64; 3]],
+    /// Per cluster (over all frames) the classifier's kind code.
+    pub kinds: &'a [i64],
+    /// Per cluster: a square whose outline is partial (occluded, or one face).
+    pub partial: &'a [bool],
+}
+
+/// The rules of map labelling (see `ClassifierConfig` for their meaning).
+pub struct MapRules<'a> {
+    /// Per structure: a box-like object (else the building or a wall piece).
+    pub objects: &'a [bool],
+    /// Per structure: its rectangle's length (m).
+    pub lengths: &'a [f64],
+    /// Share of a cluster's points that must lie on a structure for it to count.
+    pub map_share: f64,
+    /// Longer than this (m) is longer than any box.
+    pub longest: f64,
+    /// A circle on an object longer than this (m) is a box.
+    pub largest_circle: f64,
+}
+
+/// Per cluster: what the map says.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MapLabel {
+    /// The structure most of its points lie on, -1 for none.
+    pub structure: i64,
+    /// It is a box of that structure's rectangle.
+    pub to_box: bool,
+    /// It is a wall (its line: `mean + [lo, hi] * (cos axis, sin axis)`).
+    pub to_wall: bool,
+    /// Centre of its points (world frame, m); set for checked clusters.
+    pub mean: [f64; 2],
+    /// Principal direction (rad, world frame).
+    pub axis: f64,
+    /// Extent (m) of its points along `axis`, from `mean`.
+    pub lo: f64,
+    /// See `lo`.
+    pub hi: f64,
+}
+
+/// Running sums of a cluster's sampled world points.
+#[derive(Clone, Copy, Default)]
+struct Sums {
+    n: f64,
+    x: f64,
+    y: f64,
+    xx: f64,
+    yy: f64,
+    xy: f64,
+}
+
+/// The map's label of every cluster of `frames`. Only every fourth point of a wall counts
+/// (only its structure matters, and walls hold most points).
+pub fn label_with_map(
+    frames: &FrameClusters<'_>,
+    grid: &StructureGrid<'_>,
+    rules: &MapRules<'_>,
+) -> Result<Vec<MapLabel>> {
+    grid.check()?;
+    let f = frames.poses.len();
+    let n = frames.kinds.len();
+    let ok = frames.point_offsets.len() == f + 1
+        && frames.cluster_offsets.len() == f + 1
+        && frames.point_offsets.windows(2).all(|w| w[0] <= w[1])
+        && frames.cluster_offsets.windows(2).all(|w| w[0] <= w[1])
+        && frames.point_offsets[f] == frames.points.len()
+        && frames.cluster_offsets[f] == n
+        && frames.labels.len() == frames.points.len()
+        && frames.partial.len() == n;
+    if !ok {
+        return Err(invalid!(
+            "frame offsets do not match the points and clusters"
+        ));
+    }
+    if rules.objects.len() != rules.lengths.len() {
+        return Err(invalid!(
+            "objects and lengths must have one entry per structure"
+        ));
+    }
+    let n_s = rules.objects.len();
+    // Pass 1: each cluster's sampled points, their structures and their moments.
+    let mut world: Vec<(usize, [f64; 2])> = Vec::new();
+    let mut counts = vec![0usize; n];
+    let mut sums = vec![Sums::default(); n];
+    for fr in 0..f {
+        let base = frames.cluster_offsets[fr];
+        let width = frames.cluster_offsets[fr + 1] - base;
+        let [x, y, th] = frames.poses[fr];
+        let (c, sn) = (th.cos(), th.sin());
+        for i in frames.point_offsets[fr]..frames.point_offsets[fr + 1] {
+            let lab = frames.labels[i];
+            if lab < 0 {
+                continue;
+            }
+            if lab as usize >= width {
+                return Err(invalid!(
+                    "label {lab} in frame {fr}, which has {width} clusters"
+                ));
+            }
+            let g = base + lab as usize;
+            if frames.kinds[g] == Kind::Wall as i64 && i % 4 != 0 {
+                continue;
+            }
+            let [px, py] = frames.points[i];
+            let p = [x + c * px - sn * py, y + sn * px + c * py];
+            world.push((g, p));
+            counts[g] += 1;
+            let s = &mut sums[g];
+            s.n += 1.0;
+            s.x += p[0];
+            s.y += p[1];
+            s.xx += p[0] * p[0];
+            s.yy += p[1] * p[1];
+            s.xy += p[0] * p[1];
+        }
+    }
+    // Majority structure per cluster: votes kept sparse (a cluster touches few structures).
+    let mut votes: Vec<Vec<(i64, usize)>> = vec![Vec::new(); n];
+    for &(g, p) in &world {
+        let s = grid.structure_of(p);
+        if s < 0 {
+            continue;
+        }
+        if s as usize >= n_s {
+            return Err(invalid!("structure id {s} but {n_s} structures"));
+        }
+        match votes[g].iter_mut().find(|(id, _)| *id == s) {
+            Some(v) => v.1 += 1,
+            None => votes[g].push((s, 1)),
+        }
+    }
+    let mut labels = Vec::with_capacity(n);
+    let mut checked = vec![false; n];
+    for g in 0..n {
+        // The most votes; a tie goes to the larger id.
+        let (best, best_votes) = votes[g]
+            .iter()
+            .copied()
+            .max_by_key(|&(id, v)| (v, id))
+            .unwrap_or((-1, 0));
+        let mapped = best >= 0 && best_votes as f64 >= rules.map_share * counts[g].max(1) as f64;
+        let (object, length) = if best >= 0 {
+            (rules.objects[best as usize], rules.lengths[best as usize])
+        } else {
+            (false, 0.0)
+        };
+        let kind = frames.kinds[g];
+        let (wall, square, circle) = (
+            kind == Kind::Wall as i64,
+            kind == Kind::Square as i64,
+            kind == Kind::Circle as i64,
+        );
+        let to_box = mapped
+            && object
+            && (wall || frames.partial[g] || (circle && length > rules.largest_circle));
+        checked[g] = mapped && !object && (square || circle) && counts[g] >= 2;
+        let mut label = MapLabel {
+            structure: best,
+            to_box,
+            to_wall: checked[g] && length > rules.longest,
+            mean: [0.0; 2],
+            axis: 0.0,
+            lo: 0.0,
+            hi: 0.0,
+        };
+        if checked[g] {
+            let s = sums[g];
+            let m = [s.x / s.n, s.y / s.n];
+            let (vx, vy) = (s.xx / s.n - m[0] * m[0], s.yy / s.n - m[1] * m[1]);
+            let cov = s.xy / s.n - m[0] * m[1];
+            label.mean = m;
+            label.axis = 0.5 * (2.0 * cov).atan2(vx - vy);
+            label.lo = f64::INFINITY;
+            label.hi = f64::NEG_INFINITY;
+        }
+        labels.push(label);
+    }
+    // Pass 2: the checked clusters' extent along their axis.
+    for &(g, p) in &world {
+        if checked[g] {
+            let l = &mut labels[g];
+            let along = (p[0] - l.mean[0]) * l.axis.cos() + (p[1] - l.mean[1]) * l.axis.sin();
+            l.lo = l.lo.min(along);
+            l.hi = l.hi.max(along);
+        }
+    }
+    // A piece on the building is a wall when its mapped straight run is longer than a box.
+    for (l, _) in labels
+        .iter_mut()
+        .zip(&checked)
+        .filter(|(l, &c)| c && !l.to_wall)
+    {
+        let u = [l.axis.cos(), l.axis.sin()];
+        let ahead = [l.mean[0] + l.hi * u[0], l.mean[1] + l.hi * u[1]];
+        let behind = [l.mean[0] + l.lo * u[0], l.mean[1] + l.lo * u[1]];
+        let runs = grid.straight_run(ahead, u, rules.longest)
+            + grid.straight_run(behind, [-u[0], -u[1]], rules.longest);
+        l.to_wall = l.hi - l.lo + runs > rules.longest;
+    }
+    Ok(labels)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 10 x 40 grid at 10 cells/m with one occupied row (y = 0.45 m) from x = 0.5 to 3.5 m.
+    fn wall_grid() -> (Vec<i64>, Vec<bool>) {
+        let (rows, cols) = (10, 40);
+        let mut occupied = vec![false; rows * cols];
+        let mut structure = vec![-1i64; rows * cols];
+        for c in 5..35 {
+            occupied[4 * cols + c] = true;
+            for r in 3..6 {
+                structure[r * cols + c] = 0;
+            }
+        }
+        (structure, occupied)
+    }
+
+    fn grid<'a>(structure: &'a [i64], occupied: &'a [bool]) -> StructureGrid<'a> {
+        StructureGrid {
+            structure,
+            occupied,
+            shape: (10, 40),
+            origin: [0.0, 0.0],
+            resolution: 10.0,
+        }
+    }
+
+    #[test]
+    fn straight_run_follows_the_wall_and_stops_at_its_end() {
+        let (s, o) = wall_grid();
+        let g = grid(&s, &o);
+        // From x = 1.0 along +x the row continues to 3.5 m (2.45 m of samples), capped by reach.
+        let run = g.straight_run([1.0, 0.45], [1.0, 0.0], 5.0);
+        assert!((run - 2.45).abs() < 1e-9, "{run}");
+        assert!((g.straight_run([1.0, 0.45], [1.0, 0.0], 1.0) - 1.0).abs() < 1e-9);
+        // Across the wall nothing continues.
+        assert_eq!(g.straight_run([1.0, 0.45], [0.0, 1.0], 2.0), 0.0);
+    }
+
+    #[test]
+    fn a_square_on_a_long_mapped_wall_becomes_a_wall() {
+        let (s, o) = wall_grid();
+        let g = grid(&s, &o);
+        // One frame at the origin, one 0.3 m cluster lying on the wall, kind square.
+        let points: Vec<[f64; 2]> = (0..7).map(|i| [1.5 + 0.05 * i as f64, 0.45]).collect();
+        let labels = vec![0i64; points.len()];
+        let frames = FrameClusters {
+            points: &points,
+            labels: &labels,
+            point_offsets: &[0, points.len()],
+            cluster_offsets: &[0, 1],
+            poses: &[[0.0, 0.0, 0.0]],
+            kinds: &[Kind::Square as i64],
+            partial: &[false],
+        };
+        let mut rules = MapRules {
+            objects: &[false],
+            lengths: &[3.0],
+            map_share: 0.5,
+            longest: 5.0,
+            largest_circle: 1.0,
+        };
+        let out = label_with_map(&frames, &g, &rules).unwrap();
+        assert_eq!(out[0].structure, 0);
+        // 0.3 m of points + 1.45 + 1.2 m of mapped run = 2.95 m: not longer than 5 m.
+        assert!(!out[0].to_wall && !out[0].to_box);
+        assert!((out[0].hi - out[0].lo - 0.3).abs() < 1e-9);
+        rules.longest = 2.5;
+        let out = label_with_map(&frames, &g, &rules).unwrap();
+        assert!(out[0].to_wall);
+        // On an object it is a box instead, when partial.
+        rules.objects = &[true];
+        let frames = FrameClusters {
+            partial: &[true],
+            ..frames
+        };
+        let out = label_with_map(&frames, &g, &rules).unwrap();
+        assert!(out[0].to_box && !out[0].to_wall);
+    }
+
+    #[test]
+    fn mismatched_offsets_are_refused() {
+        let (s, o) = wall_grid();
+        let g = grid(&s, &o);
+        let frames = FrameClusters {
+            points: &[[0.0, 0.0]],
+            labels: &[0],
+            point_offsets: &[0, 2],
+            cluster_offsets: &[0, 1],
+            poses: &[[0.0, 0.0, 0.0]],
+            kinds: &[1],
+            partial: &[false],
+        };
+        let rules = MapRules {
+            objects: &[false],
+            lengths: &[3.0],
+            map_share: 0.5,
+            longest: 5.0,
+            largest_circle: 1.0,
+        };
+        assert!(label_with_map(&frames, &g, &rules).is_err());
+    }
+}
