@@ -16,12 +16,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._validate import FloatArray, integer
 from ..errors import InvalidInputError
 from ..eval.trajectory import ate
 from ..perception.clustering import euclidean_clusters, knn_clusters
 from ..perception.config import ClassifierConfig
+from ..perception.detections import Detections
 from ..perception.pipeline import (
     PerceptionFrame,
     perceive_scans,
@@ -98,11 +100,14 @@ def _pipeline(
     # SLAM's poses.
     classifier = ClassifierConfig().replace(range_noise=scenario.lidar.range_noise)
     chain_timings: dict[str, float] = {}
+    def chain() -> tuple[list[tuple[NDArray[np.int64], Detections]], list[FloatArray]]:
+        perceived = perceive_scans(
+            log.scans, clustering=clustering, k=k, classifier=classifier, workers=workers, timings=chain_timings
+        )
+        return perceived, [scan.points("robot") for scan in log.scans]
+
     pool = ThreadPoolExecutor(1, thread_name_prefix="perception")
-    beside_slam = pool.submit(
-        perceive_scans, log.scans, clustering=clustering, k=k, classifier=classifier, workers=workers,
-        timings=chain_timings,
-    )
+    beside_slam = pool.submit(chain)
     pool.shutdown(wait=False)
     # The first odometry pose anchors the map, so SLAM, odometry and truth share one frame.
     slam = Slam(MISSION_SLAM, initial_pose=log.odometry_poses[0])
@@ -115,10 +120,12 @@ def _pipeline(
     t1 = time.perf_counter()
     # What SLAM mapped tells wall pieces and long boxes apart (perception/static_map.py).
     static = _timed(timings, "classification", lambda: StaticMap.from_grid(slam.occupancy_grid()))
-    perceived = beside_slam.result()
+    perceived, points = beside_slam.result()
     for stage, seconds in chain_timings.items():
         timings[stage] = timings.get(stage, 0.0) + seconds
-    frames = track_frames(log, perceived, poses=online, classifier=classifier, static_map=static, timings=timings)
+    frames = track_frames(
+        log, perceived, poses=online, classifier=classifier, static_map=static, points=points, timings=timings
+    )
     timings["total"] = time.perf_counter() - t0
     if clock:
         clock.add(

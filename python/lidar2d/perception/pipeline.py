@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
-from .._validate import as_poses, finite, integer
+from .._validate import FloatArray, as_poses, finite, integer
 from ..errors import InvalidInputError
 from .classify import EXTRA
 from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
@@ -233,6 +233,7 @@ def track_frames(
     classifier: ClassifierConfig | None = None,
     tracker: Tracker | None = None,
     static_map: StaticMap | None = None,
+    points: Sequence[FloatArray] | None = None,
     timings: dict[str, float] | None = None,
 ) -> list[PerceptionFrame]:
     """The second half of :func:`run_perception`: the frames that :func:`perceive_scans`
@@ -240,7 +241,8 @@ def track_frames(
     and tracked in order with ``poses``. Split so that a caller can run
     :func:`perceive_scans` while it is still estimating the poses (the mission runs it
     beside SLAM). Arguments as :func:`run_perception`; ``classifier`` must be the one
-    ``perceived`` was made with."""
+    ``perceived`` was made with; ``points`` are the scans' ``scan.points("robot")`` when
+    already at hand (map labelling needs them)."""
     check_log(log)
     f = len(log.scans)
     if len(perceived) != f:
@@ -253,7 +255,10 @@ def track_frames(
         raise InvalidInputError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
     if static_map is not None and method == "fit":
         t0 = time.perf_counter()
-        inputs = [(dets, scan.points("robot"), labels[scan.valid]) for scan, (labels, dets) in zip(log.scans, perceived)]
+        pts = [scan.points("robot") for scan in log.scans] if points is None else points
+        if len(pts) != f:
+            raise InvalidInputError(f"points must have one entry per scan ({f}), got {len(pts)}")
+        inputs = [(d, p, labels[scan.valid]) for scan, p, (labels, d) in zip(log.scans, pts, perceived)]
         relabelled = label_with_map(inputs, est, static_map, config)
         perceived = [(labels, dets) for (labels, _), dets in zip(perceived, relabelled)]
         if timings is not None:
