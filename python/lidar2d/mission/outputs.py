@@ -181,9 +181,6 @@ def report(result: MissionResult) -> str:
     """The mission report (Markdown). It describes the scenario it ran; for the paper's scene it
     sets every result beside the paper's numbers."""
     m = result.metrics
-    s = m["slam"]
-    t = m["timings_s"]
-    fit, paper = m["perception"]["fit"], m["perception"]["paper"]
     is_paper = is_paper_scene(result.scenario)
     lines = [
         f"# Mission report: {m['scenario']}",
@@ -199,28 +196,42 @@ def report(result: MissionResult) -> str:
         "",
         "| stage | seconds |",
         "|---|---|",
-        *[f"| {k} | {v:.3f} |" for k, v in t.items()],
+        *[f"| {k} | {v:.3f} |" for k, v in m["timings_s"].items()],
+        "",
+        *(_table2_section(m["table2"], is_paper) if "table2" in m else []),
+        *_slam_section(m["slam"]),
+        *_perception_section(m["perception"]["fit"], m["perception"]["paper"]),
+        *(_paper_frames_section(m["paper_frames"]) if is_paper else []),
+        "## Figures",
+        "",
+        "![Fig. 4](fig4_pose_graph.png)",
+        "",
+        "![Fig. 8](fig8_clustering.png)",
         "",
     ]
-    if "table2" in m:
-        t2 = m["table2"]
-        paper_cols = ("| paper (s) | paper ratio ", "|---|---") if is_paper else ("", "")
-        lines += [
-            "## Table 2: the whole mission with each clustering method",
-            "",
-            f"| method {paper_cols[0]}| lidar2d (s) | lidar2d ratio | clustering only (s) |",
-            f"|---{paper_cols[1]}|---|---|---|",
-        ]
-        for name, label in (("euclidean", "Euclidean"), ("knn_100", "K-NN, K = 100"), ("knn_200", "K-NN, K = 200")):
-            theirs = (
-                f"{t2['paper_seconds'][name]:.1f} | {t2['paper_ratio_to_euclidean'][name]:.1f} | " if is_paper else ""
-            )
-            lines.append(
-                f"| {label} | {theirs}{t2['seconds'][name]:.3f} | {t2['ratio_to_euclidean'][name]:.2f} | "
-                f"{t2['clustering_seconds'][name]:.3f} |"
-            )
-        lines.append("")
-    lines += [
+    return "\n".join(lines)
+
+
+def _table2_section(t2: dict[str, Any], is_paper: bool) -> list[str]:
+    """The paper's Table 2 with ours beside it (the paper's columns on its own scene only)."""
+    paper_cols = ("| paper (s) | paper ratio ", "|---|---") if is_paper else ("", "")
+    lines = [
+        "## Table 2: the whole mission with each clustering method",
+        "",
+        f"| method {paper_cols[0]}| lidar2d (s) | lidar2d ratio | clustering only (s) |",
+        f"|---{paper_cols[1]}|---|---|---|",
+    ]
+    for name, label in (("euclidean", "Euclidean"), ("knn_100", "K-NN, K = 100"), ("knn_200", "K-NN, K = 200")):
+        theirs = f"{t2['paper_seconds'][name]:.1f} | {t2['paper_ratio_to_euclidean'][name]:.1f} | " if is_paper else ""
+        lines.append(
+            f"| {label} | {theirs}{t2['seconds'][name]:.3f} | {t2['ratio_to_euclidean'][name]:.2f} | "
+            f"{t2['clustering_seconds'][name]:.3f} |"
+        )
+    return [*lines, ""]
+
+
+def _slam_section(s: dict[str, Any]) -> list[str]:
+    return [
         f"## SLAM (paper parameters: {_paper_parameters()})",
         "",
         "| | value |",
@@ -234,11 +245,10 @@ def report(result: MissionResult) -> str:
         "",
         "![map](fig5_map.png)",
         "",
-        "## Detection, classification and tracking (objects with >= 5 hits)",
-        "",
-        "| metric | fitted classifier | paper's Algorithm 1 |",
-        "|---|---|---|",
     ]
+
+
+def _perception_section(fit: dict[str, Any], paper: dict[str, Any]) -> list[str]:
     rows = [
         ("class accuracy", "class_accuracy", _pct),
         ("class accuracy (boxes, circles, pedestrians)", "class_accuracy_objects", _pct),
@@ -253,33 +263,36 @@ def report(result: MissionResult) -> str:
         ("ID switches", "id_switches", lambda v: str(v)),
         ("clustering purity", "purity", _pct),
     ]
-    for label, key, fmt in rows:
-        lines.append(f"| {label} | {fmt(fit.get(key))} | {fmt(paper.get(key))} |")
-    if is_paper:
-        lines += ["", "## The paper's frames 230 and 700", ""]
-    for frame, cmp in m["paper_frames"].items() if is_paper else ():
+    return [
+        "## Detection, classification and tracking (objects with >= 5 hits)",
+        "",
+        "| metric | fitted classifier | paper's Algorithm 1 |",
+        "|---|---|---|",
+        *[f"| {label} | {fmt(fit.get(key))} | {fmt(paper.get(key))} |" for label, key, fmt in rows],
+    ]
+
+
+def _paper_frames_section(frames: dict[str, Any]) -> list[str]:
+    """The paper's frames 230 and 700: its sizes, ours and the truth."""
+
+    def sizes(xs: list[float]) -> str:
+        return ", ".join(f"{x:.3f}" for x in xs) or "none"
+
+    lines = ["", "## The paper's frames 230 and 700", ""]
+    for frame, cmp in frames.items():
         circles = sorted(d["size"][0] for d in cmp["detected"] if d["kind"] == "circle")
         squares = sorted(max(d["size"][:2]) for d in cmp["detected"] if d["kind"] == "square")
         true_c = sorted(o["size"][0] for o in cmp["truth"] if o["kind"] in ("circle", "pedestrian"))
         true_s = sorted(max(o["size"]) for o in cmp["truth"] if o["kind"] == "box")
-        fmt = lambda xs: ", ".join(f"{x:.3f}" for x in xs) or "none"  # noqa: E731
         lines += [
-            f"**Frame {frame}.** Paper: radii {fmt(cmp['paper']['circle_radii'])}, squares "
-            f"{fmt(cmp['paper']['square_sizes'])} (no ground truth). lidar2d: radii {fmt(circles)}, "
-            f"squares (longer side) {fmt(squares)}; truth: radii {fmt(true_c)}, squares {fmt(true_s)}.",
+            f"**Frame {frame}.** Paper: radii {sizes(cmp['paper']['circle_radii'])}, squares "
+            f"{sizes(cmp['paper']['square_sizes'])} (no ground truth). lidar2d: radii {sizes(circles)}, "
+            f"squares (longer side) {sizes(squares)}; truth: radii {sizes(true_c)}, squares {sizes(true_s)}.",
             "",
             f"![frame {frame}](fig{6 if frame == '230' else 7}_frame{frame}.png)",
             "",
         ]
-    lines += [
-        "## Figures",
-        "",
-        "![Fig. 4](fig4_pose_graph.png)",
-        "",
-        "![Fig. 8](fig8_clustering.png)",
-        "",
-    ]
-    return "\n".join(lines)
+    return lines
 
 
 def _paper_parameters() -> str:
