@@ -32,8 +32,8 @@ def test_global_localization_then_tracking(room_map) -> None:
     run = run_localizer(Localizer(room_map), log.scans, log.odometry_poses)
     st = run.statuses
     first = st.index("tracking")
-    # Confirmed over more than one scan, within 3 s of data.
-    assert 1 <= first <= 30 and set(st[:first]) == {"searching"}
+    # Confirmed over more than one scan, within half a second: no other place is a rival.
+    assert 1 <= first <= 5 and set(st[:first]) == {"searching"}
     assert all(s == "tracking" for s in st[first:])
     errors = [_error(r.pose, t) for r, t in zip(run.results[first:], log.true_poses[first:])]
     assert max(d for d, _ in errors) < 0.05 and max(a for _, a in errors) < math.radians(1.0)
@@ -170,7 +170,8 @@ def test_cli_localizes_a_simulation_log(room_map, tmp_path, capsys) -> None:
     times, poses = read_tum(out / "trajectory.tum")
     assert len(times) == summary["statuses"]["tracking"] and poses.shape == (len(times), 3)
     assert (out / "localize.png").stat().st_size > 0
-    assert len((out / "localization.csv").read_text().splitlines()) == 71
+    csv = (out / "localization.csv").read_text().splitlines()
+    assert len(csv) == 71 and csv[0].split(",")[7] == "hypotheses"
     assert "2 (re)localizations, 1 losses" in capsys.readouterr().out
     # A start inside a wall is refused before any work, and nothing is written.
     bad = ["localize", str(tmp_path / "log.npz"), "--map", str(tmp_path / "room.yaml"), "--out", str(tmp_path / "o2"), "--initial", "5", "0", "0"]

@@ -27,7 +27,8 @@ def register(sub: Any) -> None:
         description="Localize every scan of a log (CARMEN, BreezySLAM, DP-SLAM, or a simulation "
         "log.npz) in a ROS map_server map (map.yaml + its image). Without --initial the robot is "
         "found by global localization. Writes trajectory.tum (a pose per trusted scan), "
-        "localization.csv (every scan: pose, status, agreement, contradiction, latency), "
+        "localization.csv (every scan: pose, status, agreement, contradiction, the number of places "
+        "still followed while searching, latency), "
         "localize.png (the map, the trajectory and the moments of (re)localization) and "
         "summary.json (statuses, (re)localizations, losses, per-scan latency) into --out.",
     )
@@ -114,8 +115,8 @@ def summarize(run: LocalizationRun, times: np.ndarray, has_clock: bool) -> dict[
 
 
 def _write_csv(path: Path, run: LocalizationRun, times: np.ndarray) -> None:
-    lines = ["time,x,y,theta,status,agreement,contradiction,latency_ms"]
+    lines = ["time,x,y,theta,status,agreement,contradiction,hypotheses,latency_ms"]
     for t, r, lat in zip(times, run.results, run.latencies):
         x, y, th = ("", "", "") if r.pose is None else (f"{r.pose[0]:.6f}", f"{r.pose[1]:.6f}", f"{r.pose[2]:.6f}")
-        lines.append(f"{t:.6f},{x},{y},{th},{r.status},{r.agreement:.4f},{r.contradiction:.4f},{1e3 * lat:.3f}")
+        lines.append(f"{t:.6f},{x},{y},{th},{r.status},{r.agreement:.4f},{r.contradiction:.4f},{len(r.hypotheses)},{1e3 * lat:.3f}")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
