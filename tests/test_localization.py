@@ -126,6 +126,10 @@ def test_bad_input(room_map, tmp_path) -> None:
         Localizer(room_map, confirm_scan=2)
     with pytest.raises(lidar2d.InvalidInputError, match="min_agreement"):
         Localizer(room_map, min_agreement=1.5)
+    with pytest.raises(lidar2d.InvalidInputError, match="search_peaks"):
+        Localizer(room_map, search_peaks=0)
+    with pytest.raises(lidar2d.InvalidInputError, match="rival_margin"):
+        Localizer(room_map, rival_margin=-0.1)
     with pytest.raises(lidar2d.InvalidInputError, match="no occupied cell"):
         Localizer(OccupancyGrid.from_probabilities(np.zeros((20, 20)), 10.0))
     # A file that is not a map.
