@@ -1,5 +1,5 @@
 """Perception beyond the paper's room, on constructed cases: a wall with dropout gaps, a long
-box seen from one side and then two, the paper scene's frame 230."""
+box seen from one side and then two, the paper scene's frame 230, a walker beside a box."""
 
 from __future__ import annotations
 
@@ -189,3 +189,52 @@ def test_a_track_keeps_its_class_over_a_flipped_frame() -> None:
     assert kept.kind == "circle" and kept.size == (float(tracks.sizes[0, 0]),)
     assert _kinds(with_track_classes(flipped, tracks, 0)) == ["square"]  # off
     assert _kinds(with_track_classes(flipped, tracks, 50)) == ["square"]  # too young
+
+
+def test_the_map_tells_a_walker_from_a_box() -> None:
+    from lidar2d.perception.pipeline import map_shares
+
+    # The robot drives past a box while a walker crosses behind it at 1 m/s, a wall behind
+    # both; the grid is built from the same scans (the walker's trace, hit in a few frames,
+    # is cleared by the rays to the wall once it has passed).
+    lidar = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.005, seed=3)
+    box = [0.0, 2.0, 0.8, 0.8, 0.3]
+    poses = np.array([(-3.0 + 0.1 * k, 0.0, 0.0) for k in range(60)])
+    walker = [(-3.0 + 0.1 * k, 4.0) for k in range(60)]
+    scans = [
+        lidar.scan(lidar2d.World(walls=[[[-8.0, 7.0], [8.0, 7.0]]], boxes=[box], circles=[[*w, 0.25]]), p, 0.1 * k)
+        for k, (p, w) in enumerate(zip(poses, walker, strict=True))
+    ]
+    grid = lidar2d.OccupancyGrid(20.0, 18.0)
+    for scan, pose in zip(scans, poses, strict=True):
+        grid.insert_scan(scan, pose)
+    static = StaticMap.from_grid(grid)
+    config = ClassifierConfig(range_noise=0.005)
+    perceived = perceive_scans(scans, classifier=config)
+    frames = [(dets, scan.points("robot"), labels[scan.valid]) for scan, (labels, dets) in zip(scans, perceived)]
+    dets = label_with_map(frames, poses, static, config)
+    shares = map_shares(frames, poses, static)
+    labelled = {"map": lidar2d.Tracker(), "speed": lidar2d.Tracker()}
+    moving: dict[str, dict[str, list[bool]]] = {k: {"box": [], "walker": []} for k in labelled}
+    for k, (d, share, pose) in enumerate(zip(dets, shares, poses, strict=True)):
+        for how, tracker in labelled.items():
+            tracks = tracker.update(d, pose, 0.1 * k, mapped=share if how == "map" else None)
+            for t in tracks:
+                if t.confirmed:
+                    which = "box" if np.hypot(*(t.position - box[:2])) < 0.5 else "walker"
+                    moving[how][which].append(t.moving)
+    with_map, by_speed = moving["map"], moving["speed"]
+    assert len(with_map["box"]) > 40 and len(with_map["walker"]) > 40
+    assert not any(with_map["box"])  # on the map: static
+    assert all(with_map["walker"])  # off it: a mover from its first confirmed frame
+    assert not all(by_speed["walker"])  # the speed alone needs a few frames to know
+
+
+def test_tracker_refuses_bad_map_shares() -> None:
+    det = [lidar2d.Detection("circle", np.array([1.0, 0.0]), (0.2,), 9, 0.0, "robot")]
+    with pytest.raises(lidar2d.InvalidInputError, match=r"mapped must have shape \(1,\)"):
+        lidar2d.Tracker().update(det, (0, 0, 0), 0.0, mapped=[0.5, 0.5])
+    with pytest.raises(lidar2d.InvalidInputError, match="in \\[0, 1\\]"):
+        lidar2d.Tracker().update(det, (0, 0, 0), 0.0, mapped=[1.5])
+    with pytest.raises(lidar2d.InvalidInputError, match="static_share"):
+        lidar2d.Tracker(static_share=0.0)

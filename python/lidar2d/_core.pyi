@@ -250,6 +250,7 @@ class TrackerCore:
         min_age_moving: int,
         kind_mismatch_cost: float,
         occluded_noise: float,
+        static_share: float,
     ) -> TrackerCore: ...
     def update(
         self,
@@ -257,6 +258,7 @@ class TrackerCore:
         kinds: NDArray[np.int64],
         sizes: NDArray[np.float64],
         occluded: NDArray[np.bool_],
+        mapped: NDArray[np.float64],
         time: float,
     ) -> tuple[
         NDArray[np.int64],
@@ -267,8 +269,9 @@ class TrackerCore:
         NDArray[np.float64],
         NDArray[np.int64],
     ]:
-        """One frame; returns ids, states (T, 4), covariances (T, 16), (hits, misses, age,
-        kind) (T, 4), (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
+        """One frame (``mapped``: each detection's share of points on the map, NaN: none);
+        returns ids, states (T, 4), covariances (T, 16), (hits, misses, age, kind) (T, 4),
+        (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
     def __len__(self) -> int: ...
 
 def voxel_mean(points_: NDArray[np.float64], size: float) -> NDArray[np.float64]:

@@ -145,6 +145,35 @@ def perceive_scans(
     return out
 
 
+def map_shares(
+    frames: Sequence[tuple[Detections, FloatArray, NDArray[np.int64]]], poses: FloatArray, static: StaticMap
+) -> list[FloatArray]:
+    """Per frame, each detection's share of its cluster's points that lie on a mapped
+    static structure of ``static`` (:meth:`StaticMap.structure_of
+    <lidar2d.perception.static_map.StaticMap.structure_of>`), for the tracker's moving/static
+    label. ``frames`` as :func:`~lidar2d.perception.static_map.label_with_map` takes them
+    (detections, robot-frame clustered points, their labels), ``poses`` ``(F, 3)`` in the
+    map's frame; all frames in one lookup."""
+    n_det = np.array([len(d) for d, _, _ in frames], dtype=np.int64)
+    offset = np.concatenate([[0], np.cumsum(n_det)])
+    n_pts = np.array([len(lab) for _, _, lab in frames], dtype=np.int64)
+    if not n_pts.sum() or not offset[-1]:
+        return [np.zeros(n) for n in n_det.tolist()]
+    frame_of = np.repeat(np.arange(len(frames)), n_pts)
+    pts = np.concatenate([p for _, p, _ in frames])
+    lab = np.concatenate([lab for _, _, lab in frames]).astype(np.int64)
+    ok = (lab >= 0) & (lab < n_det[frame_of])
+    pose = poses[frame_of[ok]]
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    p = pts[ok]
+    world = np.column_stack([pose[:, 0] + c * p[:, 0] - s * p[:, 1], pose[:, 1] + s * p[:, 0] + c * p[:, 1]])
+    g = lab[ok] + offset[frame_of[ok]]
+    total = np.bincount(g, minlength=int(offset[-1]))
+    on = np.bincount(g, weights=static.structure_of(world) >= 0, minlength=int(offset[-1]))
+    share = on / np.maximum(total, 1)
+    return [share[offset[i] : offset[i + 1]] for i in range(len(frames))]
+
+
 def check_log(log: Any, needs: tuple[str, ...] = ("scans", "times", "true_poses")) -> None:
     """Refuse what is not a simulation log (any object with the attributes ``needs``)."""
     if not all(hasattr(log, a) for a in needs):
@@ -196,7 +225,9 @@ def run_perception(
             (:meth:`StaticMap.from_grid <lidar2d.perception.static_map.StaticMap.from_grid>`,
             e.g. of :meth:`lidar2d.Slam.occupancy_grid`, in the frame of ``poses``): with
             ``method="fit"``, wall pieces become walls and boxes take the map's rectangle
-            (:func:`~lidar2d.perception.static_map.label_with_map`). Ignored by
+            (:func:`~lidar2d.perception.static_map.label_with_map`), and the tracker's
+            moving/static label weighs each detection's share of points on the map
+            (:func:`map_shares`, :class:`~lidar2d.Tracker` ``static_share``). Ignored by
             ``method="paper"`` (Algorithm 1 is the paper's baseline).
         workers: threads for clustering and classification (default
             :func:`workers_default`: the cores this process may use).
@@ -253,6 +284,7 @@ def track_frames(
     config = ClassifierConfig() if classifier is None else classifier
     if static_map is not None and not isinstance(static_map, StaticMap):
         raise InvalidInputError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
+    mapped: list[FloatArray | None] = [None] * f
     if static_map is not None and method == "fit":
         t0 = time.perf_counter()
         pts = [scan.points("robot") for scan in log.scans] if points is None else points
@@ -261,6 +293,7 @@ def track_frames(
         inputs = [(d, p, labels[scan.valid]) for scan, p, (labels, d) in zip(log.scans, pts, perceived)]
         relabelled = label_with_map(inputs, est, static_map, config)
         perceived = [(labels, dets) for (labels, _), dets in zip(perceived, relabelled)]
+        mapped = list(map_shares(inputs, est, static_map))
         if timings is not None:
             timings["classification"] = timings.get("classification", 0.0) + time.perf_counter() - t0
     trk = Tracker() if tracker is None else tracker
@@ -268,7 +301,7 @@ def track_frames(
     times = np.asarray(log.times, dtype=np.float64).tolist()
     out = []
     for i, (labels, dets) in enumerate(perceived):
-        tracks = trk.update(dets, est[i], times[i])
+        tracks = trk.update(dets, est[i], times[i], mapped=mapped[i])
         if method == "fit":
             dets = with_track_classes(dets, tracks, config.track_class_hits)
         out.append(PerceptionFrame(labels, dets, tracks))

@@ -7,8 +7,12 @@ The filter, the assignment and the bookkeeping run in Rust (``lidar2d-core`` ``t
 A track is born tentative from an unmatched detection, confirmed after ``confirm_hits`` matches, and deleted after ``max_misses``
 consecutive frames without one (a tentative track after its first miss). Its moving/static
 label switches to moving above ``moving_speed`` and back below ``static_speed``
-(hysteresis, so noise around one threshold does not flicker). Walls are never moving and are
-not tracked: only squares and circles are.
+(hysteresis, so noise around one threshold does not flicker). Given what a map says about
+each detection (its share of points on mapped static structure, as
+:func:`~lidar2d.run_perception` computes with a ``static_map``), the label weighs the
+track's history on the map first: a track mostly on the map is static whatever its speed,
+one off it is a mover from birth until its speed says otherwise. Walls are never moving and
+are not tracked: only squares and circles are.
 """
 
 from __future__ import annotations
@@ -43,7 +47,7 @@ class Track:
         hits: frames with a matched detection; misses: consecutive frames without one.
         age: frames since birth.
         confirmed: at least ``confirm_hits`` matches.
-        moving: the moving/static label (with hysteresis).
+        moving: the moving/static label (with hysteresis; see :class:`Tracker`).
         detection: index of the detection matched in this update, -1 if none.
     """
 
@@ -146,6 +150,16 @@ class Tracker:
             :attr:`Detection.occluded`): a partly hidden box or circle has a partial outline
             and a shifted centre, so it keeps its track alive but barely moves it, and it
             starts no track.
+        static_share: mean share, in (0, 1], of a track's points on mapped static structure
+            (the ``mapped`` shares given to :meth:`update`) at or above which it is static;
+            a track below it is a mover from its birth until, past ``min_age_moving``
+            frames, its speed falls below ``moving_speed`` (a walker that stops for good),
+            and moving again above it. Without shares the speed alone decides. A static
+            object's centre slides while a passing robot sees more or less of it (0.2-0.5
+            m/s on a one-face box), and a walker needs ``min_age_moving`` frames before its
+            speed is known, while the map has mapped what stands still and cleared where
+            people walked: on the suite's office and warehouse runs this takes
+            moving/static from 87-96 % to 98-99.6 % (docs/notes/2026-12-17-perception-robust.md).
     """
 
     def __init__(
@@ -162,6 +176,7 @@ class Tracker:
         min_age_moving: int = 5,
         kind_mismatch_cost: float = 0.3,
         occluded_noise: float = 0.5,
+        static_share: float = 0.5,
     ) -> None:
         self.gate = finite(gate, "gate", positive=True)
         self.measurement_noise = finite(measurement_noise, "measurement_noise", positive=True)
@@ -178,17 +193,22 @@ class Tracker:
         self.min_age_moving = integer(min_age_moving, "min_age_moving", minimum=0)
         self.kind_mismatch_cost = finite(kind_mismatch_cost, "kind_mismatch_cost", nonnegative=True)
         self.occluded_noise = finite(occluded_noise, "occluded_noise", positive=True)
+        self.static_share = finite(static_share, "static_share", positive=True)
+        if self.static_share > 1:
+            raise InvalidInputError(f"static_share must be in (0, 1], got {self.static_share}")
         self._time: float | None = None
         self._core = _core.TrackerCore(
             self.gate, self.measurement_noise, self.acceleration_noise, self.initial_speed_std,
             self.confirm_hits, self.max_misses, self.moving_speed, self.static_speed,
-            self.min_age_moving, self.kind_mismatch_cost, self.occluded_noise,
+            self.min_age_moving, self.kind_mismatch_cost, self.occluded_noise, self.static_share,
         )
 
     def __len__(self) -> int:
         return len(self._core)
 
-    def update(self, detections: Sequence[Detection], robot_pose: object, time: float) -> Tracks:
+    def update(
+        self, detections: Sequence[Detection], robot_pose: object, time: float, *, mapped: object = None
+    ) -> Tracks:
         """Advance to ``time`` (s) and fold in one frame's detections.
 
         Args:
@@ -199,6 +219,10 @@ class Tracker:
                 sensor at the robot origin) is lifted to the world frame with ``robot_pose``.
             robot_pose: the robot pose estimate ``(x, y, theta)`` (m, m, rad), world frame.
             time: time of the frame (s); must not decrease.
+            mapped: ``(len(detections),)`` share, in [0, 1], of each detection's points on
+                mapped static structure (NaN: not known), e.g. from
+                :meth:`StaticMap.structure_of <lidar2d.perception.static_map.StaticMap.structure_of>`;
+                ``None``: no map (the speed alone tells moving from static).
 
         Returns:
             Every live track (tentative ones included; see :attr:`Track.confirmed`), in id
@@ -233,8 +257,16 @@ class Tracker:
         if not np.isfinite(zsize).all():
             zsize = np.nan_to_num(zsize)
         zkind = (dets.kind_codes[keep] == _CIRCLE).astype(np.int64)
+        shares = np.full(len(keep), np.nan)
+        if mapped is not None:
+            m = np.asarray(mapped, dtype=np.float64)
+            if m.shape != (len(dets),):
+                raise InvalidInputError(f"mapped must have shape ({len(dets)},), got {m.shape}")
+            if ((m < 0) | (m > 1)).any():  # NaN compares false: allowed
+                raise InvalidInputError("mapped shares must be in [0, 1] (or NaN)")
+            shares = np.ascontiguousarray(m[keep])
         ids, x, p, ints, flags, size, det = self._core.update(
-            lifted, zkind, np.ascontiguousarray(zsize), np.ascontiguousarray(dets.occluded[keep]), t
+            lifted, zkind, np.ascontiguousarray(zsize), np.ascontiguousarray(dets.occluded[keep]), shares, t
         )
         self._time = t
         det = np.where(det >= 0, keep[np.maximum(det, 0)] if len(keep) else -1, -1)

@@ -1,6 +1,7 @@
 //! Multi-object tracking in the world frame: a constant-velocity Kalman filter per object,
 //! minimum-cost assignment of detections to predicted tracks inside a distance gate, track
-//! birth, confirmation and deletion, and a moving/static label with hysteresis.
+//! birth, confirmation and deletion, and a moving/static label with hysteresis that also
+//! weighs what the map says about the track's points.
 //!
 //! `lidar2d.Tracker` (Python) documents the behaviour; this is its engine, so that a frame
 //! costs a few microseconds whatever the number of tracks.
@@ -33,6 +34,9 @@ pub struct TrackerParams {
     pub kind_mismatch_cost: f64,
     /// Standard deviation of an occluded detection's centre.
     pub occluded_noise: f64,
+    /// Mean share of a track's points on mapped static structure at or above which it is
+    /// static (see [`Tracker::update`]).
+    pub static_share: f64,
 }
 
 /// One detection given to [`Tracker::update`], world frame.
@@ -46,6 +50,9 @@ pub struct Measurement {
     pub size: [f64; 3],
     /// Partial outline: it keeps a track alive but barely moves it, and starts none.
     pub occluded: bool,
+    /// Share of the detection's points on mapped static structure, in `[0, 1]`; NaN when no
+    /// map is known.
+    pub mapped: f64,
 }
 
 /// Number of classes a track votes over.
@@ -74,11 +81,21 @@ pub struct TrackState {
     pub size_sum: [f64; 3],
     /// Number of sizes summed.
     pub size_n: u32,
+    /// Sum and count of the map shares of the matches that had one.
+    pub mapped_sum: f64,
+    /// Number of map shares summed.
+    pub mapped_n: u32,
     /// Index of the measurement matched in the last update, -1 if none.
     pub detection: i64,
 }
 
 impl TrackState {
+    /// Whether the track lies on mapped static structure: the mean map share of its matches
+    /// is at least `share` (`None`: no match had a map share).
+    pub fn on_map(&self, share: f64) -> Option<bool> {
+        (self.mapped_n > 0).then(|| self.mapped_sum >= share * f64::from(self.mapped_n))
+    }
+
     /// The class with most votes (the first on ties).
     pub fn kind(&self) -> usize {
         let mut best = 0;
@@ -121,6 +138,12 @@ impl Tracker {
             p.moving_speed,
             p.occluded_noise,
         ];
+        if !(p.static_share > 0.0 && p.static_share <= 1.0) {
+            return Err(invalid!(
+                "static_share must be in (0, 1], got {}",
+                p.static_share
+            ));
+        }
         if positive.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             return Err(invalid!("tracker settings must be finite and > 0"));
         }
@@ -206,6 +229,14 @@ impl Tracker {
     }
 
     /// Advances to `time` (s, non-decreasing) and folds in one frame's measurements.
+    ///
+    /// The moving/static label: without map shares, a track becomes moving above
+    /// `moving_speed` once `min_age_moving` frames old and static again below
+    /// `static_speed`. With them, a track on the map (mean share >= `static_share`) is
+    /// static whatever its speed (the centre of a box seen from a passing robot slides as
+    /// other parts of it come into view), and a track off the map is a mover from birth (a
+    /// static object was mapped where it stands; walkers are cleared from the map) until,
+    /// past `min_age_moving` frames, its speed says otherwise.
     pub fn update(&mut self, meas: &[Measurement], time: f64) -> Result<()> {
         if !time.is_finite() {
             return Err(invalid!("time must be finite, got {time}"));
@@ -215,12 +246,13 @@ impl Tracker {
                 return Err(invalid!("time must not decrease: {time} after {t0}"));
             }
         }
-        if let Some(i) = meas
-            .iter()
-            .position(|m| !(m.z[0].is_finite() && m.z[1].is_finite()) || m.kind >= KINDS)
-        {
+        if let Some(i) = meas.iter().position(|m| {
+            !(m.z[0].is_finite() && m.z[1].is_finite())
+                || m.kind >= KINDS
+                || !(m.mapped.is_nan() || (0.0..=1.0).contains(&m.mapped))
+        }) {
             return Err(invalid!(
-                "detection {i} has a non-finite centre or an unknown class"
+                "detection {i} has a non-finite centre, an unknown class or a map share outside [0, 1]"
             ));
         }
         let dt = self.time.map_or(0.0, |t0| time - t0);
@@ -260,6 +292,10 @@ impl Tracker {
             t.detection = j;
             if j >= 0 {
                 let m = &meas[j as usize];
+                if m.mapped.is_finite() {
+                    t.mapped_sum += m.mapped;
+                    t.mapped_n += 1;
+                }
                 let sigma = if m.occluded {
                     prm.occluded_noise
                 } else {
@@ -279,10 +315,14 @@ impl Tracker {
                 t.misses += 1;
             }
             let speed = t.x[2].hypot(t.x[3]);
-            t.moving = if t.moving {
+            let by_speed = if t.moving {
                 speed >= prm.static_speed
             } else {
                 t.age >= prm.min_age_moving && speed > prm.moving_speed
+            };
+            t.moving = match t.on_map(prm.static_share) {
+                None => by_speed,
+                Some(on_map) => !on_map && (by_speed || t.age < prm.min_age_moving),
             };
         }
         self.tracks.retain(|t| {
@@ -308,10 +348,12 @@ impl Tracker {
                 hits: 1,
                 misses: 0,
                 age: 1,
-                moving: false,
+                moving: m.mapped.is_finite() && m.mapped < prm.static_share,
                 votes,
                 size_sum: m.size,
                 size_n: 1,
+                mapped_sum: if m.mapped.is_finite() { m.mapped } else { 0.0 },
+                mapped_n: u32::from(m.mapped.is_finite()),
                 detection: j as i64,
             });
             self.next_id += 1;
@@ -337,6 +379,7 @@ mod tests {
             min_age_moving: 5,
             kind_mismatch_cost: 0.3,
             occluded_noise: 0.5,
+            static_share: 0.5,
         }
     }
 
@@ -346,6 +389,7 @@ mod tests {
             kind: 1,
             size: [0.2, 0.0, 0.0],
             occluded: false,
+            mapped: f64::NAN,
         }
     }
 
@@ -362,6 +406,32 @@ mod tests {
         assert!((ts[0].x[2] - 0.3).abs() < 1e-3 && (ts[0].x[3] + 0.1).abs() < 1e-3);
         assert!(ts[0].moving && !ts[1].moving);
         assert!(tr.confirmed(&ts[0]));
+    }
+
+    #[test]
+    fn the_map_tells_movers_from_static_objects() {
+        // A static box whose centre slides at 0.3 m/s as the robot passes, on the map, and
+        // a walker standing still, off it: the speed alone would call both wrong.
+        let mut tr = Tracker::new(params()).unwrap();
+        for k in 0..50 {
+            let t = k as f64 * 0.1;
+            let sliding = Measurement {
+                mapped: 0.9,
+                ..at(0.3 * t, 0.0)
+            };
+            let standing = Measurement {
+                mapped: 0.0,
+                ..at(5.0, 5.0)
+            };
+            tr.update(&[sliding, standing], t).unwrap();
+            let ts = tr.tracks();
+            assert!(!ts[0].moving, "frame {k}: a track on the map is static");
+            assert_eq!(
+                ts[1].moving,
+                k < 4,
+                "frame {k}: off the map, a mover until its speed says otherwise"
+            );
+        }
     }
 
     #[test]

@@ -41,6 +41,7 @@ impl TrackerCore {
         min_age_moving: u32,
         kind_mismatch_cost: f64,
         occluded_noise: f64,
+        static_share: f64,
     ) -> PyResult<Self> {
         let params = TrackerParams {
             gate,
@@ -54,6 +55,7 @@ impl TrackerCore {
             min_age_moving,
             kind_mismatch_cost,
             occluded_noise,
+            static_share,
         };
         Ok(TrackerCore {
             inner: Tracker::new(params).py(py)?,
@@ -61,7 +63,7 @@ impl TrackerCore {
     }
 
     /// One frame: centres `z (M, 2)` (world frame), class indices `kinds (M,)`, sizes
-    /// `(M, 3)`, `occluded (M,)`, at `time` (s). Returns the track arrays ([`State`]); the
+    /// `(M, 3)`, `occluded (M,)`, map shares `mapped (M,)` (NaN: no map), at `time` (s). Returns the track arrays ([`State`]); the
     /// integer block is `(hits, misses, age, kind)` and the bool block `(moving, confirmed)`.
     fn update<'py>(
         &mut self,
@@ -70,16 +72,23 @@ impl TrackerCore {
         kinds: PyReadonlyArray1<'py, i64>,
         sizes: PyReadonlyArray2<'py, f64>,
         occluded: PyReadonlyArray1<'py, bool>,
+        mapped: PyReadonlyArray1<'py, f64>,
         time: f64,
     ) -> PyResult<State<'py>> {
         let m = z.shape()[0];
-        let (z, kinds, sizes, occ) = (
+        let (z, kinds, sizes, occ, mapped) = (
             z.as_array(),
             kinds.as_array(),
             sizes.as_array(),
             occluded.as_array(),
+            mapped.as_array(),
         );
-        if z.shape()[1] != 2 || kinds.len() != m || sizes.shape() != [m, 3] || occ.len() != m {
+        if z.shape()[1] != 2
+            || kinds.len() != m
+            || sizes.shape() != [m, 3]
+            || occ.len() != m
+            || mapped.len() != m
+        {
             return Err(Error::InvalidInput(
                 "detection arrays have mismatched shapes".into(),
             ))
@@ -91,6 +100,7 @@ impl TrackerCore {
                 kind: usize::try_from(kinds[i]).unwrap_or(KINDS),
                 size: [sizes[[i, 0]], sizes[[i, 1]], sizes[[i, 2]]],
                 occluded: occ[i],
+                mapped: mapped[i],
             })
             .collect();
         self.inner.update(&meas, time).py(py)?;
