@@ -126,6 +126,21 @@ def test_occluded_detections_do_not_start_or_move_tracks() -> None:
     assert track.size == pytest.approx((1.0, 1.0, 0.0))
 
 
+def test_a_partly_hidden_walker_off_the_map_is_tracked() -> None:
+    # A walker half hidden behind a shelf: occluded circle fits whose centres are right.
+    def walker(k: int) -> Detection:
+        return Detection("circle", np.array([0.1 * k, 2.0]), (0.25,), 8, 0.0, "world", occluded=True)
+
+    off_map, no_map, on_map = Tracker(), Tracker(), Tracker()
+    for k in range(20):
+        tracks = off_map.update([walker(k)], (0.0, 0.0, 0.0), 0.1 * k, mapped=[0.0])
+        assert not no_map.update([walker(k)], (0.0, 0.0, 0.0), 0.1 * k)  # unknown: no seed
+        assert not on_map.update([walker(k)], (0.0, 0.0, 0.0), 0.1 * k, mapped=[1.0])  # a post's edge
+    (track,) = tracks
+    assert track.confirmed and track.moving and track.hits == 20
+    np.testing.assert_allclose(track.position, [1.9, 2.0], atol=0.05)
+
+
 @pytest.mark.parametrize(
     "kwargs,match",
     [({"gate": 0.0}, "gate"), ({"confirm_hits": 0}, "confirm_hits"), ({"static_speed": 1.0}, "static_speed")],

@@ -258,6 +258,7 @@ class TrackerCore:
         kinds: NDArray[np.int64],
         sizes: NDArray[np.float64],
         occluded: NDArray[np.bool_],
+        seeds: NDArray[np.bool_],
         mapped: NDArray[np.float64],
         time: float,
     ) -> tuple[
@@ -269,7 +270,8 @@ class TrackerCore:
         NDArray[np.float64],
         NDArray[np.int64],
     ]:
-        """One frame (``mapped``: each detection's share of points on the map, NaN: none);
+        """One frame (``occluded``: centre barely trusted; ``seeds``: may start a track;
+        ``mapped``: each detection's share of points on the map, NaN: none);
         returns ids, states (T, 4), covariances (T, 16), (hits, misses, age, kind) (T, 4),
         (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
     def __len__(self) -> int: ...

@@ -48,8 +48,10 @@ pub struct Measurement {
     pub kind: usize,
     /// Size values (unused entries 0).
     pub size: [f64; 3],
-    /// Partial outline: it keeps a track alive but barely moves it, and starts none.
+    /// Partial outline: it keeps a track alive but barely moves it.
     pub occluded: bool,
+    /// It may start a track when no track takes it.
+    pub seeds: bool,
     /// Share of the detection's points on mapped static structure, in `[0, 1]`; NaN when no
     /// map is known.
     pub mapped: f64,
@@ -334,7 +336,7 @@ impl Tracker {
         });
         let (s2, v2) = (prm.measurement_noise.powi(2), prm.initial_speed_std.powi(2));
         for (j, m) in meas.iter().enumerate() {
-            if used[j] || m.occluded {
+            if used[j] || !m.seeds {
                 continue;
             }
             let mut votes = [0; KINDS];
@@ -389,6 +391,7 @@ mod tests {
             kind: 1,
             size: [0.2, 0.0, 0.0],
             occluded: false,
+            seeds: true,
             mapped: f64::NAN,
         }
     }

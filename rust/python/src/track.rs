@@ -63,8 +63,10 @@ impl TrackerCore {
     }
 
     /// One frame: centres `z (M, 2)` (world frame), class indices `kinds (M,)`, sizes
-    /// `(M, 3)`, `occluded (M,)`, map shares `mapped (M,)` (NaN: no map), at `time` (s). Returns the track arrays ([`State`]); the
+    /// `(M, 3)`, `occluded (M,)`, `seeds (M,)` (may start a track), map shares `mapped (M,)`
+    /// (NaN: no map), at `time` (s). Returns the track arrays ([`State`]); the
     /// integer block is `(hits, misses, age, kind)` and the bool block `(moving, confirmed)`.
+    #[allow(clippy::too_many_arguments)]
     fn update<'py>(
         &mut self,
         py: Python<'py>,
@@ -72,21 +74,24 @@ impl TrackerCore {
         kinds: PyReadonlyArray1<'py, i64>,
         sizes: PyReadonlyArray2<'py, f64>,
         occluded: PyReadonlyArray1<'py, bool>,
+        seeds: PyReadonlyArray1<'py, bool>,
         mapped: PyReadonlyArray1<'py, f64>,
         time: f64,
     ) -> PyResult<State<'py>> {
         let m = z.shape()[0];
-        let (z, kinds, sizes, occ, mapped) = (
+        let (z, kinds, sizes, occ, seeds, mapped) = (
             z.as_array(),
             kinds.as_array(),
             sizes.as_array(),
             occluded.as_array(),
+            seeds.as_array(),
             mapped.as_array(),
         );
         if z.shape()[1] != 2
             || kinds.len() != m
             || sizes.shape() != [m, 3]
             || occ.len() != m
+            || seeds.len() != m
             || mapped.len() != m
         {
             return Err(Error::InvalidInput(
@@ -100,6 +105,7 @@ impl TrackerCore {
                 kind: usize::try_from(kinds[i]).unwrap_or(KINDS),
                 size: [sizes[[i, 0]], sizes[[i, 1]], sizes[[i, 2]]],
                 occluded: occ[i],
+                seeds: seeds[i],
                 mapped: mapped[i],
             })
             .collect();
