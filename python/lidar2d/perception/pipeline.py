@@ -23,7 +23,7 @@ from ..errors import InvalidInputError
 from .classify import EXTRA
 from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
 from .config import ClassifierConfig
-from .detections import Detection, Detections
+from .detections import KINDS, Detection, Detections
 from .static_map import StaticMap, label_with_map
 from .tracking import Track, Tracker, with_track_classes
 
@@ -32,6 +32,9 @@ if TYPE_CHECKING:
     from ..sim.simulation import SimulationLog
 
 Clustering = Literal["euclidean", "knn", "jump"]
+
+#: The kinds the tracker follows (squares and circles).
+_TRACKED_CODES = (KINDS.index("square"), KINDS.index("circle"))
 
 
 @dataclass(frozen=True)
@@ -148,10 +151,10 @@ def perceive_scans(
 def map_shares(
     frames: Sequence[tuple[Detections, FloatArray, NDArray[np.int64]]], poses: FloatArray, static: StaticMap
 ) -> list[FloatArray]:
-    """Per frame, each detection's share of its cluster's points that lie on a mapped
-    static structure of ``static`` (:meth:`StaticMap.structure_of
+    """Per frame, each square's and circle's share of its cluster's points that lie on a
+    mapped static structure of ``static`` (:meth:`StaticMap.structure_of
     <lidar2d.perception.static_map.StaticMap.structure_of>`), for the tracker's moving/static
-    label. ``frames`` as :func:`~lidar2d.perception.static_map.label_with_map` takes them
+    label (0 for walls and empties, which are not tracked). ``frames`` as :func:`~lidar2d.perception.static_map.label_with_map` takes them
     (detections, robot-frame clustered points, their labels), ``poses`` ``(F, 3)`` in the
     map's frame; all frames in one lookup."""
     n_det = np.array([len(d) for d, _, _ in frames], dtype=np.int64)
@@ -162,7 +165,10 @@ def map_shares(
     frame_of = np.repeat(np.arange(len(frames)), n_pts)
     pts = np.concatenate([p for _, p, _ in frames])
     lab = np.concatenate([lab for _, _, lab in frames]).astype(np.int64)
+    kinds = np.concatenate([d.kind_codes for d, _, _ in frames])
     ok = (lab >= 0) & (lab < n_det[frame_of])
+    # Only the tracked kinds' points: walls, most of a scan, are not tracked.
+    ok[ok] = np.isin(kinds[lab[ok] + offset[frame_of[ok]]], _TRACKED_CODES)
     pose = poses[frame_of[ok]]
     c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     p = pts[ok]
@@ -293,7 +299,7 @@ def track_frames(
         inputs = [(d, p, labels[scan.valid]) for scan, p, (labels, d) in zip(log.scans, pts, perceived)]
         relabelled = label_with_map(inputs, est, static_map, config)
         perceived = [(labels, dets) for (labels, _), dets in zip(perceived, relabelled)]
-        mapped = list(map_shares(inputs, est, static_map))
+        mapped = map_shares([(d, p, lab) for d, (_, p, lab) in zip(relabelled, inputs)], est, static_map)
         if timings is not None:
             timings["classification"] = timings.get("classification", 0.0) + time.perf_counter() - t0
     trk = Tracker() if tracker is None else tracker
