@@ -290,7 +290,7 @@ def track_frames(
     config = ClassifierConfig() if classifier is None else classifier
     if static_map is not None and not isinstance(static_map, StaticMap):
         raise InvalidInputError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
-    mapped: list[FloatArray | None] = [None] * f
+    mapped: Sequence[FloatArray | None] = [None] * f
     if static_map is not None and method == "fit":
         t0 = time.perf_counter()
         pts = [scan.points("robot") for scan in log.scans] if points is None else points
