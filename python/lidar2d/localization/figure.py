@@ -1,5 +1,5 @@
-"""The figure of a localization run: the map, the trusted trajectory, and where the robot was
-(re)localized and lost."""
+"""The figure of a localization run: the map, the trusted trajectory, where the robot was
+(re)localized and lost, and the places the global search followed."""
 
 from __future__ import annotations
 
@@ -35,6 +35,9 @@ def plot_localization(grid: OccupancyGrid, run: LocalizationRun, path: Path, tit
         shown.set_transform(Affine2D().rotate_around(x0, y0, yaw) + ax.transData)
     poses = run.poses()
     tracked = run.tracking()
+    places = np.concatenate([np.zeros((0, 3))] + [r.hypotheses for r in run.results])
+    if len(places):
+        ax.plot(places[:, 0], places[:, 1], ".", color="tab:orange", ms=3, label="hypotheses while searching")
     # Gaps where the pose was not trusted break the line.
     line = np.where(tracked[:, None], poses[:, :2], np.nan)
     ax.plot(line[:, 0], line[:, 1], "-", color="tab:blue", lw=1.0, label="trajectory (tracking)")
