@@ -41,10 +41,13 @@ class LocalizerConfig:
         contradiction_weight: a place's quality on a scan is its agreement less this times
             its contradiction (a beam through a wall is stronger evidence against a place
             than a point off every wall, which people and map gaps also cause).
-        rival_margin, rival_scans: a place whose quality trails the best place's by more
-            than ``rival_margin`` on average over the last ``rival_scans`` scans is dropped
-            (one found trailing by twice that is not followed at all); places closer than
-            that stay rivals, and while there is a rival the localizer keeps searching.
+        rival_margin, rival_scans: a place is dropped when another beats it on average over
+            the last ``rival_scans`` scans: a higher agreement, a lower contradiction, and a
+            quality higher by more than ``rival_margin`` (one found beaten by twice that is
+            not followed at all). A map's flaws bias one measure at the true place (walls
+            carved away by grazing beams lower its agreement, glass and doors raise its
+            contradiction), so neither alone may drop a place. Places not beaten stay
+            rivals, and while there is a rival the localizer keeps searching.
         max_hypotheses: at most this many places are followed (the best by recent quality).
         merge_distance, merge_angle: two places this close are one.
 

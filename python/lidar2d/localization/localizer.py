@@ -79,18 +79,18 @@ def _pose(value: Any) -> FloatArray:
 @dataclass(eq=False)
 class _Hypothesis:
     """A place the robot may be at during the global search (cell frame), followed with the
-    motion: its latest fit (or motion prediction), the quality of every scan since it was
-    found, the scans it fitted and the consecutive ones it did not."""
+    motion: its latest fit (or motion prediction), the agreement and contradiction of its
+    last scans, the scans it fitted and the consecutive ones it did not."""
 
     fit: Fit
-    qualities: list[float]
+    checks: list[tuple[float, float]]
     fitted: int
     misses: int = 0
 
-    def recent(self, n: int) -> float:
-        """Mean quality of the last ``n`` scans."""
-        q = self.qualities[-n:]
-        return sum(q) / len(q)
+    def mean(self, n: int) -> tuple[float, float]:
+        """Mean agreement and contradiction over the last ``n`` scans."""
+        last = self.checks[-n:]
+        return sum(a for a, _ in last) / len(last), sum(c for _, c in last) / len(last)
 
 
 class Localizer:
@@ -108,8 +108,9 @@ class Localizer:
     the map's free space and every heading by the branch-and-bound correlative matcher, and
     its best places (``search_peaks``) are refined on the map's distance field. Each place
     that fits becomes a hypothesis, followed with the motion and refitted on every scan; a
-    hypothesis that stops fitting, or trails the best one by ``rival_margin`` on average
-    over ``rival_scans`` scans, is dropped. Once one hypothesis is left and has fitted
+    hypothesis that stops fitting, or that another one beats over ``rival_scans`` scans (a
+    higher agreement with the map and a lower contradiction, and a quality higher by
+    ``rival_margin``), is dropped. Once one hypothesis is left and has fitted
     on ``confirm_scans`` scans, it is trusted and the localizer tracks: places that look
     alike (twin rooms) keep it searching until the motion tells them apart. Tracking predicts each pose from
     the odometry increment (or constant velocity without odometry), aligns the scan to the
@@ -307,10 +308,18 @@ class Localizer:
         self._pose, self._covariance = lead.fit.pose, lead.fit.covariance
         return self._report("searching", lead.fit, time, hyps)
 
-    def _quality(self, fit: Fit) -> float:
-        """How well a fit explains the scan: agreement less ``contradiction_weight`` times
-        contradiction."""
-        return fit.agreement - self.config.contradiction_weight * fit.contradiction
+    def _quality(self, check: tuple[float, float]) -> float:
+        """How well a place explains the scans: agreement less ``contradiction_weight``
+        times contradiction."""
+        return check[0] - self.config.contradiction_weight * check[1]
+
+    def _beats(self, a: tuple[float, float], b: tuple[float, float], margin: float) -> bool:
+        """Whether the place with the (agreement, contradiction) ``a`` is better than the one
+        with ``b`` by both measures, and by more than ``margin`` in quality. By both: a map's
+        flaws bias one measure at the true place (walls a grid carved away lower its
+        agreement, glass and doors raise its contradiction), and a look-alike place must
+        not win on the other measure alone."""
+        return a[0] >= b[0] and a[1] <= b[1] and self._quality(a) - self._quality(b) > margin
 
     def _follow(
         self, hyps: list[_Hypothesis], points: FloatArray, origin: tuple[float, float], motion: FloatArray | None, time: float
@@ -323,7 +332,7 @@ class Localizer:
             guesses = [last] if motion is None else [compose(last, motion), last]
             ok, fit = self._map.track(points, origin, np.array(guesses))
             ok = ok and self._reachable(last, fit, time)
-            h.qualities = [*h.qualities, self._quality(fit)][-self.config.rival_scans :]
+            h.checks = [*h.checks, (fit.agreement, fit.contradiction)][-self.config.rival_scans :]
             if ok:
                 h.fit, h.fitted, h.misses = fit, h.fitted + 1, 0
             else:
@@ -335,33 +344,39 @@ class Localizer:
 
     def _found(self, hyps: list[_Hypothesis], points: FloatArray, origin: tuple[float, float]) -> list[_Hypothesis]:
         """The hypotheses with the places of this scan's global search that fit the map, are
-        new, and do not trail the best hypothesis by twice ``rival_margin`` already (the
+        new, and that no hypothesis :meth:`_beats` by twice ``rival_margin`` already (the
         search finds the same poor look-alikes scan after scan)."""
         c = self.config
-        bar = max((h.recent(c.rival_scans) for h in hyps), default=-math.inf) - 2.0 * c.rival_margin
+        held = [h.mean(c.rival_scans) for h in hyps]
         for pose, _ in self._map.peaks(self._search_points(points)):
             fit = self._map.fit(points, origin, pose)
-            q = self._quality(fit)
-            if self._map.fits(fit) and q >= bar and not any(self._same_place(h.fit.pose, fit.pose) for h in hyps):
-                hyps.append(_Hypothesis(fit, [q], 1))
+            check = (fit.agreement, fit.contradiction)
+            if (
+                self._map.fits(fit)
+                and not any(self._same_place(h.fit.pose, fit.pose) for h in hyps)
+                and not any(self._beats(m, check, 2.0 * c.rival_margin) for m in held)
+            ):
+                hyps.append(_Hypothesis(fit, [check], 1))
         return hyps
 
     def _prune(self, hyps: list[_Hypothesis]) -> list[_Hypothesis]:
-        """The hypotheses best first (by mean quality over the last ``rival_scans`` scans),
+        """The hypotheses best first (by quality over the last ``rival_scans`` scans),
         without those that converged onto a better one's place and those followed for
-        ``rival_scans`` scans whose mean quality over them trails the best's by more than
+        ``rival_scans`` scans that another one :meth:`_beats` over them by more than
         ``rival_margin``."""
         c = self.config
         n = c.rival_scans
-        hyps = sorted(hyps, key=lambda h: h.recent(n), reverse=True)
-        kept = hyps[:1]
-        for h in hyps[1:]:
+        hyps = sorted(hyps, key=lambda h: self._quality(h.mean(n)), reverse=True)
+        kept: list[_Hypothesis] = []
+        for h in hyps:
             if any(self._same_place(k.fit.pose, h.fit.pose) for k in kept):
                 continue
-            best = kept[0]
-            trails = len(h.qualities) >= n and len(best.qualities) >= n and best.recent(n) - h.recent(n) > c.rival_margin
-            if not trails:
-                kept.append(h)
+            mine = h.mean(n)
+            if len(h.checks) >= n and any(
+                len(k.checks) >= n and self._beats(k.mean(n), mine, c.rival_margin) for k in kept
+            ):
+                continue
+            kept.append(h)
         return kept[: c.max_hypotheses]
 
     def _same_place(self, a: FloatArray, b: FloatArray) -> bool:
