@@ -222,11 +222,11 @@ def test_a_jump_no_robot_makes_is_not_tracked(room_map) -> None:
     assert statuses[-1] == "tracking"
 
 
-def test_twin_rooms_keep_it_searching_until_the_motion_tells_them_apart() -> None:
+def _twin_rooms() -> tuple[OccupancyGrid, np.ndarray, list[Scan]]:
     """Two identical rooms open onto one corridor, 8 m apart; the corridor runs on 8 m past
-    one room and 16 m past the other. From inside a room both fit the map equally: the
-    localizer keeps both hypotheses and trusts neither. Out in the corridor, the scan
-    fits only the true one, which it then tracks; it never trusts the twin."""
+    one room and 16 m past the other. Returns the map (scans along the corridor and into
+    both rooms), a drive (in room A, whose door is at x = 2: turning on the spot, then out
+    through the door and along the corridor) and its scans."""
     from lidar2d.sim.world import World
 
     world = World(
@@ -240,19 +240,23 @@ def test_twin_rooms_keep_it_searching_until_the_motion_tells_them_apart() -> Non
         ranges, _ = lidar.measure(world, poses)
         return [Scan(r, lidar.angles, time=0.1 * k) for k, r in enumerate(ranges)]
 
-    # The map: along the corridor and into both rooms.
     route = np.array([(x, -1.25, 0.0) for x in np.arange(-5.0, 17.01, 0.5)]
                      + [(x, y, math.pi / 2) for x in (2.0, 10.0) for y in np.arange(-0.5, 3.01, 0.5)])
     grid = OccupancyGrid(resolution=20.0)
     for scan, pose in zip(scans(route), route):
         grid.insert_scan(scan, pose)
-    # In room A (door at x = 2): turning on the spot, then out through the door, then along
-    # the corridor. The odometry is exact: only the scans decide.
     poses = np.array([(2.0, 1.8, -math.pi / 2 + 0.03 * k) for k in range(15)]
                      + [(2.0, 1.8 - 0.05 * k, -math.pi / 2) for k in range(1, 61)]
                      + [(2.0 + 0.05 * k, -1.2, -math.pi / 2 + min(k, 15) * math.pi / 30) for k in range(1, 21)])
+    return grid, poses, scans(poses)
+
+
+def _searches_then_tracks_room_a(grid: OccupancyGrid, poses: np.ndarray, scans: list[Scan]) -> None:
+    """While the robot is inside room A the localizer searches with a hypothesis in each
+    room, and at times the twin leads; out in the corridor it tracks room A, never B. The
+    odometry is exact: only the scans decide."""
     twin = poses + [8.0, 0.0, 0.0]
-    run = run_localizer(Localizer(grid), scans(poses), poses)
+    run = run_localizer(Localizer(grid), scans, poses)
     st = run.statuses
     inside = int(np.sum(poses[:, 1] > 0.5))  # the robot's centre is inside room A
     assert st[:inside] == ["searching"] * inside
@@ -260,10 +264,36 @@ def test_twin_rooms_keep_it_searching_until_the_motion_tells_them_apart() -> Non
         assert len(r.hypotheses) >= 2
         assert min(_error(h, p)[0] for h in r.hypotheses) < 0.05
         assert min(_error(h, q)[0] for h in r.hypotheses) < 0.05
-    # The case is exercised: at times the twin leads.
     assert any(_error(r.pose, q)[0] < 0.05 for r, q in zip(run.results[:inside], twin))
     first = st.index("tracking")
     assert first < len(st) - 20 and all(s == "tracking" for s in st[first:])
     assert run.localized_at() == [first]
     for r, p in zip(run.results[first:], poses[first:]):
         assert _error(r.pose, p)[0] < 0.05 and r.hypotheses.shape == (0, 3)
+
+
+def test_twin_rooms_keep_it_searching_until_the_motion_tells_them_apart() -> None:
+    """From inside a room both rooms fit the map equally: the localizer keeps both
+    hypotheses and trusts neither until the corridor tells them apart."""
+    _searches_then_tracks_room_a(*_twin_rooms())
+
+
+def test_a_map_flaw_at_the_true_room_does_not_let_the_twin_win() -> None:
+    """The map is flawed in both rooms, as real maps are: a pane of glass drawn in room A
+    (the scans pass through it: contradiction 0.03-0.06 at the true pose) and a piece of room
+    B's back wall lost (agreement 0.96 there). By agreement less 5 x contradiction the twin
+    leads by 0.1-0.25, but it is not better on both measures, so it cannot drop room A: the
+    localizer keeps searching until the corridor decides."""
+    grid, poses, scans = _twin_rooms()
+    p = grid.probabilities
+    x0, y0 = grid.origin
+
+    def cells(xa: float, xb: float, y: float) -> tuple[np.ndarray, np.ndarray]:
+        xs = np.arange(xa, xb, 0.02)
+        return ((y - y0) * grid.resolution + 0 * xs).astype(int), ((xs - x0) * grid.resolution).astype(int)
+
+    p[cells(1.75, 2.25, 3.3)] = 0.95  # glass
+    for dy in (-0.05, 0.0, 0.05):
+        p[cells(8.0, 9.0, 4.0 + dy)] = 0.05  # a lost wall
+    flawed = OccupancyGrid.from_probabilities(p, grid.resolution, origin=(x0, y0, 0.0))
+    _searches_then_tracks_room_a(flawed, poses, scans)
