@@ -89,6 +89,8 @@ def scene(sc: Scenario, seeds: int, frames: int, source: str = "slam", settings:
                 "first": first,
                 "first_ok": first is not None and _correct(d[first], a[first]),
                 "wrong_tracking": int(np.sum(tracking & ((d > CORRECT[0]) | (a > CORRECT[1])))),
+                # Still choosing between places that look alike 3 s in (searching, two or more).
+                "undecided_at_3s": bool(len(st) > round(3.0 / dt) and len(run.results[round(3.0 / dt)].hypotheses) >= 2),
                 # Tracking after tracking: the scans that confirm a search ran the search.
                 "lat": run.latencies[tracking & np.concatenate([[False], tracking[:-1]])],
                 "cpu": run.cpu_times,
@@ -126,6 +128,7 @@ def scene(sc: Scenario, seeds: int, frames: int, source: str = "slam", settings:
     if recd.size:
         print(f"  recovery delay: median {np.median(recd):.2f} s, max {recd.max():.2f} s")
     print(f"  scans tracked at a wrong pose: {sum(r['wrong_tracking'] for r in rows)}")
+    print(f"  runs still choosing between look-alike places at 3 s: {sum(r['undecided_at_3s'] for r in glob)}/{len(glob)}")
     print(f"  latency while tracking: median {1e3 * np.median(lat):.2f} ms, p99 {1e3 * np.percentile(lat, 99):.2f} ms")
     for r in rows:
         if not (r["first_ok"] and r["first"] * dt <= 3.0) or (r["kidnap"] is not None and r not in rec):
