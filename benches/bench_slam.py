@@ -91,7 +91,7 @@ def _once_per_round(benchmark, run):
         ("exp1", {}),
         ("loop5", {}),
     ],
-    ids=["mit-csail", "mit-csail-no-loop-closure", "mit-csail-keep-moving-points", "mit-csail-nearest-unseen", "exp1", "loop5"],
+    ids=["mit-csail", "mit-csail-no-loop-closure", "mit-csail-keep-moving-points", "mit-csail-no-view-check", "exp1", "loop5"],
 )
 def test_slam_log(benchmark, data: Path, name: str, options: dict) -> None:
     log = _log(data, name)
