@@ -152,7 +152,7 @@ class Tracker:
             starts no track; except a circle off the map (its ``mapped`` share below
             ``static_share``): a walker partly hidden behind something, whose circle fitted
             to the visible arc keeps its centre, moves and starts tracks like a whole one
-            (on the suite's room, office and warehouse runs MOTA +0.02 to +0.08).
+            (with the map's moving/static, the suite's median MOTA went 0.832 -> 0.899).
         static_share: mean share, in (0, 1], of a track's points on mapped static structure
             (the ``mapped`` shares given to :meth:`update`) at or above which it is static;
             a track below it is a mover from its birth until, past ``min_age_moving``
@@ -161,8 +161,8 @@ class Tracker:
             object's centre slides while a passing robot sees more or less of it (0.2-0.5
             m/s on a one-face box), and a walker needs ``min_age_moving`` frames before its
             speed is known, while the map has mapped what stands still and cleared where
-            people walked: on the suite's office and warehouse runs this takes
-            moving/static from 87-96 % to 98-99.6 % (docs/notes/2026-12-17-perception-robust.md).
+            people walked: with it the standard suite's median moving/static went 95.7 ->
+            98.5 % (docs/notes/2026-12-17-perception-robust.md).
     """
 
     def __init__(
