@@ -116,8 +116,7 @@ def _robot_step(command: Any) -> None:
 @functools.cache
 def _map() -> lidar2d.OccupancyGrid:
     grid = lidar2d.OccupancyGrid(resolution=10.0, max_range=10.0)
-    for _ in range(4):  # a scan lowers a cell once: four make its free space free
-        grid.insert_scan(_scan(), (0.0, 0.0, 0.0))
+    grid.insert_scan(_scan(), (0.0, 0.0, 0.0))
     return grid
 
 

@@ -251,12 +251,10 @@ def _twin_rooms() -> tuple[OccupancyGrid, np.ndarray, list[Scan]]:
     return grid, poses, scans(poses)
 
 
-def _searches_then_tracks_room_a(
-    grid: OccupancyGrid, poses: np.ndarray, scans: list[Scan], twin_leads: bool = False
-) -> None:
+def _searches_then_tracks_room_a(grid: OccupancyGrid, poses: np.ndarray, scans: list[Scan]) -> None:
     """While the robot is inside room A the localizer searches with a hypothesis in each
-    room (and, when ``twin_leads``, at times the twin leads); out in the corridor it tracks
-    room A, never B. The odometry is exact: only the scans decide."""
+    room, and at times the twin leads; out in the corridor it tracks room A, never B. The
+    odometry is exact: only the scans decide."""
     twin = poses + [8.0, 0.0, 0.0]
     run = run_localizer(Localizer(grid), scans, poses)
     st = run.statuses
@@ -266,8 +264,7 @@ def _searches_then_tracks_room_a(
         assert len(r.hypotheses) >= 2
         assert min(_error(h, p)[0] for h in r.hypotheses) < 0.05
         assert min(_error(h, q)[0] for h in r.hypotheses) < 0.05
-    if twin_leads:
-        assert any(_error(r.pose, q)[0] < 0.05 for r, q in zip(run.results[:inside], twin))
+    assert any(_error(r.pose, q)[0] < 0.05 for r, q in zip(run.results[:inside], twin))
     first = st.index("tracking")
     assert first < len(st) - 20 and all(s == "tracking" for s in st[first:])
     assert run.localized_at() == [first]
@@ -299,4 +296,4 @@ def test_a_map_flaw_at_the_true_room_does_not_let_the_twin_win() -> None:
     for dy in (-0.05, 0.0, 0.05):
         p[cells(8.0, 9.0, 4.0 + dy)] = 0.05  # a lost wall
     flawed = OccupancyGrid.from_probabilities(p, grid.resolution, origin=(x0, y0, 0.0))
-    _searches_then_tracks_room_a(flawed, poses, scans, twin_leads=True)
+    _searches_then_tracks_room_a(flawed, poses, scans)

@@ -2,9 +2,9 @@
 //!
 //! Each beam lowers the log-odds of the cells it crosses (an exact grid traversal,
 //! Amanatides & Woo 1987) and raises the cell of its end point when the beam hit something;
-//! values are clamped so that the map can change its mind. A scan updates a cell once, and
-//! does not lower the cells it saw occupied: its hits, and the cells between consecutive
-//! returns of one surface. Cell `(i, j)` covers
+//! values are clamped so that the map can change its mind. A scan lowers a cell once, and
+//! not the cells it saw occupied: its hits, and the cells between consecutive returns of one
+//! surface. Cell `(i, j)` covers
 //! `[i, i + 1) / resolution` in x and `[j, j + 1) / resolution` in y (world frame, m); the grid
 //! keeps its lower-left cell index so that growing never shifts a cell.
 
@@ -284,9 +284,9 @@ impl OccupancyGrid {
             self.marks.iter_mut().for_each(|m| *m = 0);
             self.stamp = 1;
         }
-        // Each cell takes one update per scan (as in Cartographer's range data inserter),
-        // hits first; then the cells between two consecutive returns of one surface are
-        // marked with them; then the beams lower the cells they cross, but the marked ones. A
+        // Hits first; then the cells between two consecutive returns of one surface are
+        // marked with them; then the beams lower the cells they cross, each cell once per
+        // scan (as Cartographer's range inserter does), and the marked ones not at all. A
         // beam that grazes a wall enters the wall's cells well before it reaches the wall's
         // surface inside them, at grazing incidence the returns lie several cells apart
         // along the wall, and many beams cross the same few cells: without the marks, a
@@ -294,10 +294,8 @@ impl OccupancyGrid {
         // shelves and office walls).
         for (&e, _) in ends.iter().zip(hits).filter(|(_, &hit)| hit) {
             let c = self.cell(e);
-            if !self.marked(c) {
-                self.add(c, self.params.hit);
-                self.mark(c);
-            }
+            self.add(c, self.params.hit);
+            self.mark(c);
         }
         let gap = SURFACE_GAP * self.resolution;
         for (w, h) in ends.windows(2).zip(hits.windows(2)) {
