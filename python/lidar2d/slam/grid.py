@@ -32,10 +32,7 @@ class OccupancyGrid:
         max_range: beams are cut at this range (m); a beam without a return within it clears
             cells up to it (MATLAB's ``MaxLidarRange``).
         hit, miss: log-odds added to the end cell of a beam that hit something and to every
-            cell a beam crosses (defaults: p = 0.7 and 0.4). A scan lowers a cell once however
-            many of its beams cross it, and not the cells it saw occupied: its hits and the
-            cells between two consecutive returns less than 2 m apart (one surface), so that
-            beams grazing a wall do not erase it.
+            cell a beam crosses (defaults: p = 0.7 and 0.4).
         clamp: ``(min, max)`` log-odds limits, so that the map can change its mind.
     """
 

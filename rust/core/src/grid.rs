@@ -2,9 +2,7 @@
 //!
 //! Each beam lowers the log-odds of the cells it crosses (an exact grid traversal,
 //! Amanatides & Woo 1987) and raises the cell of its end point when the beam hit something;
-//! values are clamped so that the map can change its mind. A scan lowers a cell once, and
-//! not the cells it saw occupied: its hits, and the cells between consecutive returns of one
-//! surface. Cell `(i, j)` covers
+//! values are clamped so that the map can change its mind. Cell `(i, j)` covers
 //! `[i, i + 1) / resolution` in x and `[j, j + 1) / resolution` in y (world frame, m); the grid
 //! keeps its lower-left cell index so that growing never shifts a cell.
 
@@ -36,9 +34,6 @@ impl Default for Params {
 
 /// Growing margin in cells, so that a moving robot does not reallocate every scan.
 const MARGIN: i64 = 64;
-/// Two consecutive returns closer than this (m) are taken for one surface (see
-/// [`OccupancyGrid::insert_scan`]).
-const SURFACE_GAP: f64 = 2.0;
 /// Most cells one scan may span per axis.
 const MAX_SPAN: i64 = 100_000;
 /// Most cells the whole grid may hold (1 GiB of log-odds): a larger map comes from runaway
@@ -59,10 +54,6 @@ pub struct OccupancyGrid {
     height: usize,
     /// Row-major, `height` rows of `width` cells; row 0 is the lowest y.
     logodds: Vec<f32>,
-    /// Per cell, the stamp of the last scan that saw it occupied or lowered it (see
-    /// [`Self::insert_scan`]).
-    marks: Vec<u8>,
-    stamp: u8,
 }
 
 impl OccupancyGrid {
@@ -83,8 +74,6 @@ impl OccupancyGrid {
             width: 0,
             height: 0,
             logodds: Vec::new(),
-            marks: Vec::new(),
-            stamp: 0,
         })
     }
 
@@ -119,7 +108,6 @@ impl OccupancyGrid {
         grid.lower = lower;
         grid.width = width;
         grid.height = height;
-        grid.marks = vec![0; logodds.len()];
         grid.logodds = logodds;
         Ok(grid)
     }
@@ -207,30 +195,14 @@ impl OccupancyGrid {
         self.width = nw;
         self.height = nh;
         self.logodds = data;
-        // Marks matter within one scan only, and the grid grows before a scan updates it.
-        self.marks = vec![0; nw * nh];
         Ok(())
     }
 
-    fn index(&self, c: [i64; 2]) -> usize {
-        (c[1] - self.lower[1]) as usize * self.width + (c[0] - self.lower[0]) as usize
-    }
-
-    /// Adds `delta` to cell `c`.
     fn add(&mut self, c: [i64; 2], delta: f32) {
-        let k = self.index(c);
-        let v = &mut self.logodds[k];
+        let i = (c[0] - self.lower[0]) as usize;
+        let j = (c[1] - self.lower[1]) as usize;
+        let v = &mut self.logodds[j * self.width + i];
         *v = (*v + delta).clamp(self.params.min, self.params.max);
-    }
-
-    /// Marks cell `c` as updated by the scan being inserted.
-    fn mark(&mut self, c: [i64; 2]) {
-        let k = self.index(c);
-        self.marks[k] = self.stamp;
-    }
-
-    fn marked(&self, c: [i64; 2]) -> bool {
-        self.marks[self.index(c)] == self.stamp
     }
 
     /// Integrates one scan: beams from `origin` (the sensor position, world frame, m) to each
@@ -279,43 +251,23 @@ impl OccupancyGrid {
             ));
         }
         self.reserve(lo, hi)?;
-        self.stamp = self.stamp.wrapping_add(1);
-        if self.stamp == 0 {
-            self.marks.iter_mut().for_each(|m| *m = 0);
-            self.stamp = 1;
-        }
-        // Hits first; then the cells between two consecutive returns of one surface are
-        // marked with them; then the beams lower the cells they cross, each cell once per
-        // scan (as Cartographer's range inserter does), and the marked ones not at all. A
-        // beam that grazes a wall enters the wall's cells well before it reaches the wall's
-        // surface inside them, at grazing incidence the returns lie several cells apart
-        // along the wall, and many beams cross the same few cells: without the marks, a
-        // wall that every scan hits is erased by the same scans (the suite's warehouse
-        // shelves and office walls).
-        for (&e, _) in ends.iter().zip(hits).filter(|(_, &hit)| hit) {
-            let c = self.cell(e);
-            self.add(c, self.params.hit);
-            self.mark(c);
-        }
-        let gap = SURFACE_GAP * self.resolution;
-        for (w, h) in ends.windows(2).zip(hits.windows(2)) {
-            let (a, b) = (
-                [w[0][0] * self.resolution, w[0][1] * self.resolution],
-                [w[1][0] * self.resolution, w[1][1] * self.resolution],
-            );
-            if h[0] && h[1] && (a[0] - b[0]).hypot(a[1] - b[1]) <= gap {
-                traverse(a, b, |c| self.mark(c));
-            }
-        }
         let start = [origin[0] * self.resolution, origin[1] * self.resolution];
-        for &e in ends {
+        for (&e, &hit) in ends.iter().zip(hits) {
             let end = [e[0] * self.resolution, e[1] * self.resolution];
+            let target = self.cell(e);
             traverse(start, end, |c| {
-                if !self.marked(c) {
+                if c != target {
                     self.add(c, self.params.miss);
-                    self.mark(c);
                 }
             });
+            self.add(
+                target,
+                if hit {
+                    self.params.hit
+                } else {
+                    self.params.miss
+                },
+            );
         }
         Ok(())
     }
