@@ -100,6 +100,7 @@ def _pipeline(
     # SLAM's poses.
     classifier = ClassifierConfig().replace(range_noise=scenario.lidar.range_noise)
     chain_timings: dict[str, float] = {}
+
     def chain() -> tuple[list[tuple[NDArray[np.int64], Detections]], list[FloatArray]]:
         perceived = perceive_scans(
             log.scans, clustering=clustering, k=k, classifier=classifier, workers=workers, timings=chain_timings
