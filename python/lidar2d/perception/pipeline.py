@@ -180,6 +180,11 @@ def map_shares(
     return [share[offset[i] : offset[i + 1]] for i in range(len(frames))]
 
 
+def _check_static_map(static_map: Any) -> None:
+    if static_map is not None and not isinstance(static_map, StaticMap):
+        raise InvalidInputError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
+
+
 def check_log(log: Any, needs: tuple[str, ...] = ("scans", "times", "true_poses")) -> None:
     """Refuse what is not a simulation log (any object with the attributes ``needs``)."""
     if not all(hasattr(log, a) for a in needs):
@@ -250,6 +255,7 @@ def run_perception(
     est = log.true_poses if poses is None else as_poses(poses, "poses")
     if est.shape != (f, 3):
         raise InvalidInputError(f"poses must have shape ({f}, 3), got {est.shape}")
+    _check_static_map(static_map)  # before the frames are perceived, not after
     config = (ClassifierConfig() if classifier is None else classifier).replace(range_noise=range_noise)
     perceived = perceive_scans(
         log.scans, method=method, clustering=clustering, tolerance=tolerance, k=k, min_size=min_size,
@@ -288,8 +294,7 @@ def track_frames(
     if est.shape != (f, 3):
         raise InvalidInputError(f"poses must have shape ({f}, 3), got {est.shape}")
     config = ClassifierConfig() if classifier is None else classifier
-    if static_map is not None and not isinstance(static_map, StaticMap):
-        raise InvalidInputError(f"static_map must be a StaticMap, got {type(static_map).__name__}")
+    _check_static_map(static_map)
     mapped: Sequence[FloatArray | None] = [None] * f
     if static_map is not None and method == "fit":
         t0 = time.perf_counter()
