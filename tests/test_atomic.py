@@ -73,3 +73,26 @@ def test_force_refuses_to_delete_an_input(tmp_path: Path) -> None:
     ):
         pass
     assert (tmp_path / "scene.toml").exists()
+
+
+def test_a_signal_during_the_swap_lands_after_it(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C while the entries are being swapped: the swap finishes, then the command stops,
+    leaving the complete new content (an interrupted command's exit status with new output)."""
+    import signal
+
+    from lidar2d import _atomic
+
+    swap = _atomic._swap_in
+
+    def interrupted_swap(stage: Path, out: Path, keep: Path) -> None:
+        signal.raise_signal(signal.SIGINT)
+        swap(stage, out, keep)
+
+    monkeypatch.setattr(_atomic, "_swap_in", interrupted_swap)
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    with pytest.raises(KeyboardInterrupt), staged_directory(out, force=True) as stage:
+        write_text(stage / "a.txt", "a")
+        write_text(stage / "b.txt", "b")
+    assert sorted(p.name for p in out.iterdir()) == ["a.txt", "b.txt"]

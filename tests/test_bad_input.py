@@ -706,12 +706,14 @@ def test_interrupted_mission_leaves_old_or_complete_output(tmp_path: Path, sig: 
     _, err = proc.communicate(timeout=300)
     names = {p.name for p in out.iterdir()}
     assert not any(n.startswith(".") for n in names), names  # no partial files
-    if proc.returncode == 0:  # the signal came after the swap: the complete new output
-        assert names >= MISSION_FILES and "old.txt" not in names
-    else:
+    if proc.returncode != 0:
         assert proc.returncode == 128 + sig, err
-        assert names == {"old.txt"} and (out / "old.txt").read_text() == "old"
         assert "Traceback" not in err
+    # A signal after the swap, or held during it (test_atomic), leaves the complete new output.
+    if "old.txt" in names:
+        assert proc.returncode != 0 and names == {"old.txt"} and (out / "old.txt").read_text() == "old"
+    else:
+        assert names >= MISSION_FILES, names
     assert {p.name for p in tmp_path.iterdir()} == {"X", "short.toml"}
 
 
