@@ -361,6 +361,36 @@ class OccupancyGridCore:
     def resolution(self) -> float: ...
 
 @final
+class FrontEnd:
+    """SLAM's per-scan front end: registration from competing guesses, moving points
+    dropped and registered again without them, the keyframe decision."""
+
+    def __new__(
+        cls,
+        icp: IcpConfig,
+        coarse_icp: IcpConfig,
+        coarse_turn: float,
+        max_correction: tuple[float, float],
+        min_inlier_fraction: float,
+        clean_inlier_fraction: float,
+        outmatch_ratio: float,
+        degeneracy_ratio: float,
+        min_points: int,
+        moving: tuple[float, float] | None,
+        local_map_keyframes: int,
+        movement_threshold: tuple[float, float],
+    ) -> FrontEnd: ...
+    def register(
+        self,
+        keyframes: LocalMapCore,
+        points: NDArray[np.float64],
+        guesses: list[list[float]],
+        last: list[float],
+    ) -> tuple[tuple[float, float, float], str | None, bool, NDArray[np.bool_] | None]:
+        """``(pose, fallback reason or None, keyframe, still flags (N,) of a keyframe)`` of
+        a scan's robot-frame ``points`` registered against the local map of ``keyframes``."""
+
+@final
 class LocalMapCore:
     """SLAM keyframes (robot-frame points, world poses) and their local maps."""
 

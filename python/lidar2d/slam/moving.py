@@ -14,6 +14,8 @@ its evidence (a beam passed through) does not depend on a classifier.
 
 The test itself runs in the core (``localmap`` and ``visibility``): the nearest return among
 a few neighbouring beams, so that points beside a depth edge are never taken for free space.
+A new scan's points are tested there too, within its registration (``frontend``); this class
+keeps the keyframes' free space and what it removed from them.
 """
 
 from __future__ import annotations
@@ -22,9 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
-from .._validate import FloatArray
 from ..scan import Scan
-from ..se2 import transform_points
 from .config import MovingPointsConfig
 
 IntArray = NDArray[np.int64]
@@ -49,20 +49,6 @@ class MovingPoints:
         self._dropped: list[IntArray] = []  # per keyframe: beams found moving
         self.dropped = 0
         """Points of keyframes removed from the map so far."""
-
-    def still(self, points: FloatArray, pose: FloatArray) -> NDArray[np.bool_]:
-        """``(N,)``: the robot-frame ``points`` of a scan at world ``pose`` that no keyframe
-        of the local map saw through. All of them when disabled, before the first keyframe,
-        or when more than ``max_fraction`` would go (a wrong ``pose``, not a crowd)."""
-        cfg = self.config
-        n, k = points.shape[0], len(self._beams)
-        if not cfg.enabled or k == 0 or n == 0:
-            return np.ones(n, dtype=bool)
-        world = transform_points(pose, points)
-        keep = ~self._keyframes.seen_through(max(0, k - self._window), k, world, cfg.margin)
-        if n - np.count_nonzero(keep) > cfg.max_fraction * n:
-            return np.ones(n, dtype=bool)
-        return keep
 
     def add_keyframe(self, scan: Scan, beams: IntArray) -> bool:
         """The keyframe just added to the local map store holds the points of ``scan``'s

@@ -24,7 +24,6 @@ from ..scan import Scan
 from ..se2 import compose, inverse, transform_points
 from .config import SlamConfig
 from .grid import OccupancyGrid
-from .icp import Alignment, IcpTarget
 from .loop_closure import LoopCloser, LoopClosure
 from .moving import MovingPoints
 from .pose_graph import PoseGraph
@@ -105,8 +104,21 @@ class Slam:
             cfg.scan_matching.degeneracy_ratio,
         )
         self._moving = MovingPoints(cfg.moving_points, self._localmap, cfg.keyframes.local_map_keyframes)
-        self._local: IcpTarget | None = None
-        self._local_stale = False  # built when next needed: an optimisation may move it first
+        sm, mp = cfg.scan_matching, cfg.moving_points
+        self._front = _core.FrontEnd(
+            sm.icp._native,
+            sm.coarse_icp._native,
+            sm.coarse_turn,
+            sm.max_correction,
+            sm.min_inlier_fraction,
+            sm.clean_inlier_fraction,
+            sm.outmatch_ratio,
+            sm.degeneracy_ratio,
+            sm.min_points,
+            (mp.margin, mp.max_fraction) if mp.enabled else None,
+            cfg.keyframes.local_map_keyframes,
+            cfg.keyframes.movement_threshold,
+        )
         self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, cos, sin
         self._grid: OccupancyGrid | None = None
         self._grid_dirty = False
@@ -142,17 +154,17 @@ class Slam:
         # 3. First scan: it anchors the world frame and the graph.
         if self._last_pose is None:
             return self._start(scan, points, beams, odom)
-        # 4. Register: ICP of the scan against the local map of recent keyframes.
-        pose, reason = self._register(points, guesses)
-        # 5. Moving points: where the local map's keyframes saw free space (at the pose just
-        #    found); when there are any, register again without them from there.
-        still = self._moving.still(points, pose)
-        if not still.all():
-            pose, reason = self._refine(points[still], pose, reason)
-        # 6. Fall back on the prediction when registration failed, and say so.
+        # 4-7. In the core, in one call: register (ICP of the scan against the local map of
+        #    recent keyframes from each guess); find the moving points, where the local map's
+        #    keyframes saw free space, at the pose just found, and when there are any register
+        #    again without them from there; decide a keyframe (enough motion since the last
+        #    one, enough still points to map) and give its still points at the final pose.
+        xyt, reason, keyframe, still = self._front.register(
+            self._localmap, points, [g.tolist() for g in guesses], self._last_pose.tolist()
+        )
+        pose = np.array(xyt)
+        # Fall back on the prediction when registration failed, and say so.
         self._record_status(reason)
-        # 7. Keyframe decision: enough motion since the last keyframe, enough points to map.
-        keyframe = self._is_keyframe(pose, points[still])
         self._advance(pose, odom, scan.time)
         if not keyframe:
             self._scan_ref.append(len(self._kf_poses) - 1)
@@ -160,7 +172,6 @@ class Slam:
             return False
         # 8. Add the keyframe (graph node, odometry edge, local map, grid) with its still
         #    points at the registered pose; its free space clears the local map's movers.
-        still = self._moving.still(points, pose)
         self._add_keyframe(scan, points[still], beams[still], pose)
         # 9. Loop closure: correlative search in old keyframes, verified by ICP (moving
         #    points count among the scan's returns, never among its matches).
@@ -231,91 +242,6 @@ class Slam:
         self._add_keyframe(scan, points, beams, pose)
         return True
 
-    def _register(self, points: FloatArray, guesses: list[FloatArray]) -> tuple[FloatArray, str | None]:
-        """Pose from ICP started at the first guess that gives a trusted match, or the first
-        guess with the reason no match was trusted."""
-        sm = self.config.scan_matching
-        predicted, n = guesses[0], points.shape[0]
-        if n < sm.min_points:
-            return predicted, f"only {n} valid returns; kept the motion prediction"
-        local = self._local_map()
-        if local is None or len(local) < sm.min_points:
-            return predicted, "empty local map; kept the motion prediction"
-        # When the guesses disagree (odometry stalled or jumped), a clean-looking match from
-        # the first one may still be a wrong local minimum: let them all compete.
-        compete = len(guesses) > 2 and self._beyond_correction(compose(inverse(guesses[0]), guesses[-2]))
-        last = self._last_pose if self._last_pose is not None else guesses[-1]
-        reason = ""
-        best: tuple[int, FloatArray, str | None] | None = None
-        for guess in guesses:
-            # A fast turn moves far points beyond the gate: a coarse pass brings them in first.
-            coarse = compete or abs(compose(inverse(last), guess)[2]) > sm.coarse_turn
-            a = self._match(local, points, guess, coarse)
-            reason = self._distrust(a, guess, n)
-            if reason:
-                continue
-            pose, note = self._constrain(a, guess)
-            # A clean match ends the search; a mediocre one competes with the other guesses.
-            if a.inliers >= sm.clean_inlier_fraction * n and not compete:
-                return pose, note
-            # An earlier (more trusted) guess keeps the lead unless clearly out-matched.
-            if best is None or a.inliers > sm.outmatch_ratio * best[0]:
-                best = (a.inliers, pose, note)
-        if best is not None:
-            return best[1], best[2]
-        return predicted, f"{reason}; kept the motion prediction"
-
-    def _refine(self, points: FloatArray, start: FloatArray, reason: str | None) -> tuple[FloatArray, str | None]:
-        """The fine ICP of the scan's still ``points`` from ``start`` (the pose registered
-        with every point, or the prediction it fell back on), kept when trusted; otherwise
-        ``start`` with its ``reason``."""
-        local = self._local_map()
-        if local is None or points.shape[0] < self.config.scan_matching.min_points:
-            return start, reason
-        a = local.align(points, start, self.config.scan_matching.icp)
-        if self._distrust(a, start, points.shape[0]):
-            return start, reason
-        return self._constrain(a, start)
-
-    def _match(self, local: IcpTarget, points: FloatArray, guess: FloatArray, coarse: bool) -> Alignment:
-        """The fine ICP from ``guess``, after a coarse pass with a wide gate when asked (its
-        result is kept as the start only when it matched half the points)."""
-        sm = self.config.scan_matching
-        start = guess
-        if coarse:
-            c = local.align(points, guess, sm.coarse_icp)
-            if c.inliers >= int(sm.min_inlier_fraction * points.shape[0]) and _finite_pose(c.pose):
-                start = c.pose
-        return local.align(points, start, sm.icp)
-
-    def _distrust(self, a: Alignment, guess: FloatArray, n: int) -> str:
-        """Why the match ``a`` from ``guess`` is not trusted ("" when it is): too few
-        inliers, or too far from the guess."""
-        sm = self.config.scan_matching
-        if a.inliers < max(sm.min_points, int(sm.min_inlier_fraction * n)) or not _finite_pose(a.pose):
-            return f"{a.inliers} of {n} points matched"
-        jump = compose(inverse(guess), a.pose)
-        if self._beyond_correction(jump):
-            return f"ICP moved {math.hypot(jump[0], jump[1]):.2f} m / {math.degrees(abs(jump[2])):.1f} deg from the prediction"
-        return ""
-
-    def _beyond_correction(self, step: FloatArray) -> bool:
-        """``step`` moves or turns more than ``max_correction``."""
-        top_shift, top_turn = self.config.scan_matching.max_correction
-        return math.hypot(step[0], step[1]) > top_shift or abs(step[2]) > top_turn
-
-    def _constrain(self, a: Alignment, guess: FloatArray) -> tuple[FloatArray, str | None]:
-        """The match's pose, except along a direction the scan does not constrain (a large
-        variance: a corridor, one wall), where the guess is kept; with a note when so."""
-        small, big, (wx, wy) = a.translation_axes()
-        if not big > self.config.scan_matching.degeneracy_ratio * max(small, 1e-12):
-            return a.pose, None
-        pose = a.pose.copy()
-        along = wx * (pose[0] - guess[0]) + wy * (pose[1] - guess[1])
-        pose[0] -= wx * along
-        pose[1] -= wy * along
-        return pose, "degenerate geometry (kept the prediction along the unconstrained direction)"
-
     def _record_status(self, reason: str | None) -> None:
         if reason is None:
             self.status = "matched"
@@ -323,14 +249,6 @@ class Slam:
         self.status = f"fallback: {reason}"
         self.fallbacks += 1
         warnings.warn(f"scan {len(self._scan_ref)}: {reason}", SlamWarning, stacklevel=3)
-
-    def _is_keyframe(self, pose: FloatArray, points: FloatArray) -> bool:
-        """Moved or turned by ``movement_threshold`` since the last keyframe, with enough
-        points to map (a scan too sparse to match is too sparse to map)."""
-        rel = compose(inverse(self._kf_poses[-1]), pose)
-        shift, turn = self.config.keyframes.movement_threshold
-        moved = math.hypot(rel[0], rel[1]) >= shift or abs(rel[2]) >= turn
-        return bool(moved) and points.shape[0] >= self.config.scan_matching.min_points
 
     def _advance(self, pose: FloatArray, odom: FloatArray | None, time: float) -> None:
         self._prev_pose, self._last_pose = self._last_pose, pose
@@ -351,23 +269,8 @@ class Slam:
         self._scan_rel.append(np.zeros(3))
         if self._moving.add_keyframe(scan, beams):
             self._grid_dirty = True  # an older keyframe's movers leave the grid too
-        self._rebuild_local_map()
         if self._grid is not None and not self._grid_dirty:
             self._grid.insert_scan(self._moving.mapped(k, scan), pose)
-
-    def _rebuild_local_map(self) -> None:
-        """The keyframes changed or moved: the local map is rebuilt when next needed."""
-        self._local, self._local_stale = None, True
-
-    def _local_map(self) -> IcpTarget | None:
-        """The local map: the voxel means of the last ``local_map_keyframes`` keyframes'
-        world points as an ICP target (``None`` when empty), built when stale."""
-        if self._local_stale:
-            first = max(0, len(self._kf_poses) - self.config.keyframes.local_map_keyframes)
-            means = self._localmap.voxel_means(first, len(self._kf_poses))
-            self._local = IcpTarget(means) if len(means) else None
-            self._local_stale = False
-        return self._local
 
     def _optimize(self) -> None:
         """Optimise the graph; with auto rollback, drop the new closures it cannot agree
@@ -403,7 +306,6 @@ class Slam:
         step = None if self._prev_pose is None else compose(inverse(self._prev_pose), last)
         self._last_pose = compose(self._kf_poses[self._scan_ref[-1]], self._scan_rel[-1])
         self._prev_pose = None if step is None else compose(self._last_pose, inverse(step))
-        self._rebuild_local_map()
         self._grid_dirty = True
 
     # -- results -----------------------------------------------------------------------------
@@ -457,8 +359,3 @@ class Slam:
             self._grid_dirty = False
         return self._grid
 
-
-def _finite_pose(pose: FloatArray) -> bool:
-    """All three values of a ``(3,)`` pose are finite (numpy's reductions cost more here)."""
-    x, y, t = pose.tolist()
-    return math.isfinite(x) and math.isfinite(y) and math.isfinite(t)

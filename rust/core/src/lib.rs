@@ -10,6 +10,7 @@ pub mod cputime;
 pub mod detection;
 pub mod error;
 pub mod field;
+pub mod frontend;
 pub mod graph;
 pub mod grid;
 pub mod icp;

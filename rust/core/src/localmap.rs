@@ -2,8 +2,10 @@
 //! pose, and the voxel-mean cloud of a run of consecutive keyframes (the local ICP target).
 //!
 //! World-frame points are computed once per keyframe and pose (lazily, again after
-//! [`LocalMap::set_poses`]) with the same operations as `lidar2d.scan.transform_points`.
+//! [`LocalMap::set_poses`]) with the same operations as `lidar2d.scan.transform_points`;
+//! the ICP target of a run of keyframes is kept until the keyframes change or move.
 
+use crate::icp::{Target, NORMAL_NEIGHBORS};
 use crate::se2::{compose, transform};
 use crate::visibility::RangeView;
 use crate::voxel::voxel_mean;
@@ -30,6 +32,9 @@ struct Keyframe {
 pub struct LocalMap {
     voxel: f64,
     keyframes: Vec<Keyframe>,
+    /// The last [`LocalMap::target`] built and its keyframes `first..end`; dropped when a
+    /// keyframe is added, loses points or moves.
+    target: Option<(usize, usize, Arc<Target>)>,
 }
 
 impl LocalMap {
@@ -41,6 +46,7 @@ impl LocalMap {
         Ok(LocalMap {
             voxel,
             keyframes: Vec::new(),
+            target: None,
         })
     }
 
@@ -74,7 +80,27 @@ impl LocalMap {
             world: None,
             view: None,
         });
+        self.target = None;
         Ok(())
+    }
+
+    /// The world pose of the last keyframe, `None` without keyframes.
+    pub fn last_pose(&self) -> Option<[f64; 3]> {
+        self.keyframes.last().map(|kf| kf.pose)
+    }
+
+    /// The local map of keyframes `first..end` as an ICP target: the voxel means of their
+    /// world points (see [`voxel_means`]), built once until the keyframes change.
+    pub fn target(&mut self, first: usize, end: usize) -> Result<Arc<Target>> {
+        if let Some((f, e, t)) = &self.target {
+            if (*f, *e) == (first, end) {
+                return Ok(t.clone());
+            }
+        }
+        let means = voxel_means(&self.clouds(first, end)?, self.voxel)?;
+        let t = Arc::new(Target::new(&means, NORMAL_NEIGHBORS)?);
+        self.target = Some((first, end, t.clone()));
+        Ok(t)
     }
 
     /// Attaches to keyframe `k` the free space its scan saw (`view`), taken by a sensor at
@@ -169,6 +195,7 @@ impl LocalMap {
             kf.pose = pose;
             kf.world = None;
         }
+        self.target = None;
         Ok(())
     }
 
@@ -203,6 +230,7 @@ impl LocalMap {
         let mut flags = keep.iter();
         kf.robot.retain(|_| *flags.next().unwrap_or(&false));
         kf.world = None;
+        self.target = None;
         Ok(())
     }
 

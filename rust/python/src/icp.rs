@@ -95,6 +95,13 @@ pub struct PyIcpConfig {
     inner: Config,
 }
 
+impl PyIcpConfig {
+    /// The core settings.
+    pub(crate) fn config(&self) -> &Config {
+        &self.inner
+    }
+}
+
 #[pymethods]
 impl PyIcpConfig {
     /// Reads `config`'s attributes (`method`, `kernel`, `kernel_width`, ...).

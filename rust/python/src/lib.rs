@@ -5,6 +5,7 @@ mod assign;
 mod cluster;
 mod convert;
 mod field;
+mod frontend;
 mod graph;
 mod grid;
 mod icp;
@@ -30,6 +31,8 @@ mod _core {
     };
     #[pymodule_export]
     use super::field::DistanceFieldCore;
+    #[pymodule_export]
+    use super::frontend::FrontEnd;
     #[pymodule_export]
     use super::graph::PyPoseGraph;
     #[pymodule_export]

@@ -18,6 +18,13 @@ fn pose3(p: (f64, f64, f64)) -> [f64; 3] {
     [p.0, p.1, p.2]
 }
 
+impl LocalMapCore {
+    /// The keyframes, for the front end's registration.
+    pub(crate) fn map_mut(&mut self) -> &mut LocalMap {
+        &mut self.inner
+    }
+}
+
 #[pymethods]
 impl LocalMapCore {
     #[new]

@@ -1,0 +1,84 @@
+//! Bindings of `lidar2d_core::frontend`.
+
+use crate::cluster::points_fast;
+use crate::convert::IntoPyResult;
+use crate::icp::PyIcpConfig;
+use crate::localmap::LocalMapCore;
+use lidar2d_core::frontend::{self, Config, MovingConfig};
+use numpy::PyArray1;
+use pyo3::prelude::*;
+
+/// `(pose (x, y, theta), fallback reason or None, keyframe, still flags (N,) or None)`.
+type RegistrationTuple<'py> = (
+    (f64, f64, f64),
+    Option<String>,
+    bool,
+    Option<Bound<'py, PyArray1<bool>>>,
+);
+
+/// SLAM's per-scan front end with its settings (validated by `lidar2d.SlamConfig`).
+#[pyclass(frozen, module = "lidar2d._core")]
+pub struct FrontEnd {
+    cfg: Config,
+}
+
+#[pymethods]
+impl FrontEnd {
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        icp: &PyIcpConfig,
+        coarse_icp: &PyIcpConfig,
+        coarse_turn: f64,
+        max_correction: (f64, f64),
+        min_inlier_fraction: f64,
+        clean_inlier_fraction: f64,
+        outmatch_ratio: f64,
+        degeneracy_ratio: f64,
+        min_points: usize,
+        moving: Option<(f64, f64)>,
+        local_map_keyframes: usize,
+        movement_threshold: (f64, f64),
+    ) -> Self {
+        let moving = moving.map(|(margin, max_fraction)| MovingConfig {
+            margin,
+            max_fraction,
+        });
+        FrontEnd {
+            cfg: Config {
+                icp: *icp.config(),
+                coarse_icp: *coarse_icp.config(),
+                coarse_turn,
+                max_correction,
+                min_inlier_fraction,
+                clean_inlier_fraction,
+                outmatch_ratio,
+                degeneracy_ratio,
+                min_points,
+                moving,
+                local_map_keyframes,
+                movement_threshold,
+            },
+        }
+    }
+
+    /// Registers a scan's robot-frame `points` `(N, 2)` against the local map of `keyframes`
+    /// from the motion `guesses` (most trusted first); `last` is the previous scan's pose.
+    fn register<'py>(
+        &self,
+        py: Python<'py>,
+        keyframes: &mut LocalMapCore,
+        points: numpy::PyReadonlyArray2<'py, f64>,
+        guesses: Vec<[f64; 3]>,
+        last: [f64; 3],
+    ) -> PyResult<RegistrationTuple<'py>> {
+        let pts = points_fast(py, "points", &points)?;
+        let map = keyframes.map_mut();
+        let r = py
+            .detach(|| frontend::register(map, &self.cfg, &pts, &guesses, last))
+            .py(py)?;
+        let still = r.keyframe.then(|| PyArray1::from_vec(py, r.still));
+        let p = r.pose;
+        Ok(((p[0], p[1], p[2]), r.fallback, r.keyframe, still))
+    }
+}
