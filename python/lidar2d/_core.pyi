@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 __version__: str
 __all__ = [
     "DistanceFieldCore",
+    "FrontEnd",
     "IcpConfig",
     "IcpTarget",
     "LocalMapCore",
@@ -380,6 +381,19 @@ class FrontEnd:
         local_map_keyframes: int,
         movement_threshold: tuple[float, float],
     ) -> FrontEnd: ...
+    @staticmethod
+    def robot_points(
+        ranges: NDArray[np.float64],
+        cos: NDArray[np.float64],
+        sin: NDArray[np.float64],
+        min_range: float,
+        max_range: float,
+        mount: list[float],
+        velocity: tuple[float, float, float] | None = None,
+        beam_times: NDArray[np.float64] | None = None,
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """A scan's valid returns in the robot frame ``(N, 2)`` and their beams ``(N,)``,
+        the motion during the sweep undone at ``velocity`` given the ``beam_times``."""
     def register(
         self,
         keyframes: LocalMapCore,

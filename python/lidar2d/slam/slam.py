@@ -21,7 +21,7 @@ from .. import _core
 from .._validate import FloatArray, as_pose
 from ..errors import InvalidInputError
 from ..scan import Scan
-from ..se2 import compose, inverse, transform_points
+from ..se2 import compose, inverse
 from .config import SlamConfig
 from .grid import OccupancyGrid
 from .loop_closure import LoopCloser, LoopClosure
@@ -186,24 +186,22 @@ class Slam:
     def _robot_points(
         self, scan: Scan, velocity: tuple[float, float, float] | None
     ) -> tuple[FloatArray, NDArray[np.int64]]:
-        """The valid returns in the robot frame at the scan's time, and their beams."""
-        r = scan.ranges
-        keep = np.isfinite(r) & (r >= scan.min_range) & (r <= min(scan.max_range, self.config.max_lidar_range))
-        beams = np.flatnonzero(keep)
+        """The valid returns in the robot frame at the scan's time, and their beams: beam i
+        was measured at time + tau_i, and the motion since is undone at ``velocity``."""
         # Scans of one sensor share their beam angles: their cosines and sines are cached.
         if self._beams is None or not np.array_equal(self._beams[0], scan.angles):
             self._beams = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
-        rr = r[keep]
-        points = transform_points(scan.mount, np.column_stack([rr * self._beams[1][keep], rr * self._beams[2][keep]]))
-        if velocity is None or scan.beam_times is None:
-            return points, beams
-        # Beam i was measured at time + tau_i, from the robot pose (v tau_i, w tau_i) relative
-        # to the one at the scan's time (constant velocity over the few ms of a sweep).
-        vx, vy, w = velocity
-        tau = scan.beam_times[keep]
-        c, s = np.cos(w * tau), np.sin(w * tau)
-        x, y = points[:, 0], points[:, 1]
-        return np.column_stack([c * x - s * y + vx * tau, s * x + c * y + vy * tau]), beams
+        deskew = velocity is not None and scan.beam_times is not None
+        return _core.FrontEnd.robot_points(
+            scan.ranges,
+            self._beams[1],
+            self._beams[2],
+            scan.min_range,
+            min(scan.max_range, self.config.max_lidar_range),
+            scan.mount.tolist(),
+            velocity if deskew else None,
+            scan.beam_times if deskew else None,
+        )
 
     def _velocity(self, scan: Scan, predicted: FloatArray) -> tuple[float, float, float] | None:
         """Robot-frame velocity ``(vx, vy, w)`` (m/s, rad/s) from the last pose to the motion

@@ -71,6 +71,49 @@ pub struct Registration {
     pub still: Vec<bool>,
 }
 
+/// A scan's valid returns (finite, within `min_range..=max_range`) in the robot frame at
+/// the scan's time, and their beam indices. `cos` and `sin` are those of the beam angles
+/// (sensor frame), `mount` the sensor's pose in the robot frame. With the robot-frame
+/// `velocity` `(vx, vy, w)` (m/s, rad/s) and the beams' times relative to the scan's,
+/// beam `i` is moved from the pose `(v tau_i, w tau_i)` it was measured from (constant
+/// velocity over the few ms of a sweep).
+#[allow(clippy::too_many_arguments)]
+pub fn robot_points(
+    ranges: &[f64],
+    cos: &[f64],
+    sin: &[f64],
+    min_range: f64,
+    max_range: f64,
+    mount: [f64; 3],
+    velocity: Option<([f64; 3], &[f64])>,
+) -> Result<(Vec<[f64; 2]>, Vec<usize>)> {
+    let n = ranges.len();
+    if cos.len() != n || sin.len() != n || velocity.is_some_and(|(_, t)| t.len() != n) {
+        return Err(invalid!(
+            "ranges, cosines, sines and beam times must have one value per beam"
+        ));
+    }
+    let beams: Vec<usize> = (0..n)
+        .filter(|&i| ranges[i].is_finite() && ranges[i] >= min_range && ranges[i] <= max_range)
+        .collect();
+    let sensor: Vec<[f64; 2]> = beams
+        .iter()
+        .map(|&i| [ranges[i] * cos[i], ranges[i] * sin[i]])
+        .collect();
+    let mut points = transform(mount, &sensor);
+    if let Some(([vx, vy, w], times)) = velocity {
+        for (p, &i) in points.iter_mut().zip(&beams) {
+            let tau = times[i];
+            let (c, s) = ((w * tau).cos(), (w * tau).sin());
+            *p = [
+                c * p[0] - s * p[1] + vx * tau,
+                s * p[0] + c * p[1] + vy * tau,
+            ];
+        }
+    }
+    Ok((points, beams))
+}
+
 /// Registers the robot-frame `points` of a scan against the local map of `map`'s last
 /// keyframes; `guesses` are its motion predictions, the most trusted first (at least one),
 /// `last` the previous scan's pose. `map` holds at least one keyframe.

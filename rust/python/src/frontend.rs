@@ -1,11 +1,11 @@
 //! Bindings of `lidar2d_core::frontend`.
 
 use crate::cluster::points_fast;
-use crate::convert::IntoPyResult;
+use crate::convert::{array2, IntoPyResult};
 use crate::icp::PyIcpConfig;
 use crate::localmap::LocalMapCore;
 use lidar2d_core::frontend::{self, Config, MovingConfig};
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 
 /// `(pose (x, y, theta), fallback reason or None, keyframe, still flags (N,) or None)`.
@@ -15,6 +15,9 @@ type RegistrationTuple<'py> = (
     bool,
     Option<Bound<'py, PyArray1<bool>>>,
 );
+
+/// `(points (N, 2), beams (N,))`.
+type RobotPoints<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<i64>>);
 
 /// SLAM's per-scan front end with its settings (validated by `lidar2d.SlamConfig`).
 #[pyclass(frozen, module = "lidar2d._core")]
@@ -60,6 +63,37 @@ impl FrontEnd {
                 movement_threshold,
             },
         }
+    }
+
+    /// A scan's valid returns in the robot frame `(N, 2)` and their beams `(N,)`: `ranges`
+    /// within `min_range..=max_range`, beam `cos` and `sin`, the sensor's `mount`, and the
+    /// robot-frame `velocity` with the `beam_times` to undo the motion during the sweep.
+    #[staticmethod]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (ranges, cos, sin, min_range, max_range, mount, velocity=None, beam_times=None))]
+    fn robot_points<'py>(
+        py: Python<'py>,
+        ranges: PyReadonlyArray1<'py, f64>,
+        cos: PyReadonlyArray1<'py, f64>,
+        sin: PyReadonlyArray1<'py, f64>,
+        min_range: f64,
+        max_range: f64,
+        mount: [f64; 3],
+        velocity: Option<[f64; 3]>,
+        beam_times: Option<PyReadonlyArray1<'py, f64>>,
+    ) -> PyResult<RobotPoints<'py>> {
+        let (r, c, s) = (ranges.as_slice()?, cos.as_slice()?, sin.as_slice()?);
+        let times = beam_times.as_ref().map(|t| t.as_slice()).transpose()?;
+        let motion = velocity.zip(times);
+        let (points, beams) = py
+            .detach(|| frontend::robot_points(r, c, s, min_range, max_range, mount, motion))
+            .py(py)?;
+        let n = points.len();
+        let beams = beams.into_iter().map(|b| b as i64).collect();
+        Ok((
+            array2(py, points.into_iter().flatten().collect(), n, 2)?,
+            PyArray1::from_vec(py, beams),
+        ))
     }
 
     /// Registers a scan's robot-frame `points` `(N, 2)` against the local map of `keyframes`
