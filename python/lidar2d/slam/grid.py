@@ -5,6 +5,11 @@ The grid grows with the map. Cell ``(row j, column i)`` covers
 (m, world frame): row 0 is the lowest y, so images are flipped vertically when written. A
 map read from a map_server file may be turned: its axes are then those of
 :attr:`OccupancyGrid.origin_pose`, whose yaw is 0 for every grid built here.
+
+Two layers take the same beams: :attr:`OccupancyGrid.logodds`, the occupancy that
+localization and saved maps use, and :attr:`OccupancyGrid.surface`, the static surfaces that
+perception's :class:`~lidar2d.perception.static_map.StaticMap` reads, which beams grazing a
+wall do not erase (see ``rust/core/src/grid.rs``).
 """
 
 from __future__ import annotations
@@ -144,6 +149,17 @@ class OccupancyGrid:
     def logodds(self) -> NDArray[np.float32]:
         """``(rows, cols)`` float32 log-odds (fresh array), row 0 at the lowest y."""
         return self._inner.logodds()
+
+    @property
+    def surface(self) -> NDArray[np.float32]:
+        """``(rows, cols)`` float32 log-odds of the surface layer (fresh array), laid out as
+        :attr:`logodds`: each scan updates a cell once, and does not lower the cells it saw
+        occupied (its hits and the cells between consecutive returns less than 2 m apart),
+        so a wall seen at grazing incidence, whose cells the beams cross before they reach
+        its surface, stays occupied. For perception's static structure, not for localization:
+        a pane of glass stays occupied here. A grid read from a file starts with its
+        log-odds here too."""
+        return self._inner.surface()
 
     @property
     def probabilities(self) -> FloatArray:

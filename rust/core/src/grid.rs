@@ -1,8 +1,23 @@
-//! Log-odds occupancy grid that grows with the map.
+//! Log-odds occupancy grid that grows with the map, with a surface layer for perception.
 //!
 //! Each beam lowers the log-odds of the cells it crosses (an exact grid traversal,
 //! Amanatides & Woo 1987) and raises the cell of its end point when the beam hit something;
-//! values are clamped so that the map can change its mind. Cell `(i, j)` covers
+//! values are clamped so that the map can change its mind. This is the occupancy that
+//! localization and saved maps use: a pane of glass or a doorway that some beams pass
+//! through stays free.
+//!
+//! The *surface* layer takes the same beams with another rule, for telling static structure
+//! (walls, shelves) apart in perception: a scan updates each cell once (hits first, as
+//! Cartographer's range data inserter does), and it does not lower the cells it saw occupied,
+//! its hits and the cells between consecutive returns less than [`SURFACE_GAP`] apart. A beam
+//! that grazes a wall enters the wall's cells well before it reaches the surface inside them
+//! (at 3 degrees incidence, 0.4 m before), at grazing incidence the returns lie several cells
+//! apart along the wall, and many beams cross the same few cells: in the log-odds layer a
+//! wall that every scan hits is erased by the same scans (an office corridor wall hit 1179
+//! times, 4.9 % occupied; warehouse shelves in 4-30 pieces), in the surface layer it stays
+//! whole (84 %). See docs/notes/2026-12-17-occupancy-grazing.md.
+//!
+//! Cell `(i, j)` covers
 //! `[i, i + 1) / resolution` in x and `[j, j + 1) / resolution` in y (world frame, m); the grid
 //! keeps its lower-left cell index so that growing never shifts a cell.
 
@@ -32,6 +47,10 @@ impl Default for Params {
     }
 }
 
+/// Consecutive returns closer than this (m) belong to one surface for the surface layer:
+/// the cells between them are not lowered by the scan (returns along a wall seen at 3
+/// degrees, 10 m away, lie 0.5-1 m apart at the paper's beam spacing).
+pub const SURFACE_GAP: f64 = 2.0;
 /// Growing margin in cells, so that a moving robot does not reallocate every scan.
 const MARGIN: i64 = 64;
 /// Most cells one scan may span per axis.
@@ -54,6 +73,12 @@ pub struct OccupancyGrid {
     height: usize,
     /// Row-major, `height` rows of `width` cells; row 0 is the lowest y.
     logodds: Vec<f32>,
+    /// The surface layer's log-odds, laid out as `logodds`.
+    surface: Vec<f32>,
+    /// Per cell, the stamp of the last scan that updated its surface cell or saw it
+    /// occupied; `stamp` is the current scan's (wrapping, all reset at 0).
+    marks: Vec<u8>,
+    stamp: u8,
 }
 
 impl OccupancyGrid {
@@ -74,11 +99,15 @@ impl OccupancyGrid {
             width: 0,
             height: 0,
             logodds: Vec::new(),
+            surface: Vec::new(),
+            marks: Vec::new(),
+            stamp: 0,
         })
     }
 
     /// A grid holding `logodds` (row-major, `height` rows of `width`, row 0 at the lowest y)
-    /// whose first cell has cell index `lower`: a map read from a file.
+    /// whose first cell has cell index `lower`: a map read from a file. Its surface layer
+    /// starts as the same log-odds (a file holds no other).
     pub fn from_logodds(
         resolution: f64,
         params: Params,
@@ -108,6 +137,8 @@ impl OccupancyGrid {
         grid.lower = lower;
         grid.width = width;
         grid.height = height;
+        grid.surface = logodds.clone();
+        grid.marks = vec![0; logodds.len()];
         grid.logodds = logodds;
         Ok(grid)
     }
@@ -135,9 +166,16 @@ impl OccupancyGrid {
         &self.logodds
     }
 
-    /// Resets every cell to unknown (log-odds 0), keeping the extent.
+    /// Row-major log-odds of the surface layer (see the module docs), laid out as
+    /// [`Self::logodds`].
+    pub fn surface(&self) -> &[f32] {
+        &self.surface
+    }
+
+    /// Resets every cell of both layers to unknown (log-odds 0), keeping the extent.
     pub fn clear(&mut self) {
         self.logodds.iter_mut().for_each(|v| *v = 0.0);
+        self.surface.iter_mut().for_each(|v| *v = 0.0);
     }
 
     fn cell(&self, p: [f64; 2]) -> [i64; 2] {
@@ -181,28 +219,54 @@ impl OccupancyGrid {
             ));
         }
         let (nw, nh) = (nw as usize, nh as usize);
-        let mut data = vec![0.0f32; nw * nh];
         let (dx, dy) = (
             (self.lower[0] - nlo[0]) as usize,
             (self.lower[1] - nlo[1]) as usize,
         );
-        for row in 0..self.height {
-            let src = &self.logodds[row * self.width..(row + 1) * self.width];
-            let start = (row + dy) * nw + dx;
-            data[start..start + self.width].copy_from_slice(src);
-        }
+        let (w, h) = (self.width, self.height);
+        let regrow = |old: &[f32]| {
+            let mut data = vec![0.0f32; nw * nh];
+            for row in 0..h {
+                let start = (row + dy) * nw + dx;
+                data[start..start + w].copy_from_slice(&old[row * w..(row + 1) * w]);
+            }
+            data
+        };
+        self.logodds = regrow(&self.logodds);
+        self.surface = regrow(&self.surface);
+        // Marks only matter within one scan, and a scan grows the grid before it marks.
+        self.marks = vec![0; nw * nh];
         self.lower = nlo;
         self.width = nw;
         self.height = nh;
-        self.logodds = data;
         Ok(())
     }
 
-    fn add(&mut self, c: [i64; 2], delta: f32) {
+    fn index(&self, c: [i64; 2]) -> usize {
         let i = (c[0] - self.lower[0]) as usize;
         let j = (c[1] - self.lower[1]) as usize;
-        let v = &mut self.logodds[j * self.width + i];
+        j * self.width + i
+    }
+
+    fn add(&mut self, c: [i64; 2], delta: f32) {
+        let i = self.index(c);
+        let v = &mut self.logodds[i];
         *v = (*v + delta).clamp(self.params.min, self.params.max);
+    }
+
+    /// Adds `delta` to surface cell `c` unless this scan already updated or marked it; marks it.
+    fn add_surface_once(&mut self, c: [i64; 2], delta: f32) {
+        let i = self.index(c);
+        if self.marks[i] != self.stamp {
+            self.marks[i] = self.stamp;
+            let v = &mut self.surface[i];
+            *v = (*v + delta).clamp(self.params.min, self.params.max);
+        }
+    }
+
+    fn mark(&mut self, c: [i64; 2]) {
+        let i = self.index(c);
+        self.marks[i] = self.stamp;
     }
 
     /// Integrates one scan: beams from `origin` (the sensor position, world frame, m) to each
@@ -251,14 +315,32 @@ impl OccupancyGrid {
             ));
         }
         self.reserve(lo, hi)?;
-        let start = [origin[0] * self.resolution, origin[1] * self.resolution];
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.marks.iter_mut().for_each(|m| *m = 0);
+            self.stamp = 1;
+        }
+        // Surface layer: hits first, then the cells between consecutive returns of one
+        // surface are marked with them, so that the beams below do not lower them.
+        let (hit, miss) = (self.params.hit, self.params.miss);
+        for (&e, _) in ends.iter().zip(hits).filter(|(_, &h)| h) {
+            self.add_surface_once(self.cell(e), hit);
+        }
+        for (w, h) in ends.windows(2).zip(hits.windows(2)) {
+            let (a, b) = ([w[0][0] * r, w[0][1] * r], [w[1][0] * r, w[1][1] * r]);
+            if h[0] && h[1] && (a[0] - b[0]).hypot(a[1] - b[1]) <= SURFACE_GAP * r {
+                traverse(a, b, |c| self.mark(c));
+            }
+        }
+        let start = [origin[0] * r, origin[1] * r];
         for (&e, &hit) in ends.iter().zip(hits) {
-            let end = [e[0] * self.resolution, e[1] * self.resolution];
+            let end = [e[0] * r, e[1] * r];
             let target = self.cell(e);
             traverse(start, end, |c| {
                 if c != target {
                     self.add(c, self.params.miss);
                 }
+                self.add_surface_once(c, miss);
             });
             self.add(
                 target,
@@ -411,6 +493,88 @@ mod tests {
                 })
                 .unwrap()
         );
+    }
+
+    /// One scan's sensor origin, beam ends and hit flags.
+    type Beams = ([f64; 2], Vec<[f64; 2]>, Vec<bool>);
+
+    /// Beams every half degree from a robot driving along a wall 1.04 m away (inside a
+    /// 5 cm cell row), keyframes every 0.5 m, ranges off by up to 1 cm (a fixed pattern), as
+    /// a grid's `(origin, ends, hits)` scans.
+    fn grazing_scans() -> Vec<Beams> {
+        (0..17)
+            .map(|k| {
+                let o = [-4.0 + 0.5 * k as f64, 0.0];
+                let ends: Vec<[f64; 2]> = (1..360)
+                    .map(|b| {
+                        let a = (0.5 * b as f64).to_radians();
+                        let noise = 0.01 * ((b * 7919 + k * 31) % 21) as f64 / 10.0 - 0.01;
+                        let r = (1.04 / a.sin() + noise).min(18.0);
+                        [o[0] + r * a.cos(), o[1] + r * a.sin()]
+                    })
+                    .collect();
+                let hits = ends.iter().map(|e| (e[1] - 1.04).abs() < 0.02).collect();
+                (o, ends, hits)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_log_odds_layer_is_the_per_beam_update() {
+        // The surface layer must not change what localization reads: every beam lowers
+        // each cell it crosses and then sets its end cell, in order, with clamps.
+        let p = Params::default();
+        let mut g = OccupancyGrid::new(10.0, p).unwrap();
+        let scans = grazing_scans();
+        for (o, ends, hits) in &scans {
+            g.insert_scan(*o, ends, hits).unwrap();
+        }
+        let (w, _) = g.shape();
+        let lower = g.lower;
+        let mut expected = vec![0.0f32; g.logodds().len()];
+        let mut add = |c: [i64; 2], d: f32| {
+            let i = ((c[1] - lower[1]) as usize) * w + (c[0] - lower[0]) as usize;
+            expected[i] = (expected[i] + d).clamp(p.min, p.max);
+        };
+        for (o, ends, hits) in &scans {
+            for (e, &hit) in ends.iter().zip(hits) {
+                let target = [(e[0] * 10.0).floor() as i64, (e[1] * 10.0).floor() as i64];
+                traverse(
+                    [o[0] * 10.0, o[1] * 10.0],
+                    [e[0] * 10.0, e[1] * 10.0],
+                    |c| {
+                        if c != target {
+                            add(c, p.miss);
+                        }
+                    },
+                );
+                add(target, if hit { p.hit } else { p.miss });
+            }
+        }
+        assert_eq!(g.logodds(), &expected[..]);
+        assert_ne!(g.logodds(), g.surface());
+    }
+
+    #[test]
+    fn grazing_beams_do_not_erase_a_wall_in_the_surface_layer() {
+        let mut g = OccupancyGrid::new(20.0, Params::default()).unwrap();
+        for (o, ends, hits) in grazing_scans() {
+            g.insert_scan(o, &ends, &hits).unwrap();
+        }
+        let (w, _) = g.shape();
+        let o = g.origin();
+        let row = ((1.04 - o[1]) * 20.0).floor() as usize;
+        let occupied = |layer: &[f32]| {
+            // The wall's row or a row either side, as range noise spreads the returns.
+            let seen = (-80..80).filter(|&x| {
+                let col = ((x as f64 * 0.05 + 0.025 - o[0]) * 20.0) as usize;
+                (row - 1..=row + 1).any(|r| layer[r * w + col] > 1.0)
+            });
+            seen.count() as f64 / 160.0
+        };
+        // Gaps in the log-odds layer cut the wall into pieces; the surface layer has none.
+        assert!(occupied(g.logodds()) < 0.95, "{}", occupied(g.logodds()));
+        assert_eq!(occupied(g.surface()), 1.0);
     }
 
     #[test]

@@ -82,6 +82,12 @@ impl OccupancyGridCore {
         array2(py, self.inner.logodds().to_vec(), h, w)
     }
 
+    /// `(height, width)` float32 log-odds of the surface layer, laid out as `logodds`.
+    fn surface<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let (w, h) = self.inner.shape();
+        array2(py, self.inner.surface().to_vec(), h, w)
+    }
+
     /// World coordinates (m) of the lower-left corner.
     fn origin(&self) -> (f64, f64) {
         let o = self.inner.origin();
