@@ -5,14 +5,18 @@ straight clusters that look like the face of a box, and a shelf longer than any 
 like a wall. The occupancy grid that SLAM builds has seen the whole scene, so it tells them
 apart:
 
-- the grid's occupied cells form connected *structures*; a structure whose oriented
-  bounding rectangle holds the robot's path is the building (walls around the robot), any
-  other is an *object* (a box, a shelf, a post), with its rectangle;
+- the grid's occupied cells (of its surface layer, :attr:`OccupancyGrid.surface
+  <lidar2d.OccupancyGrid.surface>`, which beams grazing a wall do not erase) form connected
+  *structures*; a closed box-sized one is an *object* (a box, a shelf of any length, a
+  desk), with its rectangle; the rest is the building and its wall pieces;
 - a cluster lying on the building is a wall when the mapped straight run through it is
-  longer than any box; a cluster lying on an object that the classifier called a wall, or a
-  circle too large for a circle, is a box of the object's rectangle (boxes of any aspect
-  ratio); a partial view of a box (one face, or an occluded end) takes the object's
-  rectangle too, so its size is what the map saw, not a guess from one face.
+  longer than any box (a straight piece's run goes on across doorways), or when it is a
+  corner seen from inside on a structure longer than any box; a box's corner or a straight
+  face that does not go on (a desk against a wall) keeps its label;
+- a cluster lying on an object that the classifier called a wall, or a circle too large
+  for a circle, is a box of the object's rectangle (boxes of any aspect ratio); a partial
+  view of a box (one face, or an occluded end) takes the object's rectangle too, so its
+  size is what the map saw, not a guess from one face.
 
 Clusters that lie on no mapped structure (walkers: the map clears their traces) keep the
 classifier's label. Algorithm 1 (``method="paper"``) never uses the map: it is the paper's
@@ -23,7 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -72,7 +76,14 @@ class StaticMap:
         return self.closed & (short >= config.min_box_side) & (short <= 1.15 * config.max_box_side)
 
     @classmethod
-    def from_grid(cls, grid: Any, *, min_logodds: float = 1.0) -> StaticMap:
+    def from_grid(
+        cls,
+        grid: Any,
+        *,
+        min_logodds: float = 1.0,
+        layer: Literal["surface", "logodds"] = "surface",
+        config: ClassifierConfig | None = None,
+    ) -> StaticMap:
         """The structures of ``grid`` (an :class:`~lidar2d.OccupancyGrid`, world frame).
 
         Args:
@@ -81,18 +92,32 @@ class StaticMap:
                 default sensor model, or more hits than misses) keeps the trace a walker
                 leaves in one keyframe out of the structures, and keeps the cells of a face
                 that sparse beams hit only now and then.
+            layer: the grid's layer to read: ``"surface"`` (:attr:`OccupancyGrid.surface
+                <lidar2d.OccupancyGrid.surface>`), where beams grazing a wall or a shelf do
+                not erase it, or ``"logodds"``, the occupancy localization uses (office
+                corridor walls there are a few per cent occupied, shelves in pieces). In the
+                surface layer a desk 5 cm from a wall joins the wall; an object that the
+                log-odds layer maps whole (closed, box-sized) inside a structure that is not
+                one is therefore kept as its own structure.
+            config: the box sizes (``min_box_side``, ``max_box_side``) of those objects;
+                default :class:`~lidar2d.perception.config.ClassifierConfig`.
         """
-        if not all(hasattr(grid, a) for a in ("logodds", "resolution", "origin_pose")):
+        if not all(hasattr(grid, a) for a in ("logodds", "surface", "resolution", "origin_pose")):
             raise InvalidInputError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
+        if layer not in ("surface", "logodds"):
+            raise InvalidInputError(f"layer must be 'surface' or 'logodds', got {layer!r}")
         if abs(float(grid.origin_pose[2])) > 1e-12:
             raise InvalidInputError("grid must not be turned (origin yaw 0)")
         res = float(grid.resolution)
         origin = np.asarray(grid.origin_pose[:2], dtype=np.float64)
-        occupied = np.asarray(grid.logodds) > min_logodds
+        occupied = np.asarray(getattr(grid, layer)) > min_logodds
         rows, cols = np.nonzero(occupied)
         centres = np.column_stack([(cols + 0.5) / res, (rows + 0.5) / res]) + origin
-        # 8-connected cells: neighbours up to a diagonal apart.
-        labels = euclidean_clusters(centres, 1.5 / res) if len(centres) else np.zeros(0, dtype=np.int64)
+        labels = _connected(centres, res)
+        if layer == "surface":
+            plain = np.nonzero(np.asarray(grid.logodds) > min_logodds)
+            plain_centres = np.column_stack([(plain[1] + 0.5) / res, (plain[0] + 0.5) / res]) + origin
+            labels = _whole_objects_apart(labels, centres, plain_centres, res, config or ClassifierConfig())
         n = int(labels.max()) + 1 if labels.size else 0
         structure = np.full(occupied.shape, -1, dtype=np.int64)
         for dr in (-1, 0, 1):  # grow by one cell: a point near a structure lies on it
@@ -104,10 +129,7 @@ class StaticMap:
         structure[rows, cols] = labels
         rectangles = np.zeros((n, 5))
         closed = np.zeros(n, dtype=bool)
-        order = np.argsort(labels, kind="stable")
-        bounds = np.searchsorted(labels[order], np.arange(n + 1))
-        for s in range(n):
-            pts = centres[order[bounds[s] : bounds[s + 1]]]
+        for s, pts in enumerate(_groups(centres, labels)):
             rectangles[s] = _rectangle(pts)
             closed[s] = _sides_seen(pts, rectangles[s], 1.0 / res) >= 3
         return cls(res, origin, structure, occupied, rectangles, closed)
@@ -124,6 +146,68 @@ class StaticMap:
         """The structure id under each world point, -1 for none."""
         r, c, inside = self.cells(points)
         return np.where(inside, self.structure[r, c], -1)
+
+
+def _connected(centres: FloatArray, res: float) -> NDArray[np.int64]:
+    """Structure ids of occupied cells (centres, m): 8-connected, neighbours up to a diagonal apart."""
+    return euclidean_clusters(centres, 1.5 / res) if len(centres) else np.zeros(0, dtype=np.int64)
+
+
+def _groups(centres: FloatArray, labels: NDArray[np.int64]) -> list[FloatArray]:
+    """The cell centres of each structure id ``0..max``."""
+    n = int(labels.max()) + 1 if labels.size else 0
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n + 1))
+    return [centres[order[bounds[s] : bounds[s + 1]]] for s in range(n)]
+
+
+def _is_object(pts: FloatArray, rect: FloatArray, res: float, config: ClassifierConfig) -> bool:
+    short = min(rect[2], rect[3])
+    box_sized = config.min_box_side <= short <= 1.15 * config.max_box_side
+    return bool(box_sized and _sides_seen(pts, rect, 1.0 / res) >= 3)
+
+
+def _whole_objects_apart(
+    labels: NDArray[np.int64], centres: FloatArray, plain: FloatArray, res: float, config: ClassifierConfig
+) -> NDArray[np.int64]:
+    """Surface-layer structure ids with the objects that the log-odds layer maps whole (cell
+    centres ``plain``) split off the structures they joined. In the surface layer a desk
+    against a wall (5 cm gap, one cell) joins the wall's structure, where it would be
+    building; in the log-odds layer grazing beams cut that link. A structure that is an
+    object in the surface layer itself (a shelf) is left whole: there the log-odds pieces are
+    fragments of it."""
+    groups = _groups(centres, labels)
+    surface_object = [_is_object(pts, _rectangle(pts), res, config) for pts in groups]
+    carved = np.full(len(labels), -1, dtype=np.int64)
+    n_carved = 0
+    for pts in _groups(plain, _connected(plain, res)):
+        if len(pts) < 3:
+            continue
+        rect = _rectangle(pts)
+        if not _is_object(pts, rect, res, config):
+            continue
+        inside = _in_rectangle(centres, rect, 1.0 / res) & (carved < 0)
+        hosts = labels[inside]
+        if not hosts.size or surface_object[int(np.bincount(hosts).argmax())]:
+            continue
+        carved[inside] = n_carved
+        n_carved += 1
+    if not n_carved:
+        return labels
+    rest = carved < 0
+    out = np.empty_like(labels)
+    out[rest] = _connected(centres[rest], res)
+    out[~rest] = carved[~rest] + (int(out[rest].max()) + 1 if rest.any() else 0)
+    return out
+
+
+def _in_rectangle(pts: FloatArray, rect: FloatArray, margin: float) -> NDArray[np.bool_]:
+    """Which ``pts`` lie in ``rect`` ``(cx, cy, length, width, angle)`` grown by ``margin`` (m)."""
+    cx, cy, length, width, angle = rect
+    c, s = np.cos(angle), np.sin(angle)
+    d = pts - (cx, cy)
+    a, b = d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c
+    return (np.abs(a) <= length / 2 + margin) & (np.abs(b) <= width / 2 + margin)
 
 
 def _rectangle(pts: FloatArray) -> FloatArray:

@@ -4,7 +4,8 @@
 //! The Python side finds the static structures of SLAM's occupancy grid (connected occupied
 //! cells, each with its oriented rectangle, and which of them are box-like objects). Here
 //! every cluster's points are put on that grid: the structure most of them lie on, and for
-//! a square or circle lying on the building, the straight run of mapped cells through it.
+//! a square or circle lying on the building, how it bends seen from the robot and the
+//! straight run of mapped cells through it (across doorways for a straight piece).
 //! It is the hot part of map labelling (every point of every frame, about a million on the
 //! paper's mission), so it lives in the core; building the new detections stays in Python.
 
@@ -72,25 +73,88 @@ impl StructureGrid<'_> {
     pub fn straight_run(&self, end: [f64; 2], direction: [f64; 2], reach: f64) -> f64 {
         let step = 0.5 / self.resolution;
         let samples = (reach / step) as usize;
-        let off = 1.0 / self.resolution;
-        let normal = [-direction[1] * off, direction[0] * off];
         let mut last_seen = 0usize;
         for j in 1..=samples {
             if j - last_seen > 3 {
                 break;
             }
             let t = j as f64 * step;
-            let p = [end[0] + t * direction[0], end[1] + t * direction[1]];
-            let hit = [-1.0, 0.0, 1.0]
-                .iter()
-                .any(|&k| self.occupied_at([p[0] + k * normal[0], p[1] + k * normal[1]]));
-            if hit {
+            if self.on_line(
+                [end[0] + t * direction[0], end[1] + t * direction[1]],
+                direction,
+            ) {
                 last_seen = j;
             }
         }
         last_seen as f64 * step
     }
+
+    /// As [`Self::straight_run`], and across gaps up to `gap` (m) where mapped cells go on
+    /// along the line for at least `rejoin` (m) after the gap: a wall goes on beyond a
+    /// doorway, while a wall crossing the line (a partition) holds one cell or two of it.
+    pub fn run_across_gaps(
+        &self,
+        end: [f64; 2],
+        direction: [f64; 2],
+        reach: f64,
+        gap: f64,
+        rejoin: f64,
+    ) -> f64 {
+        let step = 0.5 / self.resolution;
+        let mut run = self.straight_run(end, direction, reach);
+        loop {
+            // The next occupied sample beyond the run, within the gap.
+            let from = run + step;
+            let samples = ((gap / step) as usize).min(((reach - from) / step).max(0.0) as usize);
+            let Some(j) = (0..samples).find(|&j| {
+                let t = from + j as f64 * step;
+                self.on_line(
+                    [end[0] + t * direction[0], end[1] + t * direction[1]],
+                    direction,
+                )
+            }) else {
+                return run;
+            };
+            let start = from + j as f64 * step;
+            let p = [end[0] + start * direction[0], end[1] + start * direction[1]];
+            let more = self.straight_run(p, direction, reach - start);
+            if more < rejoin {
+                return run;
+            }
+            run = start + more;
+        }
+    }
+
+    /// Whether `p` or a cell either side of it across the line of `direction` is occupied.
+    fn on_line(&self, p: [f64; 2], direction: [f64; 2]) -> bool {
+        let off = 1.0 / self.resolution;
+        let normal = [-direction[1] * off, direction[0] * off];
+        [-1.0, 0.0, 1.0]
+            .iter()
+            .any(|&k| self.occupied_at([p[0] + k * normal[0], p[1] + k * normal[1]]))
+    }
 }
+
+/// A cluster whose points stand out of the chord between its ends by less than this (m,
+/// or 15 % of the chord) is straight: range noise of a few centimetres.
+const BENT: f64 = 0.05;
+
+/// How a checked cluster bends, seen from the robot.
+#[derive(Clone, Copy, PartialEq)]
+enum Shape {
+    Straight,
+    /// Its middle farther than its ends: a corner of the building seen from inside it.
+    Inside,
+    /// Its middle nearer: a box's corner or a round object seen from outside.
+    Outside,
+}
+
+/// Widest doorway (m) a wall's straight run bridges when telling a straight piece of wall
+/// (between doorways in a corridor: 0.6-1 m with two free ends, a box's face to the
+/// classifier) from a box's face against the building.
+pub const DOORWAY: f64 = 2.0;
+/// Mapped cells must go on this far (m) beyond a doorway for the wall to continue there.
+pub const REJOIN: f64 = 0.3;
 
 /// The clusters of a run's frames, their points in the robot frame.
 pub struct FrameClusters<'a> {
@@ -187,6 +251,9 @@ pub fn label_with_map(
     let mut world: Vec<(usize, [f64; 2])> = Vec::new();
     let mut counts = vec![0usize; n];
     let mut sums = vec![Sums::default(); n];
+    // Per cluster its first and last sampled point (its ends, in scan order) and the robot.
+    let mut ends = vec![[[0.0f64; 2]; 2]; n];
+    let mut robot = vec![[0.0f64; 2]; n];
     for fr in 0..f {
         let base = frames.cluster_offsets[fr];
         let width = frames.cluster_offsets[fr + 1] - base;
@@ -209,6 +276,11 @@ pub fn label_with_map(
             let [px, py] = frames.points[i];
             let p = [x + c * px - sn * py, y + sn * px + c * py];
             world.push((g, p));
+            if counts[g] == 0 {
+                ends[g][0] = p;
+                robot[g] = [x, y];
+            }
+            ends[g][1] = p;
             counts[g] += 1;
             let s = &mut sums[g];
             s.n += 1.0;
@@ -262,7 +334,7 @@ pub fn label_with_map(
         let mut label = MapLabel {
             structure: best,
             to_box,
-            to_wall: checked[g] && length > rules.longest,
+            to_wall: false,
             mean: [0.0; 2],
             axis: 0.0,
             lo: 0.0,
@@ -280,27 +352,60 @@ pub fn label_with_map(
         }
         labels.push(label);
     }
-    // Pass 2: the checked clusters' extent along their axis.
+    // Pass 2: the checked clusters' extent along their axis, and how far their points stand
+    // out of the chord between their ends, towards the robot and away from it.
+    let mut bulge = vec![[0.0f64; 2]; n];
     for &(g, p) in &world {
         if checked[g] {
             let l = &mut labels[g];
             let along = (p[0] - l.mean[0]) * l.axis.cos() + (p[1] - l.mean[1]) * l.axis.sin();
             l.lo = l.lo.min(along);
             l.hi = l.hi.max(along);
+            let [a, b] = ends[g];
+            let chord = [b[0] - a[0], b[1] - a[1]];
+            let cross = |q: [f64; 2]| chord[0] * (q[1] - a[1]) - chord[1] * (q[0] - a[0]);
+            let side = cross(robot[g]).signum();
+            let d = side * cross(p) / chord[0].hypot(chord[1]).max(1e-9);
+            bulge[g] = [bulge[g][0].max(d), bulge[g][1].max(-d)];
         }
     }
-    // A piece on the building is a wall when its mapped straight run is longer than a box.
-    for (l, _) in labels
-        .iter_mut()
-        .zip(&checked)
-        .filter(|(l, &c)| c && !l.to_wall)
-    {
+    // A piece on the building: a corner seen from inside (its middle farther than its ends)
+    // is the building's when the structure is longer than a box; any piece is a wall when
+    // its mapped straight run is longer than a box, a straight piece on a long structure
+    // also across doorways.
+    // A corner or arc seen from outside (a box against the wall, a bin) and a straight face
+    // that does not go on (a desk's front) keep the classifier's label.
+    for g in (0..n).filter(|&g| checked[g]) {
+        let l = &mut labels[g];
+        let [a, b] = ends[g];
+        let chord = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let bent = (0.15 * chord).max(BENT);
+        let (towards, away) = (bulge[g][0], bulge[g][1]);
+        let shape = if towards.max(away) < bent {
+            Shape::Straight
+        } else if away > towards {
+            Shape::Inside
+        } else {
+            Shape::Outside
+        };
+        let length = rules.lengths[l.structure as usize];
         let u = [l.axis.cos(), l.axis.sin()];
         let ahead = [l.mean[0] + l.hi * u[0], l.mean[1] + l.hi * u[1]];
         let behind = [l.mean[0] + l.lo * u[0], l.mean[1] + l.lo * u[1]];
-        let runs = grid.straight_run(ahead, u, rules.longest)
-            + grid.straight_run(behind, [-u[0], -u[1]], rules.longest);
-        l.to_wall = l.hi - l.lo + runs > rules.longest;
+        let back = [-u[0], -u[1]];
+        // Across doorways only on a structure longer than a box (the building), where a
+        // short straight piece is a wall between doorways; a small structure's face (a box
+        // apart from the walls) would find some wall at a shallow angle within the gap.
+        let runs = if shape == Shape::Straight && length > rules.longest {
+            let reach = rules.longest + DOORWAY;
+            grid.run_across_gaps(ahead, u, reach, DOORWAY, REJOIN)
+                + grid.run_across_gaps(behind, back, reach, DOORWAY, REJOIN)
+        } else {
+            grid.straight_run(ahead, u, rules.longest)
+                + grid.straight_run(behind, back, rules.longest)
+        };
+        l.to_wall = (shape == Shape::Inside && length > rules.longest)
+            || l.hi - l.lo + runs > rules.longest;
     }
     Ok(labels)
 }
@@ -343,6 +448,37 @@ mod tests {
         assert!((g.straight_run([1.0, 0.45], [1.0, 0.0], 1.0) - 1.0).abs() < 1e-9);
         // Across the wall nothing continues.
         assert_eq!(g.straight_run([1.0, 0.45], [0.0, 1.0], 2.0), 0.0);
+    }
+
+    #[test]
+    fn a_run_across_gaps_goes_on_beyond_a_doorway_not_across_a_partition() {
+        // Row 4 from x = 0.5 to 1.2 m, a 0.8 m doorway, the row again from 2.0 to 3.5 m;
+        // a partition crossing the row's line at x = 4.5 m (one column of cells).
+        let (rows, cols) = (10, 60);
+        let mut occupied = vec![false; rows * cols];
+        for c in (5..12).chain(20..35) {
+            occupied[4 * cols + c] = true;
+        }
+        for r in 0..rows {
+            occupied[r * cols + 45] = true;
+        }
+        let structure = vec![-1i64; rows * cols];
+        let g = StructureGrid {
+            structure: &structure,
+            occupied: &occupied,
+            shape: (rows, cols),
+            origin: [0.0, 0.0],
+            resolution: 10.0,
+        };
+        let from = [0.6, 0.45];
+        // The plain run stops at the doorway.
+        assert!((g.straight_run(from, [1.0, 0.0], 6.0) - 0.55).abs() < 1e-9);
+        // Across it the wall goes on to 3.5 m; the partition beyond is not a wall's run.
+        let run = g.run_across_gaps(from, [1.0, 0.0], 6.0, 2.0, 0.3);
+        assert!((run - 2.85).abs() < 1e-9, "{run}");
+        // A doorway wider than the gap, or a piece beyond it shorter than rejoin, stops it.
+        assert!((g.run_across_gaps(from, [1.0, 0.0], 6.0, 0.5, 0.3) - 0.55).abs() < 1e-9);
+        assert!((g.run_across_gaps(from, [1.0, 0.0], 6.0, 2.0, 2.0) - 0.55).abs() < 1e-9);
     }
 
     #[test]
