@@ -107,3 +107,10 @@ def test_a_desk_against_a_wall_stays_a_box_and_a_wall_piece_between_doorways_is_
     assert kind_at(dets, 0.0, 2.39) == "square" and kind_at(dets, 0.0, -1.04) == "square"
     assert kind_at(out, 0.0, 2.39) == "square"  # the desk's face does not go on
     assert kind_at(out, 0.0, -1.04) == "wall"  # the corridor wall goes on beyond the doorways
+
+
+def test_static_map_refuses_an_unknown_layer() -> None:
+    grid = lidar2d.OccupancyGrid(20.0, 18.0)
+    grid.insert_rays((0.0, 0.0), [[2.0, 0.0]], [True])
+    with pytest.raises(lidar2d.InvalidInputError, match="layer"):
+        StaticMap.from_grid(grid, layer="hits")  # type: ignore[arg-type]

@@ -82,7 +82,6 @@ class StaticMap:
         *,
         min_logodds: float = 1.0,
         layer: Literal["surface", "logodds"] = "surface",
-        config: ClassifierConfig | None = None,
     ) -> StaticMap:
         """The structures of ``grid`` (an :class:`~lidar2d.OccupancyGrid`, world frame).
 
@@ -96,11 +95,8 @@ class StaticMap:
                 <lidar2d.OccupancyGrid.surface>`), where beams grazing a wall or a shelf do
                 not erase it, or ``"logodds"``, the occupancy localization uses (office
                 corridor walls there are a few per cent occupied, shelves in pieces). In the
-                surface layer a desk 5 cm from a wall joins the wall; an object that the
-                log-odds layer maps whole (closed, box-sized) inside a structure that is not
-                one is therefore kept as its own structure.
-            config: the box sizes (``min_box_side``, ``max_box_side``) of those objects;
-                default :class:`~lidar2d.perception.config.ClassifierConfig`.
+                surface layer a desk 5 cm from a wall joins the wall's structure;
+                :func:`label_with_map` tells its face from the wall's by shape.
         """
         if not all(hasattr(grid, a) for a in ("logodds", "surface", "resolution", "origin_pose")):
             raise InvalidInputError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
@@ -113,11 +109,8 @@ class StaticMap:
         occupied = np.asarray(getattr(grid, layer)) > min_logodds
         rows, cols = np.nonzero(occupied)
         centres = np.column_stack([(cols + 0.5) / res, (rows + 0.5) / res]) + origin
-        labels = _connected(centres, res)
-        if layer == "surface":
-            plain = np.nonzero(np.asarray(grid.logodds) > min_logodds)
-            plain_centres = np.column_stack([(plain[1] + 0.5) / res, (plain[0] + 0.5) / res]) + origin
-            labels = _whole_objects_apart(labels, centres, plain_centres, res, config or ClassifierConfig())
+        # 8-connected cells: neighbours up to a diagonal apart.
+        labels = euclidean_clusters(centres, 1.5 / res) if len(centres) else np.zeros(0, dtype=np.int64)
         n = int(labels.max()) + 1 if labels.size else 0
         structure = np.full(occupied.shape, -1, dtype=np.int64)
         for dr in (-1, 0, 1):  # grow by one cell: a point near a structure lies on it
@@ -129,7 +122,10 @@ class StaticMap:
         structure[rows, cols] = labels
         rectangles = np.zeros((n, 5))
         closed = np.zeros(n, dtype=bool)
-        for s, pts in enumerate(_groups(centres, labels)):
+        order = np.argsort(labels, kind="stable")
+        bounds = np.searchsorted(labels[order], np.arange(n + 1))
+        for s in range(n):
+            pts = centres[order[bounds[s] : bounds[s + 1]]]
             rectangles[s] = _rectangle(pts)
             closed[s] = _sides_seen(pts, rectangles[s], 1.0 / res) >= 3
         return cls(res, origin, structure, occupied, rectangles, closed)
@@ -146,68 +142,6 @@ class StaticMap:
         """The structure id under each world point, -1 for none."""
         r, c, inside = self.cells(points)
         return np.where(inside, self.structure[r, c], -1)
-
-
-def _connected(centres: FloatArray, res: float) -> NDArray[np.int64]:
-    """Structure ids of occupied cells (centres, m): 8-connected, neighbours up to a diagonal apart."""
-    return euclidean_clusters(centres, 1.5 / res) if len(centres) else np.zeros(0, dtype=np.int64)
-
-
-def _groups(centres: FloatArray, labels: NDArray[np.int64]) -> list[FloatArray]:
-    """The cell centres of each structure id ``0..max``."""
-    n = int(labels.max()) + 1 if labels.size else 0
-    order = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[order], np.arange(n + 1))
-    return [centres[order[bounds[s] : bounds[s + 1]]] for s in range(n)]
-
-
-def _is_object(pts: FloatArray, rect: FloatArray, res: float, config: ClassifierConfig) -> bool:
-    short = min(rect[2], rect[3])
-    box_sized = config.min_box_side <= short <= 1.15 * config.max_box_side
-    return bool(box_sized and _sides_seen(pts, rect, 1.0 / res) >= 3)
-
-
-def _whole_objects_apart(
-    labels: NDArray[np.int64], centres: FloatArray, plain: FloatArray, res: float, config: ClassifierConfig
-) -> NDArray[np.int64]:
-    """Surface-layer structure ids with the objects that the log-odds layer maps whole (cell
-    centres ``plain``) split off the structures they joined. In the surface layer a desk
-    against a wall (5 cm gap, one cell) joins the wall's structure, where it would be
-    building; in the log-odds layer grazing beams cut that link. A structure that is an
-    object in the surface layer itself (a shelf) is left whole: there the log-odds pieces are
-    fragments of it."""
-    groups = _groups(centres, labels)
-    surface_object = [_is_object(pts, _rectangle(pts), res, config) for pts in groups]
-    carved = np.full(len(labels), -1, dtype=np.int64)
-    n_carved = 0
-    for pts in _groups(plain, _connected(plain, res)):
-        if len(pts) < 3:
-            continue
-        rect = _rectangle(pts)
-        if not _is_object(pts, rect, res, config):
-            continue
-        inside = _in_rectangle(centres, rect, 1.0 / res) & (carved < 0)
-        hosts = labels[inside]
-        if not hosts.size or surface_object[int(np.bincount(hosts).argmax())]:
-            continue
-        carved[inside] = n_carved
-        n_carved += 1
-    if not n_carved:
-        return labels
-    rest = carved < 0
-    out = np.empty_like(labels)
-    out[rest] = _connected(centres[rest], res)
-    out[~rest] = carved[~rest] + (int(out[rest].max()) + 1 if rest.any() else 0)
-    return out
-
-
-def _in_rectangle(pts: FloatArray, rect: FloatArray, margin: float) -> NDArray[np.bool_]:
-    """Which ``pts`` lie in ``rect`` ``(cx, cy, length, width, angle)`` grown by ``margin`` (m)."""
-    cx, cy, length, width, angle = rect
-    c, s = np.cos(angle), np.sin(angle)
-    d = pts - (cx, cy)
-    a, b = d[:, 0] * c + d[:, 1] * s, -d[:, 0] * s + d[:, 1] * c
-    return (np.abs(a) <= length / 2 + margin) & (np.abs(b) <= width / 2 + margin)
 
 
 def _rectangle(pts: FloatArray) -> FloatArray:
