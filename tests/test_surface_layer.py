@@ -9,8 +9,8 @@ import pytest
 
 import lidar2d
 from lidar2d.perception.config import ClassifierConfig
-from lidar2d.perception.pipeline import perceive_scans
-from lidar2d.perception.static_map import StaticMap, label_with_map
+from lidar2d.perception.pipeline import map_shares, perceive_scans
+from lidar2d.perception.static_map import StaticMap, label_and_share, label_with_map
 
 
 def _grid(world: lidar2d.World, poses: list[tuple[float, float, float]], seed: int) -> lidar2d.OccupancyGrid:
@@ -42,17 +42,25 @@ def test_a_wall_seen_at_grazing_incidence_stays_one_structure() -> None:
         assert static.rectangles[wall, 2] > 19.0 and static.rectangles[wall, 3] < 0.1
 
 
-def test_a_shelf_seen_along_its_aisle_stays_one_object_and_a_walker_stays_out() -> None:
-    # An 8 m x 1 m shelf beside the robot's aisle; a walker crosses the aisle's other side.
+def _aisle() -> tuple[list[lidar2d.Scan], np.ndarray, np.ndarray, lidar2d.OccupancyGrid]:
+    """An 8 m x 1 m shelf beside the robot's aisle, a walker crossing the aisle's other side:
+    the scans, poses, walker positions and the grid they build."""
     lidar = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.01, seed=5)
-    poses = [(x, 0.5, 0.0) for x in np.arange(-7.0, 7.01, 1.0)]
+    poses = np.array([(x, 0.5, 0.0) for x in np.arange(-7.0, 7.01, 1.0)])
     walker = np.array([(4.0 - 0.6 * k, -1.2) for k in range(len(poses))])
     grid = lidar2d.OccupancyGrid(20.0, 18.0)
+    scans = []
     for p, w in zip(poses, walker, strict=True):
         world = lidar2d.World(
             walls=[[[-10.0, -3.04], [10.0, -3.04]]], boxes=[[0.02, 1.54, 8.0, 1.0, 0.0]], circles=[[*w, 0.25]]
         )
-        grid.insert_scan(lidar.scan(world, p), p)
+        scans.append(lidar.scan(world, p))
+        grid.insert_scan(scans[-1], p)
+    return scans, poses, walker, grid
+
+
+def test_a_shelf_seen_along_its_aisle_stays_one_object_and_a_walker_stays_out() -> None:
+    _, _, walker, grid = _aisle()
     xs = np.arange(-3.9, 3.9, 0.05)
     assert len(_structures_along(StaticMap.from_grid(grid, layer="logodds"), 1.04, xs)) > 4
     static = StaticMap.from_grid(grid)
@@ -114,3 +122,24 @@ def test_static_map_refuses_an_unknown_layer() -> None:
     grid.insert_rays((0.0, 0.0), [[2.0, 0.0]], [True])
     with pytest.raises(lidar2d.InvalidInputError, match="layer"):
         StaticMap.from_grid(grid, layer="hits")  # type: ignore[arg-type]
+
+
+def test_the_shares_from_map_labelling_are_map_shares() -> None:
+    # One pass over the points gives the labels and the tracker's shares; among the frames,
+    # the shelf's long face is a wall to the classifier and a box on the map (its points
+    # are counted again, every one, not the sample a wall gets).
+    scans, poses, _, grid = _aisle()
+    static, config = StaticMap.from_grid(grid), ClassifierConfig(range_noise=0.01)
+    perceived = perceive_scans(scans, classifier=config)
+    frames = [(dets, scan.points("robot"), labels[scan.valid]) for scan, (labels, dets) in zip(scans, perceived)]
+    relabelled, shares = label_and_share(frames, poses, static, config)
+    assert any(
+        d.kind == "wall" and r.kind == "square"
+        for before, after in zip(perceived, relabelled, strict=True)
+        for d, r in zip(before[1], after, strict=True)
+    )
+    relabelled_frames = [(d, p, lab) for d, (_, p, lab) in zip(relabelled, frames, strict=True)]
+    expected = map_shares(relabelled_frames, poses, static)
+    for got, want in zip(shares, expected, strict=True):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert max(s.max(initial=0.0) for s in shares) > 0.9

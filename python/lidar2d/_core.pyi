@@ -141,9 +141,11 @@ def label_with_map(
     ],
     grid: tuple[NDArray[np.int64], NDArray[np.bool_], tuple[float, float], float],
     rules: tuple[NDArray[np.bool_], NDArray[np.float64], float, float, float],
-) -> tuple[NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64]]:
+) -> tuple[NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
     """What the map says of each cluster of a run: ``(structure (N,), to_box (N,), to_wall
-    (N,), line (N, 5) = (mean x, mean y, axis, lo, hi))``. ``frames`` is ``(points (M, 2)
+    (N,), line (N, 5) = (mean x, mean y, axis, lo, hi), share (N,))``, share being the
+    fraction of its points on a mapped structure for a tracked (square or circle) cluster,
+    else 0. ``frames`` is ``(points (M, 2)
     robot frame, labels (M,) within each frame, point offsets (F + 1,), cluster offsets
     (F + 1,), poses (F, 3), kind codes (N,), partial (N,))``; ``grid`` is ``(structure (R,
     C), occupied (R, C), origin, resolution)``; ``rules`` is ``(objects (S,), lengths (S,),

@@ -24,7 +24,7 @@ from .classify import EXTRA
 from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
 from .config import ClassifierConfig
 from .detections import KINDS, Detection, Detections
-from .static_map import StaticMap, label_with_map
+from .static_map import StaticMap, label_and_share
 from .tracking import Track, Tracker, with_track_classes
 
 if TYPE_CHECKING:
@@ -302,9 +302,8 @@ def track_frames(
         if len(pts) != f:
             raise InvalidInputError(f"points must have one entry per scan ({f}), got {len(pts)}")
         inputs = [(d, p, labels[scan.valid]) for scan, p, (labels, d) in zip(log.scans, pts, perceived)]
-        relabelled = label_with_map(inputs, est, static_map, config)
+        relabelled, mapped = label_and_share(inputs, est, static_map, config)
         perceived = [(labels, dets) for (labels, _), dets in zip(perceived, relabelled)]
-        mapped = map_shares([(d, p, lab) for d, (_, p, lab) in zip(relabelled, inputs)], est, static_map)
         if timings is not None:
             timings["classification"] = timings.get("classification", 0.0) + time.perf_counter() - t0
     trk = Tracker() if tracker is None else tracker

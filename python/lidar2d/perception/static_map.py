@@ -207,13 +207,26 @@ def label_with_map(
         One :class:`Detections` per frame: the input where nothing changed, a new one
         otherwise.
     """
+    return label_and_share(frames, poses, static, config)[0]
+
+
+def label_and_share(
+    frames: Sequence[tuple[Detections, FloatArray, NDArray[np.int64]]],
+    poses: FloatArray,
+    static: StaticMap,
+    config: ClassifierConfig,
+) -> tuple[list[Detections], list[FloatArray]]:
+    """:func:`label_with_map`, and per frame what
+    :func:`~lidar2d.perception.pipeline.map_shares` gives for the relabelled detections
+    (each square's and circle's share of its points on a mapped structure, 0 for the rest),
+    from the same pass over the points in the core."""
     if not frames:
-        return []
+        return [], []
     dets = [f[0] for f in frames]
     offset = np.concatenate([[0], np.cumsum([len(d) for d in dets])]).astype(np.int64)
     n = int(offset[-1])
     if n == 0:
-        return dets
+        return dets, [np.zeros(0) for _ in dets]
     kinds = np.concatenate([d.kind_codes for d in dets]).astype(np.int64)
     occluded = np.concatenate([d.occluded for d in dets])
     faces = np.concatenate([d.extra for d in dets])
@@ -224,7 +237,7 @@ def label_with_map(
     partial = (kinds == _SQUARE) & (occluded | (faces < 2))
     n_s = len(static.rectangles)
     lengths = static.rectangles[:, 2].copy() if n_s else np.zeros(0)
-    best, to_box, to_wall, line = _core.label_with_map(
+    best, to_box, to_wall, line, share = _core.label_with_map(
         (np.ascontiguousarray(pts, dtype=np.float64), lab, point_offset, offset, as_poses(poses, "poses"), kinds, partial),
         (static.structure, static.occupied, (float(static.origin[0]), float(static.origin[1])), static.resolution),
         (static.objects(config), lengths, config.map_share, 1.15 * config.max_box_side, 2.3 * config.max_radius),
@@ -265,7 +278,7 @@ def label_with_map(
             k_, centers, sizes, size_len, d.residuals, angles, d.n_points, occ, d.frame, d.extra_key, extra,
             extra_mask,
         ))
-    return out
+    return out, [share[offset[f] : offset[f + 1]] for f in range(len(dets))]
 
 
 def _to_robot(pose: FloatArray, xy: FloatArray) -> FloatArray:

@@ -205,6 +205,9 @@ pub struct MapLabel {
     pub lo: f64,
     /// See `lo`.
     pub hi: f64,
+    /// Share of its points on any mapped structure if it is tracked as labelled (a square or
+    /// circle), else 0: the tracker's moving/static evidence.
+    pub share: f64,
 }
 
 /// Running sums of a cluster's sampled world points.
@@ -339,6 +342,7 @@ pub fn label_with_map(
             axis: 0.0,
             lo: 0.0,
             hi: 0.0,
+            share: 0.0,
         };
         if checked[g] {
             let s = sums[g];
@@ -406,6 +410,42 @@ pub fn label_with_map(
         };
         l.to_wall = (shape == Shape::Inside && length > rules.longest)
             || l.hi - l.lo + runs > rules.longest;
+    }
+    // Shares: the votes count the sampled points on structures; a wall that became a box
+    // was sampled, so its points are put on the grid again, every one.
+    let is_wall = |g: usize| frames.kinds[g] == Kind::Wall as i64;
+    let recount: Vec<bool> = (0..n).map(|g| labels[g].to_box && is_wall(g)).collect();
+    let mut recounted = vec![(0usize, 0usize); n];
+    if recount.iter().any(|&r| r) {
+        for fr in 0..f {
+            let [x, y, th] = frames.poses[fr];
+            let (c, sn) = (th.cos(), th.sin());
+            for i in frames.point_offsets[fr]..frames.point_offsets[fr + 1] {
+                let lab = frames.labels[i];
+                let g = frames.cluster_offsets[fr] + lab.max(0) as usize;
+                if lab >= 0 && recount[g] {
+                    let [px, py] = frames.points[i];
+                    let on = grid.structure_of([x + c * px - sn * py, y + sn * px + c * py]) >= 0;
+                    recounted[g].0 += usize::from(on);
+                    recounted[g].1 += 1;
+                }
+            }
+        }
+    }
+    for (g, l) in labels.iter_mut().enumerate() {
+        let kind = frames.kinds[g];
+        let tracked = l.to_box
+            || (!l.to_wall && (kind == Kind::Square as i64 || kind == Kind::Circle as i64));
+        let (on, total) = if recount[g] {
+            recounted[g]
+        } else {
+            (votes[g].iter().map(|v| v.1).sum(), counts[g])
+        };
+        l.share = if tracked {
+            on as f64 / total.max(1) as f64
+        } else {
+            0.0
+        };
     }
     Ok(labels)
 }

@@ -35,12 +35,14 @@ type PyRules<'py> = (
     f64,
 );
 
-/// Per cluster: structure, to_box, to_wall, and the line `(mean x, mean y, axis, lo, hi)`.
+/// Per cluster: structure, to_box, to_wall, the line `(mean x, mean y, axis, lo, hi)`, and
+/// the share of its points on a mapped structure (0 unless tracked: a square or circle).
 type Labels<'py> = (
     Bound<'py, PyArray1<i64>>,
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray1<bool>>,
     Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
 );
 
 fn offsets(py: Python<'_>, name: &str, arr: &PyReadonlyArray1<'_, i64>) -> PyResult<Vec<usize>> {
@@ -123,5 +125,6 @@ pub fn label_with_map<'py>(
         PyArray1::from_iter(py, out.iter().map(|l| l.to_box)),
         PyArray1::from_iter(py, out.iter().map(|l| l.to_wall)),
         array2(py, line, n, 5)?,
+        PyArray1::from_iter(py, out.iter().map(|l| l.share)),
     ))
 }
