@@ -386,6 +386,14 @@ class FrontEnd:
         movement_threshold: tuple[float, float],
     ) -> FrontEnd: ...
     @staticmethod
+    def predict(
+        last: list[float],
+        prev: list[float] | None = None,
+        odometry: tuple[list[float], list[float]] | None = None,
+    ) -> list[list[float]]:
+        """The motion predictions after the scan at ``last``, most trusted first: the
+        odometry increment ``(before, now)``, constant velocity from ``prev``, standing still."""
+    @staticmethod
     def robot_points(
         ranges: NDArray[np.float64],
         cos: NDArray[np.float64],
@@ -404,9 +412,10 @@ class FrontEnd:
         points: NDArray[np.float64],
         guesses: list[list[float]],
         last: list[float],
-    ) -> tuple[tuple[float, float, float], str | None, bool, NDArray[np.bool_] | None]:
-        """``(pose, fallback reason or None, keyframe, still flags (N,) of a keyframe)`` of
-        a scan's robot-frame ``points`` registered against the local map of ``keyframes``."""
+    ) -> tuple[list[float], str | None, list[float], bool, NDArray[np.bool_] | None]:
+        """``(pose, fallback reason or None, pose in the last keyframe's frame, keyframe,
+        still flags (N,) of a keyframe)`` of a scan's robot-frame ``points`` registered
+        against the local map of ``keyframes``."""
 
 @final
 class LocalMapCore:

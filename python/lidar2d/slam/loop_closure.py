@@ -76,6 +76,7 @@ class LoopCloser:
         self._candidate: tuple[LoopClosure, FloatArray] | None = None  # awaiting confirmation
         self._submaps: dict[int, tuple[CorrelativeMatcher, IcpTarget]] = {}
         self._path: FloatArray | None = None  # see _path_length
+        self._xy: FloatArray | None = None  # see _positions
 
     # -- the steps of a keyframe -----------------------------------------------------------
 
@@ -110,7 +111,7 @@ class LoopCloser:
         consecutive keyframes."""
         cfg = self.config
         k, pose = len(poses) - 1, poses[-1]
-        centers = np.array(poses)
+        centers = self._positions(poses)
         path = self._path_length(poses)
         recent = path[k] - path < cfg.min_travel
         dist = np.hypot(centers[:, 0] - pose[0], centers[:, 1] - pose[1])
@@ -219,7 +220,7 @@ class LoopCloser:
     def optimised(self) -> None:
         """The graph was optimised: the keyframes moved, the pending closures are settled."""
         self.pending = 0
-        self._path = None
+        self._path = self._xy = None
         self._submaps.clear()
 
     def _chi2(self, poses: FloatArray, c: LoopClosure) -> float:
@@ -243,6 +244,16 @@ class LoopCloser:
             path = np.zeros(n)
         self._path = path
         return path
+
+    def _positions(self, poses: list[FloatArray]) -> FloatArray:
+        """``(K, 2)`` the keyframes' positions (world frame, m); extended for new keyframes,
+        rebuilt after an optimisation moves them (stacking every pose at every search cost
+        more than the search's Python)."""
+        have = 0 if self._xy is None else self._xy.shape[0]
+        if have < len(poses):
+            new = np.array(poses[have:]).reshape(-1, 3)[:, :2]
+            self._xy = new if self._xy is None else np.concatenate([self._xy, new])
+        return self._xy if self._xy is not None else np.zeros((0, 2))
 
     def _submap(self, ref: int, poses: list[FloatArray]) -> tuple[CorrelativeMatcher, IcpTarget]:
         """Keyframe ``ref``'s submap for the correlative search and for the verifying ICP:

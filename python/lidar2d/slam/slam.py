@@ -159,8 +159,8 @@ class Slam:
         #    keyframes saw free space, at the pose just found, and when there are any register
         #    again without them from there; decide a keyframe (enough motion since the last
         #    one, enough still points to map) and give its still points at the final pose.
-        xyt, reason, keyframe, still = self._front.register(
-            self._localmap, points, [g.tolist() for g in guesses], self._last_pose.tolist()
+        xyt, reason, relative, keyframe, still = self._front.register(
+            self._localmap, points, guesses, self._last_pose.tolist()
         )
         pose = np.array(xyt)
         # Fall back on the prediction when registration failed, and say so.
@@ -168,7 +168,7 @@ class Slam:
         self._advance(pose, odom, scan.time)
         if not keyframe:
             self._scan_ref.append(len(self._kf_poses) - 1)
-            self._scan_rel.append(compose(inverse(self._kf_poses[-1]), pose))
+            self._scan_rel.append(np.array(relative))
             return False
         # 8. Add the keyframe (graph node, odometry edge, local map, grid) with its still
         #    points at the registered pose; its free space clears the local map's movers.
@@ -203,7 +203,7 @@ class Slam:
             scan.beam_times if deskew else None,
         )
 
-    def _velocity(self, scan: Scan, predicted: FloatArray) -> tuple[float, float, float] | None:
+    def _velocity(self, scan: Scan, predicted: list[float]) -> tuple[float, float, float] | None:
         """Robot-frame velocity ``(vx, vy, w)`` (m/s, rad/s) from the last pose to the motion
         prediction, for undoing the motion during a sweep; ``None`` when unknown or implausible
         (odometry that stalled and jumps)."""
@@ -219,19 +219,15 @@ class Slam:
             return None
         return vx, vy, w
 
-    def _predict(self, odom: FloatArray | None) -> list[FloatArray]:
+    def _predict(self, odom: FloatArray | None) -> list[list[float]]:
         """Motion predictions, the most trusted first: the odometry increment, constant
         velocity, standing still. Real odometry stalls and then jumps (MIT CSAIL repeats a
         reading and then catches up by up to 85 deg), so a later guess can rescue a match."""
         if self._last_pose is None:
-            return [np.zeros(3)]
-        guesses = []
-        if odom is not None and self._last_odom is not None:
-            guesses.append(compose(self._last_pose, compose(inverse(self._last_odom), odom)))
-        if self._prev_pose is not None:
-            guesses.append(compose(self._last_pose, compose(inverse(self._prev_pose), self._last_pose)))
-        guesses.append(self._last_pose.copy())
-        return guesses
+            return [[0.0, 0.0, 0.0]]
+        odometry = None if odom is None or self._last_odom is None else (self._last_odom.tolist(), odom.tolist())
+        prev = None if self._prev_pose is None else self._prev_pose.tolist()
+        return _core.FrontEnd.predict(self._last_pose.tolist(), prev, odometry)
 
     def _start(self, scan: Scan, points: FloatArray, beams: NDArray[np.int64], odom: FloatArray | None) -> bool:
         pose = self.initial_pose.copy()

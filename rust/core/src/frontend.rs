@@ -64,11 +64,32 @@ pub struct Registration {
     pub pose: [f64; 3],
     /// Why the pose is the prediction, wholly or along one direction; `None` when matched.
     pub fallback: Option<String>,
+    /// `pose` in the frame of the last keyframe.
+    pub relative: [f64; 3],
     /// The scan becomes a keyframe.
     pub keyframe: bool,
     /// For a keyframe, per point: still at `pose` (no keyframe of the local map saw
     /// through it); empty otherwise.
     pub still: Vec<bool>,
+}
+
+/// The motion predictions of the scan after the one at `last`, the most trusted first: the
+/// odometry increment `(before, now)` applied to `last`, constant velocity from `prev`, and
+/// standing still at `last`.
+pub fn predict(
+    last: [f64; 3],
+    prev: Option<[f64; 3]>,
+    odometry: Option<([f64; 3], [f64; 3])>,
+) -> Vec<[f64; 3]> {
+    let mut guesses = Vec::with_capacity(3);
+    if let Some((before, now)) = odometry {
+        guesses.push(compose(last, compose(inverse(before), now)));
+    }
+    if let Some(prev) = prev {
+        guesses.push(compose(last, compose(inverse(prev), last)));
+    }
+    guesses.push(last);
+    guesses
 }
 
 /// A scan's valid returns (finite, within `min_range..=max_range`) in the robot frame at
@@ -175,6 +196,7 @@ pub fn register(
     Ok(Registration {
         pose,
         fallback,
+        relative: rel,
         keyframe,
         still,
     })

@@ -8,10 +8,12 @@ use lidar2d_core::frontend::{self, Config, MovingConfig};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::prelude::*;
 
-/// `(pose (x, y, theta), fallback reason or None, keyframe, still flags (N,) or None)`.
+/// `(pose (x, y, theta), fallback reason or None, pose relative to the last keyframe,
+/// keyframe, still flags (N,) or None)`.
 type RegistrationTuple<'py> = (
-    (f64, f64, f64),
+    [f64; 3],
     Option<String>,
+    [f64; 3],
     bool,
     Option<Bound<'py, PyArray1<bool>>>,
 );
@@ -65,6 +67,18 @@ impl FrontEnd {
         }
     }
 
+    /// The motion predictions after the scan at `last`, most trusted first: the odometry
+    /// increment `(before, now)`, constant velocity from `prev`, standing still.
+    #[staticmethod]
+    #[pyo3(signature = (last, prev=None, odometry=None))]
+    fn predict(
+        last: [f64; 3],
+        prev: Option<[f64; 3]>,
+        odometry: Option<([f64; 3], [f64; 3])>,
+    ) -> Vec<[f64; 3]> {
+        frontend::predict(last, prev, odometry)
+    }
+
     /// A scan's valid returns in the robot frame `(N, 2)` and their beams `(N,)`: `ranges`
     /// within `min_range..=max_range`, beam `cos` and `sin`, the sensor's `mount`, and the
     /// robot-frame `velocity` with the `beam_times` to undo the motion during the sweep.
@@ -112,7 +126,6 @@ impl FrontEnd {
             .detach(|| frontend::register(map, &self.cfg, &pts, &guesses, last))
             .py(py)?;
         let still = r.keyframe.then(|| PyArray1::from_vec(py, r.still));
-        let p = r.pose;
-        Ok(((p[0], p[1], p[2]), r.fallback, r.keyframe, still))
+        Ok((r.pose, r.fallback, r.relative, r.keyframe, still))
     }
 }

@@ -59,22 +59,28 @@ impl Buckets {
             let j = (((p[1] - lo[1]) / cell) as i64).clamp(0, dims[1] - 1);
             (j * dims[0] + i) as usize
         };
-        let mut start = vec![0u32; n_cells + 1];
-        for p in points {
-            start[key(p) + 1] += 1;
+        // A counting sort in one array: cell c counted at c + 2, summed (a running total in a
+        // register, not a chain through memory), then each point placed at `start[c + 1]`,
+        // which it advances: afterwards `start[c]` is where cell c begins.
+        let mut start = vec![0u32; n_cells + 2];
+        let cells: Vec<usize> = points.iter().map(key).collect();
+        for &c in &cells {
+            start[c + 2] += 1;
         }
-        for c in 0..n_cells {
-            start[c + 1] += start[c];
+        let mut total = 0;
+        for v in start.iter_mut() {
+            total += *v;
+            *v = total;
         }
-        let mut fill = start.clone();
         let mut ids = vec![0u32; points.len()];
         let mut pts = vec![[0.0; 2]; points.len()];
-        for (idx, p) in points.iter().enumerate() {
-            let c = key(p);
-            ids[fill[c] as usize] = idx as u32;
-            pts[fill[c] as usize] = *p;
-            fill[c] += 1;
+        for (idx, (p, &c)) in points.iter().zip(&cells).enumerate() {
+            let at = start[c + 1] as usize;
+            ids[at] = idx as u32;
+            pts[at] = *p;
+            start[c + 1] += 1;
         }
+        start.truncate(n_cells + 1);
         Buckets {
             lower: lo,
             cell,
