@@ -705,15 +705,16 @@ def test_interrupted_mission_leaves_old_or_complete_output(tmp_path: Path, sig: 
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=300)
     names = {p.name for p in out.iterdir()}
-    assert not any(n.startswith(".") for n in names), names  # no partial files
+    seen = f"exit status {proc.returncode}, output {sorted(names)}, stderr: {err[-3000:]}"  # for a rare failure
+    assert not any(n.startswith(".") for n in names), seen  # no partial files
     if proc.returncode != 0:
-        assert proc.returncode == 128 + sig, err
-        assert "Traceback" not in err
+        assert proc.returncode == 128 + sig, seen
+        assert "Traceback" not in err, seen
     # A signal after the swap, or held during it (test_atomic), leaves the complete new output.
     if "old.txt" in names:
-        assert proc.returncode != 0 and names == {"old.txt"} and (out / "old.txt").read_text() == "old"
+        assert proc.returncode != 0 and names == {"old.txt"} and (out / "old.txt").read_text() == "old", seen
     else:
-        assert names >= MISSION_FILES, names
+        assert names >= MISSION_FILES, seen
     assert {p.name for p in tmp_path.iterdir()} == {"X", "short.toml"}
 
 
