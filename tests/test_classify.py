@@ -196,9 +196,9 @@ def test_one_config_for_every_setting() -> None:
         return [(d.kind, tuple(d.center), d.size) for d in lidar2d.classify(pts, labels, **kw)]
 
     assert run(config=config) == run(range_noise=0.02, square=False)
-    assert run(config=config) != run()
+    assert run(config=config) != run(square=True)
     # A keyword replaces its setting; the config itself is frozen and validated once.
-    assert run(config=config, square=True) == run(range_noise=0.02)
+    assert run(config=config, square=True) == run(config=lidar2d.ClassifierConfig(range_noise=0.02, square=True))
     with pytest.raises(AttributeError):
         config.square = True  # type: ignore[misc]
     with pytest.raises(lidar2d.InvalidInputError, match="max_radius"):

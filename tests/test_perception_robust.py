@@ -185,7 +185,7 @@ def test_a_track_keeps_its_class_over_a_flipped_frame() -> None:
     flipped = pole("square")
     tracks = tracker.update(flipped, (0.0, 0.0, 0.0), 1.2)
     (kept,) = with_track_classes(flipped, tracks, 10)
-    # The track's mean size (the tracker averages every matched unoccluded detection).
+    # The track's size (a circle track: the mean radius of its unoccluded circle matches).
     assert kept.kind == "circle" and kept.size == (float(tracks.sizes[0, 0]),)
     assert _kinds(with_track_classes(flipped, tracks, 0)) == ["square"]  # off
     assert _kinds(with_track_classes(flipped, tracks, 50)) == ["square"]  # too young

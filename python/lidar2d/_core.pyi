@@ -93,7 +93,9 @@ class _ClassifierSettings(Protocol):
     @property
     def min_box_side(self) -> float: ...
     @property
-    def square(self) -> bool: ...
+    def square(self) -> bool | None: ...
+    @property
+    def measured_end_gap(self) -> float: ...
     @property
     def dropout_beams(self) -> int: ...
     @property
@@ -261,6 +263,7 @@ class TrackerCore:
         kinds: NDArray[np.int64],
         sizes: NDArray[np.float64],
         occluded: NDArray[np.bool_],
+        whole: NDArray[np.bool_],
         seeds: NDArray[np.bool_],
         mapped: NDArray[np.float64],
         time: float,
@@ -273,10 +276,11 @@ class TrackerCore:
         NDArray[np.float64],
         NDArray[np.int64],
     ]:
-        """One frame (``occluded``: centre barely trusted; ``seeds``: may start a track;
+        """One frame (``sizes``: a box's angle in the world frame; ``occluded``: centre
+        barely trusted; ``whole``: size measured whole; ``seeds``: may start a track;
         ``mapped``: each detection's share of points on the map, NaN: none);
         returns ids, states (T, 4), covariances (T, 16), (hits, misses, age, kind) (T, 4),
-        (moving, confirmed) (T, 2), sizes (T, 3), matched detection (T,)."""
+        (moving, confirmed, size partial) (T, 3), sizes (T, 3), matched detection (T,)."""
     def __len__(self) -> int: ...
 
 def voxel_mean(points_: NDArray[np.float64], size: float) -> NDArray[np.float64]:

@@ -115,7 +115,13 @@ def classify(
       <= tol and radius <= ``max_radius``; the smaller RMS when both qualify;
     - anything else is a wall: long straight runs, room corners, polylines.
 
-    A box seen by one face only is taken as square, its centre half a side behind the face.
+    A box's sides follow ``config.square``: by default (``None``) a box seen by two faces,
+    each to a measured end, reports its measured length and width; a box seen by one face,
+    or whose second face is too sparse at its end to measure, is taken as square (both
+    sides the longer side seen, the centre half a side behind the face), counts one face
+    and is :attr:`~lidar2d.Detection.partial`: its size is a lower bound. ``square=True``
+    always takes squares (the paper's obstacles), ``square=False`` always reports the
+    measured sides of a two-face view.
 
     Args:
         points: ``(N, 2)`` float64 points (m) in ``frame``, in beam order within clusters.
@@ -132,8 +138,10 @@ def classify(
             (``"fit"`` only): a box needs a free end (a straight piece between occluders is
             a wall), and a cluster with fewer than 2 is marked ``occluded``.
         config: the fitted classifier's settings (``ClassifierConfig()`` by default).
-        range_noise, max_box_side, max_radius, min_box_side, square: when given, replace
-            the setting of that name of ``config`` (see :class:`~lidar2d.ClassifierConfig`).
+        range_noise, max_box_side, max_radius, min_box_side, square: when given (not
+            ``None``), replace the setting of that name of ``config`` (see
+            :class:`~lidar2d.ClassifierConfig`; the automatic box model is
+            ``config=ClassifierConfig(square=None)``, the default).
 
     Returns:
         One :class:`Detection` per label ``0..max(labels)``, in label order.

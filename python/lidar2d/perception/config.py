@@ -6,6 +6,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from .._validate import finite, integer
 from ..errors import InvalidInputError
 
@@ -28,9 +30,23 @@ class ClassifierConfig:
         max_radius: largest circle radius (m) expected, > 0.
         min_box_side: smallest box side (m) expected, >= 0; smaller straight or L-shaped
             pieces are circles seen by few beams, or bits of wall.
-        square: boxes are squares (the paper's obstacles): both sides are the longer side
-            seen, so a face cut short by occlusion or sparse grazing returns does not shrink
-            the box. ``False`` fits rectangles, whose hidden side is unknown from one face.
+        square: how a box's two sides are reported. ``None`` (the default): the measured
+            length and width of a box seen by two faces, each to a measured end (see
+            ``measured_end_gap``); otherwise, as for a box seen by one face, both sides are
+            the longer side seen (the paper's square obstacles) and the view is partial
+            (:attr:`~lidar2d.Detection.partial`: one face counted, its size a lower bound).
+            ``True``: boxes are squares (the paper's obstacles): both sides are always the
+            longer side seen, so a face cut short by occlusion or sparse grazing returns
+            does not shrink the box. ``False`` fits rectangles: a two-face view reports
+            both measured sides, even where a face's end was not measured; the hidden side
+            of a one-face view is unknown and taken as square.
+        measured_end_gap: largest gap (m), >= 0, between a face's last return and the point
+            where the next beam would meet the face's line, for that face's end to count as
+            measured (``square=None``): the true end lies somewhere in that gap, and
+            the end-point correction puts it in the middle, so the side's error is at most
+            half the gap. 10 cm (at most 5 cm of error, 2.5 cm on average) passes faces
+            seen at a reasonable incidence and refuses grazing faces and spurious second
+            faces of a few returns where a face meets the wall or a corner.
         free_end_margin: depth jump (m), > 0, beyond a cluster's end beam that makes the end
             free (:func:`~lidar2d.perception.clustering.free_ends`), for the pipeline; 10 cm
             is well above the range noise and below the gap between an object and the wall
@@ -46,8 +62,9 @@ class ClassifierConfig:
             along a grazing wall (a few percent per beam) with a wide margin, far below the
             jump from a walker to the wall behind it. 0 turns these links off.
         track_class_hits: matches after which a confirmed track's class (its majority) and
-            mean size replace a frame's square-or-circle call for the detection matched to
-            it (:func:`~lidar2d.perception.tracking.with_track_classes`), >= 0 (0: off); ten
+            size replace a frame's square-or-circle call for the detection matched to it,
+            and a box track's measured length and width replace a whole box detection's
+            (:func:`~lidar2d.perception.tracking.with_track_classes`), >= 0 (0: off); ten
             frames (1 s) is where the majority has settled: on seed 0 of clutter, hall and
             room it gains 1-2 points of class accuracy and loses none on the paper scene.
         map_share: share of a cluster's points, in (0, 1], that must lie on one mapped
@@ -61,7 +78,8 @@ class ClassifierConfig:
     max_box_side: float = 1.5
     max_radius: float = 0.5
     min_box_side: float = 0.4
-    square: bool = True
+    square: bool | None = None
+    measured_end_gap: float = 0.1
     free_end_margin: float = 0.1
     dropout_beams: int = 3
     spacing_ratio: float = 1.5
@@ -74,7 +92,10 @@ class ClassifierConfig:
         set_(self, "max_box_side", finite(self.max_box_side, "max_box_side", positive=True))
         set_(self, "max_radius", finite(self.max_radius, "max_radius", positive=True))
         set_(self, "min_box_side", finite(self.min_box_side, "min_box_side", nonnegative=True))
-        set_(self, "square", bool(self.square))
+        if self.square is not None and not isinstance(self.square, (bool, np.bool_)):
+            raise InvalidInputError(f"square must be True, False or None, got {self.square!r}")
+        set_(self, "square", None if self.square is None else bool(self.square))
+        set_(self, "measured_end_gap", finite(self.measured_end_gap, "measured_end_gap", nonnegative=True))
         set_(self, "free_end_margin", finite(self.free_end_margin, "free_end_margin", positive=True))
         set_(self, "dropout_beams", integer(self.dropout_beams, "dropout_beams", minimum=0))
         set_(self, "spacing_ratio", finite(self.spacing_ratio, "spacing_ratio", nonnegative=True))

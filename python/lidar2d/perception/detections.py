@@ -36,8 +36,10 @@ class Detection:
         occluded: an end of the cluster's outline is hidden behind something closer (from
             ``free_ends`` given to :func:`~lidar2d.classify`), so its size and centre are
             partial.
-        extra: the classifier's own figures: ``"faces"`` (1 or 2) of a fitted box,
-            ``"total_angle"`` (eq. 21) of the paper's Algorithm 1.
+        extra: the classifier's own figures: ``"faces"`` (1 or 2) of a fitted box (with
+            the default ``ClassifierConfig.square=None``, a second face too sparse at its
+            end to measure is not counted), ``"total_angle"`` (eq. 21) of the paper's
+            Algorithm 1.
     """
 
     kind: Kind
@@ -54,7 +56,8 @@ class Detection:
     @property
     def partial(self) -> bool:
         """Whether part of the outline was not seen, so that ``size`` is a lower bound: an
-        occluded end, or a box seen by one face (its hidden side is unknown)."""
+        occluded end, or a box seen by one face (its hidden side is unknown; with the
+        default box model also a box whose second face was not measured to its end)."""
         return bool(self.occluded or (self.kind == "square" and self.extra.get("faces", 2.0) < 2))
 
 
@@ -126,7 +129,8 @@ class Detections(RecordArrays[Detection]):
     @classmethod
     def from_list(cls, detections: Sequence[Detection]) -> Detections:
         """The arrays of a list of :class:`Detection` (the records themselves are kept);
-        ``frame`` is their common frame, or ``"mixed"``."""
+        ``frame`` is their common frame, or ``"mixed"``; ``extra`` is kept when the records
+        carry one figure (as one classifier's do), so that :attr:`partial` is theirs."""
         items = list(detections)
         for i, d in enumerate(items):
             if not isinstance(d, Detection):
@@ -136,6 +140,10 @@ class Detections(RecordArrays[Detection]):
         for i, d in enumerate(items):
             sizes[i, : len(d.size[:3])] = d.size[:3]
         frames = {d.frame for d in items}
+        keys = {k for d in items for k in d.extra}
+        key = keys.pop() if len(keys) == 1 else None
+        extra = np.array([d.extra.get(key, 0.0) if key else 0.0 for d in items], dtype=np.float64)
+        mask = np.array([key in d.extra for d in items], dtype=bool) if key else None
         out = cls(
             np.array([KINDS.index(d.kind) for d in items], dtype=np.int64),
             np.array([d.center for d in items], dtype=np.float64).reshape(n, 2),
@@ -146,6 +154,9 @@ class Detections(RecordArrays[Detection]):
             np.array([d.n_points for d in items], dtype=np.int64),
             np.array([d.occluded for d in items], dtype=bool),
             frames.pop() if len(frames) == 1 else ("mixed" if frames else "sensor"),
+            key,
+            extra,
+            mask,
         )
         out._items = items
         return out

@@ -43,7 +43,13 @@ class Track:
         position: ``(2,)`` filtered position (m), world frame.
         velocity: ``(2,)`` filtered velocity (m/s), world frame.
         covariance: ``(4, 4)`` covariance of ``(x, y, vx, vy)``.
-        size: mean ``size`` of the matched unoccluded detections (see :class:`Detection`).
+        size: the object's size from the detections matched so far: a box's ``(length,
+            width, angle)`` (m, m, rad; the longer side first, ``angle`` its direction in
+            the world frame), the mean sides of the matches whose two sides were measured
+            (not :attr:`Detection.partial`), or until there is one, a square of the longest
+            side seen (a lower bound); a circle's ``(radius,)``, the mean over its
+            unoccluded matches (else over all).
+        partial: ``size`` is a lower bound: no match of the track's class was whole yet.
         hits: frames with a matched detection; misses: consecutive frames without one.
         age: frames since birth.
         confirmed: at least ``confirm_hits`` matches.
@@ -63,6 +69,7 @@ class Track:
     confirmed: bool
     moving: bool
     detection: int
+    partial: bool = False
 
     @property
     def speed(self) -> float:
@@ -82,15 +89,16 @@ class Tracks(RecordArrays[Track]):
         positions: ``(T, 2)`` filtered positions (m), world frame.
         velocities: ``(T, 2)`` filtered velocities (m/s), world frame.
         covariances: ``(T, 4, 4)`` covariances of ``(x, y, vx, vy)``.
-        sizes: ``(T, 3)`` mean sizes (a circle's radius in the first column).
+        sizes: ``(T, 3)`` sizes, see :attr:`Track.size` (a circle's radius in the first
+            column).
         hits, misses, ages: ``(T,)`` int64, see :class:`Track`.
-        confirmed, moving: ``(T,)`` bool, see :class:`Track`.
+        confirmed, moving, partial: ``(T,)`` bool, see :class:`Track`.
         detections: ``(T,)`` int64 index of the detection matched in this update, -1 if none.
     """
 
     __slots__ = (
         "ages", "confirmed", "covariances", "detections", "hits", "ids", "kind_codes", "misses", "moving",
-        "positions", "sizes", "velocities",
+        "partial", "positions", "sizes", "velocities",
     )
 
     def __init__(
@@ -107,18 +115,18 @@ class Tracks(RecordArrays[Track]):
         self.ids, self.positions, self.velocities = ids, states[:, :2], states[:, 2:]
         self.covariances, self.sizes, self.detections = covariances, sizes, detections
         self.hits, self.misses, self.ages, self.kind_codes = ints[:, 0], ints[:, 1], ints[:, 2], ints[:, 3]
-        self.moving, self.confirmed = flags[:, 0], flags[:, 1]
+        self.moving, self.confirmed, self.partial = flags[:, 0], flags[:, 1], flags[:, 2]
 
     def _make_records(self) -> list[Track]:
         ids, sizes, det = self.ids.tolist(), self.sizes.tolist(), self.detections.tolist()
         hits, misses, ages = self.hits.tolist(), self.misses.tolist(), self.ages.tolist()
         kinds = [_TRACKED[k] for k in self.kind_codes.tolist()]
-        moving, confirmed = self.moving.tolist(), self.confirmed.tolist()
+        moving, confirmed, partial = self.moving.tolist(), self.confirmed.tolist(), self.partial.tolist()
         return [
             Track(
                 ids[i], kinds[i], self.positions[i], self.velocities[i], self.covariances[i],
                 tuple(sizes[i][: 3 if kinds[i] == "square" else 1]), hits[i], misses[i], ages[i], confirmed[i],
-                moving[i], det[i],
+                moving[i], det[i], partial[i],
             )
             for i in range(len(ids))
         ]
@@ -163,6 +171,16 @@ class Tracker:
             speed is known, while the map has mapped what stands still and cleared where
             people walked: with it the standard suite's median moving/static went 95.7 ->
             98.5 % (docs/notes/2026-12-17-perception-robust.md).
+        box_reference_side: largest side (m) of a whole box detection (two sides measured,
+            see :attr:`Detection.partial`) that is tracked by the centre of the square on
+            its corner nearest the sensor with its longer side, the point a partial view's
+            square guess gives, rather than by its own centre: a box seen partly in some
+            frames and whole in others then keeps one reference point instead of one that
+            jumps by half the difference of its sides (on the standard suite that jump cost
+            0.2 points of moving/static accuracy and 0.002 of MOTA). Larger boxes, e.g. the
+            map's rectangles of shelves, are tracked by their centre; the default is the
+            largest box side the default classifier fits (``1.15 * max_box_side``); 0 turns
+            this off. The detections keep their own centres.
     """
 
     def __init__(
@@ -180,6 +198,7 @@ class Tracker:
         kind_mismatch_cost: float = 0.3,
         occluded_noise: float = 0.5,
         static_share: float = 0.5,
+        box_reference_side: float = 1.725,
     ) -> None:
         self.gate = finite(gate, "gate", positive=True)
         self.measurement_noise = finite(measurement_noise, "measurement_noise", positive=True)
@@ -199,6 +218,7 @@ class Tracker:
         self.static_share = finite(static_share, "static_share", positive=True)
         if self.static_share > 1:
             raise InvalidInputError(f"static_share must be in (0, 1], got {self.static_share}")
+        self.box_reference_side = finite(box_reference_side, "box_reference_side", nonnegative=True)
         self._time: float | None = None
         self._core = _core.TrackerCore(
             self.gate, self.measurement_noise, self.acceleration_noise, self.initial_speed_std,
@@ -248,6 +268,7 @@ class Tracker:
             world = np.array([d.frame == "world" for d in items], dtype=bool)
         keep = np.flatnonzero((dets.kind_codes == _SQUARE) | (dets.kind_codes == _CIRCLE))
         z = dets.centers[keep]
+        z = _square_reference(dets, keep, z, pose, world, self.box_reference_side)
         if not np.isfinite(z).all():
             raise InvalidInputError("detections must have finite centres")
         c, s = np.cos(pose[2]), np.sin(pose[2])
@@ -256,10 +277,13 @@ class Tracker:
         lifted[:, 1] = pose[1] + s * z[:, 0] + c * z[:, 1]
         if world is not None:
             lifted = np.where(world[keep, None], z, lifted)
-        zsize = dets.sizes[keep]
+        zkind = (dets.kind_codes[keep] == _CIRCLE).astype(np.int64)
+        zsize = dets.sizes[keep].copy()
+        # A box's angle to the world frame, like its centre.
+        turn = pose[2] if world is None else np.where(world[keep], 0.0, pose[2])
+        zsize[:, 2] = np.where(zkind == 0, zsize[:, 2] + turn, 0.0)
         if not np.isfinite(zsize).all():
             zsize = np.nan_to_num(zsize)
-        zkind = (dets.kind_codes[keep] == _CIRCLE).astype(np.int64)
         shares = np.full(len(keep), np.nan)
         if mapped is not None:
             m = np.asarray(mapped, dtype=np.float64)
@@ -274,22 +298,53 @@ class Tracker:
         # and starts tracks like a whole one. NaN shares (no map) compare false.
         walker = (zkind == 1) & (shares < self.static_share)
         centre_unsure, seeds = occluded & ~walker, ~occluded | walker
+        whole = ~dets.partial[keep]
         ids, x, p, ints, flags, size, det = self._core.update(
-            lifted, zkind, np.ascontiguousarray(zsize), centre_unsure, seeds, shares, t
+            lifted, zkind, np.ascontiguousarray(zsize), centre_unsure, whole, seeds, shares, t
         )
         self._time = t
         det = np.where(det >= 0, keep[np.maximum(det, 0)] if len(keep) else -1, -1)
         return Tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)
 
 
+def _square_reference(
+    dets: Detections, keep: NDArray[np.int64], z: FloatArray, pose: FloatArray, world: NDArray[np.bool_] | None,
+    largest: float,
+) -> FloatArray:
+    """The tracked points of detections ``keep`` (centres ``z`` in their frame): a whole box
+    with sides up to ``largest`` by the centre of the square with its longer side on its
+    corner nearest the sensor (see :class:`Tracker` ``box_reference_side``)."""
+    if not len(keep) or largest <= 0:
+        return z
+    size = dets.sizes[keep]
+    longer = np.maximum(size[:, 0], size[:, 1])
+    box = (dets.kind_codes[keep] == _SQUARE) & ~dets.partial[keep] & (longer <= largest)
+    if not box.any():
+        return z
+    # The sensor: the origin of a robot- or sensor-frame detection, the robot in the world.
+    sensor = np.zeros_like(z) if world is None else np.where(world[keep, None], pose[:2], 0.0)
+    a = size[:, 2]
+    axes = (np.column_stack([np.cos(a), np.sin(a)]), np.column_stack([-np.sin(a), np.cos(a)]))
+    ref = z.copy()
+    for axis, side in zip(axes, (size[:, 0], size[:, 1]), strict=True):
+        # Towards the sensor along this axis: the corner is half a side that way, and the
+        # square's centre half the longer side back.
+        toward = np.sign(np.einsum("ij,ij->i", sensor - z, axis))[:, None]
+        ref += toward * (0.5 * (side - longer))[:, None] * axis
+    return np.where(box[:, None], ref, z)
+
+
 def with_track_classes(detections: Detections, tracks: Tracks, min_hits: int) -> Detections:
-    """``detections`` with the class of the confirmed track each one was matched to, for
-    tracks of at least ``min_hits`` matches (a :class:`Detections` copy where anything
-    changed; ``min_hits = 0`` changes nothing).
+    """``detections`` with the class and size of the confirmed track each one was matched
+    to, for tracks of at least ``min_hits`` matches (a :class:`Detections` copy where
+    anything changed; ``min_hits = 0`` changes nothing).
 
     A frame's square-or-circle call flips where few beams or a partial outline leave the
     fits close; a track's class is the majority over its frames. A detection that takes a
-    track's class takes its mean size too (``size`` of :class:`Track`).
+    track's class takes its size too (:attr:`Track.size`). A whole box detection (both sides
+    measured) of a box track whose size is whole takes the track's length and width, the
+    longer on its own longer side: the mean over the track's whole views, which one frame's
+    noise or a face cut a little short moves less. Partial detections keep their own view.
     """
     if min_hits <= 0 or not len(tracks) or not len(detections):
         return detections
@@ -297,14 +352,20 @@ def with_track_classes(detections: Detections, tracks: Tracks, min_hits: int) ->
     det = tracks.detections[sel]
     want = np.where(tracks.kind_codes[sel] == 0, _SQUARE, _CIRCLE)
     change = detections.kind_codes[det] != want
-    if not change.any():
+    resize = ~change & (want == _SQUARE) & ~tracks.partial[sel] & ~detections.partial[det]
+    if not (change.any() or resize.any()):
         return detections
-    sel, det, want = sel[change], det[change], want[change]
     kinds, sizes, size_len = detections.kind_codes.copy(), detections.sizes.copy(), detections.size_len.copy()
-    kinds[det] = want
-    circle = want == _CIRCLE
-    sizes[det] = np.where(circle[:, None], tracks.sizes[sel] * (1.0, 0.0, 0.0), tracks.sizes[sel])
-    size_len[det] = np.where(circle, 1, 3)
+    c_sel, c_det, c_want = sel[change], det[change], want[change]
+    kinds[c_det] = c_want
+    circle = c_want == _CIRCLE
+    sizes[c_det] = np.where(circle[:, None], tracks.sizes[c_sel] * (1.0, 0.0, 0.0), tracks.sizes[c_sel])
+    size_len[c_det] = np.where(circle, 1, 3)
+    r_sel, r_det = sel[resize], det[resize]
+    length, width = tracks.sizes[r_sel, 0], tracks.sizes[r_sel, 1]
+    first_longer = sizes[r_det, 0] >= sizes[r_det, 1]
+    sizes[r_det, 0] = np.where(first_longer, length, width)
+    sizes[r_det, 1] = np.where(first_longer, width, length)
     return Detections(
         kinds, detections.centers, sizes, size_len, detections.residuals, detections.angles, detections.n_points,
         detections.occluded, detections.frame, detections.extra_key, detections.extra,

@@ -256,6 +256,7 @@ pub fn perceive_frames(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::shapes::BoxModel;
     use std::f64::consts::PI;
 
     /// A 360-beam scan of a 6 m x 4 m room with a pole of radius 0.2 m, `offset` m along x.
@@ -307,7 +308,8 @@ mod tests {
             max_box_side: 1.5,
             max_radius: 0.5,
             min_box_side: 0.4,
-            square: true,
+            boxes: BoxModel::Square,
+            measured_end_gap: 0.1,
         },
         free_end_margin: 0.1,
     };

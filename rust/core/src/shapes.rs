@@ -23,9 +23,26 @@ pub struct ClassifierConfig {
     /// Smallest box side (m) expected; shorter straight or L-shaped pieces are circles seen
     /// by few beams, or bits of wall.
     pub min_box_side: f64,
-    /// Boxes are squares: both sides are the longer one seen (a face cut short by
-    /// occlusion or by sparse grazing returns then does not shrink the box).
-    pub square: bool,
+    /// How a box's two sides are reported.
+    pub boxes: BoxModel,
+    /// Largest distance (m) from a face's last return to where the next beam meets the
+    /// face's line for that face's end to count as measured ([`BoxModel::Auto`]).
+    pub measured_end_gap: f64,
+}
+
+/// How the fitted classifier reports a box's sides (`lidar2d.ClassifierConfig.square`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoxModel {
+    /// Boxes are squares (the paper's obstacles): both sides are the longer one seen, so a
+    /// face cut short by occlusion or by sparse grazing returns does not shrink the box.
+    Square,
+    /// Rectangles: a two-face view reports both measured sides; a one-face view is taken
+    /// as square (its hidden side is unknown).
+    Rectangle,
+    /// The measured length and width when two faces are seen, each to a measured end (see
+    /// [`ClassifierConfig::measured_end_gap`]); otherwise the square of the longer side
+    /// seen, as a one-face view (`faces = 1`, so the view is partial).
+    Auto,
 }
 
 /// What range noise does not explain in a fit's RMS residual (m): the polygonal sampling of
@@ -60,11 +77,13 @@ impl ClassifierConfig {
                 return Err(invalid!("{name} must be finite and > 0, got {v}"));
             }
         }
-        if !(self.min_box_side.is_finite() && self.min_box_side >= 0.0) {
-            return Err(invalid!(
-                "min_box_side must be finite and >= 0, got {}",
-                self.min_box_side
-            ));
+        for (name, v) in [
+            ("min_box_side", self.min_box_side),
+            ("measured_end_gap", self.measured_end_gap),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(invalid!("{name} must be finite and >= 0, got {v}"));
+            }
         }
         Ok(())
     }
@@ -103,7 +122,8 @@ pub struct ShapeFit {
     pub rect_angle: f64,
     /// RMS distance of the points to their face.
     pub rect_rms: f64,
-    /// Faces seen (1 or 2); with one, the box is assumed square.
+    /// Faces seen (1 or 2); with one, the box is assumed square. With [`BoxModel::Auto`],
+    /// a two-face view whose sides were not both measured to their ends counts as one.
     pub rect_faces: usize,
     /// Circle centre.
     pub circle_center: [f64; 2],
@@ -152,6 +172,31 @@ fn min_eig_angle(s: [f64; 3]) -> f64 {
     0.5 * (2.0 * s[1]).atan2(s[0] - s[2]) + std::f64::consts::FRAC_PI_2
 }
 
+/// How far along the face from its last return `end`, in direction `u` (unit, along the
+/// face, outwards), the ray turned by `turn` (rad) beyond `end` meets the face's line;
+/// infinite when it does not (it runs parallel or away).
+fn reach(origin: [f64; 2], end: [f64; 2], u: [f64; 2], turn: f64) -> f64 {
+    let r = sub(end, origin);
+    if norm(r) == 0.0 {
+        return 0.0;
+    }
+    // Rotate the ray towards `u`, then intersect with the line end + s u.
+    let sign = if cross(r, u) >= 0.0 { 1.0 } else { -1.0 };
+    let (c, s) = (turn.cos(), (turn * sign).sin());
+    let d = [c * r[0] - s * r[1], s * r[0] + c * r[1]];
+    let den = cross(d, u);
+    if den.abs() < 1e-12 {
+        return f64::INFINITY;
+    }
+    // origin + t d = end + s u; crossing with d eliminates t.
+    let along = cross(sub(origin, end), d) / -den;
+    if along >= 0.0 {
+        along
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// How far the true end of a face probably lies beyond its last return `end` in direction
 /// `u` (unit, along the face, outwards): the face is hit up to a beam `step` further, so the
 /// expected end is the face's intersection with the ray half a step beyond `end`.
@@ -159,24 +204,20 @@ fn end_extension(origin: [f64; 2], end: [f64; 2], u: [f64; 2], step: f64) -> f64
     if step <= 0.0 {
         return 0.0;
     }
-    let r = sub(end, origin);
-    let range = norm(r);
-    if range == 0.0 {
-        return 0.0;
-    }
-    // Rotate the ray towards `u` by half a step, then intersect with the line end + s u.
-    let sign = if cross(r, u) >= 0.0 { 1.0 } else { -1.0 };
-    let (c, s) = ((0.5 * step).cos(), (0.5 * step * sign).sin());
-    let d = [c * r[0] - s * r[1], s * r[0] + c * r[1]];
-    let den = cross(d, u);
-    if den.abs() < 1e-12 {
-        return 0.0;
-    }
-    // origin + t d = end + s u; crossing with d eliminates t.
-    let ext = cross(sub(origin, end), d) / -den;
     // A face at grazing incidence would extrapolate far: at most the spacing of beams that
     // meet a face at ~6 degrees (10 times the head-on spacing).
-    ext.clamp(0.0, 10.0 * range * step)
+    let range = norm(sub(end, origin));
+    reach(origin, end, u, 0.5 * step).min(10.0 * range * step)
+}
+
+/// The length of face along which its true end may lie beyond its last return `end` (see
+/// [`end_extension`]): up to where the next beam meets the face's line. 0 when the beam
+/// step is unknown.
+fn end_gap(origin: [f64; 2], end: [f64; 2], u: [f64; 2], step: f64) -> f64 {
+    if step <= 0.0 {
+        return 0.0;
+    }
+    reach(origin, end, u, step)
 }
 
 fn fit_line(pts: &[[f64; 2]], m: [f64; 2], view: &View) -> ([f64; 2], f64, f64, f64) {
@@ -362,7 +403,7 @@ fn rect_angle(local: &[[f64; 2]], origin: [f64; 2], face_a: &mut Vec<bool>) -> O
 
 /// The L-shape rectangle of a cluster with mean `m`: axes from [`rect_angle`], face offsets
 /// as the means of their points, sides from the far ends of the faces.
-fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], view: &View, square: bool) -> Option<Rect> {
+fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], view: &View, config: &ClassifierConfig) -> Option<Rect> {
     let local: Vec<[f64; 2]> = pts.iter().map(|q| sub(*q, m)).collect();
     let origin = sub(view.origin, m);
     let mut face_a = Vec::with_capacity(pts.len());
@@ -424,13 +465,31 @@ fn fit_rect(pts: &[[f64; 2]], m: [f64; 2], view: &View, square: bool) -> Option<
         let (fa, pa) = far_end(true, 1, s2)?;
         let w1 = fb * s1 - ma;
         let w2 = fa * s2 - mb;
-        let mut w1 = w1.abs() + end_extension(origin, pb, dir_vec(0, s1), step);
-        let mut w2 = w2.abs() + end_extension(origin, pa, dir_vec(1, s2), step);
+        let (u1, u2) = (dir_vec(0, s1), dir_vec(1, s2));
+        let mut w1 = w1.abs() + end_extension(origin, pb, u1, step);
+        let mut w2 = w2.abs() + end_extension(origin, pa, u2, step);
+        // A face whose next beam would meet its line far beyond the last return (grazing
+        // incidence, or a spurious second face of a few returns at a corner) may end
+        // anywhere up to there: its side is not measured. Nor is a side shorter than any
+        // box expected: a few noisy returns round the corner of a face seen head-on.
+        let measured = end_gap(origin, pb, u1, step) <= config.measured_end_gap
+            && end_gap(origin, pa, u2, step) <= config.measured_end_gap
+            && w1.min(w2) >= config.min_box_side;
+        let square = match config.boxes {
+            BoxModel::Square => true,
+            BoxModel::Rectangle => false,
+            BoxModel::Auto => !measured,
+        };
         if square {
             w1 = w1.max(w2);
             w2 = w1;
         }
-        ([w1, w2], [ma + s1 * w1 / 2.0, mb + s2 * w2 / 2.0], 2)
+        let faces = if config.boxes == BoxModel::Auto && !measured {
+            1
+        } else {
+            2
+        };
+        ([w1, w2], [ma + s1 * w1 / 2.0, mb + s2 * w2 / 2.0], faces)
     } else {
         // One face: the one whose points dominate; the box is taken as square.
         let (axis_along, off_face, into_sign) = if nb >= na && s2 != 0.0 {
@@ -658,7 +717,7 @@ fn fit_cluster(pts: &[[f64; 2]], view: &View, config: &ClassifierConfig) -> Shap
         fit.line_rms,
     ) = (lc, la, ll, lr);
     if pts.len() >= 3 && ll <= config.max_box_side * std::f64::consts::SQRT_2 {
-        if let Some(r) = fit_rect(pts, m, view, config.square) {
+        if let Some(r) = fit_rect(pts, m, view, config) {
             fit.rect_center = r.center;
             fit.rect_size = r.size;
             fit.rect_angle = r.angle;
@@ -831,7 +890,8 @@ mod tests {
         max_box_side: 1.5,
         max_radius: 0.5,
         min_box_side: 0.4,
-        square: false,
+        boxes: BoxModel::Rectangle,
+        measured_end_gap: 0.1,
     };
 
     fn fits(pts: &[[f64; 2]], labels: &[i64]) -> Result<Vec<ShapeFit>> {
@@ -911,6 +971,58 @@ mod tests {
         );
         assert!((fit.rect_angle - th).abs() < 1e-9);
         assert!((fit.rect_size[0] - w).abs() < 1e-9 && (fit.rect_size[1] - h).abs() < 1e-9);
+    }
+
+    /// Range from `o` along direction `a` to the axis-aligned box `[lo, hi]` (slabs).
+    fn ray_box(o: [f64; 2], lo: [f64; 2], hi: [f64; 2], a: f64) -> Option<f64> {
+        let d = [a.cos(), a.sin()];
+        let (mut t0, mut t1) = (0.0_f64, f64::INFINITY);
+        for k in 0..2 {
+            let (ta, tb) = ((lo[k] - o[k]) / d[k], (hi[k] - o[k]) / d[k]);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+        (t0 <= t1 && t0 > 0.0).then_some(t0)
+    }
+
+    #[test]
+    fn auto_boxes_measure_two_faces_only_to_measured_ends() {
+        // A 0.6 x 1.4 m box seen from two places with 0.25 degree beams: from the diagonal,
+        // both faces at a fair incidence; from near the long face's line, the short face
+        // is hit by a few beams centimetres apart along it.
+        let (lo, hi) = ([2.7, -0.7], [3.3, 0.7]);
+        let step = PI / 720.0;
+        let auto = ClassifierConfig {
+            boxes: BoxModel::Auto,
+            ..CONFIG
+        };
+        for (origin, measured) in [([1.0, 2.5], true), ([0.2, 1.0], false)] {
+            let pts: Vec<[f64; 2]> = cast(|a| ray_box(origin, lo, hi, a), step)
+                .iter()
+                .map(|p| [p[0] + origin[0], p[1] + origin[1]])
+                .collect();
+            let view = View {
+                origin,
+                beam_step: step,
+            };
+            let labels = vec![0; pts.len()];
+            let rect = fit_shapes(&pts, &labels, view, &CONFIG).unwrap()[0];
+            let fit = fit_shapes(&pts, &labels, view, &auto).unwrap()[0];
+            assert_eq!(rect.rect_faces, 2);
+            let mut sides = rect.rect_size;
+            sides.sort_by(f64::total_cmp);
+            if measured {
+                assert_eq!(fit.rect_faces, 2);
+                assert_eq!(fit.rect_size, rect.rect_size);
+                assert!((sides[0] - 0.6).abs() < 0.02 && (sides[1] - 1.4).abs() < 0.02);
+            } else {
+                // Rectangles report the cut short face as measured; Auto says one face,
+                // a square of the longer side.
+                assert!((sides[0] - 0.6).abs() > 0.03, "{sides:?}");
+                assert_eq!(fit.rect_faces, 1);
+                assert_eq!(fit.rect_size, [sides[1], sides[1]]);
+            }
+        }
     }
 
     #[test]

@@ -46,10 +46,14 @@ pub struct Measurement {
     pub z: [f64; 2],
     /// Class index (the caller's numbering, `< KINDS`).
     pub kind: usize,
-    /// Size values (unused entries 0).
+    /// Size values (unused entries 0): a box's `(width, height, angle)` with the angle
+    /// (rad) of its first side in the world frame, a circle's `(radius)`.
     pub size: [f64; 3],
     /// Partial outline: it keeps a track alive but barely moves it.
     pub occluded: bool,
+    /// The size was measured whole (a box's two sides, an unoccluded circle's radius);
+    /// otherwise it is a lower bound (see [`SizeEstimate`]).
+    pub whole: bool,
     /// It may start a track when no track takes it.
     pub seeds: bool,
     /// Share of the detection's points on mapped static structure, in `[0, 1]`; NaN when no
@@ -79,10 +83,8 @@ pub struct TrackState {
     pub moving: bool,
     /// Matches per class.
     pub votes: [u32; KINDS],
-    /// Sum and count of the sizes of unoccluded matches.
-    pub size_sum: [f64; 3],
-    /// Number of sizes summed.
-    pub size_n: u32,
+    /// The object's size from the matches so far.
+    pub size: SizeEstimate,
     /// Sum and count of the map shares of the matches that had one.
     pub mapped_sum: f64,
     /// Number of map shares summed.
@@ -107,6 +109,89 @@ impl TrackState {
             }
         }
         best
+    }
+}
+
+/// What a track knows of its object's size from the detections matched to it, per class
+/// (a track's class is its majority; the size reported is that class's).
+///
+/// A box: the mean length and width (longer and shorter side) of the matches whose two
+/// sides were measured, the length along their mean direction; until one is, the box is
+/// a square of the longest side seen in partial views (each a lower bound on the length),
+/// and partial. So a box seen from one side first and from two sides later ends with its
+/// measured length and width. A circle: the mean radius of its unoccluded matches, else of
+/// all its matches (partial).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SizeEstimate {
+    /// Sums of the length and width of the whole box matches.
+    sides_sum: [f64; 2],
+    /// Sums of `cos 2a`, `sin 2a` of their length's direction `a` (directions mod pi).
+    direction_sum: [f64; 2],
+    /// Whole box matches summed.
+    sides_n: u32,
+    /// Longest side of the partial box matches (m).
+    length_bound: f64,
+    /// Direction (rad) of the last box match's first side.
+    last_angle: f64,
+    /// Sums of the radii of the whole and of all circle matches.
+    radius_sum: [f64; 2],
+    /// Circle matches summed, whole and all.
+    radius_n: [u32; 2],
+}
+
+/// The class index of boxes among a track's [`KINDS`] (the caller's numbering: 0 square,
+/// 1 circle).
+pub const BOX: usize = 0;
+
+impl SizeEstimate {
+    /// Folds in one matched detection.
+    pub fn add(&mut self, m: &Measurement) {
+        if m.kind == BOX {
+            let [w, h, angle] = m.size;
+            self.last_angle = angle;
+            if m.whole {
+                let (length, width, dir) = if w >= h {
+                    (w, h, angle)
+                } else {
+                    (h, w, angle + std::f64::consts::FRAC_PI_2)
+                };
+                self.sides_sum[0] += length;
+                self.sides_sum[1] += width;
+                self.direction_sum[0] += (2.0 * dir).cos();
+                self.direction_sum[1] += (2.0 * dir).sin();
+                self.sides_n += 1;
+            } else {
+                self.length_bound = self.length_bound.max(w.max(h));
+            }
+        } else {
+            if m.whole {
+                self.radius_sum[0] += m.size[0];
+                self.radius_n[0] += 1;
+            }
+            self.radius_sum[1] += m.size[0];
+            self.radius_n[1] += 1;
+        }
+    }
+
+    /// The size of a track of class `kind`: a box's `(length, width, angle)` (the angle of
+    /// the length in the world frame), a circle's `(radius, 0, 0)`; and whether it is
+    /// partial (no whole match yet: a box's size is then a lower bound).
+    pub fn get(&self, kind: usize) -> ([f64; 3], bool) {
+        if kind == BOX {
+            if self.sides_n > 0 {
+                let n = f64::from(self.sides_n);
+                let dir = 0.5 * self.direction_sum[1].atan2(self.direction_sum[0]);
+                ([self.sides_sum[0] / n, self.sides_sum[1] / n, dir], false)
+            } else {
+                let l = self.length_bound;
+                ([l, l, self.last_angle], true)
+            }
+        } else {
+            let whole = self.radius_n[0] > 0;
+            let k = usize::from(!whole);
+            let r = self.radius_sum[k] / f64::from(self.radius_n[k].max(1));
+            ([r, 0.0, 0.0], !whole)
+        }
     }
 }
 
@@ -305,12 +390,7 @@ impl Tracker {
                 };
                 Self::correct(t, m.z, sigma);
                 t.votes[m.kind] += 1;
-                if !m.occluded {
-                    for k in 0..3 {
-                        t.size_sum[k] += m.size[k];
-                    }
-                    t.size_n += 1;
-                }
+                t.size.add(m);
                 t.hits += 1;
                 t.misses = 0;
             } else {
@@ -343,6 +423,8 @@ impl Tracker {
             votes[m.kind] = 1;
             let mut p = [[0.0; 4]; 4];
             (p[0][0], p[1][1], p[2][2], p[3][3]) = (s2, s2, v2, v2);
+            let mut size = SizeEstimate::default();
+            size.add(m);
             self.tracks.push(TrackState {
                 id: self.next_id,
                 x: [m.z[0], m.z[1], 0.0, 0.0],
@@ -352,8 +434,7 @@ impl Tracker {
                 age: 1,
                 moving: m.mapped.is_finite() && m.mapped < prm.static_share,
                 votes,
-                size_sum: m.size,
-                size_n: 1,
+                size,
                 mapped_sum: if m.mapped.is_finite() { m.mapped } else { 0.0 },
                 mapped_n: u32::from(m.mapped.is_finite()),
                 detection: j as i64,
@@ -391,6 +472,7 @@ mod tests {
             kind: 1,
             size: [0.2, 0.0, 0.0],
             occluded: false,
+            whole: true,
             seeds: true,
             mapped: f64::NAN,
         }
@@ -435,6 +517,53 @@ mod tests {
                 "frame {k}: off the map, a mover until its speed says otherwise"
             );
         }
+    }
+
+    #[test]
+    fn a_box_seen_by_one_face_then_two_ends_with_its_length_and_width() {
+        use std::f64::consts::FRAC_PI_2;
+        // A 1.4 x 0.5 m box: five partial views of its long face (a square guess, the
+        // length a lower bound), then whole views measuring both sides.
+        let mut tr = Tracker::new(params()).unwrap();
+        let view = |w: f64, h: f64, angle: f64, whole: bool| Measurement {
+            kind: BOX,
+            size: [w, h, angle],
+            whole,
+            ..at(2.0, 1.0)
+        };
+        for k in 0..5 {
+            let seen = 1.36 + 0.01 * k as f64;
+            tr.update(&[view(seen, seen, 0.0, false)], k as f64 * 0.1)
+                .unwrap();
+        }
+        let (size, partial) = tr.tracks()[0].size.get(BOX);
+        assert!(
+            partial && (size[0] - 1.4).abs() < 1e-9 && size[1] == size[0],
+            "{size:?}"
+        );
+        // Whole views, the first side along x or along y: the length is the longer side.
+        for (k, (w, h, a)) in [
+            (0.51, 1.41, FRAC_PI_2),
+            (1.39, 0.49, 0.0),
+            (1.40, 0.50, 0.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            tr.update(&[view(w, h, a, true)], 0.5 + k as f64 * 0.1)
+                .unwrap();
+        }
+        let (size, partial) = tr.tracks()[0].size.get(BOX);
+        assert!(!partial);
+        assert!(
+            (size[0] - 1.4).abs() < 1e-9 && (size[1] - 0.5).abs() < 1e-9,
+            "{size:?}"
+        );
+        assert!(
+            size[2].cos().abs() > 0.99,
+            "the length along x: {}",
+            size[2]
+        );
     }
 
     #[test]

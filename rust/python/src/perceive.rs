@@ -7,7 +7,7 @@ use lidar2d_core::cluster::{JumpParams, ScanLinks};
 use lidar2d_core::perceive::{
     self, Classifier, Clustering, Detection, Perceived, PerceptionConfig, Sensor,
 };
-use lidar2d_core::shapes::{ClassifierConfig, View};
+use lidar2d_core::shapes::{BoxModel, ClassifierConfig, View};
 use lidar2d_core::Error;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -24,7 +24,9 @@ pub(crate) struct PyClassifierConfig {
     #[pyo3(attribute)]
     min_box_side: f64,
     #[pyo3(attribute)]
-    square: bool,
+    square: Option<bool>,
+    #[pyo3(attribute)]
+    measured_end_gap: f64,
     #[pyo3(attribute)]
     free_end_margin: f64,
     #[pyo3(attribute)]
@@ -43,7 +45,12 @@ fn classifier(config: Option<PyClassifierConfig>) -> Classifier {
                 max_box_side: c.max_box_side,
                 max_radius: c.max_radius,
                 min_box_side: c.min_box_side,
-                square: c.square,
+                boxes: match c.square {
+                    Some(true) => BoxModel::Square,
+                    Some(false) => BoxModel::Rectangle,
+                    None => BoxModel::Auto,
+                },
+                measured_end_gap: c.measured_end_gap,
             },
             free_end_margin: c.free_end_margin,
         },

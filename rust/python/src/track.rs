@@ -7,7 +7,7 @@ use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArr
 use pyo3::prelude::*;
 
 /// Track arrays after an update: ids, states (T, 4), covariances (T, 16), hits, misses,
-/// ages, moving, confirmed, kinds, sizes (T, 3), matched detection.
+/// ages, kinds, moving, confirmed, size partial, sizes (T, 3), matched detection.
 type State<'py> = (
     Bound<'py, PyArray1<i64>>,
     Bound<'py, PyArray2<f64>>,
@@ -63,9 +63,10 @@ impl TrackerCore {
     }
 
     /// One frame: centres `z (M, 2)` (world frame), class indices `kinds (M,)`, sizes
-    /// `(M, 3)`, `occluded (M,)`, `seeds (M,)` (may start a track), map shares `mapped (M,)`
-    /// (NaN: no map), at `time` (s). Returns the track arrays ([`State`]); the
-    /// integer block is `(hits, misses, age, kind)` and the bool block `(moving, confirmed)`.
+    /// `(M, 3)` (a box's angle in the world frame), `occluded (M,)`, `whole (M,)` (the size
+    /// measured whole), `seeds (M,)` (may start a track), map shares `mapped (M,)` (NaN: no
+    /// map), at `time` (s). Returns the track arrays ([`State`]); the integer block is
+    /// `(hits, misses, age, kind)`, the bool block `(moving, confirmed, size partial)`.
     #[allow(clippy::too_many_arguments)]
     fn update<'py>(
         &mut self,
@@ -74,16 +75,18 @@ impl TrackerCore {
         kinds: PyReadonlyArray1<'py, i64>,
         sizes: PyReadonlyArray2<'py, f64>,
         occluded: PyReadonlyArray1<'py, bool>,
+        whole: PyReadonlyArray1<'py, bool>,
         seeds: PyReadonlyArray1<'py, bool>,
         mapped: PyReadonlyArray1<'py, f64>,
         time: f64,
     ) -> PyResult<State<'py>> {
         let m = z.shape()[0];
-        let (z, kinds, sizes, occ, seeds, mapped) = (
+        let (z, kinds, sizes, occ, whole, seeds, mapped) = (
             z.as_array(),
             kinds.as_array(),
             sizes.as_array(),
             occluded.as_array(),
+            whole.as_array(),
             seeds.as_array(),
             mapped.as_array(),
         );
@@ -91,6 +94,7 @@ impl TrackerCore {
             || kinds.len() != m
             || sizes.shape() != [m, 3]
             || occ.len() != m
+            || whole.len() != m
             || seeds.len() != m
             || mapped.len() != m
         {
@@ -105,6 +109,7 @@ impl TrackerCore {
                 kind: usize::try_from(kinds[i]).unwrap_or(KINDS),
                 size: [sizes[[i, 0]], sizes[[i, 1]], sizes[[i, 2]]],
                 occluded: occ[i],
+                whole: whole[i],
                 seeds: seeds[i],
                 mapped: mapped[i],
             })
@@ -126,24 +131,20 @@ impl TrackerCore {
                 ]
             })
             .collect();
+        let sizes: Vec<([f64; 3], bool)> = ts.iter().map(|t| t.size.get(t.kind())).collect();
         let flags: Vec<bool> = ts
             .iter()
-            .flat_map(|t| [t.moving, self.inner.confirmed(t)])
+            .zip(&sizes)
+            .flat_map(|(t, s)| [t.moving, self.inner.confirmed(t), s.1])
             .collect();
-        let size: Vec<f64> = ts
-            .iter()
-            .flat_map(|t| {
-                let d = f64::from(t.size_n.max(1));
-                [t.size_sum[0] / d, t.size_sum[1] / d, t.size_sum[2] / d]
-            })
-            .collect();
+        let size: Vec<f64> = sizes.iter().flat_map(|s| s.0).collect();
         let det: Vec<i64> = ts.iter().map(|t| t.detection).collect();
         Ok((
             PyArray1::from_vec(py, ids),
             array2(py, x, n, 4)?,
             array2(py, p, n, 16)?,
             array2(py, ints, n, 4)?,
-            array2(py, flags, n, 2)?,
+            array2(py, flags, n, 3)?,
             array2(py, size, n, 3)?,
             PyArray1::from_vec(py, det),
         ))
