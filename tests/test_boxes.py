@@ -136,3 +136,26 @@ def test_a_box_seen_whole_and_partly_in_turn_keeps_one_tracked_point() -> None:
     assert np.ptp(positions[10:]) > 0.03
     with pytest.raises(lidar2d.InvalidInputError, match="box_reference_side"):
         lidar2d.Tracker(box_reference_side=-1.0)
+
+
+def test_a_track_prefers_measured_box_sizes_to_the_maps() -> None:
+    # Views of a 1.0 x 0.6 m box sized by the map's rectangle (5 cm cells: 1.05 x 0.55),
+    # then one seen by two faces: the track's size is the measured one from then on.
+    scene = _box(1.0, 0.6, 0.3)
+    measured = Detections.from_list(_view(scene, (0.5, 0.2)))
+    assert not measured.partial[0]
+    mapped = Detections(
+        measured.kind_codes, measured.centers, np.array([[1.05, 0.55, measured.sizes[0, 2]]]), measured.size_len,
+        measured.residuals, measured.angles, measured.n_points, measured.occluded, measured.frame,
+        measured.extra_key, measured.extra, measured.extra_mask,
+    )
+    tracker = lidar2d.Tracker()
+    for i in range(5):
+        (track,) = tracker.update(mapped, (0.0, 0.0, 0.0), 0.1 * i, map_sized=np.array([True]))
+    assert not track.partial and track.size[:2] == pytest.approx((1.05, 0.55))
+    (track,) = tracker.update(measured, (0.0, 0.0, 0.0), 0.5, map_sized=np.array([False]))
+    (track,) = tracker.update(mapped, (0.0, 0.0, 0.0), 0.6, map_sized=np.array([True]))
+    assert sorted(track.size[:2]) == pytest.approx(sorted(measured.sizes[0, :2]), abs=1e-9)
+    assert sorted(track.size[:2]) == pytest.approx((0.6, 1.0), abs=0.03)  # the view's own error
+    with pytest.raises(lidar2d.InvalidInputError, match="map_sized"):
+        tracker.update(mapped, (0.0, 0.0, 0.0), 0.7, map_sized=np.array([1]))

@@ -132,7 +132,7 @@ def test_the_shares_from_map_labelling_are_map_shares() -> None:
     static, config = StaticMap.from_grid(grid), ClassifierConfig(range_noise=0.01)
     perceived = perceive_scans(scans, classifier=config)
     frames = [(dets, scan.points("robot"), labels[scan.valid]) for scan, (labels, dets) in zip(scans, perceived)]
-    relabelled, shares = label_and_share(frames, poses, static, config)
+    relabelled, shares, _ = label_and_share(frames, poses, static, config)
     assert any(
         d.kind == "wall" and r.kind == "square"
         for before, after in zip(perceived, relabelled, strict=True)

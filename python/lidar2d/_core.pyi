@@ -264,6 +264,7 @@ class TrackerCore:
         sizes: NDArray[np.float64],
         occluded: NDArray[np.bool_],
         whole: NDArray[np.bool_],
+        map_sized: NDArray[np.bool_],
         seeds: NDArray[np.bool_],
         mapped: NDArray[np.float64],
         time: float,
@@ -277,7 +278,8 @@ class TrackerCore:
         NDArray[np.int64],
     ]:
         """One frame (``sizes``: a box's angle in the world frame; ``occluded``: centre
-        barely trusted; ``whole``: size measured whole; ``seeds``: may start a track;
+        barely trusted; ``whole``: size whole; ``map_sized``: a whole size from the map, which
+        measured sizes outrank; ``seeds``: may start a track;
         ``mapped``: each detection's share of points on the map, NaN: none);
         returns ids, states (T, 4), covariances (T, 16), (hits, misses, age, kind) (T, 4),
         (moving, confirmed, size partial) (T, 3), sizes (T, 3), matched detection (T,)."""

@@ -296,13 +296,14 @@ def track_frames(
     config = ClassifierConfig() if classifier is None else classifier
     _check_static_map(static_map)
     mapped: Sequence[FloatArray | None] = [None] * f
+    map_sized: Sequence[NDArray[np.bool_] | None] = [None] * f
     if static_map is not None and method == "fit":
         t0 = time.perf_counter()
         pts = [scan.points("robot") for scan in log.scans] if points is None else points
         if len(pts) != f:
             raise InvalidInputError(f"points must have one entry per scan ({f}), got {len(pts)}")
         inputs = [(d, p, labels[scan.valid]) for scan, p, (labels, d) in zip(log.scans, pts, perceived)]
-        relabelled, mapped = label_and_share(inputs, est, static_map, config)
+        relabelled, mapped, map_sized = label_and_share(inputs, est, static_map, config)
         perceived = [(labels, dets) for (labels, _), dets in zip(perceived, relabelled)]
         if timings is not None:
             timings["classification"] = timings.get("classification", 0.0) + time.perf_counter() - t0
@@ -311,7 +312,7 @@ def track_frames(
     times = np.asarray(log.times, dtype=np.float64).tolist()
     out = []
     for i, (labels, dets) in enumerate(perceived):
-        tracks = trk.update(dets, est[i], times[i], mapped=mapped[i])
+        tracks = trk.update(dets, est[i], times[i], mapped=mapped[i], map_sized=map_sized[i])
         if method == "fit":
             dets = with_track_classes(dets, tracks, config.track_class_hits)
         out.append(PerceptionFrame(labels, dets, tracks))

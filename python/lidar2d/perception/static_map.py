@@ -215,18 +215,20 @@ def label_and_share(
     poses: FloatArray,
     static: StaticMap,
     config: ClassifierConfig,
-) -> tuple[list[Detections], list[FloatArray]]:
+) -> tuple[list[Detections], list[FloatArray], list[NDArray[np.bool_]]]:
     """:func:`label_with_map`, and per frame what
     :func:`~lidar2d.perception.pipeline.map_shares` gives for the relabelled detections
     (each square's and circle's share of its points on a mapped structure, 0 for the rest),
-    from the same pass over the points in the core."""
+    from the same pass over the points in the core; and per frame which detections became
+    boxes of a mapped object's rectangle (their size is the map's, not measured: see
+    :meth:`Tracker.update <lidar2d.perception.tracking.Tracker.update>`'s ``map_sized``)."""
     if not frames:
-        return [], []
+        return [], [], []
     dets = [f[0] for f in frames]
     offset = np.concatenate([[0], np.cumsum([len(d) for d in dets])]).astype(np.int64)
     n = int(offset[-1])
     if n == 0:
-        return dets, [np.zeros(0) for _ in dets]
+        return dets, [np.zeros(0) for _ in dets], [np.zeros(0, dtype=bool) for _ in dets]
     kinds = np.concatenate([d.kind_codes for d in dets]).astype(np.int64)
     occluded = np.concatenate([d.occluded for d in dets])
     faces = np.concatenate([d.extra for d in dets])
@@ -278,7 +280,8 @@ def label_and_share(
             k_, centers, sizes, size_len, d.residuals, angles, d.n_points, occ, d.frame, d.extra_key, extra,
             extra_mask,
         ))
-    return out, [share[offset[f] : offset[f + 1]] for f in range(len(dets))]
+    frames_of = [slice(offset[f], offset[f + 1]) for f in range(len(dets))]
+    return out, [share[s] for s in frames_of], [to_box[s] for s in frames_of]
 
 
 def _to_robot(pose: FloatArray, xy: FloatArray) -> FloatArray:

@@ -230,7 +230,13 @@ class Tracker:
         return len(self._core)
 
     def update(
-        self, detections: Sequence[Detection], robot_pose: object, time: float, *, mapped: object = None
+        self,
+        detections: Sequence[Detection],
+        robot_pose: object,
+        time: float,
+        *,
+        mapped: object = None,
+        map_sized: object = None,
     ) -> Tracks:
         """Advance to ``time`` (s) and fold in one frame's detections.
 
@@ -246,6 +252,12 @@ class Tracker:
                 mapped static structure (NaN: not known), e.g. from
                 :meth:`StaticMap.structure_of <lidar2d.perception.static_map.StaticMap.structure_of>`;
                 ``None``: no map (the speed alone tells moving from static).
+            map_sized: ``(len(detections),)`` bool, the detections whose whole size is a
+                mapped object's rectangle rather than measured in their scan (what
+                :func:`~lidar2d.perception.static_map.label_and_share` relabelled as boxes):
+                a box track's size is the mean of its measured whole views, and of these
+                only when it has none (the map's 5 cm cells put a rectangle a few cm off).
+                ``None``: every size is measured.
 
         Returns:
             Every live track (tentative ones included; see :attr:`Track.confirmed`), in id
@@ -299,8 +311,14 @@ class Tracker:
         walker = (zkind == 1) & (shares < self.static_share)
         centre_unsure, seeds = occluded & ~walker, ~occluded | walker
         whole = ~dets.partial[keep]
+        from_map = np.zeros(len(keep), dtype=bool)
+        if map_sized is not None:
+            ms = np.asarray(map_sized)
+            if ms.shape != (len(dets),) or ms.dtype != np.bool_:
+                raise InvalidInputError(f"map_sized must be a bool array of shape ({len(dets)},), got {ms.dtype} {ms.shape}")
+            from_map = np.ascontiguousarray(ms[keep])
         ids, x, p, ints, flags, size, det = self._core.update(
-            lifted, zkind, np.ascontiguousarray(zsize), centre_unsure, whole, seeds, shares, t
+            lifted, zkind, np.ascontiguousarray(zsize), centre_unsure, whole, from_map, seeds, shares, t
         )
         self._time = t
         det = np.where(det >= 0, keep[np.maximum(det, 0)] if len(keep) else -1, -1)

@@ -54,6 +54,9 @@ pub struct Measurement {
     /// The size was measured whole (a box's two sides, an unoccluded circle's radius);
     /// otherwise it is a lower bound (see [`SizeEstimate`]).
     pub whole: bool,
+    /// A whole size taken from the map (a mapped object's rectangle), not measured in this
+    /// scan: a track prefers measured sizes (see [`SizeEstimate`]).
+    pub map_sized: bool,
     /// It may start a track when no track takes it.
     pub seeds: bool,
     /// Share of the detection's points on mapped static structure, in `[0, 1]`; NaN when no
@@ -116,19 +119,19 @@ impl TrackState {
 /// (a track's class is its majority; the size reported is that class's).
 ///
 /// A box: the mean length and width (longer and shorter side) of the matches whose two
-/// sides were measured, the length along their mean direction; until one is, the box is
-/// a square of the longest side seen in partial views (each a lower bound on the length),
-/// and partial. So a box seen from one side first and from two sides later ends with its
-/// measured length and width. A circle: the mean radius of its unoccluded matches, else of
-/// all its matches (partial).
+/// sides were measured, the length along their mean direction; without one, the mean of
+/// the whole sizes the map gave (a mapped object's rectangle, on a 5 cm grid: a few cm
+/// off where the scans measured better); until there is either, the box is a square of
+/// the longest side seen in partial views (each a lower bound on the length), and partial.
+/// So a box seen from one side first and from two sides later ends with its measured length
+/// and width. A circle: the mean radius of its unoccluded matches, else of all its matches
+/// (partial).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SizeEstimate {
-    /// Sums of the length and width of the whole box matches.
-    sides_sum: [f64; 2],
-    /// Sums of `cos 2a`, `sin 2a` of their length's direction `a` (directions mod pi).
-    direction_sum: [f64; 2],
-    /// Whole box matches summed.
-    sides_n: u32,
+    /// Whole box matches measured in their scans.
+    measured: SideSums,
+    /// Whole box matches sized by the map.
+    mapped: SideSums,
     /// Longest side of the partial box matches (m).
     length_bound: f64,
     /// Direction (rad) of the last box match's first side.
@@ -137,6 +140,42 @@ pub struct SizeEstimate {
     radius_sum: [f64; 2],
     /// Circle matches summed, whole and all.
     radius_n: [u32; 2],
+}
+
+/// Running sums of whole box sizes: length and width, and their direction.
+#[derive(Debug, Clone, Copy, Default)]
+struct SideSums {
+    /// Sums of the length and width.
+    sides: [f64; 2],
+    /// Sums of `cos 2a`, `sin 2a` of the length's direction `a` (directions mod pi).
+    direction: [f64; 2],
+    /// Sizes summed.
+    n: u32,
+}
+
+impl SideSums {
+    /// Folds in a box's `(w, h)` with the direction `angle` of its first side.
+    fn add(&mut self, w: f64, h: f64, angle: f64) {
+        let (length, width, dir) = if w >= h {
+            (w, h, angle)
+        } else {
+            (h, w, angle + std::f64::consts::FRAC_PI_2)
+        };
+        self.sides[0] += length;
+        self.sides[1] += width;
+        self.direction[0] += (2.0 * dir).cos();
+        self.direction[1] += (2.0 * dir).sin();
+        self.n += 1;
+    }
+
+    /// The mean `(length, width, direction of the length)`, if any size was summed.
+    fn mean(&self) -> Option<[f64; 3]> {
+        (self.n > 0).then(|| {
+            let n = f64::from(self.n);
+            let dir = 0.5 * self.direction[1].atan2(self.direction[0]);
+            [self.sides[0] / n, self.sides[1] / n, dir]
+        })
+    }
 }
 
 /// The class index of boxes among a track's [`KINDS`] (the caller's numbering: 0 square,
@@ -149,19 +188,10 @@ impl SizeEstimate {
         if m.kind == BOX {
             let [w, h, angle] = m.size;
             self.last_angle = angle;
-            if m.whole {
-                let (length, width, dir) = if w >= h {
-                    (w, h, angle)
-                } else {
-                    (h, w, angle + std::f64::consts::FRAC_PI_2)
-                };
-                self.sides_sum[0] += length;
-                self.sides_sum[1] += width;
-                self.direction_sum[0] += (2.0 * dir).cos();
-                self.direction_sum[1] += (2.0 * dir).sin();
-                self.sides_n += 1;
-            } else {
-                self.length_bound = self.length_bound.max(w.max(h));
+            match (m.whole, m.map_sized) {
+                (true, false) => self.measured.add(w, h, angle),
+                (true, true) => self.mapped.add(w, h, angle),
+                (false, _) => self.length_bound = self.length_bound.max(w.max(h)),
             }
         } else {
             if m.whole {
@@ -178,13 +208,12 @@ impl SizeEstimate {
     /// partial (no whole match yet: a box's size is then a lower bound).
     pub fn get(&self, kind: usize) -> ([f64; 3], bool) {
         if kind == BOX {
-            if self.sides_n > 0 {
-                let n = f64::from(self.sides_n);
-                let dir = 0.5 * self.direction_sum[1].atan2(self.direction_sum[0]);
-                ([self.sides_sum[0] / n, self.sides_sum[1] / n, dir], false)
-            } else {
-                let l = self.length_bound;
-                ([l, l, self.last_angle], true)
+            match self.measured.mean().or_else(|| self.mapped.mean()) {
+                Some(size) => (size, false),
+                None => {
+                    let l = self.length_bound;
+                    ([l, l, self.last_angle], true)
+                }
             }
         } else {
             let whole = self.radius_n[0] > 0;
@@ -473,6 +502,7 @@ mod tests {
             size: [0.2, 0.0, 0.0],
             occluded: false,
             whole: true,
+            map_sized: false,
             seeds: true,
             mapped: f64::NAN,
         }
@@ -517,6 +547,26 @@ mod tests {
                 "frame {k}: off the map, a mover until its speed says otherwise"
             );
         }
+    }
+
+    #[test]
+    fn measured_box_sizes_outrank_the_maps() {
+        // The map's rectangle first (a few cm off), then one measured whole view.
+        let mut size = SizeEstimate::default();
+        let view = |w: f64, h: f64, map_sized: bool| Measurement {
+            kind: BOX,
+            size: [w, h, 0.0],
+            map_sized,
+            ..at(2.0, 1.0)
+        };
+        for _ in 0..5 {
+            size.add(&view(1.05, 0.55, true));
+        }
+        assert_eq!(size.get(BOX), ([1.05, 0.55, 0.0], false));
+        size.add(&view(1.0, 0.6, false));
+        assert_eq!(size.get(BOX), ([1.0, 0.6, 0.0], false));
+        size.add(&view(1.4, 1.4, true)); // more map views change nothing now
+        assert_eq!(size.get(BOX), ([1.0, 0.6, 0.0], false));
     }
 
     #[test]

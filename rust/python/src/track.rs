@@ -64,7 +64,7 @@ impl TrackerCore {
 
     /// One frame: centres `z (M, 2)` (world frame), class indices `kinds (M,)`, sizes
     /// `(M, 3)` (a box's angle in the world frame), `occluded (M,)`, `whole (M,)` (the size
-    /// measured whole), `seeds (M,)` (may start a track), map shares `mapped (M,)` (NaN: no
+    /// whole), `map_sized (M,)` (a whole size from the map), `seeds (M,)` (may start a track), map shares `mapped (M,)` (NaN: no
     /// map), at `time` (s). Returns the track arrays ([`State`]); the integer block is
     /// `(hits, misses, age, kind)`, the bool block `(moving, confirmed, size partial)`.
     #[allow(clippy::too_many_arguments)]
@@ -76,17 +76,19 @@ impl TrackerCore {
         sizes: PyReadonlyArray2<'py, f64>,
         occluded: PyReadonlyArray1<'py, bool>,
         whole: PyReadonlyArray1<'py, bool>,
+        map_sized: PyReadonlyArray1<'py, bool>,
         seeds: PyReadonlyArray1<'py, bool>,
         mapped: PyReadonlyArray1<'py, f64>,
         time: f64,
     ) -> PyResult<State<'py>> {
         let m = z.shape()[0];
-        let (z, kinds, sizes, occ, whole, seeds, mapped) = (
+        let (z, kinds, sizes, occ, whole, map_sized, seeds, mapped) = (
             z.as_array(),
             kinds.as_array(),
             sizes.as_array(),
             occluded.as_array(),
             whole.as_array(),
+            map_sized.as_array(),
             seeds.as_array(),
             mapped.as_array(),
         );
@@ -95,6 +97,7 @@ impl TrackerCore {
             || sizes.shape() != [m, 3]
             || occ.len() != m
             || whole.len() != m
+            || map_sized.len() != m
             || seeds.len() != m
             || mapped.len() != m
         {
@@ -110,6 +113,7 @@ impl TrackerCore {
                 size: [sizes[[i, 0]], sizes[[i, 1]], sizes[[i, 2]]],
                 occluded: occ[i],
                 whole: whole[i],
+                map_sized: map_sized[i],
                 seeds: seeds[i],
                 mapped: mapped[i],
             })
