@@ -46,8 +46,9 @@ class Track:
         size: the object's size from the detections matched so far: a box's ``(length,
             width, angle)`` (m, m, rad; the longer side first, ``angle`` its direction in
             the world frame), the mean sides of the matches whose two sides were measured
-            (not :attr:`Detection.partial`), or until there is one, a square of the longest
-            side seen (a lower bound); a circle's ``(radius,)``, the mean over its
+            (not :attr:`Detection.partial`), else of the whole sizes the map gave
+            (:meth:`Tracker.update` ``map_sized``), or until there is either, a square of
+            the longest side seen (a lower bound); a circle's ``(radius,)``, the mean over its
             unoccluded matches (else over all).
         partial: ``size`` is a lower bound: no match of the track's class was whole yet.
         hits: frames with a matched detection; misses: consecutive frames without one.
@@ -255,8 +256,9 @@ class Tracker:
             map_sized: ``(len(detections),)`` bool, the detections whose whole size is a
                 mapped object's rectangle rather than measured in their scan (what
                 :func:`~lidar2d.perception.static_map.label_and_share` relabelled as boxes):
-                a box track's size is the mean of its measured whole views, and of these
-                only when it has none (the map's 5 cm cells put a rectangle a few cm off).
+                a box track's size is the mean of its measured whole views, and the mean
+                of these map sizes only while it has none (the map's 5 cm cells put a
+                rectangle a few cm off).
                 ``None``: every size is measured.
 
         Returns:
