@@ -143,11 +143,14 @@ def staged_directory(
     stage = root if create else root / out.resolve().name
     try:
         yield stage
+        # The cleanup shares the swap's hold: a signal landing between two held blocks
+        # would abort the cleanup and leave the staging folder behind in ``out``.
         with signals_held():
             if existed:
                 _swap_in(stage, out, keep=root)
             else:
                 os.replace(stage, out)
+            shutil.rmtree(root, ignore_errors=True)
     finally:
         if root.exists():
             with signals_held():
