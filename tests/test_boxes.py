@@ -9,7 +9,10 @@ import pytest
 from _scene import Scene, points_of
 
 import lidar2d
+from lidar2d.perception.config import ClassifierConfig
 from lidar2d.perception.detections import Detections
+from lidar2d.perception.pipeline import perceive_scans
+from lidar2d.perception.static_map import StaticMap, label_and_share
 from lidar2d.perception.tracking import with_track_classes
 
 BEAMS = 1440  # 0.25 degrees
@@ -159,3 +162,33 @@ def test_a_track_prefers_measured_box_sizes_to_the_maps() -> None:
     assert sorted(track.size[:2]) == pytest.approx((0.6, 1.0), abs=0.03)  # the view's own error
     with pytest.raises(lidar2d.InvalidInputError, match="map_sized"):
         tracker.update(mapped, (0.0, 0.0, 0.0), 0.7, map_sized=np.array([1]))
+
+
+def test_a_shelf_cut_in_two_by_a_pillar_is_one_track() -> None:
+    # An 8 m x 1 m shelf beside the robot's aisle and a pillar in front of its middle: in
+    # the frames where the pillar's shadow cuts the face in two, the map gives both pieces
+    # the shelf's rectangle. One measurement of one object: one box track, not two.
+    lidar = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.01, seed=5)
+    world = lidar2d.World(
+        walls=[[[-10.0, -3.04], [10.0, -3.04]]], boxes=[[0.02, 1.54, 8.0, 1.0, 0.0]], circles=[[0.3, 0.75, 0.12]]
+    )
+    poses = np.array([(x, 0.3, 0.0) for x in np.arange(-7.0, 7.01, 0.5)])
+    scans = [lidar.scan(world, p) for p in poses]
+    grid = lidar2d.OccupancyGrid(20.0, 18.0)
+    for scan, p in zip(scans, poses, strict=True):
+        grid.insert_scan(scan, p)
+    static, config = StaticMap.from_grid(grid), ClassifierConfig(range_noise=0.01)
+    perceived = perceive_scans(scans, classifier=config)
+    frames = [(dets, scan.points("robot"), labels[scan.valid]) for scan, (labels, dets) in zip(scans, perceived)]
+    relabelled, shares, sized = label_and_share(frames, poses, static, config)
+    assert sum(int(s.sum()) >= 2 for s in sized) >= 3  # frames with the face in two pieces
+
+    def box_tracks(fold: bool) -> set[int]:
+        tracker, ids = lidar2d.Tracker(), set()
+        for i, (dets, share, s) in enumerate(zip(relabelled, shares, sized, strict=True)):
+            tracks = tracker.update(dets, poses[i], 0.1 * i, mapped=share, map_sized=s if fold else None)
+            ids |= set(tracks.ids[tracks.confirmed & (tracks.kind_codes == 0)].tolist())
+        return ids
+
+    (shelf,) = box_tracks(fold=True)
+    assert len(box_tracks(fold=False)) == 2  # each piece its own track at the same place

@@ -258,7 +258,12 @@ class Tracker:
                 :func:`~lidar2d.perception.static_map.label_and_share` relabelled as boxes):
                 a box track's size is the mean of its measured whole views, and the mean
                 of these map sizes only while it has none (the map's 5 cm cells put a
-                rectangle a few cm off).
+                rectangle a few cm off). Pieces of one object that the map gave the same
+                rectangle in one frame (a shelf's face cut in two by a walker or a pillar in
+                front of it) are one measurement: the first of them is tracked, the others
+                are matched to no track (on warehouse-rplidar-a2-3 of the standard suite
+                these repeats made 1796 of its 2113 false positives: tracks at a shelf's
+                centre).
                 ``None``: every size is measured.
 
         Returns:
@@ -281,6 +286,8 @@ class Tracker:
             dets = Detections.from_list(items)
             world = np.array([d.frame == "world" for d in items], dtype=bool)
         keep = np.flatnonzero((dets.kind_codes == _SQUARE) | (dets.kind_codes == _CIRCLE))
+        if map_sized is not None:
+            keep = _one_per_rectangle(dets, keep, np.asarray(map_sized))
         z = dets.centers[keep]
         z = _square_reference(dets, keep, z, pose, world, self.box_reference_side)
         if not np.isfinite(z).all():
@@ -325,6 +332,23 @@ class Tracker:
         self._time = t
         det = np.where(det >= 0, keep[np.maximum(det, 0)] if len(keep) else -1, -1)
         return Tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)
+
+
+def _one_per_rectangle(dets: Detections, keep: NDArray[np.int64], map_sized: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """``keep`` without the repeats of a mapped object's rectangle: pieces of one shelf
+    (cut by a walker in front of it, or by dropout) that the map gave the same rectangle
+    are one measurement of one object, not several objects at one place."""
+    if map_sized.shape != (len(dets),) or map_sized.dtype != np.bool_:
+        return keep  # reported by update's own check
+    sized = keep[map_sized[keep]]
+    if len(sized) < 2:
+        return keep
+    rect = np.column_stack([dets.centers[sized], dets.sizes[sized]])
+    _, first = np.unique(rect, axis=0, return_index=True)
+    if len(first) == len(sized):
+        return keep
+    repeat = np.setdiff1d(sized, sized[first])
+    return np.setdiff1d(keep, repeat)
 
 
 def _square_reference(
