@@ -190,5 +190,5 @@ def test_a_shelf_cut_in_two_by_a_pillar_is_one_track() -> None:
             ids |= set(tracks.ids[tracks.confirmed & (tracks.kind_codes == 0)].tolist())
         return ids
 
-    (shelf,) = box_tracks(fold=True)
+    assert len(box_tracks(fold=True)) == 1
     assert len(box_tracks(fold=False)) == 2  # each piece its own track at the same place
