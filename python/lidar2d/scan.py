@@ -243,8 +243,11 @@ class Scan:
         mount: FloatArray,
         pose: FloatArray | None,
         beam_times: FloatArray | None = None,
+        intensities: FloatArray | None = None,
+        beam_status: Int8Array | None = None,
     ) -> Scan:
-        """Wrap arrays the simulator already validated, without copying them (read-only)."""
+        """Wrap arrays the simulator or a :class:`~lidar2d.io.LaserLog` already validated,
+        without copying them (read-only)."""
         scan = cls.__new__(cls)
         scan.ranges = _readonly(ranges)
         scan.angles = _readonly(angles)
@@ -255,8 +258,8 @@ class Scan:
         scan.mount = _readonly(mount)
         scan.pose = None if pose is None else _readonly(pose)
         scan.beam_times = None if beam_times is None else _readonly(beam_times)
-        scan.intensities = None
-        scan.beam_status = None
+        scan.intensities = None if intensities is None else _readonly(intensities)
+        scan.beam_status = None if beam_status is None else _readonly(beam_status)
         return scan
 
     def __len__(self) -> int:

@@ -15,7 +15,7 @@ import numpy as np
 
 from .._validate import FloatArray, as_float_array, as_pose
 from ..errors import InvalidInputError
-from ..scan import Int8Array, Scan, as_beam_status, per_beam
+from ..scan import Int8Array, Scan, as_beam_status, per_beam, range_limits
 
 
 def _readonly(arr: np.ndarray) -> np.ndarray:
@@ -89,8 +89,7 @@ class LaserLog:
         self.times: FloatArray = _readonly(t)
         self.ranges: FloatArray = _readonly(r)
         self.angles: FloatArray = _readonly(a)
-        self.max_range = float(max_range)
-        self.min_range = float(min_range)
+        self.min_range, self.max_range = range_limits(min_range, max_range)
         if odometry is None:
             self.odometry: FloatArray | None = None
         else:
@@ -116,13 +115,17 @@ class LaserLog:
             raise TypeError(f"LaserLog indices must be integers, got {type(i).__name__}")
         if not -n <= i < n:
             raise IndexError(f"scan index {i} out of range for a log of {n} scans")
-        return Scan(
+        # The log's arrays were validated once and are read-only: a scan shares its rows
+        # instead of copying and checking them again (SLAM over a log reads every scan).
+        return Scan._trusted(
             self.ranges[i],
             self.angles,
             time=float(self.times[i]),
             max_range=self.max_range,
             min_range=self.min_range,
+            hit_ids=None,
             mount=self.mount,
+            pose=None,
             beam_times=self.beam_times,
             intensities=None if self.intensities is None else self.intensities[i],
             beam_status=None if self.beam_status is None else self.beam_status[i],

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -85,12 +85,15 @@ def register(sub: Any) -> None:
 
 def run_log(log: LaserLog, slam: Slam, *, odometry: bool = True, progress: bool = True) -> int:
     """Feed every scan of ``log`` to ``slam``; returns the number of fallback warnings."""
-    from tqdm import tqdm
-
     odo = log.odometry if odometry else None
+    scans: Iterable[int] = range(len(log))
+    if progress:
+        from tqdm import tqdm
+
+        scans = tqdm(scans, desc=f"slam {log.name}", unit="scan")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SlamWarning)
-        for i in tqdm(range(len(log)), desc=f"slam {log.name}", unit="scan", disable=not progress):
+        for i in scans:
             slam.add_scan(log[i], None if odo is None else odo[i])
     return slam.fallbacks
 

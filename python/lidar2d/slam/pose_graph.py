@@ -130,6 +130,12 @@ class PoseGraph:
             )
         )
 
+    def _add_trusted_edge(self, i: int, j: int, measurement: tuple[float, float, float], information: list[list[float]]) -> int:
+        """:meth:`add_edge` of an odometry edge whose ids and values SLAM computed itself
+        (valid nodes, finite, 3x3), without checking them again; the core still refuses
+        what it cannot take."""
+        return int(self._inner.add_edge(i, j, measurement, information, "odometry"))
+
     def remove_edge(self, e: int) -> None:
         """Remove edge ``e`` (e.g. roll back a loop closure); its id is not reused."""
         self._inner.remove_edge(integer(e, "e", minimum=0))

@@ -172,7 +172,7 @@ class Slam:
             return False
         # 8. Add the keyframe (graph node, odometry edge, local map, grid) with its still
         #    points at the registered pose; its free space clears the local map's movers.
-        self._add_keyframe(scan, points[still], beams[still], pose)
+        self._add_keyframe(scan, points[still], beams[still], pose, relative)
         # 9. Loop closure: correlative search in old keyframes, verified by ICP (moving
         #    points count among the scan's returns, never among its matches).
         self._loops.close(self._kf_poses, points[still], points.shape[0])
@@ -251,11 +251,20 @@ class Slam:
         if odom is not None:
             self._last_odom = odom
 
-    def _add_keyframe(self, scan: Scan, points: FloatArray, beams: NDArray[np.int64], pose: FloatArray) -> None:
+    def _add_keyframe(
+        self,
+        scan: Scan,
+        points: FloatArray,
+        beams: NDArray[np.int64],
+        pose: FloatArray,
+        step: tuple[float, float, float] | None = None,
+    ) -> None:
+        """Keyframe ``pose`` (world frame) with its robot-frame ``points`` of ``scan``'s
+        ``beams``; ``step`` is the pose in the last keyframe's frame (none for the first)."""
         k = self._graph.add_node(pose)
-        if k > 0:
-            meas = compose(inverse(self._kf_poses[-1]), pose)
-            self._graph.add_edge(k - 1, k, meas, self.config.optimization.odometry_information(meas))
+        if step is not None:
+            info = self.config.optimization.odometry_information(step)
+            self._graph._add_trusted_edge(k - 1, k, step, info.tolist())
         self._localmap.push(points, (float(pose[0]), float(pose[1]), float(pose[2])))
         self._kf_scans.append(scan)
         self._kf_poses.append(pose.copy())
