@@ -30,7 +30,7 @@ pub use target::{Target, NORMAL_NEIGHBORS};
 use crate::se2::wrap;
 use crate::{invalid, Result};
 use solver::{floored_inverse, gauss_newton_step, linearise, System};
-use target::NONE;
+use target::Seed;
 
 /// Default [`Config::coarse_stride`].
 pub const COARSE_STRIDE: usize = 6;
@@ -168,18 +168,11 @@ pub fn align(
         return Err(invalid!("source[{i}] is not finite"));
     }
     let mut pose = [initial[0], initial[1], wrap(initial[2])];
-    let mut matches = vec![NONE; source.len()];
+    let mut seeds = vec![Seed::NEW; source.len()];
     // 1. Coarse start on a subset of the points while the steps are large.
-    let mut iterations = coarse_start(source, target, cfg, &mut pose, &mut matches);
+    let mut iterations = coarse_start(source, target, cfg, &mut pose, &mut seeds);
     // 2. Refine on every point down to the tolerance.
-    let (sys, converged) = refine(
-        source,
-        target,
-        cfg,
-        &mut pose,
-        &mut matches,
-        &mut iterations,
-    );
+    let (sys, converged) = refine(source, target, cfg, &mut pose, &mut seeds, &mut iterations);
     // 3. The residual and the covariance at the final pose.
     let (rmse, covariance) = residual_and_covariance(&sys);
     Ok(Alignment {
@@ -200,21 +193,21 @@ fn step(pose: [f64; 3], dx: &nalgebra::Vector3<f64>) -> [f64; 3] {
 
 /// The coarse start: far from the solution most points need a ring search and the steps only
 /// have to bring the pose close, so every `coarse_stride`-th point does. Moves `pose`, seeds
-/// `matches` with the subset's nearest points, and returns the iterations taken (0 for a
+/// `seeds` with the subset's nearest points, and returns the iterations taken (0 for a
 /// close start, which takes the plain full-resolution path from `initial`).
 fn coarse_start(
     source: &[[f64; 2]],
     target: &Target,
     cfg: &Config,
     pose: &mut [f64; 3],
-    matches: &mut [u32],
+    seeds: &mut [Seed],
 ) -> usize {
     let stride = cfg.coarse_stride;
     if stride <= 1 || source.len() < COARSE_MIN_POINTS * stride {
         return 0;
     }
     let coarse: Vec<[f64; 2]> = source.iter().step_by(stride).copied().collect();
-    let mut cm = vec![NONE; coarse.len()];
+    let mut cm = vec![Seed::NEW; coarse.len()];
     let mut iterations = 0;
     let mut cs = linearise(&coarse, target, *pose, cfg, &mut cm);
     while iterations < cfg.max_iterations && cs.rows >= 3 {
@@ -233,8 +226,9 @@ fn coarse_start(
         cs = linearise(&coarse, target, *pose, cfg, &mut cm);
     }
     if iterations > 0 {
-        for (i, &m) in cm.iter().enumerate() {
-            matches[i * stride] = m;
+        // The nearest points only: the coarse pass's gate is wider than the fine one's.
+        for (i, m) in cm.iter().enumerate() {
+            seeds[i * stride].hint = m.hint;
         }
     }
     iterations
@@ -247,17 +241,17 @@ fn refine(
     target: &Target,
     cfg: &Config,
     pose: &mut [f64; 3],
-    matches: &mut [u32],
+    seeds: &mut [Seed],
     iterations: &mut usize,
 ) -> (System, bool) {
-    let mut sys = linearise(source, target, *pose, cfg, matches);
+    let mut sys = linearise(source, target, *pose, cfg, seeds);
     while *iterations < cfg.max_iterations && sys.rows >= 3 {
         let Some(dx) = gauss_newton_step(&sys) else {
             break;
         };
         *pose = step(*pose, &dx);
         *iterations += 1;
-        sys = linearise(source, target, *pose, cfg, matches);
+        sys = linearise(source, target, *pose, cfg, seeds);
         if dx[0].hypot(dx[1]) < cfg.tolerance && dx[2].abs() < cfg.tolerance {
             return (sys, true);
         }

@@ -1,7 +1,7 @@
 //! One Gauss-Newton linearisation of the ICP residuals (nearest points, robust weights,
 //! the 3x3 normal equations) and its damped step.
 
-use super::target::{Target, NONE};
+use super::target::{Seed, Target, NONE};
 use super::{Config, Kernel, Method};
 use nalgebra::{Matrix3, Vector3};
 
@@ -32,14 +32,15 @@ pub(super) struct System {
     pub(super) inliers: usize,
 }
 
-/// `matches[i]`: where the nearest-point search for `source[i]` starts (its nearest target
-/// point at the previous pose, `NONE` at first), updated to the nearest one at `pose`.
+/// `seeds[i]`: where the nearest-point search for `source[i]` starts (its nearest target
+/// point at the previous pose, `NONE` at first) and where it last had no target point near
+/// (see [`Seed`]); updated at `pose`.
 pub(super) fn linearise(
     source: &[[f64; 2]],
     target: &Target,
     pose: [f64; 3],
     cfg: &Config,
-    matches: &mut [u32],
+    seeds: &mut [Seed],
 ) -> System {
     let (c, s) = (pose[2].cos(), pose[2].sin());
     let mut sys = System {
@@ -69,16 +70,16 @@ pub(super) fn linearise(
     // The nearest point of the previous source point: a close start for a point without
     // a match of its own yet (consecutive beams of a scan are close).
     let mut last = NONE;
-    for (p, hint) in source.iter().zip(matches.iter_mut()) {
+    for (p, seed) in source.iter().zip(seeds.iter_mut()) {
         // Rotated source point and the transformed point.
         let (rx, ry) = (c * p[0] - s * p[1], s * p[0] + c * p[1]);
         let q = [rx + pose[0], ry + pose[1]];
-        if *hint == NONE {
-            *hint = last;
+        if seed.hint == NONE {
+            seed.hint = last;
         }
-        let found = target.nearest(q, cfg.max_correspondence_distance, hint);
-        if *hint != NONE {
-            last = *hint;
+        let found = target.nearest(q, cfg.max_correspondence_distance, seed);
+        if seed.hint != NONE {
+            last = seed.hint;
         }
         let Some((_, k)) = found else {
             continue;

@@ -26,6 +26,10 @@ pub struct Target {
     /// point among `k` and `near(k)` (a quarter of the squared distance to the farthest of
     /// them, shrunk by 1e-9 against rounding; infinite when they are all the points).
     safe: Vec<f64>,
+    /// `solo[k]`: a query closer than `sqrt(solo[k])` to `buckets.pts[k]` has `k` as its
+    /// nearest point (a quarter of the squared distance to its nearest other point, shrunk
+    /// like `safe`): no list to scan.
+    solo: Vec<f64>,
 }
 
 /// Neighbours kept per target point for the warm-started search (more widen the region a
@@ -39,6 +43,31 @@ const WALK_STEPS: usize = 4;
 const WALK_REACH: f64 = 9.0;
 /// No match (in the per-source-point match list).
 pub(super) const NONE: u32 = u32::MAX;
+/// A source point with no target point within the gate plus this (m) stays without one
+/// until it has moved this far (see [`Seed`]).
+pub(super) const CLEAR_MARGIN: f64 = 0.05;
+
+/// A source point's search state between the iterations of one alignment.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Seed {
+    /// Position in `buckets.pts` to walk from: the point's nearest target point at the last
+    /// pose (within the gate or not), `NONE` for none.
+    pub(super) hint: u32,
+    /// Where the point last was with no target point within the gate plus [`CLEAR_MARGIN`]
+    /// (NaN: nowhere). Closer to it than the margin there is none within the gate either
+    /// (triangle inequality), and the ring search, which visits every cell of the gate for
+    /// nothing, is skipped: most of the search time of outliers (a walker, a far wall the
+    /// local map has not seen) near convergence.
+    pub(super) clear: [f64; 2],
+}
+
+impl Seed {
+    /// No hint, nowhere clear.
+    pub(super) const NEW: Seed = Seed {
+        hint: NONE,
+        clear: [f64::NAN; 2],
+    };
+}
 
 #[inline(always)]
 pub(super) fn dist2(p: [f64; 2], q: [f64; 2]) -> f64 {
@@ -73,6 +102,7 @@ impl Target {
         let mut cell_normals = vec![[0.0; 2]; n];
         let mut near = Vec::with_capacity(n * stride);
         let mut safe = Vec::with_capacity(n);
+        let mut solo = Vec::with_capacity(n);
         for (pos, &p) in buckets.pts.iter().enumerate() {
             buckets.nearest_k(p, query, &mut nb);
             let me = buckets.ids[pos] as usize;
@@ -87,6 +117,9 @@ impl Target {
                 near.push(pos_of[i]);
                 (last, kept) = (d2, kept + 1);
             }
+            // The nearest other point is the first of the list (none: alone, any query).
+            let first = nb.iter().find(|c| c.1 != me).map_or(f64::INFINITY, |c| c.0);
+            solo.push(0.25 * first * (1.0 - 1e-9));
             // A target with fewer points than the query: the list is all of them, padded
             // with the point itself.
             near.extend(std::iter::repeat_n(pos as u32, stride - kept));
@@ -104,6 +137,7 @@ impl Target {
             near,
             stride,
             safe,
+            solo,
         })
     }
 
@@ -115,6 +149,11 @@ impl Target {
         let (pts, ids) = (&self.buckets.pts, &self.buckets.ids);
         let mut k = start;
         let mut d2 = dist2(pts[k], q);
+        // Within half the distance to k's nearest other point, every other point is
+        // farther from q than k is (triangle inequality): the common case near convergence.
+        if d2 < self.solo[k] {
+            return Some((d2, k));
+        }
         if d2 > WALK_REACH * self.safe[k] {
             return None;
         }
@@ -141,20 +180,30 @@ impl Target {
     }
 
     /// The nearest target point within `gate` of `q` as (squared distance, position in
-    /// `buckets.pts`), the same as `Buckets::nearest`. `hint` is a position to walk from
-    /// (`NONE` for none); it becomes the nearest point found (within the gate or not), a
-    /// good start for a nearby query.
+    /// `buckets.pts`), the same as `Buckets::nearest`. The search walks from `seed.hint`
+    /// (`NONE`: none), which becomes the nearest point found (within the gate or not, a good
+    /// start for a nearby query). It answers `None` at once while `q` is within
+    /// [`CLEAR_MARGIN`] of `seed.clear`; when the ring search finds nothing within the gate
+    /// plus that margin, `seed.clear` becomes `q`.
     #[inline]
-    pub(super) fn nearest(&self, q: [f64; 2], gate: f64, hint: &mut u32) -> Option<(f64, usize)> {
-        if *hint != NONE {
-            if let Some((d2, k)) = self.walk(q, *hint as usize) {
-                *hint = k as u32;
+    pub(super) fn nearest(&self, q: [f64; 2], gate: f64, seed: &mut Seed) -> Option<(f64, usize)> {
+        // NaN (nowhere clear) compares false.
+        if dist2(seed.clear, q) < CLEAR_MARGIN * CLEAR_MARGIN * (1.0 - 1e-9) {
+            seed.hint = NONE;
+            return None;
+        }
+        if seed.hint != NONE {
+            if let Some((d2, k)) = self.walk(q, seed.hint as usize) {
+                seed.hint = k as u32;
                 return (d2 <= gate * gate).then_some((d2, k));
             }
         }
-        let found = self.buckets.nearest(q, gate);
-        *hint = found.map_or(NONE, |(_, k)| k as u32);
-        found
+        // The nearest within the wider ball is the nearest within the gate when it lies
+        // there: the same (distance, index) order over fewer points.
+        let found = self.buckets.nearest(q, gate + CLEAR_MARGIN);
+        seed.hint = found.map_or(NONE, |(_, k)| k as u32);
+        seed.clear = if found.is_none() { q } else { [f64::NAN; 2] };
+        found.filter(|&(d2, _)| d2 <= gate * gate)
     }
 
     /// Number of target points.

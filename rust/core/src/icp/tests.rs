@@ -1,5 +1,6 @@
 //! Tests of ICP against known transforms, and of its nearest-point searches against the k-d tree.
 use super::buckets::Buckets;
+use super::target::{dist2, CLEAR_MARGIN};
 use super::*;
 use crate::knn::KdTree;
 use crate::se2::{inverse, transform};
@@ -127,30 +128,66 @@ fn warm_search_finds_the_ring_search_answer_from_any_start() {
             }
             _ => (rnd() * n as f64) as u32,
         };
-        let mut hint = start;
-        let got = t.nearest(q, 0.5, &mut hint);
+        let mut seed = Seed {
+            hint: start,
+            ..Seed::NEW
+        };
+        let got = t.nearest(q, 0.5, &mut seed);
         assert_eq!(got, want, "{q:?} from {start}");
         walked += t.walk(q, start as usize).is_some() as usize;
         if let Some((_, k)) = got {
-            assert_eq!(hint as usize, k);
+            assert_eq!(seed.hint as usize, k);
         }
     }
     // The test exercised the walk, not only the fallback.
     assert!(walked > 2000, "{walked}");
     // Every point with the duplicates (whose lists do not all hold themselves).
     for (k, &p) in t.buckets.pts.iter().enumerate() {
-        let mut hint = ((k * 7919) % n) as u32;
-        assert_eq!(t.nearest(p, 0.5, &mut hint), t.buckets.nearest(p, 0.5));
+        let mut seed = Seed {
+            hint: ((k * 7919) % n) as u32,
+            ..Seed::NEW
+        };
+        assert_eq!(t.nearest(p, 0.5, &mut seed), t.buckets.nearest(p, 0.5));
     }
     // A tiny target: the lists hold every point.
     let tiny = Target::new(&[[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]], NORMAL_NEIGHBORS).unwrap();
     for q in [[0.4, 0.1], [5.0, 5.0], [0.0, 1.0]] {
-        let mut hint = 2;
+        let mut seed = Seed {
+            hint: 2,
+            ..Seed::NEW
+        };
         assert_eq!(
-            tiny.nearest(q, 10.0, &mut hint),
+            tiny.nearest(q, 10.0, &mut seed),
             tiny.buckets.nearest(q, 10.0)
         );
     }
+}
+
+#[test]
+fn a_seed_keeps_the_ring_search_answer_along_a_path() {
+    // Queries moving in small and large steps (as a source point does over ICP iterations)
+    // from far outside the target into it and out again, each path with one seed: every
+    // answer is the ring search's, whether it was skipped as clear or searched.
+    let mut g = crate::testing::Lcg(11);
+    let mut rnd = || g.unit();
+    let t = Target::new(&room(), NORMAL_NEIGHBORS).unwrap();
+    let (mut skipped, mut matched) = (0, 0);
+    for path in 0..400 {
+        let mut seed = Seed::NEW;
+        let mut q = [rnd() * 16.0 - 8.0, rnd() * 14.0 - 7.0];
+        let heading = rnd() * std::f64::consts::TAU;
+        for _ in 0..60 {
+            let step = [0.001, 0.01, 0.03, 0.08][(rnd() * 4.0) as usize];
+            let a = heading + 0.5 * (rnd() - 0.5);
+            q = [q[0] + step * a.cos(), q[1] + step * a.sin()];
+            let clear = seed.clear;
+            let got = t.nearest(q, 0.3, &mut seed);
+            assert_eq!(got, t.buckets.nearest(q, 0.3), "path {path} at {q:?}");
+            skipped += (dist2(clear, q) < CLEAR_MARGIN * CLEAR_MARGIN * (1.0 - 1e-9)) as usize;
+            matched += got.is_some() as usize;
+        }
+    }
+    assert!(skipped > 1000 && matched > 1000, "{skipped} {matched}");
 }
 
 #[test]
