@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -352,7 +353,7 @@ class OptimizationConfig:
             odometry_sigma_growth=finite(self.odometry_sigma_growth, "odometry_sigma_growth", nonnegative=True),
         )
 
-    def odometry_information(self, step: FloatArray) -> FloatArray:
+    def odometry_information(self, step: FloatArray | Sequence[float]) -> FloatArray:
         """The 3x3 information of a keyframe-to-keyframe edge measuring ``step`` (m, rad)."""
         dist, turn = math.hypot(step[0], step[1]), abs(step[2])
         st = self.odometry_sigma[0] + self.odometry_sigma_growth * dist

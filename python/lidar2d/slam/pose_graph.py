@@ -130,7 +130,7 @@ class PoseGraph:
             )
         )
 
-    def _add_trusted_edge(self, i: int, j: int, measurement: tuple[float, float, float], information: list[list[float]]) -> int:
+    def _add_trusted_edge(self, i: int, j: int, measurement: list[float], information: list[list[float]]) -> int:
         """:meth:`add_edge` of an odometry edge whose ids and values SLAM computed itself
         (valid nodes, finite, 3x3), without checking them again; the core still refuses
         what it cannot take."""

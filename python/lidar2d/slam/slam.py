@@ -257,7 +257,7 @@ class Slam:
         points: FloatArray,
         beams: NDArray[np.int64],
         pose: FloatArray,
-        step: tuple[float, float, float] | None = None,
+        step: list[float] | None = None,
     ) -> None:
         """Keyframe ``pose`` (world frame) with its robot-frame ``points`` of ``scan``'s
         ``beams``; ``step`` is the pose in the last keyframe's frame (none for the first)."""
