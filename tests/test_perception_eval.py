@@ -121,7 +121,9 @@ def test_pipeline_equals_the_documented_steps(log: lidar2d.SimulationLog) -> Non
         pts = scan.points("robot")
         labels = np.full(len(scan), -1, dtype=np.int64)
         labels[scan.valid] = lidar2d.euclidean_clusters(pts, 0.15)
-        labels = lidar2d.perception.clustering.link_along_scan(scan, labels, sigma=0.01, min_size=3)
+        labels = lidar2d.perception.clustering.link_along_scan(
+            scan, labels, sigma=0.01, min_size=3, sparse_length=1.15 * ClassifierConfig().max_box_side
+        )
         labels_v = labels[scan.valid]
         ends = lidar2d.perception.clustering.free_ends(np.where(scan.valid, scan.ranges, np.inf), labels)
         step = float(abs(scan.angles[1] - scan.angles[0]))

@@ -1,5 +1,6 @@
-"""Perception beyond the paper's room, on constructed cases: a wall with dropout gaps, a long
-box seen from one side and then two, the paper scene's frame 230, a walker beside a box."""
+"""Perception beyond the paper's room, on constructed cases: a wall with dropout gaps, a far
+wall at grazing incidence, a long box seen from one side and then two, the paper scene's
+frame 230, a walker beside a box."""
 
 from __future__ import annotations
 
@@ -69,6 +70,34 @@ def test_a_walker_in_front_of_a_sparse_wall_stays_apart() -> None:
     circle = labels[hit == 1]
     assert len(set(circle.tolist())) == 1 and dets[int(circle[0])].kind == "circle"
     assert not np.isin(labels[hit == 0], circle).any()
+
+
+def test_a_far_wall_at_grazing_incidence_seen_as_single_returns_is_one_wall() -> None:
+    # A wall from 6 to 16 m ahead, 1 m to the side (a corridor wall beyond a doorway): the
+    # 0.5-degree beams meet it 0.3-2 m apart, every return its own cluster at 0.15 m, so
+    # without the rule each is below min_size and the wall is missed.
+    world = lidar2d.World(walls=[[[6.0, 1.0], [16.0, 1.0]]])
+    scan = lidar2d.Lidar(beams=720, fov=2 * np.pi, max_range=18.0).scan(world, (0.0, 0.0, 0.0))
+    on = np.asarray(scan.hit_ids)[scan.valid] == 0
+    assert on.sum() >= 8 and on.all()
+    pts = scan.points("robot")
+    assert np.all(np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0.15)
+    singles = np.full(len(scan), -1, dtype=np.int64)
+    singles[scan.valid] = lidar2d.euclidean_clusters(pts, 0.15)
+    link = lidar2d.perception.clustering.link_along_scan
+    assert (link(scan, singles, min_size=3) < 0).all()
+    longest_box = 1.15 * ClassifierConfig().max_box_side
+    joined = link(scan, singles, min_size=3, sparse_length=longest_box)
+    assert (joined[scan.valid] == 0).all()
+    [(labels, dets)] = perceive_scans([scan])
+    assert _kinds(dets) == ["wall"]
+    assert (labels[scan.valid] == 0).all()
+    assert dets[0].size[0] > 8.0
+    # A chain of single returns no longer than a box stays out (a box's sparse side).
+    short = lidar2d.World(walls=[[[7.0, 1.0], [8.5, 1.0]]])
+    lidar = lidar2d.Lidar(beams=720, fov=2 * np.pi, max_range=18.0)
+    [(labels, dets)] = perceive_scans([lidar.scan(short, (0.0, 0.0, 0.0))])
+    assert len(dets) == 0 and (labels < 0).all()
 
 
 def _long_box_log() -> tuple[list[lidar2d.Scan], np.ndarray, lidar2d.OccupancyGrid]:

@@ -72,7 +72,7 @@ def link_along_scan(
     beams: NDArray[np.int64],
     n_beams: int,
     labels: NDArray[np.int64],
-    links: tuple[int, float, float, bool],
+    links: tuple[int, float, float, bool, float],
     min_size: int = 1,
     max_size: int | None = None,
 ) -> NDArray[np.int64]:

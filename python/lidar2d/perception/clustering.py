@@ -8,6 +8,7 @@ outside ``[min_size, max_size]``). Points within a cluster keep their input (bea
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -177,6 +178,7 @@ def link_along_scan(
     wrap: bool | None = None,
     min_size: int = 1,
     max_size: int | None = None,
+    sparse_length: float | None = None,
 ) -> IntArray:
     """Joins the clusters of a scan's valid returns where consecutive returns continue one
     surface at the scan's own point spacing (what the fitted pipeline does after its point
@@ -187,8 +189,9 @@ def link_along_scan(
     ``k`` missing beams apart (``k <= dropout_beams``) are joined when their distance is at
     most ``(k + 1) * spacing_ratio * s + 3 * sigma``, with ``s`` the smaller spacing of the
     adjacent returns just before and just after them, and the three steps through them turn
-    by less than 25 degrees. Links extend clusters but never make one: a joined cluster is
-    kept when one of its parts has ``min_size`` points alone.
+    by less than 25 degrees. Links extend clusters: a joined cluster is kept when one of its
+    parts has ``min_size`` points alone, or, with ``sparse_length``, when it is longer than
+    that (a far wall at grazing incidence, where every return is its own part).
 
     Args:
         scan: the :class:`~lidar2d.Scan` the labels belong to.
@@ -200,6 +203,10 @@ def link_along_scan(
         wrap: whether the last and first beams are neighbours; ``None`` decides from the
             angles.
         min_size, max_size: kept cluster sizes in points.
+        sparse_length: a joined cluster whose parts all have fewer than ``min_size`` points
+            is kept when the diagonal of its points' bounding box is longer than this (m),
+            >= 0; ``None`` (the default): never. The fitted pipeline takes the longest box,
+            ``1.15 * ClassifierConfig.max_box_side``: no object is that long.
 
     Returns:
         ``(B,)`` int64 labels per beam, clusters numbered in beam order, -1 for none.
@@ -215,12 +222,13 @@ def link_along_scan(
     gap = integer(dropout_beams, "dropout_beams", minimum=0)
     ratio = finite(spacing_ratio, "spacing_ratio", nonnegative=True)
     sig = finite(sigma, "sigma", nonnegative=True)
+    sparse = math.inf if sparse_length is None else finite(sparse_length, "sparse_length", nonnegative=True)
     lo, hi = _sizes(min_size, max_size)
     wraps = full_turn(scan.angles) if wrap is None else bool(wrap)
     out = np.full(len(scan), -1, dtype=np.int64)
     out[valid] = _core.link_along_scan(
         scan.points("sensor"), np.flatnonzero(valid).astype(np.int64), len(scan),
-        np.ascontiguousarray(lab[valid], dtype=np.int64), (gap, ratio, sig, wraps), lo, hi,
+        np.ascontiguousarray(lab[valid], dtype=np.int64), (gap, ratio, sig, wraps, sparse), lo, hi,
     )
     return out
 

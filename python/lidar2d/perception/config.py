@@ -60,7 +60,10 @@ class ClassifierConfig:
             own spacing whatever the range and the incidence, so a grazing or far wall
             sparser than the clustering distance stays whole; 1.5 allows the spacing's growth
             along a grazing wall (a few percent per beam) with a wide margin, far below the
-            jump from a walker to the wall behind it. 0 turns these links off.
+            jump from a walker to the wall behind it. 0 turns these links off. Links extend
+            clusters of at least ``min_size`` returns; a chain of sparser parts is kept only
+            when it is longer than any box (``1.15 * max_box_side``): a far wall seen at
+            grazing incidence, where every return is its own part.
         track_class_hits: matches after which a confirmed track's class (its majority) and
             size replace a frame's square-or-circle call for the detection matched to it,
             and a box track's measured length and width replace a whole box detection's

@@ -101,7 +101,7 @@ pub fn link_along_scan<'py>(
     beams: PyReadonlyArray1<'py, i64>,
     n_beams: usize,
     labels: PyReadonlyArray1<'py, i64>,
-    links: (usize, f64, f64, bool),
+    links: (usize, f64, f64, bool, f64),
     min_size: usize,
     max_size: Option<usize>,
 ) -> PyResult<Bound<'py, PyArray1<i64>>> {
@@ -112,12 +112,13 @@ pub fn link_along_scan<'py>(
         .map(|&v| v.max(0) as usize)
         .collect();
     let l = labels.as_array().to_vec();
-    let (max_gap, spacing_ratio, sigma, wrap) = links;
+    let (max_gap, spacing_ratio, sigma, wrap, sparse_length) = links;
     let params = ScanLinks {
         max_gap,
         spacing_ratio,
         sigma,
         wrap,
+        sparse_length,
     };
     let lim = limits(min_size, max_size);
     let out = py

@@ -7,7 +7,7 @@ use lidar2d_core::cluster::{JumpParams, ScanLinks};
 use lidar2d_core::perceive::{
     self, Classifier, Clustering, Detection, Perceived, PerceptionConfig, Sensor,
 };
-use lidar2d_core::shapes::{BoxModel, ClassifierConfig, View};
+use lidar2d_core::shapes::{BoxModel, ClassifierConfig, View, BOX_SIDE_SLACK};
 use lidar2d_core::Error;
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
@@ -188,12 +188,14 @@ pub fn perceive_frames<'py>(
         sensor.2.as_array().to_vec(),
     );
     let wrap = clustering_.5;
-    // The fitted chain links sparse surfaces and dropout gaps along the scan.
+    // The fitted chain links sparse surfaces and dropout gaps along the scan; a chain of
+    // single returns longer than any box is a wall's.
     let links = classifier_.as_ref().map(|c| ScanLinks {
         max_gap: c.dropout_beams,
         spacing_ratio: c.spacing_ratio,
         sigma: c.range_noise,
         wrap,
+        sparse_length: BOX_SIDE_SLACK * c.max_box_side,
     });
     let config = PerceptionConfig {
         clustering: clustering(clustering_).py(py)?,

@@ -201,6 +201,11 @@ pub struct ScanLinks {
     pub sigma: f64,
     /// Whether the last and first beams are neighbours (a full turn).
     pub wrap: bool,
+    /// A joined cluster whose parts are all below `min_size` is kept too when it spans more
+    /// than this (m, the diagonal of its points' bounding box): a surface longer than any
+    /// object, seen so far away or at such grazing incidence that every return is its own
+    /// cluster. `f64::INFINITY`: links never make a cluster.
+    pub sparse_length: f64,
 }
 
 /// Cosine of the largest turn (25 degrees) between consecutive steps of a surface linked by
@@ -231,7 +236,8 @@ fn turn_cos(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
 /// spacings between adjacent beams just before and just after them (one side at a surface's
 /// end): the gap is what the surface's own spacing predicts for the beams in between, and
 /// the steps through them run straight (turns under 25 degrees). A walker in front of a wall is
-/// not linked to it: the jump is far larger than the spacing on either side.
+/// not linked to it: the jump is far larger than the spacing on either side. A joined cluster
+/// of parts all below `min_size` is kept only when it is longer than `links.sparse_length`.
 pub fn link_along_scan(
     points: &[[f64; 2]],
     beams: &[usize],
@@ -261,6 +267,12 @@ pub fn link_along_scan(
         return Err(invalid!(
             "sigma must be finite and >= 0, got {}",
             links.sigma
+        ));
+    }
+    if links.sparse_length.is_nan() || links.sparse_length < 0.0 {
+        return Err(invalid!(
+            "sparse_length must be >= 0, got {}",
+            links.sparse_length
         ));
     }
     limits.check()?;
@@ -312,17 +324,36 @@ pub fn link_along_scan(
             sets.union(li as u32, lj as u32);
         }
     }
-    // Links extend clusters, they never make one: a joined cluster is kept when one of its
-    // parts reaches min_size alone (the far face of a box, a few sparse returns around a
-    // corner, stays out, as without links).
+    // Links extend clusters: a joined cluster is kept when one of its parts reaches
+    // min_size alone (the far face of a box, a few sparse returns around a corner, stays
+    // out, as without links), or when it is longer than `sparse_length` (a far wall at
+    // grazing incidence, every return its own part, which no object is).
     let mut size = vec![0usize; n_c];
     for &l in labels.iter().filter(|&&l| l >= 0) {
         size[l as usize] += 1;
     }
     let mut anchored = vec![false; n_c];
+    let mut joined = vec![0usize; n_c];
     for (c, &part) in size.iter().enumerate() {
         let r = sets.find(c as u32) as usize;
         anchored[r] |= part >= limits.min_size;
+        joined[r] += part;
+    }
+    if links.sparse_length.is_finite() {
+        // Bounding boxes (lower and upper corners) of the joined clusters no part anchors.
+        let mut lo = vec![[f64::INFINITY; 2]; n_c];
+        let mut hi = vec![[f64::NEG_INFINITY; 2]; n_c];
+        for (p, &l) in points.iter().zip(labels).filter(|(_, &l)| l >= 0) {
+            let r = sets.find(l as u32) as usize;
+            if !anchored[r] && joined[r] >= limits.min_size {
+                lo[r] = [lo[r][0].min(p[0]), lo[r][1].min(p[1])];
+                hi[r] = [hi[r][0].max(p[0]), hi[r][1].max(p[1])];
+            }
+        }
+        for (r, (a, b)) in lo.iter().zip(&hi).enumerate() {
+            // Untouched boxes (anchored, too few points, not a root) stay inverted.
+            anchored[r] |= a[0] <= b[0] && (b[0] - a[0]).hypot(b[1] - a[1]) > links.sparse_length;
+        }
     }
     let roots: Vec<u32> = labels
         .iter()

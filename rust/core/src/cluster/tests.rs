@@ -245,6 +245,7 @@ fn links_along_the_scan_bridge_dropouts_at_the_surfaces_spacing() {
         spacing_ratio: 1.5,
         sigma: 0.0,
         wrap: false,
+        sparse_length: f64::INFINITY,
     };
     let keep3 = SizeLimits {
         min_size: 3,
@@ -275,4 +276,49 @@ fn links_along_the_scan_bridge_dropouts_at_the_surfaces_spacing() {
     let none = link_along_scan(&sparse, &[0, 1, 2, 3], 4, &alone, links, keep3).unwrap();
     assert_eq!(none, vec![-1; 4]);
     assert!(link_along_scan(&sparse, &[0, 2, 1, 3], 4, &alone, links, keep3).is_err());
+}
+
+#[test]
+fn a_chain_of_single_returns_longer_than_any_box_is_kept() {
+    // A wall 1 m to the side seen by beams 0.5 degrees apart from 6 m on: its returns lie
+    // 0.2 m to 2 m apart, each its own cluster at the clustering distance.
+    let step = 0.5f64.to_radians();
+    let pts: Vec<[f64; 2]> = (0..12)
+        .map(|k| {
+            let a = (1.0f64 / 6.0).atan() - k as f64 * step;
+            [1.0 / a.tan(), 1.0]
+        })
+        .take_while(|p| p[0] < 18.0)
+        .collect();
+    let n = pts.len();
+    assert!(n >= 5, "{n}");
+    let beams: Vec<usize> = (0..n).collect();
+    let alone = euclidean_clusters(&pts, 0.15, SizeLimits::default()).unwrap();
+    assert_eq!(alone, (0..n as i64).collect::<Vec<_>>());
+    let keep3 = SizeLimits {
+        min_size: 3,
+        max_size: usize::MAX,
+    };
+    let mut links = ScanLinks {
+        max_gap: 3,
+        spacing_ratio: 1.5,
+        sigma: 0.01,
+        wrap: false,
+        sparse_length: f64::INFINITY,
+    };
+    let none = link_along_scan(&pts, &beams, n, &alone, links, keep3).unwrap();
+    assert_eq!(none, vec![-1; n]);
+    links.sparse_length = 1.725;
+    let wall = link_along_scan(&pts, &beams, n, &alone, links, keep3).unwrap();
+    assert_eq!(wall, vec![0; n]);
+    // A box's far face: three returns 0.3 m apart (0.6 m) stays out; so do two returns
+    // 2 m apart, fewer than min_size.
+    let face: Vec<[f64; 2]> = (0..3).map(|i| [i as f64 * 0.3, 0.0]).collect();
+    let out = link_along_scan(&face, &[0, 1, 2], 3, &[0, 1, 2], links, keep3).unwrap();
+    assert_eq!(out, vec![-1; 3]);
+    let two = [[0.0, 0.0], [2.0, 0.0]];
+    let out = link_along_scan(&two, &[0, 1], 2, &[0, 1], links, keep3).unwrap();
+    assert_eq!(out, vec![-1; 2]);
+    links.sparse_length = -1.0;
+    assert!(link_along_scan(&pts, &beams, n, &alone, links, keep3).is_err());
 }
