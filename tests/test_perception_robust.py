@@ -1,8 +1,10 @@
 """Perception beyond the paper's room, on constructed cases: a wall with dropout gaps, a far
-wall at grazing incidence, a long box seen from one side and then two, the paper scene's
-frame 230, a walker beside a box."""
+wall at grazing incidence, a long box seen from one side and then two and in pieces, the
+paper scene's frame 230, a walker beside a box."""
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -136,6 +138,33 @@ def test_a_long_box_seen_from_one_side_then_two_is_one_box_of_its_size() -> None
         tracks = tracker.update(dets, pose, 0.1 * i)
     (track,) = tracks
     assert track.kind == "square" and track.size[0] == pytest.approx(6.0, abs=0.03)
+
+
+def test_pieces_of_one_mapped_shelf_are_one_detection() -> None:
+    # The shelf's long face seen past a pillar standing in front of its middle: two pieces,
+    # each longer than a box, so walls to the classifier, and both on the mapped shelf.
+    *_, grid = _long_box_log()
+    static = StaticMap.from_grid(grid)
+    config = ClassifierConfig(range_noise=0.005)
+    world = lidar2d.World(boxes=[[0.0125, 0.0125, 6.0, 1.0, 0.0]], circles=[[0.0, -1.5, 0.3]])
+    pose = np.array([0.0, -2.5, 0.0])
+    scan = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.005, seed=4).scan(world, pose)
+    [(labels, dets)] = perceive_scans([scan], classifier=config)
+    hit = np.asarray(scan.hit_ids)
+    shelf = np.unique(labels[hit == 0])
+    assert len(shelf) == 2 and _kinds(dets) == ["wall", "circle", "wall"]
+    # Map labelling gives each piece the shelf's rectangle: two boxes for one shelf.
+    [boxes] = label_with_map([(dets, scan.points("robot"), labels[scan.valid])], pose[None], static, config)
+    assert _kinds(boxes) == ["square", "circle", "square"]
+    assert np.array_equal(boxes.centers[0], boxes.centers[2])
+    # The pipeline merges them: one box holding every beam on the shelf, and the pillar.
+    log = SimpleNamespace(scans=[scan], times=np.zeros(1), true_poses=pose[None])
+    [frame] = lidar2d.run_perception(log, static_map=static, range_noise=0.005)
+    assert _kinds(frame.detections) == ["square", "circle"]
+    (box, pillar) = frame.detections
+    assert set(frame.labels[hit == 0].tolist()) == {0} and set(frame.labels[hit == 1].tolist()) == {1}
+    assert box.n_points == np.count_nonzero(hit == 0) and box.size[0] == pytest.approx(6.0, abs=0.03)
+    assert pillar.n_points == dets[1].n_points
 
 
 def _piece_on_mapped_wall(wall_length: float) -> tuple[list, lidar2d.OccupancyGrid]:

@@ -24,7 +24,7 @@ from .classify import EXTRA
 from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
 from .config import ClassifierConfig
 from .detections import KINDS, Detection, Detections
-from .static_map import StaticMap, label_and_share
+from .static_map import StaticMap, label_and_share, merge_mapped_pieces
 from .tracking import Track, Tracker, with_track_classes
 
 if TYPE_CHECKING:
@@ -303,8 +303,15 @@ def track_frames(
         if len(pts) != f:
             raise InvalidInputError(f"points must have one entry per scan ({f}), got {len(pts)}")
         inputs = [(d, p, labels[scan.valid]) for scan, p, (labels, d) in zip(log.scans, pts, perceived)]
-        relabelled, mapped, map_sized = label_and_share(inputs, est, static_map, config)
-        perceived = [(labels, dets) for (labels, _), dets in zip(perceived, relabelled)]
+        relabelled, shares, sized = label_and_share(inputs, est, static_map, config)
+        # Pieces of one mapped object are one detection (a shelf seen past a walker).
+        merged = [
+            merge_mapped_pieces(labels, dets, share, size)
+            for (labels, _), dets, share, size in zip(perceived, relabelled, shares, sized)
+        ]
+        perceived = [(labels, dets) for labels, dets, _, _ in merged]
+        mapped = [m[2] for m in merged]
+        map_sized = [m[3] for m in merged]
         if timings is not None:
             timings["classification"] = timings.get("classification", 0.0) + time.perf_counter() - t0
     trk = Tracker() if tracker is None else tracker

@@ -284,6 +284,49 @@ def label_and_share(
     return out, [share[s] for s in frames_of], [to_box[s] for s in frames_of]
 
 
+def merge_mapped_pieces(
+    labels: NDArray[np.int64], detections: Detections, shares: FloatArray, map_sized: NDArray[np.bool_]
+) -> tuple[NDArray[np.int64], Detections, FloatArray, NDArray[np.bool_]]:
+    """One frame's pieces of one mapped object as one detection.
+
+    A box or shelf seen in pieces (a walker in front of it, a sparse stretch of a grazing
+    face) gives several clusters, and :func:`label_and_share` gives each the object's
+    rectangle: one object, several detections, all but one of them false. The pieces are
+    the ``map_sized`` detections with the same rectangle (centre and size); the first keeps
+    its place and takes the others' beams and points.
+
+    Args:
+        labels: ``(B,)`` the frame's cluster label per beam (-1: none).
+        detections, shares, map_sized: the frame's detections and, per detection, its share
+            of points on the map and whether its size is a mapped object's, as
+            :func:`label_and_share` gives them.
+
+    Returns:
+        ``labels``, ``detections``, ``shares`` and ``map_sized`` with the pieces merged (the
+        inputs themselves when nothing is merged).
+    """
+    pieces = np.flatnonzero(map_sized)
+    if len(pieces) < 2:
+        return labels, detections, shares, map_sized
+    rect = np.column_stack([detections.centers[pieces], detections.sizes[pieces]])
+    _, first, group = np.unique(rect, axis=0, return_index=True, return_inverse=True)
+    if len(first) == len(pieces):
+        return labels, detections, shares, map_sized
+    target = np.arange(len(detections))
+    target[pieces] = pieces[first[group.ravel()]]
+    keep = target == np.arange(len(detections))
+    index = np.cumsum(keep) - 1
+    n_points = np.bincount(target, weights=detections.n_points, minlength=len(detections))
+    on_map = np.bincount(target, weights=shares * detections.n_points, minlength=len(detections))
+    d = detections
+    merged = Detections(
+        d.kind_codes[keep], d.centers[keep], d.sizes[keep], d.size_len[keep], d.residuals[keep], d.angles[keep],
+        n_points[keep].astype(np.int64), d.occluded[keep], d.frame, d.extra_key, d.extra[keep], d.extra_mask[keep],
+    )
+    new_labels = np.where(labels >= 0, index[target[np.maximum(labels, 0)]], -1)
+    return new_labels, merged, on_map[keep] / np.maximum(n_points[keep], 1), map_sized[keep]
+
+
 def _to_robot(pose: FloatArray, xy: FloatArray) -> FloatArray:
     c, s = np.cos(pose[2]), np.sin(pose[2])
     d = xy - pose[:2]
