@@ -180,3 +180,54 @@ def test_tracks_are_arrays_and_records() -> None:
     assert a.ids.tolist() == [t.id for t in a] and a.detections.tolist() == [0, 1]
     assert a[0].moving and not a[1].moving
     assert "2 live" in repr(a)
+
+
+def test_a_whole_log_in_one_call_is_update_frame_by_frame() -> None:
+    # 200 frames of a generated warehouse (boxes, shelves, walkers) with map shares and
+    # map-sized flags given: update_frames gives the tracks of update called frame by frame,
+    # and the detections that with_track_classes (numpy, written apart) gives them.
+    from lidar2d.perception.pipeline import perceive_scans
+    from lidar2d.perception.tracking import with_track_classes
+    from lidar2d.sim.generate import generate_scenario
+
+    sc = generate_scenario("warehouse", 1, frames=200)
+    log = lidar2d.Simulation(sc, seed=sc.seed).run(progress=False)
+    dets = [d for _, d in perceive_scans(log.scans, classifier=lidar2d.ClassifierConfig(range_noise=0.02))]
+    rng = np.random.default_rng(3)
+    mapped = [np.where(rng.random(len(d)) < 0.2, np.nan, rng.random(len(d))) for d in dets]
+    sized = [rng.random(len(d)) < 0.3 for d in dets]
+    batch = Tracker().update_frames(dets, log.true_poses, log.times, mapped=mapped, map_sized=sized, class_hits=10)
+    one_by_one = Tracker()
+    changed = 0
+    for i, d in enumerate(dets):
+        tracks = one_by_one.update(d, log.true_poses[i], log.times[i], mapped=mapped[i], map_sized=sized[i])
+        want = with_track_classes(d, tracks, 10)
+        got, got_tracks = batch[i]
+        changed += want is not d
+        for name in ("ids", "positions", "velocities", "covariances", "sizes", "hits", "misses", "ages", "kind_codes",
+                     "confirmed", "moving", "partial", "detections"):
+            np.testing.assert_array_equal(getattr(got_tracks, name), getattr(tracks, name), err_msg=name)
+        for name in ("kind_codes", "centers", "sizes", "size_len", "extra_mask"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    assert changed > 10 and sum(len(t) for _, t in batch) > 500
+
+
+def test_bad_update_frames() -> None:
+    tracker = Tracker()
+    frame = [circle(1.0, 0.0)]
+    with pytest.raises(lidar2d.InvalidInputError, match="robot_poses"):
+        tracker.update_frames([frame, frame], [(0.0, 0.0, 0.0)], [0.0, 0.1])
+    with pytest.raises(lidar2d.InvalidInputError, match="time must not decrease"):
+        tracker.update_frames([frame, frame], [(0.0, 0.0, 0.0)] * 2, [0.1, 0.0])
+    with pytest.raises(lidar2d.InvalidInputError, match="mapped"):
+        tracker.update_frames([frame], [(0.0, 0.0, 0.0)], [0.0], mapped=[np.array([1.5])])
+    with pytest.raises(lidar2d.InvalidInputError, match="map_sized"):
+        tracker.update_frames([frame], [(0.0, 0.0, 0.0)], [0.0], map_sized=[np.array([1])])
+    with pytest.raises(lidar2d.InvalidInputError, match="class_hits"):
+        tracker.update_frames([frame], [(0.0, 0.0, 0.0)], [0.0], class_hits=-1)
+    assert len(tracker) == 0  # nothing was tracked from the refused calls
+    ((_, tracks),) = tracker.update_frames([frame], [(0.0, 0.0, 0.0)], [0.0], mapped=[None])
+    assert len(tracks) == 1
+    with pytest.raises(lidar2d.InvalidInputError, match="time must not decrease"):
+        tracker.update_frames([frame], [(0.0, 0.0, 0.0)], [-1.0])
+    assert tracker.update_frames([], np.zeros((0, 3)), []) == []

@@ -257,32 +257,41 @@ class TrackerCore:
         occluded_noise: float,
         static_share: float,
     ) -> TrackerCore: ...
-    def update(
+    def update_frames(
         self,
-        z: NDArray[np.float64],
+        offsets: NDArray[np.int64],
+        poses: NDArray[np.float64],
+        times: NDArray[np.float64],
         kinds: NDArray[np.int64],
+        centers: NDArray[np.float64],
         sizes: NDArray[np.float64],
-        occluded: NDArray[np.bool_],
-        whole: NDArray[np.bool_],
-        map_sized: NDArray[np.bool_],
-        seeds: NDArray[np.bool_],
+        size_len: NDArray[np.int64],
+        flags: NDArray[np.bool_],
         mapped: NDArray[np.float64],
-        time: float,
+        box_reference_side: float,
+        class_hits: int,
     ) -> tuple[
-        NDArray[np.int64],
-        NDArray[np.float64],
-        NDArray[np.float64],
-        NDArray[np.int64],
-        NDArray[np.bool_],
-        NDArray[np.float64],
-        NDArray[np.int64],
+        tuple[
+            NDArray[np.int64],
+            NDArray[np.int64],
+            NDArray[np.float64],
+            NDArray[np.float64],
+            NDArray[np.int64],
+            NDArray[np.bool_],
+            NDArray[np.float64],
+            NDArray[np.int64],
+        ],
+        tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]],
     ]:
-        """One frame (``sizes``: a box's angle in the world frame; ``occluded``: centre
-        barely trusted; ``whole``: size whole; ``map_sized``: a whole size from the map, which
-        measured sizes outrank; ``seeds``: may start a track;
-        ``mapped``: each detection's share of points on the map, NaN: none);
-        returns ids, states (T, 4), covariances (T, 16), (hits, misses, age, kind) (T, 4),
-        (moving, confirmed, size partial) (T, 3), sizes (T, 3), matched detection (T,)."""
+        """Frames in order, GIL released (``lidar2d-core`` ``track_frames``): detection row
+        ``offsets (F + 1,)``, robot ``poses (F, 3)``, ``times (F,)``; per detection its
+        class (``KINDS``), ``centers (D, 2)`` (robot frame, or world), ``sizes (D, 3)``,
+        ``size_len``, ``flags (D, 4)`` = (world, occluded, partial, map_sized), map shares
+        ``mapped`` (NaN: none). Returns the track rows of every frame: ``(offsets (F + 1,),
+        ids, states (T, 4), covariances (T, 16), (hits, misses, age, kind) (T, 4), (moving,
+        confirmed, size partial) (T, 3), sizes (T, 3), matched detection (T,) in its frame)``;
+        and the detections after the track classes: ``(kinds, sizes (D, 3), size_len,
+        changed (F,))``."""
     def __len__(self) -> int: ...
 
 def voxel_mean(points_: NDArray[np.float64], size: float) -> NDArray[np.float64]:

@@ -3,7 +3,10 @@
 A constant-velocity Kalman filter per object (state ``x, y, vx, vy`` in the world frame);
 detections are lifted to the world frame with the robot pose estimate and matched to the
 predicted tracks by a minimum-cost assignment (Jonker-Volgenant) inside a distance gate.
-The filter, the assignment and the bookkeeping run in Rust (``lidar2d-core`` ``track``).
+The filter, the assignment and the bookkeeping run in Rust (``lidar2d-core`` ``track``), and
+so does the per-frame step around them (lifting, box reference points, the track classes
+given back to detections: ``track_frames``), so that :meth:`Tracker.update_frames` tracks a
+whole log in one call.
 A track is born tentative from an unmatched detection, confirmed after ``confirm_hits`` matches, and deleted after ``max_misses``
 consecutive frames without one (a tentative track after its first miss). Its moving/static
 label switches to moving above ``moving_speed`` and back below ``static_speed``
@@ -19,12 +22,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .. import _core
-from .._validate import FloatArray, as_pose, finite, integer
+from .._validate import FloatArray, as_float_array, as_pose, as_poses, finite, integer
 from ..errors import InvalidInputError
 from ._records import RecordArrays
 from .detections import KINDS, Detection, Detections, Kind
@@ -270,112 +274,147 @@ class Tracker:
             Every live track (tentative ones included; see :attr:`Track.confirmed`), in id
             order, as :class:`Tracks`.
         """
-        pose = as_pose(robot_pose, "robot_pose")
-        t = finite(time, "time")
-        if self._time is not None and t < self._time:
-            raise InvalidInputError(f"time must not decrease: {t} after {self._time}")
-        if isinstance(detections, Detections):
-            dets, world = detections, None if detections.frame != "world" else np.ones(len(detections), dtype=bool)
-        else:
-            if isinstance(detections, Detection) or not isinstance(detections, Sequence):
-                raise InvalidInputError(f"detections must be a sequence of Detection, got {type(detections).__name__}")
-            items = list(detections)
-            for i, d in enumerate(items):
-                if not isinstance(d, Detection):
-                    raise InvalidInputError(f"detections[{i}] must be a Detection, got {type(d).__name__}")
-            dets = Detections.from_list(items)
-            world = np.array([d.frame == "world" for d in items], dtype=bool)
-        keep = np.flatnonzero((dets.kind_codes == _SQUARE) | (dets.kind_codes == _CIRCLE))
-        if map_sized is not None:
-            keep = _one_per_rectangle(dets, keep, np.asarray(map_sized))
-        z = dets.centers[keep]
-        z = _square_reference(dets, keep, z, pose, world, self.box_reference_side)
-        if not np.isfinite(z).all():
-            raise InvalidInputError("detections must have finite centres")
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        lifted = np.empty((len(keep), 2))
-        lifted[:, 0] = pose[0] + c * z[:, 0] - s * z[:, 1]
-        lifted[:, 1] = pose[1] + s * z[:, 0] + c * z[:, 1]
-        if world is not None:
-            lifted = np.where(world[keep, None], z, lifted)
-        zkind = (dets.kind_codes[keep] == _CIRCLE).astype(np.int64)
-        zsize = dets.sizes[keep].copy()
-        # A box's angle to the world frame, like its centre.
-        turn = pose[2] if world is None else np.where(world[keep], 0.0, pose[2])
-        zsize[:, 2] = np.where(zkind == 0, zsize[:, 2] + turn, 0.0)
-        if not np.isfinite(zsize).all():
-            zsize = np.nan_to_num(zsize)
-        shares = np.full(len(keep), np.nan)
-        if mapped is not None:
-            m = np.asarray(mapped, dtype=np.float64)
-            if m.shape != (len(dets),):
-                raise InvalidInputError(f"mapped must have shape ({len(dets)},), got {m.shape}")
-            if ((m < 0) | (m > 1)).any():  # NaN compares false: allowed
-                raise InvalidInputError("mapped shares must be in [0, 1] (or NaN)")
-            shares = np.ascontiguousarray(m[keep])
-        occluded = dets.occluded[keep]
-        # Off the map, a partly hidden circle is a walker behind something: a circle fitted
-        # to a partial arc keeps its centre (a box's partial outline does not), so it moves
-        # and starts tracks like a whole one. NaN shares (no map) compare false.
-        walker = (zkind == 1) & (shares < self.static_share)
-        centre_unsure, seeds = occluded & ~walker, ~occluded | walker
-        whole = ~dets.partial[keep]
-        from_map = np.zeros(len(keep), dtype=bool)
-        if map_sized is not None:
-            ms = np.asarray(map_sized)
-            if ms.shape != (len(dets),) or ms.dtype != np.bool_:
-                raise InvalidInputError(f"map_sized must be a bool array of shape ({len(dets)},), got {ms.dtype} {ms.shape}")
-            from_map = np.ascontiguousarray(ms[keep])
-        ids, x, p, ints, flags, size, det = self._core.update(
-            lifted, zkind, np.ascontiguousarray(zsize), centre_unsure, whole, from_map, seeds, shares, t
+        ((_, tracks),) = self.update_frames(
+            [detections], np.asarray(as_pose(robot_pose, "robot_pose"))[None], [finite(time, "time")],
+            mapped=None if mapped is None else [mapped], map_sized=None if map_sized is None else [map_sized],
         )
-        self._time = t
-        det = np.where(det >= 0, keep[np.maximum(det, 0)] if len(keep) else -1, -1)
-        return Tracks(ids, x, p.reshape(-1, 4, 4), ints, flags, size, det)
+        return tracks
+
+    def update_frames(
+        self,
+        frames: Sequence[Sequence[Detection]],
+        robot_poses: object,
+        times: object,
+        *,
+        mapped: Sequence[object] | None = None,
+        map_sized: Sequence[object] | None = None,
+        class_hits: int = 0,
+    ) -> list[tuple[Detections, Tracks]]:
+        """:meth:`update` for consecutive frames in one call: the per-frame loop runs in
+        the core with the GIL released (a log of 1485 frames in a few ms, against about
+        0.2 ms of Python a frame for :meth:`update` one by one); the tracks are the same.
+
+        Args:
+            frames: per frame its detections, as :meth:`update` takes them.
+            robot_poses: ``(F, 3)`` robot pose estimates (world frame), one per frame.
+            times: ``(F,)`` frame times (s), non-decreasing and not before the last update.
+            mapped: per frame the ``mapped`` shares of :meth:`update` (or ``None`` for a
+                frame without); ``None``: no map.
+            map_sized: per frame the ``map_sized`` flags of :meth:`update` (or ``None``).
+            class_hits: with ``class_hits`` > 0, each frame's detections take the class and
+                size of the confirmed tracks of at least ``class_hits`` matches they were
+                matched to, as :func:`with_track_classes` gives them; 0 keeps them as given.
+
+        Returns:
+            Per frame its detections (as :class:`Detections`, with the track classes when
+            ``class_hits`` > 0) and every live track after its update (see :meth:`update`).
+            A call refused for bad input (e.g. a non-finite centre in any frame) tracks
+            none of its frames.
+        """
+        if isinstance(frames, (Detections, Detection)) or not isinstance(frames, Sequence):
+            raise InvalidInputError(f"frames must be a sequence of frames' detections, got {type(frames).__name__}")
+        n = len(frames)
+        poses = as_poses(robot_poses, "robot_poses") if n else np.zeros((0, 3))
+        if poses.shape != (n, 3):
+            raise InvalidInputError(f"robot_poses must have shape ({n}, 3), got {poses.shape}")
+        t = as_float_array(times, "times", 1) if n else np.zeros(0)
+        if t.shape != (n,):
+            raise InvalidInputError(f"times must have shape ({n},), got {t.shape}")
+        seq = np.concatenate([[] if self._time is None else [self._time], t])
+        back = np.flatnonzero(np.diff(seq) < 0)
+        if back.size:
+            raise InvalidInputError(f"time must not decrease: {seq[back[0] + 1]} after {seq[back[0]]}")
+        hits = integer(class_hits, "class_hits", minimum=0)
+        if not n:
+            return []
+        frame_dets = [_as_frame(d) for d in frames]
+        det = [d for d, _ in frame_dets]
+        counts = np.array([len(d) for d in det], dtype=np.int64)
+        offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        shares = _per_frame(mapped, counts, "mapped", np.float64)
+        sized = _per_frame(map_sized, counts, "map_sized", np.bool_)
+        kinds = _stack([d.kind_codes for d in det], (0,), np.int64)
+        occluded = _stack([d.occluded for d in det], (0,), np.bool_)
+        # Detection.partial over all frames at once: occluded, or a box seen by one face.
+        faces = np.repeat([d.extra_key == "faces" for d in det], counts)
+        one_face = faces & _stack([d.extra_mask for d in det], (0,), np.bool_) & (
+            _stack([d.extra for d in det], (0,), np.float64) < 2
+        )
+        world = np.repeat([w is None and d.frame == "world" for d, w in frame_dets], counts)
+        for f in np.flatnonzero([w is not None for _, w in frame_dets]).tolist():
+            world[offsets[f] : offsets[f + 1]] = frame_dets[f][1]
+        flags = np.column_stack([world, occluded, occluded | ((kinds == _SQUARE) & one_face), sized])
+        rows, relabelled = self._core.update_frames(
+            offsets, np.ascontiguousarray(poses), np.ascontiguousarray(t), kinds,
+            np.ascontiguousarray(_stack([d.centers for d in det], (0, 2), np.float64)),
+            np.ascontiguousarray(_stack([d.sizes for d in det], (0, 3), np.float64)),
+            _stack([d.size_len for d in det], (0,), np.int64), flags, shares, self.box_reference_side, hits,
+        )
+        self._time = float(t[-1])
+        at, ids, x, p, ints, bools, size, matched = rows
+        p = p.reshape(-1, 4, 4)
+        new_kinds, new_sizes, new_len, changed = relabelled
+        out = []
+        for f, d in enumerate(det):
+            a, b = at[f], at[f + 1]
+            tracks = Tracks(ids[a:b], x[a:b], p[a:b], ints[a:b], bools[a:b], size[a:b], matched[a:b])
+            if changed[f]:
+                s, e = offsets[f], offsets[f + 1]
+                k = new_kinds[s:e]
+                d = Detections(
+                    k, d.centers, new_sizes[s:e], new_len[s:e], d.residuals, d.angles, d.n_points, d.occluded,
+                    d.frame, d.extra_key, d.extra, d.extra_mask & (k == _SQUARE),
+                )
+            out.append((d, tracks))
+        return out
 
 
-def _one_per_rectangle(dets: Detections, keep: NDArray[np.int64], map_sized: NDArray[np.bool_]) -> NDArray[np.int64]:
-    """``keep`` without the repeats of a mapped object's rectangle: pieces of one shelf
-    (cut by a walker in front of it, or by dropout) that the map gave the same rectangle
-    are one measurement of one object, not several objects at one place."""
-    if map_sized.shape != (len(dets),) or map_sized.dtype != np.bool_:
-        return keep  # reported by update's own check
-    sized = keep[map_sized[keep]]
-    if len(sized) < 2:
-        return keep
-    rect = np.column_stack([dets.centers[sized], dets.sizes[sized]])
-    _, first = np.unique(rect, axis=0, return_index=True)
-    if len(first) == len(sized):
-        return keep
-    repeat = np.setdiff1d(sized, sized[first])
-    return np.setdiff1d(keep, repeat)
+def _as_frame(detections: object) -> tuple[Detections, NDArray[np.bool_] | None]:
+    """One frame's detections as :class:`Detections`, and which centres are in the world
+    frame (``None``: all or none, as the :class:`Detections`' frame says)."""
+    if isinstance(detections, Detections):
+        return detections, None
+    if isinstance(detections, Detection) or not isinstance(detections, Sequence):
+        raise InvalidInputError(f"detections must be a sequence of Detection, got {type(detections).__name__}")
+    items = list(detections)
+    for i, d in enumerate(items):
+        if not isinstance(d, Detection):
+            raise InvalidInputError(f"detections[{i}] must be a Detection, got {type(d).__name__}")
+    return Detections.from_list(items), np.array([d.frame == "world" for d in items], dtype=bool)
 
 
-def _square_reference(
-    dets: Detections, keep: NDArray[np.int64], z: FloatArray, pose: FloatArray, world: NDArray[np.bool_] | None,
-    largest: float,
-) -> FloatArray:
-    """The tracked points of detections ``keep`` (centres ``z`` in their frame): a whole box
-    with sides up to ``largest`` by the centre of the square with its longer side on its
-    corner nearest the sensor (see :class:`Tracker` ``box_reference_side``)."""
-    if not len(keep) or largest <= 0:
-        return z
-    size = dets.sizes[keep]
-    longer = np.maximum(size[:, 0], size[:, 1])
-    box = (dets.kind_codes[keep] == _SQUARE) & ~dets.partial[keep] & (longer <= largest)
-    if not box.any():
-        return z
-    # The sensor: the origin of a robot- or sensor-frame detection, the robot in the world.
-    sensor = np.zeros_like(z) if world is None else np.where(world[keep, None], pose[:2], 0.0)
-    a = size[:, 2]
-    axes = (np.column_stack([np.cos(a), np.sin(a)]), np.column_stack([-np.sin(a), np.cos(a)]))
-    ref = z.copy()
-    for axis, side in zip(axes, (size[:, 0], size[:, 1]), strict=True):
-        # Towards the sensor along this axis: the corner is half a side that way, and the
-        # square's centre half the longer side back.
-        toward = np.sign(np.einsum("ij,ij->i", sensor - z, axis))[:, None]
-        ref += toward * (0.5 * (side - longer))[:, None] * axis
-    return np.where(box[:, None], ref, z)
+def _per_frame(values: Sequence[object] | None, counts: NDArray[np.int64], name: str, dtype: type) -> NDArray[Any]:
+    """``values``, one array a frame of ``counts`` entries (or ``None`` for a frame
+    without: NaN shares, no map sizes), checked and concatenated."""
+    n = len(counts)
+    if values is not None and (not isinstance(values, Sequence) or len(values) != n):
+        raise InvalidInputError(f"{name} must have one entry per frame ({n})")
+    share = dtype is np.float64
+    out = np.full(int(counts.sum()), np.nan) if share else np.zeros(int(counts.sum()), dtype=bool)
+    if values is None:
+        return out
+    given = [f for f in range(n) if values[f] is not None]
+    parts = [np.asarray(values[f], dtype=np.float64) if share else np.asarray(values[f]) for f in given]
+    for f, a in zip(given, parts, strict=True):
+        if a.shape != (counts[f],) or not (share or a.dtype == np.bool_):
+            if share:
+                raise InvalidInputError(f"mapped must have shape ({counts[f]},), got {a.shape}")
+            raise InvalidInputError(f"map_sized must be a bool array of shape ({counts[f]},), got {a.dtype} {a.shape}")
+    if not parts:
+        return out
+    stacked = np.concatenate(parts)
+    if share and ((stacked < 0) | (stacked > 1)).any():  # NaN compares false: allowed
+        raise InvalidInputError("mapped shares must be in [0, 1] (or NaN)")
+    if len(given) == n:
+        return stacked
+    at = np.concatenate([[0], np.cumsum(counts)])
+    rows = np.concatenate([np.arange(at[f], at[f + 1]) for f in given])
+    out[rows] = stacked
+    return out
+
+
+def _stack(parts: list[NDArray[Any]], empty: tuple[int, ...], dtype: type) -> NDArray[Any]:
+    return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(empty, dtype=dtype)
 
 
 def with_track_classes(detections: Detections, tracks: Tracks, min_hits: int) -> Detections:

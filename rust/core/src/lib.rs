@@ -23,6 +23,7 @@ pub mod perceive;
 pub mod se2;
 pub mod shapes;
 pub mod track;
+pub mod track_frames;
 pub mod visibility;
 pub mod voxel;
 pub mod world;

@@ -278,6 +278,11 @@ impl Tracker {
         })
     }
 
+    /// The settings.
+    pub fn params(&self) -> &TrackerParams {
+        &self.params
+    }
+
     /// The live tracks, in id order.
     pub fn tracks(&self) -> &[TrackState] {
         &self.tracks
