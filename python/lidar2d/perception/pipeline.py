@@ -25,7 +25,7 @@ from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
 from .config import ClassifierConfig
 from .detections import KINDS, Detection, Detections
 from .static_map import StaticMap, label_and_share, merge_mapped_pieces
-from .tracking import Track, Tracker, with_track_classes
+from .tracking import Track, Tracker
 
 if TYPE_CHECKING:
     from ..scan import Scan
@@ -316,13 +316,15 @@ def track_frames(
             timings["classification"] = timings.get("classification", 0.0) + time.perf_counter() - t0
     trk = Tracker() if tracker is None else tracker
     t0 = time.perf_counter()
-    times = np.asarray(log.times, dtype=np.float64).tolist()
-    out = []
-    for i, (labels, dets) in enumerate(perceived):
-        tracks = trk.update(dets, est[i], times[i], mapped=mapped[i], map_sized=map_sized[i])
-        if method == "fit":
-            dets = with_track_classes(dets, tracks, config.track_class_hits)
-        out.append(PerceptionFrame(labels, dets, tracks))
+    # One core call for the whole log: no Python per frame.
+    tracked = trk.update_frames(
+        [dets for _, dets in perceived], est, np.asarray(log.times, dtype=np.float64), mapped=mapped,
+        map_sized=map_sized, class_hits=config.track_class_hits if method == "fit" else 0,
+    )
+    out = [
+        PerceptionFrame(labels, relabelled if method == "fit" else dets, tracks)
+        for (labels, dets), (relabelled, tracks) in zip(perceived, tracked)
+    ]
     if timings is not None:
         timings["tracking"] = timings.get("tracking", 0.0) + time.perf_counter() - t0
     return out
