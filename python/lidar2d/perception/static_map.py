@@ -82,6 +82,7 @@ class StaticMap:
         *,
         min_logodds: float = 1.0,
         layer: Literal["surface", "logodds"] = "surface",
+        config: ClassifierConfig | None = None,
     ) -> StaticMap:
         """The structures of ``grid`` (an :class:`~lidar2d.OccupancyGrid`, world frame).
 
@@ -97,6 +98,13 @@ class StaticMap:
                 corridor walls there are a few per cent occupied, shelves in pieces). In the
                 surface layer a desk 5 cm from a wall joins the wall's structure;
                 :func:`label_with_map` tells its face from the wall's by shape.
+            config: the box sides the classifier expects (``min_box_side``,
+                ``max_box_side``; default :class:`ClassifierConfig`): structures up to
+                :data:`FACE_GAP` cells apart, none of them an object (see :meth:`objects`),
+                whose union is a closed outline with a box's shorter side are one object: the faces of a
+                box or shelf whose corners the scans left unmapped (a shelf of the
+                standard suite's warehouse-rplidar-a2-1 was two structures, its north face
+                alone a straight 8 m line, so every view of that face was a wall).
         """
         if not all(hasattr(grid, a) for a in ("logodds", "surface", "resolution", "origin_pose")):
             raise InvalidInputError(f"grid must be an OccupancyGrid, got {type(grid).__name__}")
@@ -111,7 +119,10 @@ class StaticMap:
         centres = np.column_stack([(cols + 0.5) / res, (rows + 0.5) / res]) + origin
         # 8-connected cells: neighbours up to a diagonal apart.
         labels = euclidean_clusters(centres, 1.5 / res) if len(centres) else np.zeros(0, dtype=np.int64)
-        n = int(labels.max()) + 1 if labels.size else 0
+        rectangles, closed = _outlines(centres, labels, res)
+        labels, rectangles, closed = _join_faces(
+            centres, labels, rectangles, closed, res, ClassifierConfig() if config is None else config
+        )
         structure = np.full(occupied.shape, -1, dtype=np.int64)
         for dr in (-1, 0, 1):  # grow by one cell: a point near a structure lies on it
             for dc in (-1, 0, 1):
@@ -120,14 +131,6 @@ class StaticMap:
                 free = structure[r[ok], c[ok]] < 0
                 structure[r[ok][free], c[ok][free]] = labels[ok][free]
         structure[rows, cols] = labels
-        rectangles = np.zeros((n, 5))
-        closed = np.zeros(n, dtype=bool)
-        order = np.argsort(labels, kind="stable")
-        bounds = np.searchsorted(labels[order], np.arange(n + 1))
-        for s in range(n):
-            pts = centres[order[bounds[s] : bounds[s + 1]]]
-            rectangles[s] = _rectangle(pts)
-            closed[s] = _sides_seen(pts, rectangles[s], 1.0 / res) >= 3
         return cls(res, origin, structure, occupied, rectangles, closed)
 
     def cells(self, points: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
@@ -142,6 +145,69 @@ class StaticMap:
         """The structure id under each world point, -1 for none."""
         r, c, inside = self.cells(points)
         return np.where(inside, self.structure[r, c], -1)
+
+
+#: Largest gap (cells) between two faces of one box that :meth:`StaticMap.from_grid` joins.
+FACE_GAP = 3.2
+
+
+def _outlines(centres: FloatArray, labels: NDArray[np.int64], res: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Each structure's rectangle and whether three of its sides are mapped (closed)."""
+    n = int(labels.max()) + 1 if labels.size else 0
+    rectangles = np.zeros((n, 5))
+    closed = np.zeros(n, dtype=bool)
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(n + 1))
+    for s in range(n):
+        pts = centres[order[bounds[s] : bounds[s + 1]]]
+        rectangles[s] = _rectangle(pts)
+        closed[s] = _sides_seen(pts, rectangles[s], 1.0 / res) >= 3
+    return rectangles, closed
+
+
+def _corners(rect: FloatArray) -> FloatArray:
+    cx, cy, length, width, angle = rect
+    u, v = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
+    return np.array([(cx, cy) + a * length / 2 * u + b * width / 2 * v for a in (-1, 1) for b in (-1, 1)])
+
+
+def _join_faces(
+    centres: FloatArray,
+    labels: NDArray[np.int64],
+    rectangles: FloatArray,
+    closed: NDArray[np.bool_],
+    res: float,
+    config: ClassifierConfig,
+) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.bool_]]:
+    """``labels``, ``rectangles`` and ``closed`` with the faces of one box joined (see
+    :meth:`StaticMap.from_grid` ``config``)."""
+    if not labels.size:
+        return labels, rectangles, closed
+    short = rectangles[:, 2:4].min(axis=1)
+    objects = closed & (short >= config.min_box_side) & (short <= 1.15 * config.max_box_side)
+    near = euclidean_clusters(centres, FACE_GAP / res)
+    pairs = np.unique(np.column_stack([near, labels]), axis=0)
+    pairs = pairs[~objects[pairs[:, 1]]]  # what is not an object already
+    counts = np.bincount(pairs[:, 0])
+    slack = 2.0 / res  # the members' rectangles hold their cells within about a cell
+    joined = labels.copy()
+    changed = False
+    for g in np.flatnonzero(counts > 1).tolist():
+        members = pairs[pairs[:, 0] == g, 1]
+        # The union's size from its members' rectangles first (cheap), its cells only then.
+        rough = _rectangle(np.concatenate([_corners(rectangles[m]) for m in members.tolist()]))
+        if not config.min_box_side - slack <= min(rough[2], rough[3]) <= 1.15 * config.max_box_side + slack:
+            continue
+        union = np.isin(labels, members)
+        rect = _rectangle(centres[union])
+        side = min(rect[2], rect[3])
+        if config.min_box_side <= side <= 1.15 * config.max_box_side and _sides_seen(centres[union], rect, 1.0 / res) >= 3:
+            joined[union] = members[0]
+            changed = True
+    if not changed:
+        return labels, rectangles, closed
+    compact = np.unique(joined, return_inverse=True)[1].astype(np.int64).ravel()
+    return (compact, *_outlines(centres, compact, res))
 
 
 def _rectangle(pts: FloatArray) -> FloatArray:
