@@ -192,3 +192,35 @@ def test_a_shelf_cut_in_two_by_a_pillar_is_one_track() -> None:
 
     assert len(box_tracks(fold=True)) == 1
     assert len(box_tracks(fold=False)) == 2  # each piece its own track at the same place
+
+
+def _shelf_faces(corner_gap: int, end: bool = True) -> lidar2d.OccupancyGrid:
+    """A grid (20 cells/m) of an 8 x 0.8 m shelf's faces as scans may map them: its south
+    face and west end as one line, its north face apart, ``corner_gap`` cells missing at the
+    north-west corner (``end=False``: no end face, two long parallel lines)."""
+    p = np.full((100, 200), 0.5)
+    south, north, west, east = 40, 56, 20, 180  # rows and columns of the faces
+    p[south, west : east + 1] = 1.0
+    p[north, west + corner_gap : east + 1] = 1.0
+    if end:
+        p[south : north + 1 - corner_gap, west] = 1.0
+    return lidar2d.OccupancyGrid.from_probabilities(p, 20.0)
+
+
+def test_a_shelf_mapped_as_faces_apart_is_one_object() -> None:
+    # Faces two cells apart at an unmapped corner are one object: the shelf's rectangle.
+    static = StaticMap.from_grid(_shelf_faces(corner_gap=2))
+    on = static.structure_of(np.array([[5.0, 2.02], [5.0, 2.82]]))
+    assert on[0] == on[1] >= 0 and static.objects(ClassifierConfig())[on[0]]
+    np.testing.assert_allclose(static.rectangles[on[0], 2:4], (8.05, 0.85), atol=0.06)
+    # The oracle: without the join (a gap wider than FACE_GAP) they are two structures,
+    # neither an object, and the north face alone is an 8 m line.
+    apart = StaticMap.from_grid(_shelf_faces(corner_gap=6))
+    on = apart.structure_of(np.array([[5.0, 2.02], [5.0, 2.82]]))
+    assert on[0] != on[1] and not apart.objects(ClassifierConfig())[on].any()
+    assert apart.rectangles[on[1], 3] < 0.1
+    # Two long parallel lines with no end (a corridor's walls, a shelf seen from its aisles
+    # only) are not an outline: they stay apart.
+    lines = StaticMap.from_grid(_shelf_faces(corner_gap=2, end=False))
+    on = lines.structure_of(np.array([[5.0, 2.02], [5.0, 2.82]]))
+    assert on[0] != on[1]
