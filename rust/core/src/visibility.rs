@@ -31,7 +31,18 @@ pub struct RangeView {
     /// `(first bearing, beams per rad)` when the bearings are evenly spaced (every real
     /// sensor): the nearest beam is then found by division, not by search.
     uniform: Option<(f64, f64)>,
+    /// Per sector of [`pseudo_angle`] (for an evenly spaced view; empty otherwise): the
+    /// largest `nearest` of any beam a bearing in the sector can be given. A point at least
+    /// that far (plus the margin) is not seen through, which is most points (they lie on
+    /// what the view saw), and the bearing is not computed.
+    sector_bound: Vec<f64>,
 }
+
+/// Sectors of [`RangeView::sector_bound`]: a few beams each for a 360- or 720-beam scan.
+const SECTORS: usize = 256;
+/// A sector's beams are those of its bearings widened by this (rad): more than the error of
+/// [`bearing`] (1.2e-5 rad) and the rounding of [`pseudo_angle`] and its inverse.
+const SECTOR_SLACK: f64 = 1e-4;
 
 impl RangeView {
     /// The view of a scan with beams at `angles` (rad, sensor frame, any order) returning
@@ -100,6 +111,12 @@ impl RangeView {
             })
             .collect();
         let farthest = nearest.iter().copied().fold(0.0, f64::max);
+        let sector_bound = match uniform {
+            Some((first, per_beam)) => {
+                sector_bounds(&nearest, first, per_beam, full_circle, farthest)
+            }
+            None => Vec::new(),
+        };
         Ok(RangeView {
             farthest,
             bearings,
@@ -107,6 +124,7 @@ impl RangeView {
             half_gap: 0.5 * widest,
             full_circle,
             uniform,
+            sector_bound,
         })
     }
 
@@ -163,6 +181,15 @@ impl RangeView {
     /// True when the scan saw through sensor-frame point `q`: every beam around its bearing
     /// returned from farther than `q` plus `margin` (m).
     pub fn sees_through(&self, q: [f64; 2], margin: f64) -> bool {
+        if !self.sector_bound.is_empty() {
+            // No beam of q's sector returned from farther: not seen through (a NaN point
+            // neither), without its bearing.
+            let d = (q[0] * q[0] + q[1] * q[1]).sqrt();
+            let sector = ((pseudo_angle(q) * (SECTORS as f64 / 4.0)) as usize).min(SECTORS - 1);
+            if !(d + margin < self.sector_bound[sector]) {
+                return false;
+            }
+        }
         self.around(q).is_some_and(|(r, d)| d + margin < r)
     }
 
@@ -201,6 +228,62 @@ impl RangeView {
         }
         Ok(())
     }
+}
+
+/// The [`RangeView::sector_bound`] of an evenly spaced view (see [`RangeView::around`] for
+/// how a bearing gets its beam). The two sectors at the +-pi seam, where a bearing may wrap
+/// to either end, get `farthest` (no shortcut there).
+fn sector_bounds(
+    nearest: &[f64],
+    first: f64,
+    per_beam: f64,
+    full_circle: bool,
+    farthest: f64,
+) -> Vec<f64> {
+    let n = nearest.len() as i64;
+    // The beam of bearing `a` before wrapping, as `around` computes it.
+    let beam = |a: f64| ((a - first) * per_beam + 0.5 + n as f64) as i64 - n;
+    (0..SECTORS)
+        .map(|k| {
+            if k == 0 || k == SECTORS - 1 {
+                return farthest;
+            }
+            let per = 4.0 / SECTORS as f64;
+            let lo = beam(angle_of_pseudo(k as f64 * per) - SECTOR_SLACK);
+            let hi = beam(angle_of_pseudo((k + 1) as f64 * per) + SECTOR_SLACK);
+            (lo..=hi)
+                .filter_map(|i| {
+                    let i = if full_circle { i.rem_euclid(n) } else { i };
+                    (0..n).contains(&i).then(|| nearest[i as usize])
+                })
+                .fold(0.0, f64::max)
+        })
+        .collect()
+}
+
+/// A cheap stand-in for the bearing of `q`, increasing with it: `[-pi, pi)` onto `[0, 4)`
+/// (the point's position along the unit diamond `|x| + |y| = 1`; NaN at the origin).
+fn pseudo_angle(q: [f64; 2]) -> f64 {
+    let t = q[1] / (q[0].abs() + q[1].abs());
+    if q[0] >= 0.0 {
+        2.0 + t
+    } else if q[1] < 0.0 {
+        -t
+    } else {
+        4.0 - t
+    }
+}
+
+/// The bearing (rad) whose [`pseudo_angle`] is `p` (in `[0, 4]`).
+fn angle_of_pseudo(p: f64) -> f64 {
+    let (x, y) = if p < 1.0 {
+        (-(1.0 - p), -p)
+    } else if p <= 3.0 {
+        (1.0 - (p - 2.0).abs(), p - 2.0)
+    } else {
+        (-(1.0 - (4.0 - p)), 4.0 - p)
+    };
+    y.atan2(x)
 }
 
 /// The bearing `atan2(q.y, q.x)` (rad) within 1.2e-5 rad (Abramowitz and Stegun 4.4.49 on the
@@ -326,6 +409,65 @@ mod tests {
                     "{t} {d}"
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_sector_shortcut_changes_no_answer() {
+        // Evenly spaced views (full circle, a partial field of view, gaps without returns)
+        // against points everywhere, on and near the sector seams: the shortcut says "not
+        // seen through" only where the bearing's beam says so too.
+        let mut g = crate::testing::Lcg(5);
+        let mut rnd = || g.unit();
+        let mut shortcut = 0;
+        for (beams, span) in [(360, TAU), (720, TAU), (541, 1.5 * PI), (181, PI)] {
+            let angles: Vec<f64> = (0..beams)
+                .map(|i| {
+                    -0.5 * span
+                        + i as f64 * span
+                            / if span == TAU {
+                                beams as f64
+                            } else {
+                                (beams - 1) as f64
+                            }
+                })
+                .collect();
+            let ranges: Vec<f64> = (0..beams)
+                .map(|i| {
+                    if i % 37 < 3 {
+                        f64::INFINITY
+                    } else {
+                        0.5 + 8.0 * rnd()
+                    }
+                })
+                .collect();
+            let v = RangeView::new(&angles, &ranges, 1).unwrap();
+            assert!(!v.sector_bound.is_empty());
+            for it in 0..40_000 {
+                let a = if it % 4 == 0 {
+                    // On a seam of the sectors.
+                    angle_of_pseudo((rnd() * SECTORS as f64).floor() * 4.0 / SECTORS as f64)
+                        + 1e-7 * (rnd() - 0.5)
+                } else {
+                    -PI + TAU * rnd()
+                };
+                let r = 9.0 * rnd();
+                let q = [r * a.cos(), r * a.sin()];
+                let plain = v.around(q).is_some_and(|(far, d)| d + 0.3 < far);
+                assert_eq!(v.sees_through(q, 0.3), plain, "{q:?}");
+                let sector = ((pseudo_angle(q) * (SECTORS as f64 / 4.0)) as usize).min(SECTORS - 1);
+                shortcut += (r + 0.3 >= v.sector_bound[sector]) as usize;
+            }
+        }
+        assert!(shortcut > 20_000, "{shortcut}");
+        for k in 0..=400 {
+            let p = k as f64 / 100.0;
+            assert!(
+                (pseudo_angle([angle_of_pseudo(p).cos(), angle_of_pseudo(p).sin()]) - p).abs()
+                    < 1e-9
+                    || k == 0
+                    || k == 400
+            );
         }
     }
 
