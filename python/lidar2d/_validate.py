@@ -68,6 +68,13 @@ def as_points(value: Any, name: str = "points", allow_nonfinite: bool = False) -
 def as_pose(value: Any, name: str = "pose") -> FloatArray:
     """Return a finite pose ``(x, y, theta)`` (m, m, rad) as a float64 array of shape (3,),
     its position within :data:`MAX_COORDINATE`."""
+    # The common case, a float64 (3,) array (a row of a log's odometry, a pose SLAM
+    # computed), checked on its three floats: numpy's reductions cost more than that here.
+    # Anything else, or a bad value, takes the general path and its error.
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (3,):
+        x, y, t = value.tolist()
+        if abs(x) <= MAX_COORDINATE and abs(y) <= MAX_COORDINATE and math.isfinite(t):
+            return value.copy()
     arr = as_float_array(value, name, 1)
     if arr.shape != (3,):
         raise InvalidInputError(f"{name} must be (x, y, theta), got shape {arr.shape}")
