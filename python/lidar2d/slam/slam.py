@@ -189,7 +189,8 @@ class Slam:
         """The valid returns in the robot frame at the scan's time, and their beams: beam i
         was measured at time + tau_i, and the motion since is undone at ``velocity``."""
         # Scans of one sensor share their beam angles: their cosines and sines are cached.
-        if self._beams is None or not np.array_equal(self._beams[0], scan.angles):
+        # (A log's scans share one angles array: the identity settles it without comparing.)
+        if self._beams is None or not (self._beams[0] is scan.angles or np.array_equal(self._beams[0], scan.angles)):
             self._beams = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
         deskew = velocity is not None and scan.beam_times is not None
         return _core.FrontEnd.robot_points(
