@@ -186,7 +186,8 @@ impl RangeView {
             // neither), without its bearing.
             let d = (q[0] * q[0] + q[1] * q[1]).sqrt();
             let sector = ((pseudo_angle(q) * (SECTORS as f64 / 4.0)) as usize).min(SECTORS - 1);
-            if !(d + margin < self.sector_bound[sector]) {
+            let below = (d + margin).partial_cmp(&self.sector_bound[sector]);
+            if below != Some(std::cmp::Ordering::Less) {
                 return false;
             }
         }
