@@ -296,3 +296,15 @@ def test_tracker_refuses_bad_map_shares() -> None:
         lidar2d.Tracker().update(det, (0, 0, 0), 0.0, mapped=[1.5])
     with pytest.raises(lidar2d.InvalidInputError, match="static_share"):
         lidar2d.Tracker(static_share=0.0)
+
+
+def test_a_small_box_of_the_clutter_scenes_is_a_box() -> None:
+    # The clutter scenes' boxes start at 0.3 m; seen by two faces at 3 m, a 0.34 x 0.3 m
+    # box is a box with the default smallest side; with 0.4 m it is not (a bit of wall here).
+    world = lidar2d.World(boxes=[[3.0, 0.0, 0.34, 0.3, 0.6]])
+    scan = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.005, seed=5).scan(world, (0.0, 0.0, 0.0))
+    [(_, dets)] = perceive_scans([scan], classifier=ClassifierConfig(range_noise=0.005))
+    assert _kinds(dets) == ["square"]
+    assert np.hypot(*(dets[0].center - (3.0, 0.0))) < 0.05
+    [(_, dets)] = perceive_scans([scan], classifier=ClassifierConfig(range_noise=0.005, min_box_side=0.4))
+    assert _kinds(dets) == ["wall"]

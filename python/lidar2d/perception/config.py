@@ -29,7 +29,9 @@ class ClassifierConfig:
             accepted (the end-point correction and noise lengthen the largest box's faces).
         max_radius: largest circle radius (m) expected, > 0.
         min_box_side: smallest box side (m) expected, >= 0; smaller straight or L-shaped
-            pieces are circles seen by few beams, or bits of wall.
+            pieces are circles seen by few beams, or bits of wall. 0.3 m: the generated
+            suite's clutter scenes hold boxes from 0.3 m, which 0.4 left circles (clutter
+            class accuracy 91.7 -> 95.0 %); 0.2 makes walkers' arcs boxes.
         square: how a box's two sides are reported. ``None`` (the default): the measured
             length and width of a box seen by two faces, each to a measured end (see
             ``measured_end_gap``); otherwise, as for a box seen by one face, both sides are
@@ -80,7 +82,7 @@ class ClassifierConfig:
     range_noise: float = 0.01
     max_box_side: float = 1.5
     max_radius: float = 0.5
-    min_box_side: float = 0.4
+    min_box_side: float = 0.3
     square: bool | None = None
     measured_end_gap: float = 0.1
     free_end_margin: float = 0.1
