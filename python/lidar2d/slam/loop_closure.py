@@ -74,7 +74,11 @@ class LoopCloser:
         """Closures accepted since the last :meth:`optimised`."""
         self._edges: list[int] = []  # the graph edge of each closure
         self._candidate: tuple[LoopClosure, FloatArray] | None = None  # awaiting confirmation
-        self._submaps: dict[int, tuple[CorrelativeMatcher, IcpTarget]] = {}
+        # Per searched keyframe until the next optimisation: its submap's points and matcher,
+        # and its ICP target, built only for a match to verify (a fifth of the searches
+        # find none).
+        self._submaps: dict[int, tuple[FloatArray, CorrelativeMatcher]] = {}
+        self._targets: dict[int, IcpTarget] = {}
         self._path: FloatArray | None = None  # see _path_length
         self._xy: FloatArray | None = None  # see _positions
 
@@ -141,7 +145,7 @@ class LoopCloser:
         accepted, so the search stops there too (plus the verifying ICP's gate): faster, and
         a look-alike farther away can no longer outscore the true place."""
         cfg = self.config
-        matcher, _ = self._submap(ref, poses)
+        _, matcher = self._submap(ref, poses)
         near = points[np.einsum("ij,ij->i", points, points) <= cfg.reach**2]
         sparse = near[:: max(1, near.shape[0] // cfg.matcher_points)]
         return match_scan(
@@ -159,7 +163,7 @@ class LoopCloser:
         """The fine ICP of the scan against ``ref``'s submap from the matcher's pose; None
         unless it passes every gate."""
         cfg = self.config
-        _, target = self._submap(ref, poses)
+        target = self._target(ref, poses)
         a = target.align(points, found.pose, cfg.verify_icp)
         # Out of every return: a place seen mostly through moving people is not matched on
         # the few static points left.
@@ -217,11 +221,16 @@ class LoopCloser:
             del self.closures[i]
         return bool(bad)
 
-    def optimised(self) -> None:
-        """The graph was optimised: the keyframes moved, the pending closures are settled."""
+    def optimised(self, poses: FloatArray) -> None:
+        """The graph was optimised to the keyframe ``poses`` ``(K, 3)``: the keyframes moved,
+        the pending closures are settled."""
         self.pending = 0
-        self._path = self._xy = None
+        # Both from the optimised array at once: restacking the list of poses at the next
+        # search cost more.
+        self._xy, self._path = poses[:, :2], None
+        self._path_length(poses)
         self._submaps.clear()
+        self._targets.clear()
 
     def _chi2(self, poses: FloatArray, c: LoopClosure) -> float:
         e = compose(inverse(c.measurement), compose(inverse(poses[c.reference]), poses[c.current]))
@@ -230,7 +239,7 @@ class LoopCloser:
 
     # -- cached state ----------------------------------------------------------------------------
 
-    def _path_length(self, poses: list[FloatArray]) -> FloatArray:
+    def _path_length(self, poses: list[FloatArray] | FloatArray) -> FloatArray:
         """Path length (m) along the keyframes up to each one; extended for new keyframes,
         recomputed after an optimisation moves them (the same sums either way)."""
         n, path = len(poses), self._path
@@ -255,10 +264,10 @@ class LoopCloser:
             self._xy = new if self._xy is None else np.concatenate([self._xy, new])
         return self._xy if self._xy is not None else np.zeros((0, 2))
 
-    def _submap(self, ref: int, poses: list[FloatArray]) -> tuple[CorrelativeMatcher, IcpTarget]:
-        """Keyframe ``ref``'s submap for the correlative search and for the verifying ICP:
-        the points of the keyframes around it within ``reach``; cached until the next
-        optimisation moves the keyframes."""
+    def _submap(self, ref: int, poses: list[FloatArray]) -> tuple[FloatArray, CorrelativeMatcher]:
+        """Keyframe ``ref``'s submap for the correlative search: the points of the keyframes
+        around it within ``reach`` and their matcher; cached until the next optimisation
+        moves the keyframes."""
         if ref not in self._submaps:
             cfg = self.config
             lo = max(0, ref - cfg.submap_keyframes)
@@ -266,11 +275,15 @@ class LoopCloser:
             pts = self._keyframes.points(lo, hi)
             d = pts - poses[ref][:2]
             pts = pts[np.einsum("ij,ij->i", d, d) <= cfg.reach**2]
-            self._submaps[ref] = (
-                CorrelativeMatcher(pts, resolution=cfg.matcher_resolution, depth=cfg.matcher_depth),
-                IcpTarget(_core.voxel_mean(pts, self._voxel)),
-            )
+            self._submaps[ref] = (pts, CorrelativeMatcher(pts, resolution=cfg.matcher_resolution, depth=cfg.matcher_depth))
         return self._submaps[ref]
+
+    def _target(self, ref: int, poses: list[FloatArray]) -> IcpTarget:
+        """Keyframe ``ref``'s submap as the verifying ICP's target (its points' voxel
+        means); cached like the submap."""
+        if ref not in self._targets:
+            self._targets[ref] = IcpTarget(_core.voxel_mean(self._submap(ref, poses)[0], self._voxel))
+        return self._targets[ref]
 
 
 

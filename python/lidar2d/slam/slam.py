@@ -295,7 +295,6 @@ class Slam:
                     self._graph.set_pose(n, p)
             elif removed:
                 self._graph.optimize(opt.max_iterations, robust_kernel=opt.kernel, kernel_width=opt.kernel_width)
-        self._loops.optimised()
         self._follow_graph()
 
     def _follow_graph(self) -> None:
@@ -306,6 +305,7 @@ class Slam:
         # Rows of the fresh array poses() returns (never written in place): no copy each.
         self._kf_poses = list(optimised)
         self._localmap.set_poses(optimised)
+        self._loops.optimised(optimised)
         last = self._last_pose if self._last_pose is not None else np.zeros(3)
         step = None if self._prev_pose is None else compose(inverse(self._prev_pose), last)
         self._last_pose = compose(self._kf_poses[self._scan_ref[-1]], self._scan_rel[-1])
