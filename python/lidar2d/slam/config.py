@@ -355,10 +355,16 @@ class OptimizationConfig:
 
     def odometry_information(self, step: FloatArray | Sequence[float]) -> FloatArray:
         """The 3x3 information of a keyframe-to-keyframe edge measuring ``step`` (m, rad)."""
+        return np.array(self._odometry_information_rows(step))
+
+    def _odometry_information_rows(self, step: FloatArray | Sequence[float]) -> list[list[float]]:
+        """:meth:`odometry_information` as the rows the core takes: SLAM adds one edge per
+        keyframe, and building the array to list it again cost more than the formula."""
         dist, turn = math.hypot(step[0], step[1]), abs(step[2])
         st = self.odometry_sigma[0] + self.odometry_sigma_growth * dist
         sr = self.odometry_sigma[1] + self.odometry_sigma_growth * turn
-        return np.diag([1 / st**2, 1 / st**2, 1 / sr**2])
+        t, r = 1 / st**2, 1 / sr**2
+        return [[t, 0.0, 0.0], [0.0, t, 0.0], [0.0, 0.0, r]]
 
 
 #: ``Slam(**options)`` names (MATLAB ``lidarSLAM``'s, in snake case, and this project's) and

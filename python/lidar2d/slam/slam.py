@@ -264,8 +264,8 @@ class Slam:
         ``beams``; ``step`` is the pose in the last keyframe's frame (none for the first)."""
         k = self._graph.add_node(pose)
         if step is not None:
-            info = self.config.optimization.odometry_information(step)
-            self._graph._add_trusted_edge(k - 1, k, step, info.tolist())
+            info = self.config.optimization._odometry_information_rows(step)
+            self._graph._add_trusted_edge(k - 1, k, step, info)
         self._localmap.push(points, (float(pose[0]), float(pose[1]), float(pose[2])))
         self._kf_scans.append(scan)
         self._kf_poses.append(pose.copy())
