@@ -244,14 +244,14 @@ fn sector_bounds(
     let n = nearest.len() as i64;
     // The beam of bearing `a` before wrapping, as `around` computes it.
     let beam = |a: f64| ((a - first) * per_beam + 0.5 + n as f64) as i64 - n;
+    let edges = sector_edges();
     (0..SECTORS)
         .map(|k| {
             if k == 0 || k == SECTORS - 1 {
                 return farthest;
             }
-            let per = 4.0 / SECTORS as f64;
-            let lo = beam(angle_of_pseudo(k as f64 * per) - SECTOR_SLACK);
-            let hi = beam(angle_of_pseudo((k + 1) as f64 * per) + SECTOR_SLACK);
+            let lo = beam(edges[k] - SECTOR_SLACK);
+            let hi = beam(edges[k + 1] + SECTOR_SLACK);
             (lo..=hi)
                 .filter_map(|i| {
                     let i = if full_circle { i.rem_euclid(n) } else { i };
@@ -260,6 +260,16 @@ fn sector_bounds(
                 .fold(0.0, f64::max)
         })
         .collect()
+}
+
+/// The bearings (rad) where the sectors begin, and where the last one ends: computed once,
+/// not twice per sector of every view (those 512 `atan2` were 40 % of `set_view` on MIT CSAIL).
+fn sector_edges() -> &'static [f64; SECTORS + 1] {
+    static EDGES: std::sync::OnceLock<[f64; SECTORS + 1]> = std::sync::OnceLock::new();
+    EDGES.get_or_init(|| {
+        let per = 4.0 / SECTORS as f64;
+        std::array::from_fn(|k| angle_of_pseudo(k as f64 * per))
+    })
 }
 
 /// A cheap stand-in for the bearing of `q`, increasing with it: `[-pi, pi)` onto `[0, 4)`
