@@ -74,6 +74,34 @@ def test_a_walker_in_front_of_a_sparse_wall_stays_apart() -> None:
     assert not np.isin(labels[hit == 0], circle).any()
 
 
+def test_a_walker_standing_just_in_front_of_a_wall_is_its_own_circle() -> None:
+    # A walker (radius 0.2 m) 0.1 m from a wall seen at grazing incidence, 2 m ahead of a
+    # robot 0.8 m from the wall: the walker's last returns lie within the clustering
+    # distance (0.15 m) of the wall's beside them, so one Euclidean link joins walker and
+    # wall; in scan order it is a stretch in front of the wall. The simulator's hit ids
+    # are the oracle.
+    world = lidar2d.World(walls=[[[-2.0, 0.8], [10.0, 0.8]]], circles=[(2.0, 0.5, 0.2)])
+    scan = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.0).scan(world, (0.0, 0.0, 0.0))
+    hit = np.asarray(scan.hit_ids)
+    walker, wall = hit == 1, hit == 0
+    assert walker.sum() >= 10
+    pts = scan.points("robot")
+    labels0 = lidar2d.euclidean_clusters(pts, 0.15)
+    assert len(set(labels0[walker[scan.valid]].tolist()) & set(labels0[wall[scan.valid]].tolist())) == 1
+    [(joined, _)] = perceive_scans([scan], classifier=ClassifierConfig(split_occluders=False))
+    assert set(joined[walker].tolist()) & set(joined[wall].tolist())
+    [(labels, dets)] = perceive_scans([scan])
+    [c] = set(labels[walker].tolist())
+    assert c >= 0 and dets[c].kind == "circle" and abs(dets[c].size[0] - 0.2) < 0.02
+    assert not np.isin(labels[wall], c).any()
+    # The wall: its stretches before and beyond the walker's shadow, each whole and a wall.
+    pieces = sorted(set(labels[wall].tolist()))
+    assert len(pieces) == 2 and all(dets[p].kind == "wall" for p in pieces)
+    assert len(dets) == 3
+    with pytest.raises(lidar2d.InvalidInputError, match="split_occluders"):
+        ClassifierConfig(split_occluders="yes")
+
+
 def test_a_far_wall_at_grazing_incidence_seen_as_single_returns_is_one_wall() -> None:
     # A wall from 6 to 16 m ahead, 1 m to the side (a corridor wall beyond a doorway): the
     # 0.5-degree beams meet it 0.3-2 m apart, every return its own cluster at 0.15 m, so

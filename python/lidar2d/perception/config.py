@@ -66,6 +66,17 @@ class ClassifierConfig:
             clusters of at least ``min_size`` returns; a chain of sparser parts is kept only
             when it is longer than any box (``1.15 * max_box_side``): a far wall seen at
             grazing incidence, where every return is its own part.
+        split_occluders: whether the pipeline gives its own cluster to a stretch of a
+            cluster seen in front of the rest of it, before the links along the scan:
+            consecutive returns whose next return beyond each end is absent (more than
+            ``dropout_beams`` missing) or a depth jump, farther in range by more than
+            ``free_end_margin`` and farther away than the clustering distance. A walker
+            within the clustering distance (0.15 m) of a wall or a post is joined to it by
+            one Euclidean link elsewhere, though in scan order it stands in front of it; an
+            object's own limb seen at grazing incidence steps away by less. The point
+            clustering itself (:func:`~lidar2d.euclidean_clusters`) is unchanged. On the
+            generated suite: all-40 class accuracy 96.5 -> 98 % (see
+            docs/notes/2026-12-17-office.md).
         track_class_hits: matches after which a confirmed track's class (its majority) and
             size replace a frame's square-or-circle call for the detection matched to it,
             and a box track's measured length and width replace a whole box detection's
@@ -88,6 +99,7 @@ class ClassifierConfig:
     free_end_margin: float = 0.1
     dropout_beams: int = 3
     spacing_ratio: float = 1.5
+    split_occluders: bool = True
     track_class_hits: int = 10
     map_share: float = 0.6
 
@@ -104,6 +116,9 @@ class ClassifierConfig:
         set_(self, "free_end_margin", finite(self.free_end_margin, "free_end_margin", positive=True))
         set_(self, "dropout_beams", integer(self.dropout_beams, "dropout_beams", minimum=0))
         set_(self, "spacing_ratio", finite(self.spacing_ratio, "spacing_ratio", nonnegative=True))
+        if not isinstance(self.split_occluders, (bool, np.bool_)):
+            raise InvalidInputError(f"split_occluders must be True or False, got {self.split_occluders!r}")
+        set_(self, "split_occluders", bool(self.split_occluders))
         set_(self, "track_class_hits", integer(self.track_class_hits, "track_class_hits", minimum=0))
         set_(self, "map_share", finite(self.map_share, "map_share", positive=True))
         if self.map_share > 1:

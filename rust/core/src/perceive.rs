@@ -3,7 +3,7 @@
 //! cluster ([`perceive_frame`]); the frames of a log on several threads ([`perceive_frames`]).
 //! Frames are independent, so the result does not depend on the number of threads.
 
-use crate::cluster::{self, JumpParams, ScanLinks, SizeLimits};
+use crate::cluster::{self, JumpParams, OccluderSplit, ScanLinks, SizeLimits};
 use crate::cputime::thread_seconds;
 pub use crate::detection::{Detection, Kind};
 use crate::shapes::{self, ClassifierConfig, View};
@@ -77,6 +77,10 @@ pub struct PerceptionConfig {
     /// size limits: surfaces sparser than the clustering distance, and dropout gaps, stay
     /// whole ([`cluster::link_along_scan`]). `None`: the clustering alone.
     pub links: Option<ScanLinks>,
+    /// With `links`, stretches of a point cluster seen in front of the rest of it become
+    /// clusters of their own before the links ([`cluster::split_occluders`]): a walker
+    /// beside a wall. `None`: clusters as the point clustering made them.
+    pub occluders: Option<OccluderSplit>,
 }
 
 /// The scanner of a run of frames: beam angles with their cosines and sines (computed once
@@ -145,11 +149,11 @@ pub fn perceive_frame(
     let point_labels = match config.clustering {
         Clustering::Euclidean { tolerance } => {
             let labels = cluster::euclidean_clusters(&pts, tolerance, first)?;
-            link(&pts, &beams, ranges.len(), labels, config.links, limits)?
+            link(&pts, &beams, ranges, labels, config, limits)?
         }
         Clustering::Knn { k, tolerance } => {
             let labels = cluster::knn_clusters(&pts, k, tolerance, first)?;
-            link(&pts, &beams, ranges.len(), labels, config.links, limits)?
+            link(&pts, &beams, ranges, labels, config, limits)?
         }
         Clustering::Jump(params) => {
             let per_beam = cluster::jump_segments(&masked, sensor.angles, params, limits)?;
@@ -186,19 +190,27 @@ pub fn perceive_frame(
     })
 }
 
-/// `labels` joined by `links` when given, else as they are.
+/// `labels` (of the returns `pts` on `beams` of the frame's `ranges`) split at occluders
+/// and joined by links along the scan as `config` says, else as they are.
 fn link(
     pts: &[[f64; 2]],
     beams: &[usize],
-    n_beams: usize,
+    ranges: &[f64],
     labels: Vec<i64>,
-    links: Option<ScanLinks>,
+    config: &PerceptionConfig,
     limits: SizeLimits,
 ) -> Result<Vec<i64>> {
-    match links {
-        Some(l) => cluster::link_along_scan(pts, beams, n_beams, &labels, l, limits),
-        None => Ok(labels),
-    }
+    let Some(links) = config.links else {
+        return Ok(labels);
+    };
+    let labels = match config.occluders {
+        Some(split) => {
+            let r: Vec<f64> = beams.iter().map(|&b| ranges[b]).collect();
+            cluster::split_occluders(pts, beams, ranges.len(), &r, &labels, split)?
+        }
+        None => labels,
+    };
+    cluster::link_along_scan(pts, beams, ranges.len(), &labels, links, limits)
 }
 
 /// Every frame of `ranges` (`frames x beams`, row-major) through the chain on up to
@@ -297,6 +309,7 @@ mod tests {
             min_size: 3,
             classifier,
             links: None,
+            occluders: None,
         };
         let ranges: Vec<f64> = (0..40).flat_map(|f| room(0.01 * f as f64)).collect();
         perceive_frames(&ranges, &sensor, &config, threads).unwrap()
@@ -365,6 +378,7 @@ mod tests {
             min_size: 1,
             classifier: Classifier::Paper,
             links: None,
+            occluders: None,
         };
         assert!(perceive_frames(&[1.0, 1.0, 1.0], &sensor, &config, 1).is_err());
         assert!(perceive_frames(&[], &sensor, &config, 4)

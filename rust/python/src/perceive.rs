@@ -3,7 +3,7 @@
 
 use crate::cluster::points_fast;
 use crate::convert::{array2, IntoPyResult};
-use lidar2d_core::cluster::{JumpParams, ScanLinks};
+use lidar2d_core::cluster::{JumpParams, OccluderSplit, ScanLinks};
 use lidar2d_core::perceive::{
     self, Classifier, Clustering, Detection, Perceived, PerceptionConfig, Sensor,
 };
@@ -33,6 +33,8 @@ pub(crate) struct PyClassifierConfig {
     dropout_beams: usize,
     #[pyo3(attribute)]
     spacing_ratio: f64,
+    #[pyo3(attribute)]
+    split_occluders: bool,
 }
 
 /// The classifier: a `ClassifierConfig` for the fitted one, `None` for the paper's.
@@ -197,11 +199,24 @@ pub fn perceive_frames<'py>(
         wrap,
         sparse_length: BOX_SIDE_SLACK * c.max_box_side,
     });
+    // A stretch seen in front of the rest of its cluster is its own: a depth jump is what
+    // makes a cluster's end free (`free_end_margin`) across more than the clustering
+    // distance; dropouts are bridged as by the links.
+    let occluders = classifier_
+        .as_ref()
+        .filter(|c| c.split_occluders)
+        .map(|c| OccluderSplit {
+            margin: c.free_end_margin,
+            min_step: clustering_.1,
+            max_gap: c.dropout_beams,
+            wrap,
+        });
     let config = PerceptionConfig {
         clustering: clustering(clustering_).py(py)?,
         min_size,
         classifier: classifier(classifier_),
         links,
+        occluders,
     };
     let (range_limits, mount, beam_step) = (sensor.3, sensor.4, sensor.5);
     let frames: Vec<Perceived> = py

@@ -18,7 +18,10 @@ mod union_find;
 
 pub use euclidean::euclidean_clusters;
 pub use knn::knn_clusters;
-pub use ordered::{free_ends, jump_segments, link_along_scan, scan_points, JumpParams, ScanLinks};
+pub use ordered::{
+    free_ends, jump_segments, link_along_scan, scan_points, split_occluders, JumpParams,
+    OccluderSplit, ScanLinks,
+};
 
 use crate::{invalid, Result};
 

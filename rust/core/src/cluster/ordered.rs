@@ -371,3 +371,132 @@ pub fn link_along_scan(
         .collect();
     Ok(relabel(&roots, limits))
 }
+
+/// Settings of [`split_occluders`].
+#[derive(Debug, Clone, Copy)]
+pub struct OccluderSplit {
+    /// Range difference (m) between consecutive returns that counts as a depth jump.
+    pub margin: f64,
+    /// A depth jump frees a stretch's end only when the return beyond lies farther than
+    /// this (m) from the end, the clustering distance: the stretch then joins the rest of
+    /// its cluster through a link elsewhere, not along the scan. An object's own limb,
+    /// seen at grazing incidence, steps away in range by less.
+    pub min_step: f64,
+    /// Longest run of missing beams (dropouts) inside one stretch of returns.
+    pub max_gap: usize,
+    /// Whether the last and first beams are neighbours (a full turn).
+    pub wrap: bool,
+}
+
+/// Gives its own label to each stretch of a cluster seen in front of the rest of it: a run
+/// of consecutive returns of one cluster (`labels`, one per valid return `points[i]`, -1
+/// none; `beams[i]` its beam, increasing, out of `n_beams`; `ranges[i]` its range) whose
+/// next return beyond each end is absent, or farther in range by more than `split.margin`
+/// (m) and in the plane by more than `split.min_step`.
+///
+/// A walker standing 0.1 m in front of a wall is within the clustering distance of the
+/// wall's returns beside it, so one Euclidean link puts both in one cluster; in scan order,
+/// though, the walker's returns are a stretch cut off by a depth jump at both ends, the wall
+/// behind it continuing on either side. A run stops at a depth jump (`|dr| > margin`) or
+/// more than `max_gap` missing beams; a wall piece between closer occluders, or one that
+/// meets another surface at a corner, keeps its label. With `wrap`, the last and first
+/// returns are consecutive. Labels of cut stretches follow the existing ones, so the result
+/// has at most one label per point, as [`link_along_scan`] expects.
+pub fn split_occluders(
+    points: &[[f64; 2]],
+    beams: &[usize],
+    n_beams: usize,
+    ranges: &[f64],
+    labels: &[i64],
+    split: OccluderSplit,
+) -> Result<Vec<i64>> {
+    let OccluderSplit {
+        margin,
+        min_step,
+        max_gap,
+        wrap,
+    } = split;
+    let n = points.len();
+    if beams.len() != n || labels.len() != n || ranges.len() != n {
+        return Err(invalid!(
+            "points, beams, ranges and labels must have the same length, got {n}, {}, {} and {}",
+            beams.len(),
+            ranges.len(),
+            labels.len()
+        ));
+    }
+    if beams.windows(2).any(|w| w[1] <= w[0]) || beams.last().is_some_and(|&b| b >= n_beams) {
+        return Err(invalid!("beams must increase and be < n_beams ({n_beams})"));
+    }
+    if !(margin.is_finite() && margin > 0.0) {
+        return Err(invalid!("margin must be finite and > 0, got {margin}"));
+    }
+    if !(min_step.is_finite() && min_step >= 0.0) {
+        return Err(invalid!("min_step must be finite and >= 0, got {min_step}"));
+    }
+    let mut out = labels.to_vec();
+    if n < 3 {
+        return Ok(out);
+    }
+    let n_c = labels
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| (m + 1).max(0) as usize);
+    if n_c > n {
+        return Err(invalid!("labels must be < the number of returns"));
+    }
+    let mut size = vec![0usize; n_c];
+    for &l in labels.iter().filter(|&&l| l >= 0) {
+        size[l as usize] += 1;
+    }
+    // Beams missing between point i and the next one around the scan.
+    let next = |i: usize| (i + 1) % n;
+    let missing = |i: usize| (beams[next(i)] + n_beams - beams[i] - 1) % n_beams;
+    // Whether point i and the next one are consecutive returns at about one range.
+    let near = |i: usize| {
+        (wrap || i + 1 < n)
+            && missing(i) <= max_gap
+            && (ranges[next(i)] - ranges[i]).abs() <= margin
+    };
+    // Whether the stretch ending at `end` is free beyond it, toward `beyond` (the next point
+    // on that side, `gap` = the beams missing between them): no return there, or farther.
+    let farther = |end: usize, beyond: usize, gap: usize| {
+        let (a, b) = (points[end], points[beyond]);
+        gap > max_gap
+            || ranges[beyond] > ranges[end] + margin && (a[0] - b[0]).hypot(a[1] - b[1]) > min_step
+    };
+    let continues = |i: usize| near(i) && labels[i] >= 0 && labels[i] == labels[next(i)];
+    // Start the walk after a break, so that no run is cut in two by the walk's start.
+    let Some(start) = (0..n).find(|&i| !continues(i)).map(next) else {
+        return Ok(out); // one cluster around the whole scan
+    };
+    let mut fresh = n_c as i64;
+    let mut i = start;
+    let mut walked = 0;
+    while walked < n {
+        // The run from i to its last point e.
+        let mut e = i;
+        let mut len = 1;
+        while continues(e) && len < n {
+            e = next(e);
+            len += 1;
+        }
+        let l = labels[i];
+        // At the edges of a scan that is not a full turn, what lies beyond is unknown.
+        let prev = (i + n - 1) % n;
+        let first_end_free = (i > 0 || wrap) && farther(i, prev, missing(prev));
+        let last_end_free = (e + 1 < n || wrap) && farther(e, next(e), missing(e));
+        if l >= 0 && len < size[l as usize] && first_end_free && last_end_free {
+            let mut k = i;
+            for _ in 0..len {
+                out[k] = fresh;
+                k = next(k);
+            }
+            fresh += 1;
+        }
+        walked += len;
+        i = next(e);
+    }
+    Ok(out)
+}

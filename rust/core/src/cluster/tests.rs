@@ -322,3 +322,73 @@ fn a_chain_of_single_returns_longer_than_any_box_is_kept() {
     links.sparse_length = -1.0;
     assert!(link_along_scan(&pts, &beams, n, &alone, links, keep3).is_err());
 }
+
+#[test]
+fn a_stretch_in_front_of_the_rest_of_its_cluster_is_cut_out() {
+    // Beams 0-9 on a wall at 3 m, 10-13 on a walker at 2.8 m, 14-19 the wall again, one
+    // cluster; beam 16 dropped. In a second cluster, a piece at the wall's range between
+    // two nearer stretches (beams 22-24 behind 20-21 and 25-26) keeps its label; the
+    // stretch 20-21 in front of it does not, nor 25-26 once the scan wraps to beam 0.
+    let mut ranges = vec![3.0; 27];
+    for (b, r) in ranges.iter_mut().enumerate() {
+        match b {
+            10..=13 => *r = 2.8,
+            20 | 21 | 25 | 26 => *r = 2.5,
+            _ => {}
+        }
+    }
+    let beams: Vec<usize> = (0..27).filter(|&b| b != 16).collect();
+    let r: Vec<f64> = beams.iter().map(|&b| ranges[b]).collect();
+    let labels: Vec<i64> = beams.iter().map(|&b| i64::from(b >= 20)).collect();
+    // Returns 1 cm apart along their beams' arc: a jump of 0.2 m is 0.2 m in the plane.
+    let pts: Vec<[f64; 2]> = beams
+        .iter()
+        .zip(&r)
+        .map(|(&b, &r)| [b as f64 * 0.01, r])
+        .collect();
+    let mut split = OccluderSplit {
+        margin: 0.1,
+        min_step: 0.15,
+        max_gap: 3,
+        wrap: false,
+    };
+    let out = split_occluders(&pts, &beams, 27, &r, &labels, split).unwrap();
+    let want: Vec<i64> = beams
+        .iter()
+        .map(|&b| match b {
+            10..=13 => 2,
+            20 | 21 => 3,
+            _ => i64::from(b >= 20),
+        })
+        .collect();
+    assert_eq!(out, want);
+    // No stretch is cut across more missing beams than max_gap, nor at the scan's edges.
+    split.max_gap = 0;
+    let out = split_occluders(&pts, &beams, 27, &r, &labels, split).unwrap();
+    assert_eq!(out, want);
+    let one = vec![0i64; beams.len()];
+    split.max_gap = 3;
+    assert_eq!(
+        split_occluders(&pts, &beams, 27, &r, &one, split).unwrap()[..9],
+        [0; 9]
+    );
+    // Around a full turn, the walk starts after a break and the wrap joins the last and
+    // first returns.
+    split.wrap = true;
+    let out = split_occluders(&pts, &beams, 27, &r, &labels, split).unwrap();
+    let wrapped: Vec<i64> = beams
+        .iter()
+        .zip(&want)
+        .map(|(&b, &w)| if b >= 25 { 4 } else { w })
+        .collect();
+    assert_eq!(out, wrapped);
+    // A jump of less than min_step in the plane is the object's own grazing limb.
+    split.min_step = 0.6;
+    assert_eq!(
+        split_occluders(&pts, &beams, 27, &r, &labels, split).unwrap(),
+        labels
+    );
+    split.margin = 0.0;
+    assert!(split_occluders(&pts, &beams, 27, &r, &labels, split).is_err());
+    assert!(split_occluders(&pts, &beams, 27, &r[1..], &labels, split).is_err());
+}
