@@ -145,14 +145,7 @@ pub fn free_ends(ranges: &[f64], labels: &[i64], margin: f64) -> Result<Vec<i64>
         return Err(invalid!("margin must be finite and > 0, got {margin}"));
     }
     let b = ranges.len();
-    let n_c = labels
-        .iter()
-        .copied()
-        .max()
-        .map_or(0, |m| (m + 1).max(0) as usize);
-    if n_c > b {
-        return Err(invalid!("labels must be < the number of beams"));
-    }
+    let n_c = cluster_count(labels, b, "beams")?;
     // Beams of each cluster in increasing order, by a counting sort.
     let mut start = vec![0usize; n_c + 1];
     for &l in labels.iter().filter(|&&l| l >= 0) {
@@ -276,14 +269,7 @@ pub fn link_along_scan(
         ));
     }
     limits.check()?;
-    let n_c = labels
-        .iter()
-        .copied()
-        .max()
-        .map_or(0, |m| (m + 1).max(0) as usize);
-    if n_c > n {
-        return Err(invalid!("labels must be < the number of points"));
-    }
+    let n_c = cluster_count(labels, n, "points")?;
     let mut sets = UnionFind::new(n_c);
     let pairs = if links.wrap && n > 2 {
         n
@@ -438,14 +424,7 @@ pub fn split_occluders(
     if n < 3 {
         return Ok(out);
     }
-    let n_c = labels
-        .iter()
-        .copied()
-        .max()
-        .map_or(0, |m| (m + 1).max(0) as usize);
-    if n_c > n {
-        return Err(invalid!("labels must be < the number of returns"));
-    }
+    let n_c = cluster_count(labels, n, "returns")?;
     let mut size = vec![0usize; n_c];
     for &l in labels.iter().filter(|&&l| l >= 0) {
         size[l as usize] += 1;
@@ -499,4 +478,18 @@ pub fn split_occluders(
         i = next(e);
     }
     Ok(out)
+}
+
+/// The number of clusters `labels` name (its largest label + 1; `< 0`: no cluster), which
+/// must not exceed the `n` items (`what`) they label.
+fn cluster_count(labels: &[i64], n: usize, what: &str) -> Result<usize> {
+    let n_c = labels
+        .iter()
+        .copied()
+        .max()
+        .map_or(0, |m| (m + 1).max(0) as usize);
+    if n_c > n {
+        return Err(invalid!("labels must be < the number of {what}"));
+    }
+    Ok(n_c)
 }
