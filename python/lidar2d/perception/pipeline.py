@@ -322,8 +322,8 @@ def track_frames(
         map_sized=map_sized, class_hits=config.track_class_hits if method == "fit" else 0,
     )
     out = [
-        PerceptionFrame(labels, relabelled if method == "fit" else dets, tracks)
-        for (labels, dets), (relabelled, tracks) in zip(perceived, tracked)
+        PerceptionFrame(labels, with_classes if method == "fit" else dets, tracks)
+        for (labels, dets), (with_classes, tracks) in zip(perceived, tracked)
     ]
     if timings is not None:
         timings["tracking"] = timings.get("tracking", 0.0) + time.perf_counter() - t0
