@@ -707,9 +707,13 @@ def test_interrupted_mission_leaves_old_or_complete_output(tmp_path: Path, sig: 
     names = {p.name for p in out.iterdir()}
     seen = f"exit status {proc.returncode}, output {sorted(names)}, stderr: {err[-3000:]}"  # for a rare failure
     assert not any(n.startswith(".") for n in names), seen  # no partial files
-    if proc.returncode != 0:
+    assert "Traceback" not in err, seen
+    if proc.returncode == -sig:
+        # The signal landed after main() had returned (the test process was slow to send
+        # it): the process died of it in teardown, as any finished program does.
+        assert names >= MISSION_FILES, seen
+    elif proc.returncode != 0:
         assert proc.returncode == 128 + sig, seen
-        assert "Traceback" not in err, seen
     # A signal after the swap, or held during it (test_atomic), leaves the complete new output.
     if "old.txt" in names:
         assert proc.returncode != 0 and names == {"old.txt"} and (out / "old.txt").read_text() == "old", seen

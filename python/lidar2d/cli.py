@@ -13,7 +13,7 @@ import sys
 import threading
 import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from . import __version__
 from .errors import InputWarning, Lidar2dError
@@ -86,5 +86,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                 signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
+def script() -> NoReturn:
+    """The ``lidar2d`` console script: :func:`main`, then exit with its code.
+
+    Once :func:`main` has returned, its work is done: every output is complete or untouched.
+    A Ctrl-C or SIGTERM landing during the interpreter's teardown then ends the process by
+    the signal's default action, as in any finished program, rather than as a
+    KeyboardInterrupt traceback out of a teardown hook (threading's join, atexit).
+    """
+    code = main()
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    script()
