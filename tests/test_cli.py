@@ -1,7 +1,10 @@
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
+
+import pytest
 
 import lidar2d
 from lidar2d.cli import main
@@ -34,3 +37,29 @@ def test_a_signal_after_the_command_ends_it_without_a_traceback() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == -2, out
     assert "Traceback" not in out.stderr, out.stderr
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_swallowed_by_a_del_method_still_stops_the_command(sig: int) -> None:
+    # Python runs the handler inside __del__, where its exception is only reported as
+    # "Exception ignored"; the command must stop all the same.
+    code = (
+        "import argparse, os, time\n"
+        "import lidar2d.cli as cli\n"
+        "class Dropped:\n"
+        "    def __del__(self):\n"
+        f"        os.kill(os.getpid(), {int(sig)})\n"
+        "        for _ in range(10000): pass\n"
+        "def work(args):\n"
+        "    Dropped()\n"
+        "    time.sleep(20)\n"
+        "    return 0\n"
+        "class Parser:\n"
+        "    def parse_args(self, argv):\n"
+        "        return argparse.Namespace(func=work, command='work')\n"
+        "cli.build_parser = Parser\n"
+        "cli.script()\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 128 + sig, out
+    assert "Traceback" not in out.stderr and "Exception ignored" not in out.stderr, out.stderr

@@ -7,12 +7,14 @@ Each area of the library registers its subcommands from a ``commands`` module of
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import signal
 import sys
 import threading
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any, NoReturn
 
 from . import __version__
@@ -49,6 +51,39 @@ def _raise_terminated(signum: int, _frame: object) -> None:
     raise Terminated(signum)
 
 
+@contextlib.contextmanager
+def _swallowed_signals_redelivered() -> Iterator[None]:
+    """Send again a Ctrl-C or SIGTERM whose exception Python swallowed.
+
+    Python runs signal handlers between bytecodes of the main thread, also inside weakref
+    callbacks and ``__del__`` methods (an import lock's, say), where an exception cannot
+    propagate: it goes to :data:`sys.unraisablehook` ("Exception ignored in ...") and the
+    command would carry on as if never signalled. A timer thread sends the signal again,
+    so that it lands once the callback has returned.
+    """
+    default = sys.unraisablehook
+
+    def hook(unraisable: Any) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, KeyboardInterrupt):
+            signum = signal.SIGINT
+        elif isinstance(exc, Terminated):
+            signum = exc.args[0]
+        else:
+            default(unraisable)
+            return
+        # 50 ms later: sent at once, it would land inside this hook and be swallowed again.
+        timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+        timer.daemon = True
+        timer.start()
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        sys.unraisablehook = default
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``lidar2d`` script; returns the process exit code."""
     parser = build_parser()
@@ -71,7 +106,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         warnings.showwarning = show_input_warning
         try:
-            return int(args.func(args) or 0)
+            with _swallowed_signals_redelivered():
+                return int(args.func(args) or 0)
         except (Lidar2dError, OSError) as exc:
             print(f"lidar2d {args.command}: error: {exc}", file=sys.stderr)
             return 1
