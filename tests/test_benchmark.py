@@ -77,6 +77,7 @@ def test_cli_small_suite_and_bad_input_leave_nothing_behind(
         (["--kinds", "castle"], "unknown kind 'castle'"),
         (["--sensors", "kinect"], "unknown sensor 'kinect'"),
         (["--seeds", "-2"], "seeds must be >= 1, got -2"),
+        (["--first-seed", "-1"], "first_seed must be >= 0, got -1"),
         (["--frames", "-5"], "frames must be >= 1, got -5"),
         (["--workers", "0"], "workers must be >= 1, got 0"),
         (["--pedestrians", "13"], "pedestrians must be in 0..12, got 13"),
@@ -91,6 +92,9 @@ def test_cli_small_suite_and_bad_input_leave_nothing_behind(
 
 def test_suite_arguments_are_checked_before_anything_runs(tmp_path: Path) -> None:
     assert len(suite_runs()) == 41  # the standard suite: 5 kinds x 2 sensors x 4 seeds + the paper scene
+    held_out = suite_runs(seeds=4, first_seed=4, paper=False)  # scenes the standard suite never showed
+    assert sorted({r.seed for r in held_out}) == [4, 5, 6, 7] and len(held_out) == 40
+    assert not {r.run_id for r in held_out} & {r.run_id for r in suite_runs()}
     (tmp_path / "x").write_text("not a suite")
     with pytest.raises(InvalidInputError, match="holds no benchmark suite"):
         run_suite(**SMALL, out=tmp_path, workers=1)

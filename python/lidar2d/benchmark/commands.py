@@ -31,7 +31,9 @@ def register(subparsers: Any) -> None:
                    help=f"scene kinds (default all: {', '.join(KINDS)})")
     p.add_argument("--sensors", nargs="+", metavar="SENSOR", default=None,
                    help=f"sensor presets (default {' '.join(STANDARD_SENSORS)}; all: {', '.join(SENSORS)})")
-    p.add_argument("--seeds", type=int, default=STANDARD_SEEDS, help=f"seeds 0..N-1 per kind and sensor (default {STANDARD_SEEDS})")
+    p.add_argument("--seeds", type=int, default=STANDARD_SEEDS, help=f"seeds per kind and sensor (default {STANDARD_SEEDS})")
+    p.add_argument("--first-seed", type=int, default=0, metavar="S",
+                   help="first seed (default 0): seeds S..S+N-1; --first-seed 4 gives scenes the standard suite never showed")
     p.add_argument("--frames", type=int, default=None, help="frames per run (default 1500: the route's full length)")
     p.add_argument("--pedestrians", type=int, default=None, help="walkers per scene, 0-12 (default drawn per scene)")
     p.add_argument("--odometry", choices=tuple(ODOMETRY), default="default", help="odometry noise preset")
@@ -58,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
         pedestrians=args.pedestrians,
         odometry=args.odometry,
         paper=not args.no_paper,
+        first_seed=args.first_seed,
         workers=args.workers,
         scheduler=args.scheduler,
         out=args.out,

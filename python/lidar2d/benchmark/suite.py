@@ -64,9 +64,12 @@ def suite_runs(
     pedestrians: int | None = None,
     odometry: str = "default",
     paper: bool = True,
+    first_seed: int = 0,
 ) -> list[RunSpec]:
-    """The runs of a suite: every ``(kind, sensor, seed)`` with seeds ``0 .. seeds - 1``,
-    then the paper scene (``paper=True``). Arguments are validated, naming the bad value."""
+    """The runs of a suite: every ``(kind, sensor, seed)`` with the ``seeds`` seeds from
+    ``first_seed`` on, then the paper scene (``paper=True``). ``first_seed=4`` gives scenes
+    the standard suite (seeds 0-3) never showed: a check that figures tuned on it hold.
+    Arguments are validated, naming the bad value."""
     kinds = list(STANDARD_KINDS if kinds is None else kinds)
     sensors = list(STANDARD_SENSORS if sensors is None else sensors)
     for k in kinds:
@@ -78,6 +81,7 @@ def suite_runs(
     if not kinds or not sensors:
         raise InvalidInputError("a suite needs at least one kind and one sensor")
     n = integer(seeds, "seeds", minimum=1)
+    first = integer(first_seed, "first_seed", minimum=0)
     if frames is not None:
         frames = integer(frames, "frames", minimum=1)
     if pedestrians is not None:
@@ -87,7 +91,7 @@ def suite_runs(
     if odometry not in ODOMETRY:
         raise InvalidInputError(f"unknown odometry preset {odometry!r}; presets are {', '.join(ODOMETRY)}")
     runs = [RunSpec(k, s, i, frames, pedestrians, odometry) for k in dict.fromkeys(kinds)
-            for s in dict.fromkeys(sensors) for i in range(n)]
+            for s in dict.fromkeys(sensors) for i in range(first, first + n)]
     return runs + [PAPER_RUN] if paper else runs
 
 
@@ -100,6 +104,7 @@ def run_suite(
     pedestrians: int | None = None,
     odometry: str = "default",
     paper: bool = True,
+    first_seed: int = 0,
     runs: Sequence[RunSpec] | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
@@ -110,7 +115,7 @@ def run_suite(
     """Run the mission pipeline on every ``(kind, sensor, seed)`` on a Dask cluster.
 
     Args:
-        kinds, sensors, seeds, frames, pedestrians, odometry, paper: the suite, see
+        kinds, sensors, seeds, frames, pedestrians, odometry, paper, first_seed: the suite, see
             :func:`suite_runs` (default: the standard suite, 5 kinds x 2 sensors x 4 seeds
             and the paper scene).
         runs: an explicit list of runs instead (the arguments above are then unused).
@@ -129,7 +134,7 @@ def run_suite(
         ``error``; it does not stop the suite.
     """
     specs = list(runs) if runs is not None else suite_runs(
-        kinds, sensors, seeds, frames, pedestrians=pedestrians, odometry=odometry, paper=paper
+        kinds, sensors, seeds, frames, pedestrians=pedestrians, odometry=odometry, paper=paper, first_seed=first_seed
     )
     if not specs:
         raise InvalidInputError("the suite has no runs")
