@@ -85,7 +85,8 @@ def _swallowed_signals_redelivered() -> Iterator[None]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``lidar2d`` script; returns the process exit code."""
+    """Run the ``lidar2d`` command line on ``argv`` (default ``sys.argv[1:]``); returns the
+    exit code. The console script is :func:`script`."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
