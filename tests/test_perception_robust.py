@@ -336,3 +336,46 @@ def test_a_small_box_of_the_clutter_scenes_is_a_box() -> None:
     assert np.hypot(*(dets[0].center - (3.0, 0.0))) < 0.05
     [(_, dets)] = perceive_scans([scan], classifier=ClassifierConfig(range_noise=0.005, min_box_side=0.4))
     assert _kinds(dets) == ["wall"]
+
+
+def test_a_desk_5_cm_from_a_wall_is_a_box_and_the_wall_stays_one_wall() -> None:
+    # The office scenes' desks stand 5 cm from the wall. Seen from the room, the desk's
+    # front and side face and the wall beyond the side: the side's last return lies within
+    # the clustering distance of the wall's first, so desk and wall are one Euclidean
+    # cluster, a wall to the classifier. The simulator's hit ids are the oracle.
+    world = lidar2d.World(walls=[[[-3.0, 3.0], [3.0, 3.0]]], boxes=[[1.0, 2.6, 1.0, 0.7, 0.0]])
+    lidar = lidar2d.Lidar(beams=720, max_range=18.0)
+    scan = lidar.scan(world, (-0.5, 1.5, 0.0))
+    hit = np.asarray(scan.hit_ids)
+    desk, wall = hit == 1, hit == 0
+    assert desk.sum() >= 40
+    [(joined, joined_dets)] = perceive_scans([scan], classifier=ClassifierConfig(split_corners=False))
+    [c0] = set(joined[desk].tolist())
+    assert np.isin(joined[wall], c0).any() and joined_dets[c0].kind == "wall"
+    [(labels, dets)] = perceive_scans([scan])
+    [c] = set(labels[desk].tolist())
+    assert not np.isin(labels[wall], c).any()
+    assert dets[c].kind == "square" and dets[c].extra["faces"] == 2
+    assert np.allclose(sorted(dets[c].size[:2]), [0.7, 1.0], atol=0.03)
+    assert np.allclose(dets[c].center, [1.5, 1.1], atol=0.03)  # robot frame
+    # The wall (the desk's shadow reaches its end) is one wall, holding no desk return.
+    [w] = set(labels[wall].tolist())
+    assert dets[w].kind == "wall" and dets[w].size[0] > 3.5
+    assert len(dets) == 2
+    with pytest.raises(lidar2d.InvalidInputError, match="split_corners"):
+        ClassifierConfig(split_corners=1)
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.02])
+def test_a_rooms_corner_and_a_wall_piece_beside_a_doorway_are_not_cut(noise: float) -> None:
+    # The end of an office corridor: its end wall and a 0.7 m piece of its side wall
+    # between the corner and a doorway, seen from 1 m, with and without the range noise
+    # of an RPLIDAR A2 (2 cm). The corner turns away from the sensor, but no corner
+    # beyond it turns towards it (a box's corner): cut there, the wall piece with its free
+    # end at the doorway would be a box's face.
+    world = lidar2d.World(walls=[[[-1.0, -1.2], [-1.0, 1.2]], [[-1.0, 1.2], [-0.3, 1.2]], [[-1.0, -1.2], [3.0, -1.2]]])
+    lidar = lidar2d.Lidar(beams=800, max_range=12.0, range_noise=noise, seed=3)
+    cfg = ClassifierConfig(range_noise=max(noise, 0.01))
+    [(labels, dets)] = perceive_scans([lidar.scan(world, (0.0, 0.0, 0.0))], classifier=cfg)
+    assert _kinds(dets) == ["wall"]
+    assert (labels[np.asarray(lidar.scan(world, (0.0, 0.0, 0.0)).hit_ids) >= 0] == 0).all()

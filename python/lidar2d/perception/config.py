@@ -77,6 +77,17 @@ class ClassifierConfig:
             clustering itself (:func:`~lidar2d.euclidean_clusters`) is unchanged. On the
             generated suite: all-40 class accuracy 96.5 -> 98 % (see
             docs/notes/2026-12-17-office.md).
+        split_corners: whether the pipeline cuts a cluster where its outline turns away
+            from the sensor (an inside corner, where two surfaces meet) next to a corner
+            that turns towards it (a box's corner), after the links along the scan: a desk
+            5 cm from a wall is within the clustering distance of it, and its side and
+            front face then leave the wall as one piece. A convex object's outline never
+            turns away, and a room's corner or a wall piece between a corner and a doorway
+            has no box corner beside it, so they stay whole. Corners are those of the
+            outline simplified at ``4 * range_noise + 1 cm`` (Douglas-Peucker), with legs of
+            at least 0.15 m and three returns turning by at least 30 degrees. On the
+            generated suite: office MOTA 0.797 -> 0.860 (see
+            docs/notes/2026-12-17-office.md).
         track_class_hits: matches after which a confirmed track's class (its majority) and
             size replace a frame's square-or-circle call for the detection matched to it,
             and a box track's measured length and width replace a whole box detection's
@@ -100,6 +111,7 @@ class ClassifierConfig:
     dropout_beams: int = 3
     spacing_ratio: float = 1.5
     split_occluders: bool = True
+    split_corners: bool = True
     track_class_hits: int = 10
     map_share: float = 0.6
 
@@ -119,6 +131,9 @@ class ClassifierConfig:
         if not isinstance(self.split_occluders, (bool, np.bool_)):
             raise InvalidInputError(f"split_occluders must be True or False, got {self.split_occluders!r}")
         set_(self, "split_occluders", bool(self.split_occluders))
+        if not isinstance(self.split_corners, (bool, np.bool_)):
+            raise InvalidInputError(f"split_corners must be True or False, got {self.split_corners!r}")
+        set_(self, "split_corners", bool(self.split_corners))
         set_(self, "track_class_hits", integer(self.track_class_hits, "track_class_hits", minimum=0))
         set_(self, "map_share", finite(self.map_share, "map_share", positive=True))
         if self.map_share > 1:

@@ -3,7 +3,7 @@
 //! cluster ([`perceive_frame`]); the frames of a log on several threads ([`perceive_frames`]).
 //! Frames are independent, so the result does not depend on the number of threads.
 
-use crate::cluster::{self, JumpParams, OccluderSplit, ScanLinks, SizeLimits};
+use crate::cluster::{self, CornerSplit, JumpParams, OccluderSplit, ScanLinks, SizeLimits};
 use crate::cputime::thread_seconds;
 pub use crate::detection::{Detection, Kind};
 use crate::shapes::{self, ClassifierConfig, View};
@@ -81,6 +81,9 @@ pub struct PerceptionConfig {
     /// clusters of their own before the links ([`cluster::split_occluders`]): a walker
     /// beside a wall. `None`: clusters as the point clustering made them.
     pub occluders: Option<OccluderSplit>,
+    /// With `links`, the joined clusters are cut at inside corners, where two surfaces
+    /// meet ([`cluster::split_corners`]): a desk against a wall. `None`: no cut.
+    pub corners: Option<CornerSplit>,
 }
 
 /// The scanner of a run of frames: beam angles with their cosines and sines (computed once
@@ -149,11 +152,11 @@ pub fn perceive_frame(
     let point_labels = match config.clustering {
         Clustering::Euclidean { tolerance } => {
             let labels = cluster::euclidean_clusters(&pts, tolerance, first)?;
-            link(&pts, &beams, ranges, labels, config, limits)?
+            link(&pts, &beams, ranges, labels, config, limits, sensor)?
         }
         Clustering::Knn { k, tolerance } => {
             let labels = cluster::knn_clusters(&pts, k, tolerance, first)?;
-            link(&pts, &beams, ranges, labels, config, limits)?
+            link(&pts, &beams, ranges, labels, config, limits, sensor)?
         }
         Clustering::Jump(params) => {
             let per_beam = cluster::jump_segments(&masked, sensor.angles, params, limits)?;
@@ -190,8 +193,9 @@ pub fn perceive_frame(
     })
 }
 
-/// `labels` (of the returns `pts` on `beams` of the frame's `ranges`) split at occluders
-/// and joined by links along the scan as `config` says, else as they are.
+/// `labels` (of the returns `pts` on `beams` of the frame's `ranges`) split at occluders,
+/// joined by links along the scan and cut at inside corners as `config` says, else as
+/// they are.
 fn link(
     pts: &[[f64; 2]],
     beams: &[usize],
@@ -199,6 +203,7 @@ fn link(
     labels: Vec<i64>,
     config: &PerceptionConfig,
     limits: SizeLimits,
+    sensor: &Sensor,
 ) -> Result<Vec<i64>> {
     let Some(links) = config.links else {
         return Ok(labels);
@@ -210,7 +215,14 @@ fn link(
         }
         None => labels,
     };
-    cluster::link_along_scan(pts, beams, ranges.len(), &labels, links, limits)
+    let labels = cluster::link_along_scan(pts, beams, ranges.len(), &labels, links, limits)?;
+    match config.corners {
+        Some(split) => {
+            let origin = [sensor.mount[0], sensor.mount[1]];
+            cluster::split_corners(pts, beams, ranges.len(), &labels, origin, split)
+        }
+        None => Ok(labels),
+    }
 }
 
 /// Every frame of `ranges` (`frames x beams`, row-major) through the chain on up to
@@ -310,6 +322,7 @@ mod tests {
             classifier,
             links: None,
             occluders: None,
+            corners: None,
         };
         let ranges: Vec<f64> = (0..40).flat_map(|f| room(0.01 * f as f64)).collect();
         perceive_frames(&ranges, &sensor, &config, threads).unwrap()
@@ -379,6 +392,7 @@ mod tests {
             classifier: Classifier::Paper,
             links: None,
             occluders: None,
+            corners: None,
         };
         assert!(perceive_frames(&[1.0, 1.0, 1.0], &sensor, &config, 1).is_err());
         assert!(perceive_frames(&[], &sensor, &config, 4)

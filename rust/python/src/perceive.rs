@@ -3,7 +3,7 @@
 
 use crate::cluster::points_fast;
 use crate::convert::{array2, IntoPyResult};
-use lidar2d_core::cluster::{JumpParams, OccluderSplit, ScanLinks};
+use lidar2d_core::cluster::{CornerSplit, JumpParams, OccluderSplit, ScanLinks};
 use lidar2d_core::perceive::{
     self, Classifier, Clustering, Detection, Perceived, PerceptionConfig, Sensor,
 };
@@ -35,6 +35,8 @@ pub(crate) struct PyClassifierConfig {
     spacing_ratio: f64,
     #[pyo3(attribute)]
     split_occluders: bool,
+    #[pyo3(attribute)]
+    split_corners: bool,
 }
 
 /// The classifier: a `ClassifierConfig` for the fitted one, `None` for the paper's.
@@ -211,12 +213,28 @@ pub fn perceive_frames<'py>(
             max_gap: c.dropout_beams,
             wrap,
         });
+    // Inside corners beside a box's corner: the outline simplified at four noise
+    // deviations plus 1 cm (at three, 2 cm of RPLIDAR noise zigzags a wall seen from 1 m
+    // into corners 0.1 m apart), legs of 0.15 m and three returns turning by 30 degrees.
+    let corners = classifier_
+        .as_ref()
+        .filter(|c| c.split_corners)
+        .map(|c| CornerSplit {
+            tolerance: 4.0 * c.range_noise + 0.01,
+            min_leg: 0.15,
+            min_points: min_size.max(3),
+            min_turn: 30f64.to_radians(),
+            max_gap: c.dropout_beams,
+            max_step: clustering_.1,
+            wrap,
+        });
     let config = PerceptionConfig {
         clustering: clustering(clustering_).py(py)?,
         min_size,
         classifier: classifier(classifier_),
         links,
         occluders,
+        corners,
     };
     let (range_limits, mount, beam_step) = (sensor.3, sensor.4, sensor.5);
     let frames: Vec<Perceived> = py

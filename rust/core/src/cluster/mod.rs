@@ -8,6 +8,7 @@
 //! order of their first point, and `-1` marks points that belong to no kept cluster
 //! (non-finite points, or clusters outside `[min_size, max_size]`).
 
+mod corners;
 mod dense;
 mod euclidean;
 mod knn;
@@ -16,6 +17,7 @@ mod ordered;
 mod tests;
 mod union_find;
 
+pub use corners::{split_corners, CornerSplit};
 pub use euclidean::euclidean_clusters;
 pub use knn::knn_clusters;
 pub use ordered::{

@@ -482,7 +482,7 @@ pub fn split_occluders(
 
 /// The number of clusters `labels` name (its largest label + 1; `< 0`: no cluster), which
 /// must not exceed the `n` items (`what`) they label.
-fn cluster_count(labels: &[i64], n: usize, what: &str) -> Result<usize> {
+pub(super) fn cluster_count(labels: &[i64], n: usize, what: &str) -> Result<usize> {
     let n_c = labels
         .iter()
         .copied()
