@@ -387,7 +387,8 @@ class OccupancyGridCore:
 @final
 class FrontEnd:
     """SLAM's per-scan front end: registration from competing guesses, moving points
-    dropped and registered again without them, the keyframe decision."""
+    dropped and registered again without them, the match polished with the ``polish`` ICP's
+    tighter kernel, the keyframe decision."""
 
     def __new__(
         cls,
@@ -403,6 +404,7 @@ class FrontEnd:
         moving: tuple[float, float] | None,
         local_map_keyframes: int,
         movement_threshold: tuple[float, float],
+        polish: IcpConfig | None = None,
     ) -> FrontEnd: ...
     @staticmethod
     def predict(

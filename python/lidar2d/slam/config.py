@@ -83,6 +83,11 @@ class ScanMatchingConfig:
             such scans never become keyframes).
         max_deskew_speed: ``(m/s, rad/s)``: a faster motion prediction is an odometry
             glitch, not motion to undo during a sweep.
+        polish_kernel_width: the kernel (m) of a last ICP pass from the match's pose
+            (:attr:`polish_icp`): the wide kernel of :attr:`icp` gives the basin a guess
+            needs, this tighter one the precision (clutter, walkers and grazing returns a
+            few cm off a surface pull less). The match stands where the pass loses it (too
+            few inliers, a jump, a degenerate geometry). ``None`` turns it off.
     """
 
     icp: IcpConfig = SCAN_ICP
@@ -94,14 +99,19 @@ class ScanMatchingConfig:
     degeneracy_ratio: float = 100.0
     min_points: int = 20
     max_deskew_speed: tuple[float, float] = (3.0, 3.0)
+    polish_kernel_width: float | None = 0.1
     coarse_icp: IcpConfig = field(init=False, repr=False, compare=False)
     """Derived from :attr:`icp`: the same method and kernel with a gate
     :data:`COARSE_GATE_FACTOR` times wider, a :data:`COARSE_KERNEL_WIDTH` kernel,
     :data:`COARSE_MAX_ITERATIONS` iterations to :data:`COARSE_TOLERANCE`."""
+    polish_icp: IcpConfig | None = field(init=False, repr=False, compare=False)
+    """Derived from :attr:`icp`: the same ICP with the :attr:`polish_kernel_width` kernel
+    (None when that is)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.icp, IcpConfig):
             raise InvalidInputError(f"icp must be a lidar2d.IcpConfig, got {type(self.icp).__name__}")
+        polish = None if self.polish_kernel_width is None else finite(self.polish_kernel_width, "polish_kernel_width", positive=True)
         _store(
             self,
             coarse_turn=finite(self.coarse_turn, "coarse_turn", nonnegative=True),
@@ -112,6 +122,8 @@ class ScanMatchingConfig:
             degeneracy_ratio=finite(self.degeneracy_ratio, "degeneracy_ratio", positive=True),
             min_points=integer(self.min_points, "min_points", minimum=3),
             max_deskew_speed=_pair(self.max_deskew_speed, "max_deskew_speed", positive=True),
+            polish_kernel_width=polish,
+            polish_icp=None if polish is None else self.icp.replace(kernel_width=polish),
             coarse_icp=self.icp.replace(
                 kernel_width=COARSE_KERNEL_WIDTH,
                 max_correspondence_distance=COARSE_GATE_FACTOR * self.icp.max_correspondence_distance,
@@ -385,6 +397,7 @@ OPTIONS: dict[str, tuple[str, str]] = {
     "local_map_keyframes": ("keyframes", "local_map_keyframes"),
     "local_map_voxel": ("keyframes", "local_map_voxel"),
     "max_correction": ("scan_matching", "max_correction"),
+    "polish_kernel_width": ("scan_matching", "polish_kernel_width"),
     "drop_moving_points": ("moving_points", "enabled"),
     "optimization_interval": ("optimization", "interval"),
     "loop_closure_auto_rollback": ("optimization", "auto_rollback"),

@@ -62,12 +62,12 @@ class Slam:
             ``local_map_keyframes``, ``local_map_voxel``, ``icp_max_correspondence_distance``,
             ``loop_closure_angular_window``, ``loop_closure_min_travel``, ``max_correction``,
             ``loop_closure_interval``, ``loop_closure_max_drift``, ``loop_closure_view_margin``,
-            ``rollback_chi2``, ``deskew``, ``drop_moving_points`` (see :meth:`SlamConfig.replace <lidar2d.slam.config.SlamConfig.replace>`).
+            ``rollback_chi2``, ``deskew``, ``drop_moving_points``, ``polish_kernel_width`` (see :meth:`SlamConfig.replace <lidar2d.slam.config.SlamConfig.replace>`).
 
     Each scan is matched (point-to-line ICP) against the voxelised points of the last
     ``local_map_keyframes`` keyframes, starting from the odometry increment, and from constant
     velocity and from standing still when that fails or disagrees (real odometry stalls and
-    jumps). Keyframes are pose-graph nodes; consecutive ones are joined by edges whose
+    jumps); the match is then polished from its pose with a tighter kernel. Keyframes are pose-graph nodes; consecutive ones are joined by edges whose
     uncertainty grows with the step. Loop closures are searched with the correlative
     branch-and-bound matcher in old keyframes nearby, verified by ICP and confirmed by a
     second view (:mod:`lidar2d.slam.loop_closure`). The graph is optimised with a Cauchy kernel.
@@ -118,6 +118,7 @@ class Slam:
             (mp.margin, mp.max_fraction) if mp.enabled else None,
             cfg.keyframes.local_map_keyframes,
             cfg.keyframes.movement_threshold,
+            None if sm.polish_icp is None else sm.polish_icp._native,
         )
         self._beams: tuple[FloatArray, FloatArray, FloatArray] | None = None  # angles, cos, sin
         self._grid: OccupancyGrid | None = None
@@ -157,7 +158,7 @@ class Slam:
         # 4-7. In the core, in one call: register (ICP of the scan against the local map of
         #    recent keyframes from each guess); find the moving points, where the local map's
         #    keyframes saw free space, at the pose just found, and when there are any register
-        #    again without them from there; decide a keyframe (enough motion since the last
+        #    again without them from there; polish the match with a tighter kernel; decide a keyframe (enough motion since the last
         #    one, enough still points to map) and give its still points at the final pose.
         xyt, reason, relative, keyframe, still = self._front.register(
             self._localmap, points, guesses, self._last_pose.tolist()

@@ -34,6 +34,9 @@ pub struct Config {
     pub icp: icp::Config,
     /// The coarse pass before it on fast turns and competing guesses.
     pub coarse_icp: icp::Config,
+    /// The last pass, from the registered pose, with a tighter kernel: the fine ICP's wide
+    /// kernel gives the basin, this one the precision. `None`: the match stands.
+    pub polish: Option<icp::Config>,
     /// A predicted turn (rad) above which the coarse pass runs.
     pub coarse_turn: f64,
     /// `(m, rad)`: a match farther from its guess is distrusted; guesses farther apart
@@ -183,6 +186,18 @@ pub fn register(
             (pose, fallback) = constrain(&a, pose, cfg.degeneracy_ratio);
         }
     }
+    // 5b. Polish a full match with the tight kernel (kept unless it loses the match or
+    //     finds the geometry degenerate).
+    if let (None, Some(polish)) = (&fallback, &cfg.polish) {
+        let src: &[[f64; 2]] = if kept.len() >= cfg.min_points {
+            &kept
+        } else {
+            points
+        };
+        if let Some(p) = polished(&target, cfg, polish, src, pose)? {
+            pose = p;
+        }
+    }
     // 6. Keyframe: moved or turned enough since the last one, with enough still points.
     let rel = compose(inverse(keyframe_pose), pose);
     let (shift, turn) = cfg.movement_threshold;
@@ -268,6 +283,28 @@ fn fine_match(
         }
     }
     icp::align(points, target, start, &cfg.icp)
+}
+
+/// The pose of `src` polished from the registered `pose` with the `polish` ICP; `None`
+/// when that match is distrusted or degenerate (the registered pose stands then).
+fn polished(
+    target: &Target,
+    cfg: &Config,
+    polish: &icp::Config,
+    src: &[[f64; 2]],
+    pose: [f64; 3],
+) -> Result<Option<[f64; 3]>> {
+    if target.len() < cfg.min_points || src.len() < cfg.min_points {
+        return Ok(None);
+    }
+    let a = icp::align(src, target, pose, polish)?;
+    if distrust(&a, pose, src.len(), cfg).is_some() {
+        return Ok(None);
+    }
+    Ok(match constrain(&a, pose, cfg.degeneracy_ratio) {
+        (p, None) => Some(p),
+        (_, Some(_)) => None,
+    })
 }
 
 /// Why the match `a` of `n` points from `guess` is not trusted: too few inliers, or too
@@ -428,6 +465,7 @@ mod tests {
         };
         Config {
             icp,
+            polish: None,
             coarse_icp: icp::Config {
                 kernel_width: 0.5,
                 max_correspondence_distance: 0.9,
@@ -484,6 +522,35 @@ mod tests {
         )
         .unwrap();
         assert!(!r.keyframe && r.still.is_empty());
+    }
+
+    #[test]
+    fn the_tight_polish_lets_clutter_near_a_wall_pull_less() {
+        // A board 13 cm in front of the wall x = 2 in the new scan only: within the gate
+        // and the wide kernel, so it pulls the match towards the board.
+        let mut map = map_at([0.0; 3]);
+        let truth = [0.25, 0.1, 0.05];
+        let (_, _, mut pts) = room(truth, None);
+        let board: Vec<[f64; 2]> = (0..120).map(|i| [1.87, -0.6 + 0.01 * i as f64]).collect();
+        pts.extend(to_frame(truth, &board));
+        let mut error = |polish: Option<icp::Config>| {
+            let cfg = Config {
+                polish,
+                ..config(false)
+            };
+            let r = register(&mut map, &cfg, &pts, &[[0.22, 0.12, 0.04]], [0.0; 3]).unwrap();
+            assert!(r.fallback.is_none(), "{:?}", r.fallback);
+            (r.pose[0] - truth[0]).hypot(r.pose[1] - truth[1])
+        };
+        let tight = icp::Config {
+            kernel_width: 0.05,
+            ..config(false).icp
+        };
+        let (wide, polished) = (error(None), error(Some(tight)));
+        assert!(
+            wide > 2e-3 && polished < 0.5 * wide,
+            "wide {wide}, polished {polished}"
+        );
     }
 
     #[test]

@@ -31,6 +31,7 @@ pub struct FrontEnd {
 impl FrontEnd {
     #[new]
     #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (icp, coarse_icp, coarse_turn, max_correction, min_inlier_fraction, clean_inlier_fraction, outmatch_ratio, degeneracy_ratio, min_points, moving, local_map_keyframes, movement_threshold, polish=None))]
     fn new(
         icp: &PyIcpConfig,
         coarse_icp: &PyIcpConfig,
@@ -44,6 +45,7 @@ impl FrontEnd {
         moving: Option<(f64, f64)>,
         local_map_keyframes: usize,
         movement_threshold: (f64, f64),
+        polish: Option<PyRef<'_, PyIcpConfig>>,
     ) -> Self {
         let moving = moving.map(|(margin, max_fraction)| MovingConfig {
             margin,
@@ -53,6 +55,7 @@ impl FrontEnd {
             cfg: Config {
                 icp: *icp.config(),
                 coarse_icp: *coarse_icp.config(),
+                polish: polish.map(|p| *p.config()),
                 coarse_turn,
                 max_correction,
                 min_inlier_fraction,
