@@ -164,6 +164,15 @@ def test_bad_arguments() -> None:
         Slam().add_scan(Scan([1.0], [0.0]), odometry=(0, np.nan, 0))
     with pytest.raises(lidar2d.InvalidInputError, match="loop_closure_max_drift"):
         Slam(loop_closure_max_drift=-0.01)
+    with pytest.raises(lidar2d.InvalidInputError, match="polish_kernel_width"):
+        Slam(polish_kernel_width=0.0)
+
+
+def test_the_polish_is_the_scan_icp_with_its_kernel() -> None:
+    sm = Slam().config.scan_matching
+    assert sm.polish_icp == sm.icp.replace(kernel_width=sm.polish_kernel_width)
+    assert sm.polish_kernel_width < sm.icp.kernel_width
+    assert Slam(polish_kernel_width=None).config.scan_matching.polish_icp is None
 
 
 def test_loop_closure_reach_grows_with_the_drift_since_the_last_one() -> None:
