@@ -228,6 +228,39 @@ def test_a_face_on_a_short_mapped_line_stays_a_box() -> None:
     assert _kinds(out) == ["square"]
 
 
+def _corridor_piece(walls: list[list[list[float]]]) -> tuple[list, lidar2d.OccupancyGrid, StaticMap]:
+    """A 0.9 m stretch (|x| < 0.45) of the wall along y = 2 m, seen between two pillars,
+    and the map of ``walls`` built by scans along the line."""
+    world = lidar2d.World(walls=walls)
+    lidar = lidar2d.Lidar(beams=720, max_range=18.0, range_noise=0.005, seed=2)
+    grid = lidar2d.OccupancyGrid(20.0, 18.0)
+    for _ in range(3):
+        for x in np.linspace(-4.0, 4.0, 9):
+            grid.insert_scan(lidar.scan(world, (x, 0.0, 0.0)), (x, 0.0, 0.0))
+    scan = lidar.scan(world, (0.0, 0.0, 0.0))
+    keep = np.abs(scan.ranges * np.cos(scan.angles)) < 0.45
+    piece = lidar2d.Scan(np.where(keep, scan.ranges, np.inf), scan.angles, max_range=18.0)
+    [(labels, dets)] = perceive_scans([piece])
+    assert _kinds(dets) == ["square"]
+    return [(dets, piece.points("robot"), labels[piece.valid])], grid, StaticMap.from_grid(grid)
+
+
+def test_a_corridor_wall_piece_between_two_doorways_is_a_wall() -> None:
+    # As office-rplidar-a2-000's corridor wall piece: 1.2 m between two 1.5 m doorways, its
+    # own structure in the map (no longer than a box, 1.725 m, so the piece could be a
+    # box's face), one line of cells; beyond each doorway the wall goes on for 4 m.
+    frames, _, static = _corridor_piece([[[-6.1, 2.0], [-2.1, 2.0]], [[-0.6, 2.0], [0.6, 2.0]], [[2.1, 2.0], [6.1, 2.0]]])
+    [s] = set(static.structure_of(np.array([[-0.4, 2.0], [0.4, 2.0]])).tolist())
+    assert s >= 0 and static.rectangles[s, 2] < 1.3 and static.rectangles[s, 3] <= 0.1
+    [out] = label_with_map(frames, np.zeros((1, 3)), static, ClassifierConfig())
+    assert _kinds(out) == ["wall"]
+    # A box's face in line with another box's face beyond a 1 m gap stays a box: the line
+    # does not go on for more than a box's length there.
+    frames, _, static = _corridor_piece([[[-0.6, 2.0], [0.6, 2.0]], [[1.6, 2.0], [2.8, 2.0]]])
+    [out] = label_with_map(frames, np.zeros((1, 3)), static, ClassifierConfig())
+    assert _kinds(out) == ["square"]
+
+
 def test_label_with_map_refuses_poses_that_do_not_match_the_frames() -> None:
     frames, grid = _piece_on_mapped_wall(12.0)
     with pytest.raises(lidar2d.InvalidInputError, match="offsets"):

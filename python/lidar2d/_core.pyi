@@ -146,7 +146,7 @@ def label_with_map(
         NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_],
     ],
     grid: tuple[NDArray[np.int64], NDArray[np.bool_], tuple[float, float], float],
-    rules: tuple[NDArray[np.bool_], NDArray[np.float64], float, float, float],
+    rules: tuple[NDArray[np.bool_], NDArray[np.float64], NDArray[np.bool_], float, float, float],
 ) -> tuple[NDArray[np.int64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.float64], NDArray[np.float64]]:
     """What the map says of each cluster of a run: ``(structure (N,), to_box (N,), to_wall
     (N,), line (N, 5) = (mean x, mean y, axis, lo, hi), share (N,))``, share being the

@@ -13,6 +13,10 @@ apart:
   longer than any box (a straight piece's run goes on across doorways), or when it is a
   corner seen from inside on a structure longer than any box; a box's corner or a straight
   face that does not go on (a desk against a wall) keeps its label;
+- a straight cluster on a structure narrower and no longer than a box (a line of cells:
+  a corridor wall piece between two doorways that the map holds apart from the rest of
+  its wall) is a wall when, across a doorway, the mapped line goes on for more than a
+  box's length; another box's face in line with it does not go on so far;
 - a cluster lying on an object that the classifier called a wall, or a circle too large
   for a circle, is a box of the object's rectangle (boxes of any aspect ratio); a partial
   view of a box (one face, or an occluded end) takes the object's rectangle too, so its
@@ -305,10 +309,13 @@ def label_and_share(
     partial = (kinds == _SQUARE) & (occluded | (faces < 2))
     n_s = len(static.rectangles)
     lengths = static.rectangles[:, 2].copy() if n_s else np.zeros(0)
+    # Narrower than any box (as :meth:`StaticMap.objects` says): a line of cells, blurred
+    # by noise to 2-4 cells, not a box's outline.
+    thin = static.rectangles[:, 3] < config.min_box_side if n_s else np.zeros(0, dtype=bool)
     best, to_box, to_wall, line, share = _core.label_with_map(
         (np.ascontiguousarray(pts, dtype=np.float64), lab, point_offset, offset, as_poses(poses, "poses"), kinds, partial),
         (static.structure, static.occupied, (float(static.origin[0]), float(static.origin[1])), static.resolution),
-        (static.objects(config), lengths, config.map_share, 1.15 * config.max_box_side, 2.3 * config.max_radius),
+        (static.objects(config), lengths, thin, config.map_share, 1.15 * config.max_box_side, 2.3 * config.max_radius),
     )
     rect = static.rectangles[np.maximum(best, 0)] if n_s else np.zeros((n, 5))
     mean, axis, lo, hi = line[:, :2], line[:, 2], line[:, 3], line[:, 4]

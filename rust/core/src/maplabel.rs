@@ -180,6 +180,9 @@ pub struct MapRules<'a> {
     pub objects: &'a [bool],
     /// Per structure: its rectangle's length (m).
     pub lengths: &'a [f64],
+    /// Per structure: narrower than any box, a line of cells (a wall piece mapped apart
+    /// from the rest of its wall, or a face seen from one side only).
+    pub thin: &'a [bool],
     /// Share of a cluster's points that must lie on a structure for it to count.
     pub map_share: f64,
     /// Longer than this (m) is longer than any box.
@@ -244,9 +247,9 @@ pub fn label_with_map(
             "frame offsets do not match the points and clusters"
         ));
     }
-    if rules.objects.len() != rules.lengths.len() {
+    if rules.objects.len() != rules.lengths.len() || rules.thin.len() != rules.lengths.len() {
         return Err(invalid!(
-            "objects and lengths must have one entry per structure"
+            "objects, lengths and thin must have one entry per structure"
         ));
     }
     let n_s = rules.objects.len();
@@ -397,13 +400,24 @@ pub fn label_with_map(
         let ahead = [l.mean[0] + l.hi * u[0], l.mean[1] + l.hi * u[1]];
         let behind = [l.mean[0] + l.lo * u[0], l.mean[1] + l.lo * u[1]];
         let back = [-u[0], -u[1]];
-        // Across doorways only on a structure longer than a box (the building), where a
-        // short straight piece is a wall between doorways; a small structure's face (a box
-        // apart from the walls) would find some wall at a shallow angle within the gap.
-        let runs = if shape == Shape::Straight && length > rules.longest {
-            let reach = rules.longest + DOORWAY;
-            grid.run_across_gaps(ahead, u, reach, DOORWAY, REJOIN)
-                + grid.run_across_gaps(behind, back, reach, DOORWAY, REJOIN)
+        // Across doorways on a structure longer than a box (the building), where a short
+        // straight piece is a wall between doorways; a small structure's face (a box apart
+        // from the walls) would find some wall at a shallow angle within the gap. On a
+        // small thin structure (a corridor wall between two doorways that the map holds
+        // apart) only where the line goes on beyond the doorway for more than a box's
+        // length: a box's face in line with another box's is not followed.
+        let rejoin = if length > rules.longest {
+            Some(REJOIN)
+        } else if rules.thin[l.structure as usize] {
+            Some(rules.longest)
+        } else {
+            None
+        };
+        let runs = if let (Shape::Straight, Some(rejoin)) = (shape, rejoin) {
+            // Far enough for the line to go on by `rejoin` beyond the widest doorway.
+            let reach = rules.longest + DOORWAY + rejoin - REJOIN;
+            grid.run_across_gaps(ahead, u, reach, DOORWAY, rejoin)
+                + grid.run_across_gaps(behind, back, reach, DOORWAY, rejoin)
         } else {
             grid.straight_run(ahead, u, rules.longest)
                 + grid.straight_run(behind, back, rules.longest)
@@ -540,6 +554,7 @@ mod tests {
         let mut rules = MapRules {
             objects: &[false],
             lengths: &[3.0],
+            thin: &[false],
             map_share: 0.5,
             longest: 5.0,
             largest_circle: 1.0,
@@ -563,6 +578,58 @@ mod tests {
     }
 
     #[test]
+    fn a_thin_piece_between_doorways_is_a_wall_where_its_line_goes_on_beyond_one() {
+        // Row 4 (y = 0.45 m): a wall piece of 1.0 m (x 1.0-2.0, structure 1, mapped apart),
+        // a 1 m doorway, then x 3.0-5.5 (structure 0); a 1 m cluster of points on the
+        // piece, a square to the classifier. Longer than a box: 1.5 m.
+        let (rows, cols) = (10, 60);
+        let mut occupied = vec![false; rows * cols];
+        let mut structure = vec![-1i64; rows * cols];
+        for c in (10..20).chain(30..55) {
+            occupied[4 * cols + c] = true;
+            for r in 3..6 {
+                structure[r * cols + c] = i64::from(c < 20);
+            }
+        }
+        let g = StructureGrid {
+            structure: &structure,
+            occupied: &occupied,
+            shape: (rows, cols),
+            origin: [0.0, 0.0],
+            resolution: 10.0,
+        };
+        let points: Vec<[f64; 2]> = (0..11).map(|i| [1.0 + 0.1 * i as f64, 0.45]).collect();
+        let labels = vec![0i64; points.len()];
+        let frames = FrameClusters {
+            points: &points,
+            labels: &labels,
+            point_offsets: &[0, points.len()],
+            cluster_offsets: &[0, 1],
+            poses: &[[0.0, 0.0, 0.0]],
+            kinds: &[Kind::Square as i64],
+            partial: &[false],
+        };
+        let mut rules = MapRules {
+            objects: &[false, false],
+            lengths: &[2.5, 1.0],
+            thin: &[true, false],
+            map_share: 0.5,
+            longest: 1.5,
+            largest_circle: 1.0,
+        };
+        // A small structure that is not thin (a box's outline) is not followed.
+        let out = label_with_map(&frames, &g, &rules).unwrap();
+        assert_eq!(out[0].structure, 1);
+        assert!(!out[0].to_wall);
+        // Thin, its line goes on for 2.5 m beyond the doorway: a wall.
+        rules.thin = &[true, true];
+        assert!(label_with_map(&frames, &g, &rules).unwrap()[0].to_wall);
+        // Not when what lies beyond is no longer than a box (another box's face).
+        rules.longest = 2.6;
+        assert!(!label_with_map(&frames, &g, &rules).unwrap()[0].to_wall);
+    }
+
+    #[test]
     fn mismatched_offsets_are_refused() {
         let (s, o) = wall_grid();
         let g = grid(&s, &o);
@@ -578,6 +645,7 @@ mod tests {
         let rules = MapRules {
             objects: &[false],
             lengths: &[3.0],
+            thin: &[false],
             map_share: 0.5,
             longest: 5.0,
             largest_circle: 1.0,

@@ -26,10 +26,11 @@ type PyGrid<'py> = (
     f64,
 );
 
-/// `(objects (S,), lengths (S,), map_share, longest, largest_circle)`.
+/// `(objects (S,), lengths (S,), thin (S,), map_share, longest, largest_circle)`.
 type PyRules<'py> = (
     PyReadonlyArray1<'py, bool>,
     PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, bool>,
     f64,
     f64,
     f64,
@@ -85,8 +86,9 @@ pub fn label_with_map<'py>(
     let shape = (structure_.shape()[0], structure_.shape()[1]);
     let structure: Vec<i64> = structure_.as_array().iter().copied().collect();
     let occupied: Vec<bool> = occupied_.as_array().iter().copied().collect();
-    let (objects, lengths, map_share, longest, largest_circle) = rules;
+    let (objects, lengths, thin, map_share, longest, largest_circle) = rules;
     let (objects, lengths) = (objects.as_array().to_vec(), lengths.as_array().to_vec());
+    let thin = thin.as_array().to_vec();
     let out = py
         .detach(|| {
             let frames = FrameClusters {
@@ -108,6 +110,7 @@ pub fn label_with_map<'py>(
             let rules = MapRules {
                 objects: &objects,
                 lengths: &lengths,
+                thin: &thin,
                 map_share,
                 longest,
                 largest_circle,
