@@ -6,7 +6,8 @@
 //! is within the clustering distance of it, so without a cut desk and wall are one cluster,
 //! a wall to the classifier.
 
-use super::ordered::cluster_count;
+use super::ordered::{check_scan_order, cluster_count};
+use crate::shapes::{cross, dot, norm, sub};
 use crate::{invalid, Result};
 
 /// Settings of [`split_corners`].
@@ -50,16 +51,7 @@ pub fn split_corners(
     split: CornerSplit,
 ) -> Result<Vec<i64>> {
     let n = points.len();
-    if beams.len() != n || labels.len() != n {
-        return Err(invalid!(
-            "points, beams and labels must have the same length, got {n}, {} and {}",
-            beams.len(),
-            labels.len()
-        ));
-    }
-    if beams.windows(2).any(|w| w[1] <= w[0]) || beams.last().is_some_and(|&b| b >= n_beams) {
-        return Err(invalid!("beams must increase and be < n_beams ({n_beams})"));
-    }
+    check_scan_order(n, beams, n_beams, labels)?;
     let finite_nonneg = |v: f64| v.is_finite() && v >= 0.0;
     if !(split.tolerance.is_finite() && split.tolerance > 0.0) {
         return Err(invalid!(
@@ -234,20 +226,8 @@ fn simplify(m: usize, p: &impl Fn(usize) -> [f64; 2], tolerance: f64) -> Vec<usi
     (0..m).filter(|&k| keep[k]).collect()
 }
 
-fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[1] - a[1] * b[0]
-}
-
-fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
-}
-
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    (a[0] - b[0]).hypot(a[1] - b[1])
+    norm(sub(a, b))
 }
 
 /// Which side of the line from `a` to `b` the point `q` lies on (the sign), times the

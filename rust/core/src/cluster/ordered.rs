@@ -240,16 +240,7 @@ pub fn link_along_scan(
     limits: SizeLimits,
 ) -> Result<Vec<i64>> {
     let n = points.len();
-    if beams.len() != n || labels.len() != n {
-        return Err(invalid!(
-            "points, beams and labels must have the same length, got {n}, {} and {}",
-            beams.len(),
-            labels.len()
-        ));
-    }
-    if beams.windows(2).any(|w| w[1] <= w[0]) || beams.last().is_some_and(|&b| b >= n_beams) {
-        return Err(invalid!("beams must increase and be < n_beams ({n_beams})"));
-    }
+    check_scan_order(n, beams, n_beams, labels)?;
     if !(links.spacing_ratio.is_finite() && links.spacing_ratio >= 0.0) {
         return Err(invalid!(
             "spacing_ratio must be finite and >= 0, got {}",
@@ -478,6 +469,27 @@ pub fn split_occluders(
         i = next(e);
     }
     Ok(out)
+}
+
+/// Checks that `n` returns have one beam and one label each, their beams increasing and
+/// below `n_beams` (returns in scan order).
+pub(super) fn check_scan_order(
+    n: usize,
+    beams: &[usize],
+    n_beams: usize,
+    labels: &[i64],
+) -> Result<()> {
+    if beams.len() != n || labels.len() != n {
+        return Err(invalid!(
+            "points, beams and labels must have the same length, got {n}, {} and {}",
+            beams.len(),
+            labels.len()
+        ));
+    }
+    if beams.windows(2).any(|w| w[1] <= w[0]) || beams.last().is_some_and(|&b| b >= n_beams) {
+        return Err(invalid!("beams must increase and be < n_beams ({n_beams})"));
+    }
+    Ok(())
 }
 
 /// The number of clusters `labels` name (its largest label + 1; `< 0`: no cluster), which
