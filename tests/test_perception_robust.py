@@ -11,7 +11,7 @@ import pytest
 
 import lidar2d
 from lidar2d.perception.config import ClassifierConfig
-from lidar2d.perception.pipeline import perceive_scans
+from lidar2d.perception.pipeline import deskewed_points, perceive_scans
 from lidar2d.perception.static_map import StaticMap, label_with_map
 
 #: Links off: the fixed clustering distance alone, as before this work.
@@ -412,3 +412,34 @@ def test_a_rooms_corner_and_a_wall_piece_beside_a_doorway_are_not_cut(noise: flo
     [(labels, dets)] = perceive_scans([lidar.scan(world, (0.0, 0.0, 0.0))], classifier=cfg)
     assert _kinds(dets) == ["wall"]
     assert (labels[np.asarray(lidar.scan(world, (0.0, 0.0, 0.0)).hit_ids) >= 0] == 0).all()
+
+
+def test_a_turning_robots_returns_are_put_where_they_were_measured() -> None:
+    # A 10 Hz spinning scanner on a robot turning at 0.5 rad/s in front of a wall x = 5 m:
+    # beam i is measured tau_i after the scan's time, the robot then turned by 0.5 tau_i.
+    # Map labelling puts the returns in the world at the frame's pose estimate, so they
+    # must be in the robot frame of the scan's time (the oracle: the wall's line).
+    w, n = 0.5, 800
+    angles = np.linspace(-np.pi, np.pi, n, endpoint=False)
+    tau = np.linspace(0.0, 0.1, n, endpoint=False)
+    times = np.array([0.0, 0.1, 0.2])
+    poses = np.array([[0.0, 0.0, w * t] for t in times])
+    scans = []
+    for t, pose in zip(times, poses):
+        direction = pose[2] + w * tau + angles
+        ranges = np.where(np.cos(direction) > 0.3, 5.0 / np.cos(direction), np.inf)
+        scans.append(lidar2d.Scan(ranges, angles, t, max_range=18.0, beam_times=tau))
+    raw = [s.points("robot") for s in scans]
+    fixed = deskewed_points(scans, raw, poses, times)
+    for f in range(3):
+        c, s = np.cos(poses[f, 2]), np.sin(poses[f, 2])
+        x_raw = c * raw[f][:, 0] - s * raw[f][:, 1]
+        x = c * fixed[f][:, 0] - s * fixed[f][:, 1]
+        assert np.abs(x - 5.0).max() < 1e-6
+        assert np.abs(x_raw - 5.0).max() > 0.3  # 0.05 rad at the sweep's end, 10 m out
+    # Without beam times, or across a jump of the estimate, the points stay as given.
+    still = deskewed_points([lidar2d.Scan(s.ranges, angles, s.time, max_range=18.0) for s in scans], raw, poses, times)
+    assert all(a is b for a, b in zip(still, raw))
+    jump = poses.copy()
+    jump[1:, 2] += 1.0  # 10 rad/s between frames 0 and 1
+    assert deskewed_points(scans, raw, jump, times)[1] is raw[1]

@@ -148,6 +148,53 @@ def perceive_scans(
     return out
 
 
+#: Fastest motion (m/s, rad/s) undone in a sweep: a faster step between two pose estimates
+#: is a jump of the estimate (a loop closure, a relocalization), not the robot's motion.
+DESKEW_TOP_SPEED = (3.0, 3.0)
+
+
+def deskewed_points(
+    scans: Sequence[Scan], points: Sequence[FloatArray], poses: FloatArray, times: FloatArray
+) -> list[FloatArray]:
+    """Each scan's valid returns in the robot frame at the scan's time, the robot's motion
+    during the sweep undone: beam ``i`` of a scan with :attr:`~lidar2d.Scan.beam_times` was
+    measured ``beam_times[i]`` s after :attr:`~lidar2d.Scan.time`, and the robot moved
+    meanwhile at the velocity between the pose estimates ``poses`` (``(F, 3)``, world frame)
+    of that frame and the one before (the one after, for the first). A spinning 10 Hz
+    scanner (an RPLIDAR A2) on a robot turning at 0.3 rad/s puts a wall 10 m away 0.3 m
+    off by the end of its sweep; map labelling puts the returns in the world at the frame's
+    pose, where such a wall misses its mapped cells.
+
+    Scans without beam times keep their ``points`` (the robot-frame returns of each scan,
+    as :meth:`Scan.points("robot") <lidar2d.Scan.points>`), as do frames whose step between
+    pose estimates is faster than :data:`DESKEW_TOP_SPEED`.
+    """
+    from ..se2 import compose, inverse
+
+    out = list(points)
+    n = len(scans)
+    trig: tuple[Any, ...] | None = None
+    for f, scan in enumerate(scans):
+        if scan.beam_times is None or n < 2:
+            continue
+        a, b = (f - 1, f) if f > 0 else (0, 1)
+        dt = float(times[b] - times[a])
+        if not dt > 0.0:
+            continue
+        step = compose(inverse(poses[a]), poses[b])
+        v = (float(step[0]) / dt, float(step[1]) / dt, float(step[2]) / dt)
+        if np.hypot(v[0], v[1]) > DESKEW_TOP_SPEED[0] or abs(v[2]) > DESKEW_TOP_SPEED[1]:
+            continue
+        if trig is None or not (trig[0] is scan.angles or np.array_equal(trig[0], scan.angles)):
+            trig = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))
+        pts, beams = _core.FrontEnd.robot_points(
+            scan.ranges, trig[1], trig[2], scan.min_range, scan.max_range, scan.mount.tolist(), v, scan.beam_times
+        )
+        if len(beams) == len(out[f]):  # the same valid returns, as the labels expect
+            out[f] = pts
+    return out
+
+
 def map_shares(
     frames: Sequence[tuple[Detections, FloatArray, NDArray[np.int64]]], poses: FloatArray, static: StaticMap
 ) -> list[FloatArray]:
@@ -302,6 +349,8 @@ def track_frames(
         pts = [scan.points("robot") for scan in log.scans] if points is None else points
         if len(pts) != f:
             raise InvalidInputError(f"points must have one entry per scan ({f}), got {len(pts)}")
+        # The map is in the world: put each return where it was measured.
+        pts = deskewed_points(log.scans, pts, est, np.asarray(log.times, dtype=np.float64))
         inputs = [(d, p, labels[scan.valid]) for scan, p, (labels, d) in zip(log.scans, pts, perceived)]
         relabelled, shares, sized = label_and_share(inputs, est, static_map, config)
         # Pieces of one mapped object are one detection (a shelf seen past a walker).
