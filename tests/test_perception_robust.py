@@ -443,3 +443,26 @@ def test_a_turning_robots_returns_are_put_where_they_were_measured() -> None:
     jump = poses.copy()
     jump[1:, 2] += 1.0  # 10 rad/s between frames 0 and 1
     assert deskewed_points(scans, raw, jump, times)[1] is raw[1]
+
+
+def test_a_turning_robots_scan_is_deskewed_before_it_is_clustered() -> None:
+    # The turning scanner above, one sweep over a 4 m stretch of the wall x = 5 m: raw, the
+    # returns bend over the sweep (a wall piece that is not straight); with the sweep's
+    # velocity they are on one line again.
+    w, n = 0.5, 800
+    angles = np.linspace(-np.pi, np.pi, n, endpoint=False)
+    tau = np.linspace(0.0, 0.1, n, endpoint=False)
+    direction = w * tau + angles
+    hit = (np.cos(direction) > 0.3) & (np.abs(5.0 * np.tan(direction)) < 2.0)
+    ranges = np.where(hit, 5.0 / np.cos(direction), np.inf)
+    scan = lidar2d.Scan(ranges, angles, 0.0, max_range=18.0, beam_times=tau)
+    [(_, raw)] = perceive_scans([scan])
+    [(labels, fixed)] = perceive_scans([scan], velocities=[[0.0, 0.0, w]])
+    assert _kinds(fixed) == ["wall"] and (labels[hit] == 0).all()
+    assert fixed[0].residual < 1e-3 < raw[0].residual
+    assert fixed[0].center[0] == pytest.approx(5.0, abs=1e-3)
+    # Unknown velocities (NaN) leave the scan as it is; a wrong shape is refused.
+    [(_, same)] = perceive_scans([scan], velocities=[[np.nan] * 3])
+    assert same[0].residual == raw[0].residual
+    with pytest.raises(lidar2d.InvalidInputError, match="velocities"):
+        perceive_scans([scan], velocities=[[0.0, w]])

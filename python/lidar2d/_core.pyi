@@ -134,11 +134,15 @@ def perceive_frames(
     min_size: int,
     classifier_: _ClassifierSettings | None,
     threads: int,
+    velocities: NDArray[np.float64] | None = None,
+    beam_times: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], _DetectionArrays, NDArray[np.float64]]:
     """Frames ``ranges (F, B)`` through the per-frame chain: ``(labels (F, B), offsets
     (F + 1,), detection arrays of all frames, seconds (F, 2))``; ``sensor`` is ``(angles,
     cos, sin, (min_range, max_range), (x, y, cos, sin) of the mount, beam_step)``,
-    ``clustering_`` is ``(method, tolerance, k, lambda, sigma, wrap)``."""
+    ``clustering_`` is ``(method, tolerance, k, lambda, sigma, wrap)``; with
+    ``velocities (F, 3)`` (robot frame, m/s and rad/s) and ``beam_times (B,)`` (s), each
+    frame's returns are deskewed first."""
 
 def label_with_map(
     frames: tuple[

@@ -28,6 +28,7 @@ from ..perception.pipeline import (
     PerceptionFrame,
     perceive_scans,
     run_perception,
+    sweep_velocities,
     track_frames,
     workers_default,
 )
@@ -101,9 +102,13 @@ def _pipeline(
     classifier = ClassifierConfig().replace(range_noise=scenario.lidar.range_noise)
     chain_timings: dict[str, float] = {}
 
+    # The odometry's velocity undoes the motion during each sweep (SLAM's poses come later).
+    velocities = sweep_velocities(log.odometry_poses, np.asarray(log.times, dtype=np.float64))
+
     def chain() -> tuple[list[tuple[NDArray[np.int64], Detections]], list[FloatArray]]:
         perceived = perceive_scans(
-            log.scans, clustering=clustering, k=k, classifier=classifier, workers=workers, timings=chain_timings
+            log.scans, clustering=clustering, k=k, classifier=classifier, workers=workers, timings=chain_timings,
+            velocities=velocities,
         )
         return perceived, [scan.points("robot") for scan in log.scans]
 

@@ -108,11 +108,16 @@ def perceive_scans(
     classifier: ClassifierConfig | None = None,
     workers: int | None = None,
     timings: dict[str, float] | None = None,
+    velocities: Any = None,
 ) -> list[tuple[NDArray[np.int64], Detections]]:
     """The per-frame chain on every scan, without tracking: per frame the beam labels and
     the robot-frame :class:`~lidar2d.perception.detections.Detections`. Arguments as
     :func:`run_perception`; ``timings`` gets the seconds of ``"clustering"`` and
-    ``"classification"`` summed over frames (and so over worker threads)."""
+    ``"classification"`` summed over frames (and so over worker threads). ``velocities``:
+    ``(F, 3)`` the robot-frame velocity ``(vx, vy, w)`` (m/s, rad/s) of each scan's sweep
+    (e.g. :func:`sweep_velocities` of the odometry; NaN rows: unknown); the returns of
+    scans with :attr:`~lidar2d.Scan.beam_times` are then put where the robot was at the
+    scan's time before they are clustered, as SLAM's front end does."""
     if method not in EXTRA:
         raise InvalidInputError(f"method must be 'fit' or 'paper', got {method!r}")
     if clustering not in ("euclidean", "knn", "jump"):
@@ -123,6 +128,12 @@ def perceive_scans(
     threads = workers_default() if workers is None else integer(workers, "workers", minimum=1)
     config = ClassifierConfig() if classifier is None else classifier
     extra_key, extra_kind = EXTRA[method]
+    vel = None
+    if velocities is not None:
+        vel = np.array(velocities, dtype=np.float64, copy=True)
+        if vel.shape != (len(scans), 3):
+            raise InvalidInputError(f"velocities must have shape ({len(scans)}, 3), got {vel.shape}")
+        vel[~np.isfinite(vel).all(axis=1)] = 0.0  # unknown: as it is
     out: list[tuple[NDArray[np.int64], Detections]] = []
     t_clu = t_cls = 0.0
     for run in _sensor_runs(scans):
@@ -131,8 +142,13 @@ def perceive_scans(
         wrap = full_turn(sensor[0])
         spec = (clustering, tol, kk, DEFAULT_JUMP_INCIDENCE, config.range_noise, wrap)
         ranges = np.stack([scans[i].ranges for i in run]) if len(run) else np.zeros((0, len(first)))
+        times = first.beam_times
+        same = times is not None and all(
+            (t := scans[i].beam_times) is not None and (t is times or np.array_equal(t, times)) for i in run
+        )
+        sweeps = (vel[run.start:run.stop], times) if vel is not None and same else (None, None)
         labels, offsets, arrays, seconds = _core.perceive_frames(
-            ranges, sensor, spec, ms, config if method == "fit" else None, threads
+            ranges, sensor, spec, ms, config if method == "fit" else None, threads, *sweeps
         )
         t0 = time.perf_counter()
         bounds = offsets.tolist()
@@ -153,6 +169,26 @@ def perceive_scans(
 DESKEW_TOP_SPEED = (3.0, 3.0)
 
 
+def sweep_velocities(poses: FloatArray, times: FloatArray) -> FloatArray:
+    """``(F, 3)`` the robot-frame velocity ``(vx, vy, w)`` (m/s, rad/s) of each frame, from
+    its pose estimate (``poses (F, 3)``, world frame, at ``times (F,)``, s) and the one
+    before (the one after, for the first); NaN where unknown (one frame, no time between
+    them) or faster than :data:`DESKEW_TOP_SPEED` (a jump of the estimate)."""
+    from ..se2 import compose, inverse
+
+    n = len(poses)
+    out = np.full((n, 3), np.nan)
+    for f in range(n if n > 1 else 0):
+        a, b = (f - 1, f) if f > 0 else (0, 1)
+        dt = float(times[b] - times[a])
+        if not dt > 0.0:
+            continue
+        v = np.asarray(compose(inverse(poses[a]), poses[b]), dtype=np.float64) / dt
+        if np.hypot(v[0], v[1]) <= DESKEW_TOP_SPEED[0] and abs(v[2]) <= DESKEW_TOP_SPEED[1]:
+            out[f] = v
+    return out
+
+
 def deskewed_points(
     scans: Sequence[Scan], points: Sequence[FloatArray], poses: FloatArray, times: FloatArray
 ) -> list[FloatArray]:
@@ -169,21 +205,12 @@ def deskewed_points(
     as :meth:`Scan.points("robot") <lidar2d.Scan.points>`), as do frames whose step between
     pose estimates is faster than :data:`DESKEW_TOP_SPEED`.
     """
-    from ..se2 import compose, inverse
-
     out = list(points)
-    n = len(scans)
+    velocities = sweep_velocities(poses, times)
     trig: tuple[Any, ...] | None = None
     for f, scan in enumerate(scans):
-        if scan.beam_times is None or n < 2:
-            continue
-        a, b = (f - 1, f) if f > 0 else (0, 1)
-        dt = float(times[b] - times[a])
-        if not dt > 0.0:
-            continue
-        step = compose(inverse(poses[a]), poses[b])
-        v = (float(step[0]) / dt, float(step[1]) / dt, float(step[2]) / dt)
-        if np.hypot(v[0], v[1]) > DESKEW_TOP_SPEED[0] or abs(v[2]) > DESKEW_TOP_SPEED[1]:
+        v = tuple(velocities[f].tolist())
+        if scan.beam_times is None or not np.isfinite(v).all():
             continue
         if trig is None or not (trig[0] is scan.angles or np.array_equal(trig[0], scan.angles)):
             trig = (scan.angles, np.cos(scan.angles), np.sin(scan.angles))

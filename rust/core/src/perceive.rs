@@ -6,6 +6,7 @@
 use crate::cluster::{self, CornerSplit, JumpParams, OccluderSplit, ScanLinks, SizeLimits};
 use crate::cputime::thread_seconds;
 pub use crate::detection::{Detection, Kind};
+use crate::frontend;
 use crate::shapes::{self, ClassifierConfig, View};
 use crate::{invalid, paper, Result};
 
@@ -119,21 +120,39 @@ pub struct Perceived {
     pub classification_seconds: f64,
 }
 
-/// One frame of `ranges` (one per beam of `sensor`) through the chain.
+/// One frame of `ranges` (one per beam of `sensor`) through the chain; with `sweep`, the
+/// robot's velocity `(vx, vy, w)` (m/s, rad/s, robot frame) during the frame and each
+/// beam's time (s) after the frame's, the returns are put where the robot was at the
+/// frame's time (as SLAM's front end puts them, [`frontend::robot_points`]).
 pub fn perceive_frame(
     ranges: &[f64],
     sensor: &Sensor,
     config: &PerceptionConfig,
+    sweep: Option<([f64; 3], &[f64])>,
 ) -> Result<Perceived> {
     let t0 = thread_seconds();
-    let (pts, beams) = cluster::scan_points(
-        ranges,
-        sensor.cos,
-        sensor.sin,
-        sensor.min_range,
-        sensor.max_range,
-        sensor.mount,
-    )?;
+    let (pts, beams) = match sweep {
+        None => cluster::scan_points(
+            ranges,
+            sensor.cos,
+            sensor.sin,
+            sensor.min_range,
+            sensor.max_range,
+            sensor.mount,
+        )?,
+        Some(motion) => {
+            let [x, y, c, s] = sensor.mount;
+            frontend::robot_points(
+                ranges,
+                sensor.cos,
+                sensor.sin,
+                sensor.min_range,
+                sensor.max_range,
+                [x, y, s.atan2(c)],
+                Some(motion),
+            )?
+        }
+    };
     let limits = SizeLimits {
         min_size: config.min_size,
         max_size: usize::MAX,
@@ -226,12 +245,14 @@ fn link(
 }
 
 /// Every frame of `ranges` (`frames x beams`, row-major) through the chain on up to
-/// `threads` threads (each takes a contiguous block of frames), in frame order.
+/// `threads` threads (each takes a contiguous block of frames), in frame order; `sweeps`:
+/// per frame the robot's velocity during it, and the beams' times (see [`perceive_frame`]).
 pub fn perceive_frames(
     ranges: &[f64],
     sensor: &Sensor,
     config: &PerceptionConfig,
     threads: usize,
+    sweeps: Option<(&[[f64; 3]], &[f64])>,
 ) -> Result<Vec<Perceived>> {
     let beams = sensor.angles.len();
     if beams == 0 || ranges.len() % beams != 0 {
@@ -241,6 +262,15 @@ pub fn perceive_frames(
         ));
     }
     let frames: Vec<&[f64]> = ranges.chunks_exact(beams).collect();
+    if let Some((velocities, times)) = sweeps {
+        if velocities.len() != frames.len() || times.len() != beams {
+            return Err(invalid!(
+                "sweeps need one velocity per frame ({}) and one time per beam ({beams})",
+                frames.len()
+            ));
+        }
+    }
+    let sweep = |f: usize| sweeps.map(|(v, t)| (v[f], t));
     // A thread per block of at least a few frames: starting one costs tens of microseconds.
     const MIN_FRAMES_PER_THREAD: usize = 16;
     let threads = threads
@@ -249,18 +279,21 @@ pub fn perceive_frames(
     if threads <= 1 {
         return frames
             .iter()
-            .map(|r| perceive_frame(r, sensor, config))
+            .enumerate()
+            .map(|(f, r)| perceive_frame(r, sensor, config, sweep(f)))
             .collect();
     }
     let block = frames.len().div_ceil(threads);
     let parts: Vec<Result<Vec<Perceived>>> = std::thread::scope(|s| {
         let handles: Vec<_> = frames
             .chunks(block)
-            .map(|chunk| {
+            .enumerate()
+            .map(|(k, chunk)| {
                 s.spawn(move || {
                     chunk
                         .iter()
-                        .map(|r| perceive_frame(r, sensor, config))
+                        .enumerate()
+                        .map(|(j, r)| perceive_frame(r, sensor, config, sweep(k * block + j)))
                         .collect::<Result<Vec<_>>>()
                 })
             })
@@ -325,7 +358,7 @@ mod tests {
             corners: None,
         };
         let ranges: Vec<f64> = (0..40).flat_map(|f| room(0.01 * f as f64)).collect();
-        perceive_frames(&ranges, &sensor, &config, threads).unwrap()
+        perceive_frames(&ranges, &sensor, &config, threads, None).unwrap()
     }
 
     const FIT: Classifier = Classifier::Fit {
@@ -394,8 +427,8 @@ mod tests {
             occluders: None,
             corners: None,
         };
-        assert!(perceive_frames(&[1.0, 1.0, 1.0], &sensor, &config, 1).is_err());
-        assert!(perceive_frames(&[], &sensor, &config, 4)
+        assert!(perceive_frames(&[1.0, 1.0, 1.0], &sensor, &config, 1, None).is_err());
+        assert!(perceive_frames(&[], &sensor, &config, 4, None)
             .unwrap()
             .is_empty());
     }

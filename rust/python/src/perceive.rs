@@ -2,7 +2,7 @@
 //! per-frame chain over the frames of a log. Conversion only.
 
 use crate::cluster::points_fast;
-use crate::convert::{array2, IntoPyResult};
+use crate::convert::{array2, value_error, IntoPyResult};
 use lidar2d_core::cluster::{CornerSplit, JumpParams, OccluderSplit, ScanLinks};
 use lidar2d_core::perceive::{
     self, Classifier, Clustering, Detection, Perceived, PerceptionConfig, Sensor,
@@ -170,8 +170,11 @@ type Frames<'py> = (
 );
 
 /// Every frame of `ranges (F, B)` through the chain on up to `threads` threads
-/// (`classifier=None`: the paper's Algorithm 1).
+/// (`classifier=None`: the paper's Algorithm 1); with `velocities (F, 3)` and
+/// `beam_times (B,)`, each frame's returns deskewed (see `perceive::perceive_frame`).
 #[pyfunction]
+#[pyo3(signature = (ranges, sensor, clustering_, min_size, classifier_, threads, velocities=None, beam_times=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn perceive_frames<'py>(
     py: Python<'py>,
     ranges: PyReadonlyArray2<'py, f64>,
@@ -180,7 +183,19 @@ pub fn perceive_frames<'py>(
     min_size: usize,
     classifier_: Option<PyClassifierConfig>,
     threads: usize,
+    velocities: Option<PyReadonlyArray2<'py, f64>>,
+    beam_times: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Frames<'py>> {
+    if velocities.as_ref().is_some_and(|v| v.shape()[1] != 3) {
+        return Err(value_error(py, "velocities must have shape (F, 3)".into()));
+    }
+    let velocities: Option<Vec<[f64; 3]>> = velocities.map(|v| {
+        v.as_array()
+            .outer_iter()
+            .map(|r| [r[0], r[1], r[2]])
+            .collect()
+    });
+    let beam_times: Option<Vec<f64>> = beam_times.map(|t| t.as_array().to_vec());
     let (f, b) = (ranges.shape()[0], ranges.shape()[1]);
     let r: Vec<f64> = match ranges.as_slice() {
         Ok(flat) => flat.to_vec(),
@@ -254,7 +269,8 @@ pub fn perceive_frames<'py>(
                 mount: [mount.0, mount.1, mount.2, mount.3],
                 beam_step,
             };
-            perceive::perceive_frames(&r, &sensor, &config, threads)
+            let sweeps = velocities.as_deref().zip(beam_times.as_deref());
+            perceive::perceive_frames(&r, &sensor, &config, threads, sweeps)
         })
         .py(py)?;
     let mut offsets = Vec::with_capacity(f + 1);
