@@ -174,19 +174,24 @@ def sweep_velocities(poses: FloatArray, times: FloatArray) -> FloatArray:
     its pose estimate (``poses (F, 3)``, world frame, at ``times (F,)``, s) and the one
     before (the one after, for the first); NaN where unknown (one frame, no time between
     them) or faster than :data:`DESKEW_TOP_SPEED` (a jump of the estimate)."""
-    from ..se2 import compose, inverse
+    p, t = np.asarray(poses, dtype=np.float64), np.asarray(times, dtype=np.float64)
+    n = len(p)
+    if n < 2:
+        return np.full((n, 3), np.nan)
+    a = np.r_[0, np.arange(n - 1)]  # the frame before (the first: itself, with the next)
+    b = np.r_[1, np.arange(1, n)]
+    c, s = np.cos(p[a, 2]), np.sin(p[a, 2])
+    d = p[b, :2] - p[a, :2]
+    step = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], _wrap(p[b, 2] - p[a, 2])])
+    dt = t[b] - t[a]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = step / dt[:, None]
+    ok = (dt > 0) & (np.hypot(v[:, 0], v[:, 1]) <= DESKEW_TOP_SPEED[0]) & (np.abs(v[:, 2]) <= DESKEW_TOP_SPEED[1])
+    return np.where(ok[:, None], v, np.nan)
 
-    n = len(poses)
-    out = np.full((n, 3), np.nan)
-    for f in range(n if n > 1 else 0):
-        a, b = (f - 1, f) if f > 0 else (0, 1)
-        dt = float(times[b] - times[a])
-        if not dt > 0.0:
-            continue
-        v = np.asarray(compose(inverse(poses[a]), poses[b]), dtype=np.float64) / dt
-        if np.hypot(v[0], v[1]) <= DESKEW_TOP_SPEED[0] and abs(v[2]) <= DESKEW_TOP_SPEED[1]:
-            out[f] = v
-    return out
+
+def _wrap(a: FloatArray) -> FloatArray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 def deskewed_points(
