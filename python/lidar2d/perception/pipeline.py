@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from .. import _core
 from .._validate import FloatArray, as_poses, finite, integer
 from ..errors import InvalidInputError
+from ..se2 import between
 from .classify import EXTRA
 from .clustering import DEFAULT_JUMP_INCIDENCE, full_turn
 from .config import ClassifierConfig
@@ -180,18 +181,12 @@ def sweep_velocities(poses: FloatArray, times: FloatArray) -> FloatArray:
         return np.full((n, 3), np.nan)
     a = np.r_[0, np.arange(n - 1)]  # the frame before (the first: itself, with the next)
     b = np.r_[1, np.arange(1, n)]
-    c, s = np.cos(p[a, 2]), np.sin(p[a, 2])
-    d = p[b, :2] - p[a, :2]
-    step = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], _wrap(p[b, 2] - p[a, 2])])
+    step = between(p[a], p[b])
     dt = t[b] - t[a]
     with np.errstate(divide="ignore", invalid="ignore"):
         v = step / dt[:, None]
     ok = (dt > 0) & (np.hypot(v[:, 0], v[:, 1]) <= DESKEW_TOP_SPEED[0]) & (np.abs(v[:, 2]) <= DESKEW_TOP_SPEED[1])
     return np.where(ok[:, None], v, np.nan)
-
-
-def _wrap(a: FloatArray) -> FloatArray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 def deskewed_points(
