@@ -468,6 +468,24 @@ pub fn label_with_map(
 mod tests {
     use super::*;
 
+    /// One frame at the origin holding one cluster of `points`, a square to the classifier
+    /// (`offsets` = `[0, points.len()]`, borrowed from the caller).
+    fn one_square<'a>(
+        points: &'a [[f64; 2]],
+        labels: &'a [i64],
+        offsets: &'a [usize],
+    ) -> FrameClusters<'a> {
+        FrameClusters {
+            points,
+            labels,
+            point_offsets: offsets,
+            cluster_offsets: &[0, 1],
+            poses: &[[0.0, 0.0, 0.0]],
+            kinds: &[Kind::Square as i64],
+            partial: &[false],
+        }
+    }
+
     /// A 10 x 40 grid at 10 cells/m with one occupied row (y = 0.45 m) from x = 0.5 to 3.5 m.
     fn wall_grid() -> (Vec<i64>, Vec<bool>) {
         let (rows, cols) = (10, 40);
@@ -482,11 +500,12 @@ mod tests {
         (structure, occupied)
     }
 
+    /// A grid of 10 rows at 10 cells/m from the origin (as many columns as the cells give).
     fn grid<'a>(structure: &'a [i64], occupied: &'a [bool]) -> StructureGrid<'a> {
         StructureGrid {
             structure,
             occupied,
-            shape: (10, 40),
+            shape: (10, occupied.len() / 10),
             origin: [0.0, 0.0],
             resolution: 10.0,
         }
@@ -517,13 +536,7 @@ mod tests {
             occupied[r * cols + 45] = true;
         }
         let structure = vec![-1i64; rows * cols];
-        let g = StructureGrid {
-            structure: &structure,
-            occupied: &occupied,
-            shape: (rows, cols),
-            origin: [0.0, 0.0],
-            resolution: 10.0,
-        };
+        let g = grid(&structure, &occupied);
         let from = [0.6, 0.45];
         // The plain run stops at the doorway.
         assert!((g.straight_run(from, [1.0, 0.0], 6.0) - 0.55).abs() < 1e-9);
@@ -542,15 +555,8 @@ mod tests {
         // One frame at the origin, one 0.3 m cluster lying on the wall, kind square.
         let points: Vec<[f64; 2]> = (0..7).map(|i| [1.5 + 0.05 * i as f64, 0.45]).collect();
         let labels = vec![0i64; points.len()];
-        let frames = FrameClusters {
-            points: &points,
-            labels: &labels,
-            point_offsets: &[0, points.len()],
-            cluster_offsets: &[0, 1],
-            poses: &[[0.0, 0.0, 0.0]],
-            kinds: &[Kind::Square as i64],
-            partial: &[false],
-        };
+        let offsets = [0, points.len()];
+        let frames = one_square(&points, &labels, &offsets);
         let mut rules = MapRules {
             objects: &[false],
             lengths: &[3.0],
@@ -591,24 +597,11 @@ mod tests {
                 structure[r * cols + c] = i64::from(c < 20);
             }
         }
-        let g = StructureGrid {
-            structure: &structure,
-            occupied: &occupied,
-            shape: (rows, cols),
-            origin: [0.0, 0.0],
-            resolution: 10.0,
-        };
+        let g = grid(&structure, &occupied);
         let points: Vec<[f64; 2]> = (0..11).map(|i| [1.0 + 0.1 * i as f64, 0.45]).collect();
         let labels = vec![0i64; points.len()];
-        let frames = FrameClusters {
-            points: &points,
-            labels: &labels,
-            point_offsets: &[0, points.len()],
-            cluster_offsets: &[0, 1],
-            poses: &[[0.0, 0.0, 0.0]],
-            kinds: &[Kind::Square as i64],
-            partial: &[false],
-        };
+        let offsets = [0, points.len()];
+        let frames = one_square(&points, &labels, &offsets);
         let mut rules = MapRules {
             objects: &[false, false],
             lengths: &[2.5, 1.0],
