@@ -480,10 +480,11 @@ impl Tracker {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn params() -> TrackerParams {
+    /// The tracker settings of the core's tracking tests (those of `track_frames` too).
+    pub(crate) fn params() -> TrackerParams {
         TrackerParams {
             gate: 0.8,
             measurement_noise: 0.02,

@@ -339,19 +339,11 @@ mod tests {
     use crate::track::TrackerParams;
 
     fn tracker() -> Tracker {
+        // Noisier than the track tests' filters: whole frames of lifted box references.
         Tracker::new(TrackerParams {
-            gate: 0.8,
             measurement_noise: 0.05,
             acceleration_noise: 0.5,
-            initial_speed_std: 0.5,
-            confirm_hits: 3,
-            max_misses: 10,
-            moving_speed: 0.15,
-            static_speed: 0.08,
-            min_age_moving: 5,
-            kind_mismatch_cost: 0.3,
-            occluded_noise: 0.5,
-            static_share: 0.5,
+            ..crate::track::tests::params()
         })
         .unwrap()
     }
